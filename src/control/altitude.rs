@@ -1,0 +1,307 @@
+//! The altitude loop: conventional LQR (Eq. 3, K = K0) or the learning
+//! fuzzy-LQR (Eq. 16, K = K0 + T dK with T from Eq. 9 and the EKF tuner),
+//! with hover feed-forward and the input constraint |PWM - PWM_hover| <= 0.1.
+//!
+//! Three mechanisms the paper does not have, each switchable and applied
+//! identically to every controller so comparisons stay honest:
+//! a rate- and acceleration-limited reference model (prefilter), an
+//! actuator-effectiveness observer (accelerometer thrust over modelled
+//! thrust, the command divided by the estimate) and conditional-integration
+//! anti-windup.
+
+use super::fuzzy::FuzzySystem;
+use super::lqr::GainSet;
+use super::tuner::Tuner;
+use crate::config::{Config, ControllerMode};
+
+/// Critically damped second-order reference model with bandwidth `w`,
+/// velocity and acceleration limits: z_m'' = w^2 (r - z_m) - 2 w z_m'.
+#[derive(Debug, Clone, Copy)]
+pub struct ReferenceModel {
+    pub w: f64,
+    pub v_up: f64,
+    pub v_down: f64,
+    pub a_up: f64,
+    pub a_down: f64,
+    pub z: f64,
+    pub v: f64,
+    pub a: f64,
+}
+
+impl ReferenceModel {
+    /// Resets the model to rest at `z`.
+    pub fn reset(&mut self, z: f64) {
+        self.z = z;
+        self.v = 0.0;
+        self.a = 0.0;
+    }
+    /// Advances by `dt` towards `r`, or at climb rate `rate` if given.
+    #[inline]
+    pub fn step(&mut self, r: f64, rate: Option<f64>, dt: f64) {
+        let a = match rate {
+            Some(vr) => {
+                let vr = vr.clamp(-self.v_down, self.v_up);
+                2.0 * self.w * (vr - self.v)
+            }
+            None => self.w * self.w * (r - self.z) - 2.0 * self.w * self.v,
+        };
+        self.a = a.clamp(-self.a_down, self.a_up);
+        self.v = (self.v + self.a * dt).clamp(-self.v_down, self.v_up);
+        self.z += self.v * dt;
+    }
+}
+
+/// Sensor inputs of one altitude step.
+#[derive(Debug, Clone, Copy)]
+pub struct AltInput {
+    /// setpoint r [m]
+    pub r: f64,
+    /// climb-rate setpoint instead of r [m/s]
+    pub rate: Option<f64>,
+    pub z: f64,
+    pub z_dot: f64,
+    /// accelerometer specific force along body z [m/s^2]
+    pub specific_force: f64,
+    /// cos(phi) cos(theta)
+    pub tilt: f64,
+    /// PWM applied per motor on the previous step
+    pub pwm_applied: [f64; 4],
+}
+
+/// What the loop computed.
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct AltOutput {
+    /// collective PWM per motor before mixing
+    pub pwm: f64,
+    /// tuning parameter T of Eq. 16
+    pub t: f64,
+    /// gain row K in use
+    pub k: [f64; 4],
+    /// fuzzy inputs e = r - z, e_dot = -z_dot
+    pub e: f64,
+    pub e_dot: f64,
+    /// design state x
+    pub x: [f64; 4],
+    /// reference model z_m
+    pub z_m: f64,
+    /// tracking error of the EKF, z_m - z
+    pub eps: f64,
+    /// effectiveness estimate
+    pub eff_hat: f64,
+    /// the input limit clipped the command
+    pub saturated: bool,
+}
+
+/// Switches of [`AltitudeController`].
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct AltOptions {
+    pub mode: ControllerMode,
+    pub learning: bool,
+    pub prefilter: bool,
+    pub observer: bool,
+    pub anti_windup: bool,
+}
+
+/// The altitude controller.
+#[derive(Debug, Clone)]
+pub struct AltitudeController {
+    pub opts: AltOptions,
+    pub gains: GainSet,
+    dk: [f64; 4],
+    a_rows: [[f64; 4]; 4],
+    b_col: [f64; 4],
+    pub fuzzy: FuzzySystem,
+    pub tuner: Tuner,
+    pub refm: ReferenceModel,
+    /// integral state int(z - z_ref) [m s]
+    pub integral: f64,
+    /// effectiveness estimate and the modelled thrust it compares against
+    pub eff_hat: f64,
+    f_model: f64,
+    w_obs: f64,
+    mass: f64,
+    g: f64,
+    k_motor: f64,
+    w_motor: f64,
+    pwm_hover: f64,
+    limit: f64,
+    pwm_min: f64,
+    pwm_max: f64,
+    dt: f64,
+    /// running EKF cost sum of eps^2 / 2 and sample count
+    pub cost_sum: f64,
+    pub cost_n: u64,
+    pub last: AltOutput,
+}
+
+impl AltitudeController {
+    /// Builds the controller from a validated config and a solved design.
+    pub fn new(cfg: &Config, gains: GainSet, opts: AltOptions) -> Self {
+        let fuzzy = FuzzySystem::from_config(&cfg.fuzzy);
+        let tuner = Tuner::new(&cfg.ekf, &fuzzy);
+        let c = &cfg.controller;
+        let mut a_rows = [[0.0; 4]; 4];
+        let mut b_col = [0.0; 4];
+        for i in 0..4 {
+            for j in 0..4 {
+                a_rows[i][j] = gains.model.a[(i, j)];
+            }
+            b_col[i] = gains.model.b[(i, 0)];
+        }
+        let mass = cfg.lqr.design_mass_kg;
+        let g = cfg.plant.gravity_m_s2;
+        let k_motor = cfg.plant.motor_gain_n;
+        let dk = gains.dk();
+        AltitudeController {
+            opts,
+            dk,
+            a_rows,
+            b_col,
+            gains,
+            fuzzy,
+            tuner,
+            refm: ReferenceModel {
+                w: cfg.ekf.reference_bandwidth_rad_s,
+                v_up: c.max_climb_m_s,
+                v_down: c.max_descent_m_s,
+                a_up: c.max_accel_up_m_s2,
+                a_down: c.max_accel_down_m_s2,
+                z: 0.0,
+                v: 0.0,
+                a: 0.0,
+            },
+            integral: 0.0,
+            eff_hat: 1.0,
+            f_model: mass * g,
+            w_obs: c.observer_bandwidth_rad_s,
+            mass,
+            g,
+            k_motor,
+            w_motor: cfg.plant.motor_bandwidth_rad_s,
+            pwm_hover: mass * g / (4.0 * k_motor),
+            limit: cfg.lqr.input_limit_pwm,
+            pwm_min: cfg.plant.pwm_min,
+            pwm_max: cfg.plant.pwm_max,
+            dt: cfg.plant.dt_s,
+            cost_sum: 0.0,
+            cost_n: 0,
+            last: AltOutput::default(),
+        }
+    }
+
+    /// Nominal hover PWM m g / (4 K_motor) of the design mass.
+    pub fn pwm_hover(&self) -> f64 {
+        self.pwm_hover
+    }
+
+    /// Allowed collective PWM range: |PWM - PWM_hover| <= limit, inside [min, max].
+    pub fn pwm_bounds(&self) -> (f64, f64) {
+        (
+            (self.pwm_hover - self.limit).max(self.pwm_min),
+            (self.pwm_hover + self.limit).min(self.pwm_max),
+        )
+    }
+
+    /// Resets the loop to hover at `z` (reference model, integrator,
+    /// sensitivity, observer); the learned MFs are kept.
+    pub fn reset(&mut self, z: f64) {
+        self.refm.reset(z);
+        self.integral = 0.0;
+        self.tuner.sens = [0.0; 4];
+        self.eff_hat = 1.0;
+        self.f_model = self.mass * self.g;
+        self.last = AltOutput::default();
+    }
+
+    /// Mean EKF cost (1/2N) sum eps^2 (Eq. 11 with g_n = 1) since the last call.
+    pub fn take_cost(&mut self) -> f64 {
+        let c = if self.cost_n > 0 {
+            self.cost_sum / self.cost_n as f64
+        } else {
+            0.0
+        };
+        self.cost_sum = 0.0;
+        self.cost_n = 0;
+        c
+    }
+
+    /// One control step of `dt`.
+    pub fn step(&mut self, inp: &AltInput) -> AltOutput {
+        let dt = self.dt;
+        // Effectiveness observer: measured thrust (accelerometer times
+        // design mass) over the thrust the nominal motor model predicts.
+        let f_meas = self.mass * inp.specific_force;
+        let pwm_sum: f64 = inp.pwm_applied.iter().sum();
+        self.f_model += dt * self.w_motor * (self.k_motor * pwm_sum - self.f_model);
+        if self.opts.observer && self.f_model > 0.2 * self.mass * self.g {
+            let ratio = (f_meas / self.f_model).clamp(0.2, 2.0);
+            self.eff_hat += dt * self.w_obs * (ratio - self.eff_hat);
+            self.eff_hat = self.eff_hat.clamp(0.2, 2.0);
+        }
+
+        self.refm.step(inp.r, inp.rate, dt);
+        let (z_ref, v_ref, a_ref) = if self.opts.prefilter || inp.rate.is_some() {
+            (self.refm.z, self.refm.v, self.refm.a)
+        } else {
+            (inp.r, 0.0, 0.0)
+        };
+        let r_fuzzy = if inp.rate.is_some() { z_ref } else { inp.r };
+        let e = r_fuzzy - inp.z;
+        let e_dot = -inp.z_dot;
+        let t = match self.opts.mode {
+            ControllerMode::Lqr => 0.0,
+            ControllerMode::FuzzyLqr => self.fuzzy.output(e, e_dot).t,
+        };
+        let mut k = [0.0; 4];
+        for (i, ki) in k.iter_mut().enumerate() {
+            *ki = match self.opts.mode {
+                ControllerMode::Lqr => self.gains.k0[i],
+                ControllerMode::FuzzyLqr => self.gains.k0[i] + t * self.dk[i],
+            };
+        }
+        let f_ff = self.mass * (self.g + a_ref);
+        let x = [
+            inp.z - z_ref,
+            inp.z_dot - v_ref,
+            f_meas - f_ff,
+            self.integral,
+        ];
+        let u: f64 = -(k[0] * x[0] + k[1] * x[1] + k[2] * x[2] + k[3] * x[3]);
+        let tilt = inp.tilt.clamp(0.5, 1.0);
+        let eff = if self.opts.observer { self.eff_hat } else { 1.0 };
+        let raw = (f_ff / (4.0 * tilt) + u) / (self.k_motor * eff);
+        let (lo, hi) = self.pwm_bounds();
+        let raw = if raw.is_finite() { raw } else { self.pwm_hover };
+        let pwm = raw.clamp(lo, hi);
+        let sat_hi = raw > hi;
+        let sat_lo = raw < lo;
+        // Integral of (z - z_ref); with anti-windup, frozen while the limit
+        // is active in the direction the integration would push.
+        let err = x[0];
+        let winding = (sat_hi && err < 0.0) || (sat_lo && err > 0.0);
+        if !(self.opts.anti_windup && winding) {
+            self.integral += err * dt;
+        }
+        let eps = self.refm.z - inp.z;
+        self.cost_sum += 0.5 * eps * eps;
+        self.cost_n += 1;
+        if self.opts.mode == ControllerMode::FuzzyLqr && self.opts.learning {
+            self.tuner
+                .propagate_sensitivity(&self.a_rows, &self.b_col, &k, &self.dk, &x, dt);
+            self.tuner.learn(&mut self.fuzzy, e, e_dot, eps);
+        }
+        self.last = AltOutput {
+            pwm,
+            t,
+            k,
+            e,
+            e_dot,
+            x,
+            z_m: self.refm.z,
+            eps,
+            eff_hat: eff,
+            saturated: sat_hi || sat_lo,
+        };
+        self.last
+    }
+}

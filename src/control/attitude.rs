@@ -1,0 +1,162 @@
+//! Attitude stabilisation about hover (not in the paper, which studies the
+//! height loop alone): one LQR per axis on [angle error, rate, torque,
+//! integral of angle error] with the motor lag of Eq. 19 in the model, the
+//! torque estimated by running the commanded torque through the nominal
+//! lag. The integral states absorb the torque imbalance of a single faulted
+//! motor. A slow horizontal position hold tilts the thrust (Eq. 17) to keep
+//! the vehicle over its hold point. The mixer inverts Eq. 18.
+
+use super::lqr::{care, LqrError};
+use crate::config::Config;
+use crate::model::wrap_pi;
+use nalgebra::DMatrix;
+
+/// Per-axis gains [angle, rate, torque, integral].
+#[derive(Debug, Clone, Copy)]
+pub struct AxisGains(pub [f64; 4]);
+
+/// Attitude and horizontal-hold controller.
+#[derive(Debug, Clone)]
+pub struct AttitudeController {
+    pub gains: [AxisGains; 3],
+    integral: [f64; 3],
+    torque_est: [f64; 3],
+    w_motor: f64,
+    l: f64,
+    c: f64,
+    g: f64,
+    dt: f64,
+    /// horizontal hold gains
+    kp_pos: f64,
+    kd_pos: f64,
+    max_tilt: f64,
+    /// commanded torques of the last step [N m]
+    pub torque_cmd: [f64; 3],
+    /// attitude setpoint of the last step [rad]
+    pub setpoint: [f64; 3],
+}
+
+/// Designs the per-axis LQR gain for inertia `inertia`, rate damping `kd`.
+pub fn axis_gains(
+    inertia: f64,
+    kd: f64,
+    w: f64,
+    q: [f64; 4],
+    r: f64,
+) -> Result<AxisGains, LqrError> {
+    #[rustfmt::skip]
+    let a = DMatrix::from_row_slice(4, 4, &[
+        0.0, 1.0, 0.0, 0.0,
+        0.0, -kd / inertia, 1.0 / inertia, 0.0,
+        0.0, 0.0, -w, 0.0,
+        1.0, 0.0, 0.0, 0.0,
+    ]);
+    let b = DMatrix::from_column_slice(4, 1, &[0.0, 0.0, w, 0.0]);
+    let qm = DMatrix::from_diagonal(&nalgebra::DVector::from_row_slice(&q));
+    let rm = DMatrix::from_element(1, 1, r);
+    let s = care(&a, &b, &qm, &rm)?;
+    Ok(AxisGains([s.k[(0, 0)], s.k[(0, 1)], s.k[(0, 2)], s.k[(0, 3)]]))
+}
+
+impl AttitudeController {
+    pub fn new(cfg: &Config) -> Result<Self, LqrError> {
+        let p = &cfg.plant;
+        let c = &cfg.controller;
+        let mut gains = [AxisGains([0.0; 4]); 3];
+        for (i, g) in gains.iter_mut().enumerate() {
+            *g = axis_gains(
+                p.inertia_kg_m2[i],
+                p.drag_rotational_n_m_s_rad[i],
+                p.motor_bandwidth_rad_s,
+                c.attitude_q_diag,
+                c.attitude_r,
+            )?;
+        }
+        Ok(AttitudeController {
+            gains,
+            integral: [0.0; 3],
+            torque_est: [0.0; 3],
+            w_motor: p.motor_bandwidth_rad_s,
+            l: p.arm_length_m,
+            c: p.yaw_moment_coeff_m,
+            g: p.gravity_m_s2,
+            dt: p.dt_s,
+            kp_pos: 0.6,
+            kd_pos: 1.2,
+            max_tilt: 0.2,
+            torque_cmd: [0.0; 3],
+            setpoint: [0.0; 3],
+        })
+    }
+
+    /// Clears integrators and torque estimates (on the ground).
+    pub fn reset(&mut self) {
+        self.integral = [0.0; 3];
+        self.torque_est = [0.0; 3];
+        self.torque_cmd = [0.0; 3];
+    }
+
+    /// Roll and pitch setpoints that hold the horizontal position `hold`.
+    pub fn hold_setpoint(&self, pos: [f64; 3], vel: [f64; 3], hold: [f64; 2], yaw: f64) -> [f64; 2] {
+        let ax = -self.kp_pos * (pos[0] - hold[0]) - self.kd_pos * vel[0];
+        let ay = -self.kp_pos * (pos[1] - hold[1]) - self.kd_pos * vel[1];
+        // Eq. 17 near hover: x'' = g (cos psi theta + sin psi phi), y'' = g (sin psi theta - cos psi phi)
+        let (s, c) = yaw.sin_cos();
+        let theta = (c * ax + s * ay) / self.g;
+        let phi = (s * ax - c * ay) / self.g;
+        [
+            phi.clamp(-self.max_tilt, self.max_tilt),
+            theta.clamp(-self.max_tilt, self.max_tilt),
+        ]
+    }
+
+    /// Torque commands [N m] for attitude `att`, rates `rate`, setpoint `sp`.
+    pub fn step(&mut self, att: [f64; 3], rate: [f64; 3], sp: [f64; 3], integrate: bool) -> [f64; 3] {
+        let mut tau = [0.0; 3];
+        for i in 0..3 {
+            let err = if i == 2 {
+                wrap_pi(att[i] - sp[i])
+            } else {
+                att[i] - sp[i]
+            };
+            let k = self.gains[i].0;
+            if integrate {
+                self.integral[i] = (self.integral[i] + err * self.dt).clamp(-0.5, 0.5);
+            }
+            let t = -(k[0] * err + k[1] * rate[i] + k[2] * self.torque_est[i] + k[3] * self.integral[i]);
+            tau[i] = if t.is_finite() { t } else { 0.0 };
+            self.torque_est[i] += self.dt * self.w_motor * (tau[i] - self.torque_est[i]);
+        }
+        self.torque_cmd = tau;
+        self.setpoint = sp;
+        tau
+    }
+
+    /// Inverse of Eq. 18: per-motor thrust offsets [N] for torques
+    /// (roll, pitch, yaw); add to the collective thrust per motor.
+    pub fn mix(&self, tau: [f64; 3]) -> [f64; 4] {
+        let r = tau[0] / (2.0 * self.l);
+        let p = tau[1] / (2.0 * self.l);
+        let y = tau[2] / (4.0 * self.c);
+        [-r + y, -p - y, r + y, p - y]
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn mixer_inverts_eq18() {
+        let cfg = Config::default();
+        let a = AttitudeController::new(&cfg).unwrap();
+        let tau = [0.3, -0.2, 0.1];
+        let f = a.mix(tau);
+        let l = cfg.plant.arm_length_m;
+        let c = cfg.plant.yaw_moment_coeff_m;
+        assert!(((f[2] - f[0]) * l - tau[0]).abs() < 1e-12);
+        assert!(((f[3] - f[1]) * l - tau[1]).abs() < 1e-12);
+        assert!(((f[0] - f[1] + f[2] - f[3]) * c - tau[2]).abs() < 1e-12);
+        assert!(f.iter().sum::<f64>().abs() < 1e-12);
+    }
+}

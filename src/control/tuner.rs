@@ -1,0 +1,274 @@
+//! EKF learning of the 42 membership parameters (Eq. 11-15), PAPER.md's
+//! reading: the innovation is the tracking error eps = z_m - z of a
+//! reference model (pseudo-measurement 0 = eps), with
+//! H = -(dz/dT) dT/dtheta. dT/dtheta is the analytic gradient of Eq. 9 and
+//! dz/dT the first entry of the sensitivity s' = (A - B K) s - B dK x.
+//! After every update theta is projected back to a valid fuzzy system.
+
+use super::ekf::ScalarEkf;
+use super::fuzzy::{FuzzySystem, N_D, N_E, N_OUT, N_PARAMS, OFF_D, OFF_OUT};
+use crate::config::EkfConfig;
+
+/// Bounds that keep a fuzzy system valid.
+#[derive(Debug, Clone, Copy)]
+struct InputBounds {
+    off: usize,
+    n: usize,
+    lo: f64,
+    hi: f64,
+    w_min: f64,
+    w_max: f64,
+    gap: f64,
+    /// require the sets to cover [lo, hi] with overlap
+    cover: bool,
+}
+
+/// The online MF tuner.
+#[derive(Debug, Clone)]
+pub struct Tuner {
+    pub ekf: ScalarEkf<N_PARAMS>,
+    bounds: [InputBounds; 3],
+    /// sensitivity d x / d T of the design state
+    pub sens: [f64; 4],
+    pub every: u32,
+    count: u32,
+    /// number of covariance resets after a rejected update
+    pub resets: u32,
+    /// number of EKF updates applied
+    pub updates: u64,
+    grad: [f64; N_PARAMS],
+}
+
+impl Tuner {
+    pub fn new(cfg: &EkfConfig, fuzzy: &FuzzySystem) -> Self {
+        let er = fuzzy.e_range[1] - fuzzy.e_range[0];
+        let dr = fuzzy.d_range[1] - fuzzy.d_range[0];
+        let or = 2.0;
+        let mut p0 = [0.0; N_PARAMS];
+        let mut q = [0.0; N_PARAMS];
+        let mut fill = |off: usize, n: usize, range: f64| {
+            for i in 0..n {
+                for k in 0..3 {
+                    let frac = if k == 2 {
+                        cfg.p0_center_frac
+                    } else {
+                        cfg.p0_width_frac
+                    };
+                    p0[off + 3 * i + k] = (frac * range).powi(2);
+                    q[off + 3 * i + k] = cfg.process_noise_frac * range * range;
+                }
+            }
+        };
+        fill(0, N_E, er);
+        fill(OFF_D, N_D, dr);
+        fill(OFF_OUT, N_OUT, or);
+        let mk = |off: usize, n: usize, lo: f64, hi: f64, cover: bool| {
+            let spacing = (hi - lo) / (n as f64 - 1.0);
+            InputBounds {
+                off,
+                n,
+                lo,
+                hi,
+                w_min: cfg.min_half_width_frac * spacing,
+                w_max: cfg.max_half_width_frac * spacing,
+                gap: cfg.min_center_gap_frac * spacing,
+                cover,
+            }
+        };
+        Tuner {
+            ekf: ScalarEkf::new(fuzzy.theta, p0, q, cfg.measurement_noise_m2),
+            bounds: [
+                mk(0, N_E, fuzzy.e_range[0], fuzzy.e_range[1], true),
+                mk(OFF_D, N_D, fuzzy.d_range[0], fuzzy.d_range[1], true),
+                mk(OFF_OUT, N_OUT, -1.0, 1.0, false),
+            ],
+            sens: [0.0; 4],
+            every: cfg.update_every_ticks.max(1),
+            count: 0,
+            resets: 0,
+            updates: 0,
+            grad: [0.0; N_PARAMS],
+        }
+    }
+
+    /// Integrates the sensitivity model one step: s' = Acl s - B dK x.
+    #[inline]
+    pub fn propagate_sensitivity(
+        &mut self,
+        a: &[[f64; 4]; 4],
+        b: &[f64; 4],
+        k: &[f64; 4],
+        dk: &[f64; 4],
+        x: &[f64; 4],
+        dt: f64,
+    ) {
+        let ks: f64 = (0..4).map(|i| k[i] * self.sens[i]).sum();
+        let dkx: f64 = (0..4).map(|i| dk[i] * x[i]).sum();
+        let mut ds = [0.0; 4];
+        for (i, d) in ds.iter_mut().enumerate() {
+            let mut acc = 0.0;
+            for (j, s) in self.sens.iter().enumerate() {
+                acc += a[i][j] * s;
+            }
+            *d = acc - b[i] * (ks + dkx);
+        }
+        for i in 0..4 {
+            self.sens[i] += dt * ds[i];
+            if !self.sens[i].is_finite() {
+                self.sens = [0.0; 4];
+                break;
+            }
+        }
+    }
+
+    /// One learning step for tracking error `eps = z_m - z` at fuzzy inputs
+    /// (e, e_dot). Updates `fuzzy.theta` in place. Returns true if an update
+    /// was applied.
+    pub fn learn(&mut self, fuzzy: &mut FuzzySystem, e: f64, ed: f64, eps: f64) -> bool {
+        self.count += 1;
+        if self.count < self.every {
+            return false;
+        }
+        self.count = 0;
+        let out = fuzzy.output_with_grad(e, ed, &mut self.grad);
+        let _ = out;
+        let dz_dt = self.sens[0];
+        let mut h = [0.0; N_PARAMS];
+        let mut nz = [0usize; N_PARAMS];
+        let mut n = 0;
+        for j in 0..N_PARAMS {
+            let v = -dz_dt * self.grad[j];
+            if v != 0.0 {
+                h[j] = v;
+                nz[n] = j;
+                n += 1;
+            }
+        }
+        if n == 0 {
+            return false;
+        }
+        self.ekf.x = fuzzy.theta;
+        let before = fuzzy.theta;
+        // innovation: d - h(x) = 0 - eps
+        match self.ekf.update(-eps, &h, &nz[..n]) {
+            Ok(()) => {
+                let mut theta = self.ekf.x;
+                self.project(&mut theta);
+                if theta.iter().all(|v| v.is_finite()) {
+                    fuzzy.theta = theta;
+                    self.ekf.x = theta;
+                    self.updates += 1;
+                    true
+                } else {
+                    fuzzy.theta = before;
+                    self.ekf.x = before;
+                    self.ekf.reset_covariance();
+                    self.resets += 1;
+                    false
+                }
+            }
+            Err(_) => {
+                self.ekf.x = before;
+                self.ekf.reset_covariance();
+                self.resets += 1;
+                false
+            }
+        }
+    }
+
+    /// Projects theta onto valid fuzzy systems: centres inside the range,
+    /// ordered with a minimum gap; half-widths within bounds; neighbours
+    /// overlapping and the input range covered.
+    pub fn project(&self, theta: &mut [f64; N_PARAMS]) {
+        for b in &self.bounds {
+            project_group(theta, b);
+        }
+    }
+}
+
+fn project_group(theta: &mut [f64; N_PARAMS], b: &InputBounds) {
+    let c = |i: usize| b.off + 3 * i + 2;
+    let lo_w = |i: usize| b.off + 3 * i;
+    let hi_w = |i: usize| b.off + 3 * i + 1;
+    for i in 0..b.n {
+        for idx in [lo_w(i), hi_w(i)] {
+            let v = theta[idx];
+            theta[idx] = if v.is_finite() {
+                v.clamp(b.w_min, b.w_max)
+            } else {
+                b.w_min
+            };
+        }
+        let v = theta[c(i)];
+        theta[c(i)] = if v.is_finite() {
+            v.clamp(b.lo, b.hi)
+        } else {
+            b.lo + (b.hi - b.lo) * i as f64 / (b.n as f64 - 1.0)
+        };
+    }
+    // order centres with gap: forward pass, then backward pass from hi
+    for i in 1..b.n {
+        let min = theta[c(i - 1)] + b.gap;
+        if theta[c(i)] < min {
+            theta[c(i)] = min;
+        }
+    }
+    let mut max = b.hi;
+    for i in (0..b.n).rev() {
+        if theta[c(i)] > max {
+            theta[c(i)] = max;
+        }
+        max = theta[c(i)] - b.gap;
+    }
+    if !b.cover {
+        return;
+    }
+    // outer sets reach the range ends
+    if theta[c(0)] - theta[lo_w(0)] > b.lo {
+        theta[lo_w(0)] = (theta[c(0)] - b.lo).clamp(b.w_min, f64::INFINITY);
+    }
+    let last = b.n - 1;
+    if theta[c(last)] + theta[hi_w(last)] < b.hi {
+        theta[hi_w(last)] = (b.hi - theta[c(last)]).clamp(b.w_min, f64::INFINITY);
+    }
+    // neighbours overlap: each set reaches at least to the next centre's
+    // foot plus a margin, growing both widths equally when they do not.
+    for i in 0..last {
+        let dist = theta[c(i + 1)] - theta[c(i)];
+        let need = dist * 1.05;
+        let have = theta[hi_w(i)] + theta[lo_w(i + 1)];
+        if have < need {
+            let add = 0.5 * (need - have);
+            theta[hi_w(i)] += add;
+            theta[lo_w(i + 1)] += add;
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::config::Config;
+
+    #[test]
+    fn projection_repairs_a_broken_system() {
+        let cfg = Config::default();
+        let f = FuzzySystem::from_config(&cfg.fuzzy);
+        let t = Tuner::new(&cfg.ekf, &f);
+        let mut th = f.theta;
+        th[2] = 3.0; // NL centre beyond Z
+        th[3] = -1.0; // negative width
+        th[OFF_OUT + 5] = f64::NAN;
+        t.project(&mut th);
+        let f2 = FuzzySystem { theta: th, ..f };
+        for i in 1..N_E {
+            assert!(th[3 * i + 2] > th[3 * (i - 1) + 2]);
+        }
+        assert!(th.iter().all(|v| v.is_finite() && *v != 0.0 || *v == 0.0));
+        for k in 0..400 {
+            let e = -4.0 + 8.0 * k as f64 / 399.0;
+            let (fe, _) = f2.memberships(e, 0.0);
+            assert!(fe.iter().any(|m| *m > 0.0), "hole at e = {e}");
+        }
+    }
+}

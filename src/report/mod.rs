@@ -1,0 +1,1 @@
+//! Batch output: CSV traces, metrics.json, learned MFs and SVG plots.

@@ -1,0 +1,5 @@
+//! The vehicle (plant + controllers + flight logic) and the paper's
+//! experiments with their metrics.
+
+pub mod experiment;
+pub mod vehicle;
