@@ -210,8 +210,8 @@ pub fn load(file: Option<&str>, sets: &[String]) -> Result<Config, ConfigError> 
     if let Some(path) = file {
         let text = std::fs::read_to_string(path)
             .map_err(|e| ConfigError::Parse(format!("cannot read {path}: {e}")))?;
-        let over: Value = serde_json::from_str(&text)
-            .map_err(|e| ConfigError::Parse(format!("{path}: {e}")))?;
+        let over: Value =
+            serde_json::from_str(&text).map_err(|e| ConfigError::Parse(format!("{path}: {e}")))?;
         merge(&mut root, over, "")?;
     }
     for s in sets {
@@ -313,7 +313,11 @@ fn check_open(field: &str, v: f64, lo: f64, hi: f64) -> Result<(), ConfigError> 
 fn check_increasing(field: &str, v: &[f64]) -> Result<(), ConfigError> {
     for w in v.windows(2) {
         if !(w[1] > w[0]) {
-            return Err(invalid(field, format!("{v:?}"), "strictly increasing values"));
+            return Err(invalid(
+                field,
+                format!("{v:?}"),
+                "strictly increasing values",
+            ));
         }
     }
     Ok(())
@@ -331,13 +335,28 @@ impl Config {
             check_open(&format!("plant.inertia_kg_m2.{i}"), *v, 0.0, 100.0)?;
         }
         for (i, v) in p.drag_translational_n_s_m.iter().enumerate() {
-            check(&format!("plant.drag_translational_n_s_m.{i}"), *v, 0.0, 10.0)?;
+            check(
+                &format!("plant.drag_translational_n_s_m.{i}"),
+                *v,
+                0.0,
+                10.0,
+            )?;
         }
         for (i, v) in p.drag_rotational_n_m_s_rad.iter().enumerate() {
-            check(&format!("plant.drag_rotational_n_m_s_rad.{i}"), *v, 0.0, 10.0)?;
+            check(
+                &format!("plant.drag_rotational_n_m_s_rad.{i}"),
+                *v,
+                0.0,
+                10.0,
+            )?;
         }
         check_open("plant.motor_gain_n", p.motor_gain_n, 0.0, 10_000.0)?;
-        check_open("plant.motor_bandwidth_rad_s", p.motor_bandwidth_rad_s, 0.0, 1000.0)?;
+        check_open(
+            "plant.motor_bandwidth_rad_s",
+            p.motor_bandwidth_rad_s,
+            0.0,
+            1000.0,
+        )?;
         check("plant.pwm_min", p.pwm_min, 0.0, 0.5)?;
         check("plant.pwm_max", p.pwm_max, 0.5, 1.0)?;
         check("plant.dt_s", p.dt_s, 1e-5, 0.01)?;
@@ -387,7 +406,12 @@ impl Config {
         check_increasing("fuzzy.e_dot_centers", &f.e_dot_centers)?;
         check_increasing("fuzzy.output_centers", &f.output_centers)?;
         for (i, v) in f.e_centers.iter().enumerate() {
-            check(&format!("fuzzy.e_centers.{i}"), *v, f.e_range[0], f.e_range[1])?;
+            check(
+                &format!("fuzzy.e_centers.{i}"),
+                *v,
+                f.e_range[0],
+                f.e_range[1],
+            )?;
         }
         for (i, v) in f.e_dot_centers.iter().enumerate() {
             check(
@@ -453,7 +477,12 @@ impl Config {
         )?;
         check_open("controller.max_climb_m_s", c.max_climb_m_s, 0.0, 50.0)?;
         check_open("controller.max_descent_m_s", c.max_descent_m_s, 0.0, 50.0)?;
-        check_open("controller.max_accel_up_m_s2", c.max_accel_up_m_s2, 0.0, 50.0)?;
+        check_open(
+            "controller.max_accel_up_m_s2",
+            c.max_accel_up_m_s2,
+            0.0,
+            50.0,
+        )?;
         check_open(
             "controller.max_accel_down_m_s2",
             c.max_accel_down_m_s2,
@@ -477,7 +506,12 @@ impl Config {
         check("scenario.duration_s", s.duration_s, 1.0, 3600.0)?;
         check("scenario.episodes", s.episodes as f64, 1.0, 100.0)?;
         check("scenario.fault.time_s", s.fault.time_s, 0.0, s.duration_s)?;
-        check("scenario.fault.effectiveness", s.fault.effectiveness, 0.0, 1.0)?;
+        check(
+            "scenario.fault.effectiveness",
+            s.fault.effectiveness,
+            0.0,
+            1.0,
+        )?;
         if s.fault.motors.is_empty() || s.fault.motors.len() > 4 {
             return Err(invalid(
                 "scenario.fault.motors",
@@ -514,7 +548,11 @@ impl Config {
             ("service.api_target", &v.api_target),
         ] {
             if !addr.is_empty() && addr.parse::<std::net::SocketAddr>().is_err() {
-                return Err(invalid(name, addr, "an IP:port address, or \"\" to disable"));
+                return Err(invalid(
+                    name,
+                    addr,
+                    "an IP:port address, or \"\" to disable",
+                ));
             }
         }
         if let Some(path) = &c.mf_file {

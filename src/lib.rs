@@ -20,6 +20,8 @@
 
 pub mod config;
 pub mod control;
+pub mod mavlink;
 pub mod model;
 pub mod report;
+pub mod service;
 pub mod sim;

@@ -1,13 +1,219 @@
-use anyhow::Result;
-use fuzzy_lqr_sitl::config;
+use anyhow::{Context, Result};
+use clap::{Parser, Subcommand, ValueEnum};
+use fuzzy_lqr_sitl::config::{self, Config};
+use fuzzy_lqr_sitl::control::fuzzy::{FuzzySystem, N_PARAMS};
+use fuzzy_lqr_sitl::control::lqr::closed_loop_poles;
+use fuzzy_lqr_sitl::report;
 use fuzzy_lqr_sitl::sim::experiment::{run_scenario, Scenario};
-fn main() -> Result<()> {
-    let sets: Vec<String> = std::env::args().skip(2).collect();
-    let cfg = config::load(None, &sets)?;
-    let sc = if std::env::args().nth(1).as_deref() == Some("fault") { Scenario::Fault } else { Scenario::Step };
-    let res = run_scenario(&cfg, sc, None, |_| {})?;
-    for r in &res {
-        println!("{:18} {}", r.name, serde_json::to_string(&r.metrics)?);
+use fuzzy_lqr_sitl::sim::vehicle::gains_from_config;
+use nalgebra::DMatrix;
+use std::io::IsTerminal;
+use std::path::PathBuf;
+
+/// Software-in-the-loop quadrotor with a learning fuzzy-LQR altitude loop.
+#[derive(Parser, Debug)]
+#[command(version, about)]
+struct Cli {
+    /// JSON file merged over the embedded default configuration
+    #[arg(long, global = true, value_name = "FILE")]
+    config: Option<String>,
+    /// override one value, e.g. --set plant.mass_kg=1.6 (repeatable)
+    #[arg(long = "set", global = true, value_name = "PATH=VALUE")]
+    sets: Vec<String>,
+    /// log filter (error, warn, info, debug, trace or an EnvFilter string)
+    #[arg(long, global = true, default_value = "info")]
+    log: String,
+    #[command(subcommand)]
+    cmd: Option<Cmd>,
+}
+
+#[derive(Subcommand, Debug)]
+enum Cmd {
+    /// Run the MAVLink SITL service (the default command)
+    Serve {
+        /// simulated seconds per wall second
+        #[arg(long)]
+        speed: Option<f64>,
+        /// PX4-style instance: ports and system id shifted by N
+        #[arg(long)]
+        instance: Option<u8>,
+    },
+    /// Run the paper's experiments for every controller
+    Experiment {
+        #[arg(value_enum)]
+        which: Which,
+        /// output folder
+        #[arg(long, default_value = "out")]
+        out: PathBuf,
+        /// write every Nth tick to the CSV traces
+        #[arg(long, default_value_t = 10)]
+        csv_every: usize,
+        /// skip the SVG plots
+        #[arg(long)]
+        no_plots: bool,
+    },
+    /// Print the LQR design: model, K0, Kmin, Kmax, closed-loop poles
+    Design {
+        #[arg(long)]
+        json: bool,
+    },
+    /// Validate the configuration and print it
+    CheckConfig,
+}
+
+#[derive(ValueEnum, Clone, Copy, Debug)]
+enum Which {
+    Step,
+    Fault,
+    All,
+}
+
+fn main() {
+    let cli = Cli::parse();
+    let filter = tracing_subscriber::EnvFilter::try_new(&cli.log)
+        .unwrap_or_else(|_| tracing_subscriber::EnvFilter::new("info"));
+    tracing_subscriber::fmt()
+        .with_env_filter(filter)
+        .with_writer(std::io::stderr)
+        .init();
+    if let Err(e) = run(cli) {
+        eprintln!("error: {e:#}");
+        std::process::exit(2);
+    }
+}
+
+fn load_theta(cfg: &Config) -> Result<Option<[f64; N_PARAMS]>> {
+    match &cfg.controller.mf_file {
+        None => Ok(None),
+        Some(path) => {
+            let base = FuzzySystem::from_config(&cfg.fuzzy);
+            Ok(Some(report::read_mf_file(path, &base)?))
+        }
+    }
+}
+
+fn run(cli: Cli) -> Result<()> {
+    let mut sets = cli.sets.clone();
+    if let Some(Cmd::Serve { speed, instance }) = &cli.cmd {
+        if let Some(s) = speed {
+            sets.push(format!("service.speed={s}"));
+        }
+        if let Some(i) = instance {
+            sets.push(format!("service.instance={i}"));
+        }
+    }
+    let cfg = config::load(cli.config.as_deref(), &sets)?;
+    match cli.cmd.unwrap_or(Cmd::Serve {
+        speed: None,
+        instance: None,
+    }) {
+        Cmd::Serve { .. } => {
+            let theta = load_theta(&cfg)?;
+            fuzzy_lqr_sitl::service::run_blocking(cfg, theta)
+        }
+        Cmd::CheckConfig => {
+            println!("{}", serde_json::to_string_pretty(&cfg)?);
+            Ok(())
+        }
+        Cmd::Design { json } => design(&cfg, json),
+        Cmd::Experiment {
+            which,
+            out,
+            csv_every,
+            no_plots,
+        } => {
+            let theta = load_theta(&cfg)?;
+            let scenarios: Vec<Scenario> = match which {
+                Which::Step => vec![Scenario::Step],
+                Which::Fault => vec![Scenario::Fault],
+                Which::All => vec![Scenario::Step, Scenario::Fault],
+            };
+            let fuzzy = FuzzySystem::from_config(&cfg.fuzzy);
+            let tty = std::io::stdout().is_terminal();
+            for sc in &scenarios {
+                let dir = if scenarios.len() > 1 {
+                    out.join(sc.name())
+                } else {
+                    out.clone()
+                };
+                let bar = if tty {
+                    let b = indicatif::ProgressBar::new(5);
+                    b.set_style(
+                        indicatif::ProgressStyle::with_template(
+                            "{prefix:>6} [{bar:30}] {pos}/{len} {msg}",
+                        )
+                        .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar())
+                        .progress_chars("=> "),
+                    );
+                    b.set_prefix(sc.name());
+                    Some(b)
+                } else {
+                    None
+                };
+                let runs = run_scenario(&cfg, *sc, theta.as_ref(), |name| {
+                    if let Some(b) = &bar {
+                        b.set_message(name.to_string());
+                        b.inc(1);
+                    }
+                })
+                .context("experiment failed")?;
+                if let Some(b) = bar {
+                    b.finish_and_clear();
+                }
+                let files = report::write_scenario(&dir, *sc, &runs, &fuzzy, csv_every, !no_plots)?;
+                println!("{}", report::metrics_table(*sc, &runs));
+                println!("wrote {} files to {}\n", files.len(), dir.display());
+            }
+            Ok(())
+        }
+    }
+}
+
+fn design(cfg: &Config, json: bool) -> Result<()> {
+    let g = gains_from_config(cfg).context("LQR design failed")?;
+    let a = &g.model.a;
+    let b = &g.model.b;
+    let k0 = DMatrix::from_row_slice(1, 4, &g.k0);
+    let poles = closed_loop_poles(a, b, &k0);
+    let rows = |m: &DMatrix<f64>| -> Vec<Vec<f64>> {
+        (0..m.nrows())
+            .map(|i| (0..m.ncols()).map(|j| m[(i, j)]).collect())
+            .collect()
+    };
+    if json {
+        let v = serde_json::json!({
+            "state": "[z - r, z_dot, F_tot - m g, int(z - r)]",
+            "input": "thrust command per motor [N], deviation from hover",
+            "A": rows(a),
+            "B": rows(b),
+            "Q_diag": cfg.lqr.q_diag,
+            "R": cfg.lqr.r,
+            "K0": g.k0,
+            "Kmin": g.kmin,
+            "Kmax": g.kmax,
+            "dK": g.dk(),
+            "riccati_residuals": g.residuals,
+            "closed_loop_poles": poles.iter().map(|(r, i)| [*r, *i]).collect::<Vec<_>>(),
+            "pwm_hover": cfg.lqr.design_mass_kg * cfg.plant.gravity_m_s2 / (4.0 * cfg.plant.motor_gain_n),
+        });
+        println!("{}", serde_json::to_string_pretty(&v)?);
+    } else {
+        println!("design model (PAPER.md): x = [z - r, z_dot, F_tot - m g, int(z - r)], u = per-motor thrust [N]");
+        println!("A =");
+        for r in rows(a) {
+            println!("  {r:?}");
+        }
+        println!("B' = {:?}", rows(&b.transpose())[0]);
+        println!("Q = diag{:?}, R = {}", cfg.lqr.q_diag, cfg.lqr.r);
+        println!("K0   = {:?}", g.k0);
+        println!("Kmin = {:?}  (Q x {})", g.kmin, cfg.lqr.kmin_q_scale);
+        println!("Kmax = {:?}  (Q x {})", g.kmax, cfg.lqr.kmax_q_scale);
+        println!("dK   = {:?}", g.dk());
+        println!("Riccati residuals: {:?}", g.residuals);
+        println!("closed-loop poles of A - B K0:");
+        for (r, i) in poles {
+            println!("  {r:.9} {i:+.9}i");
+        }
     }
     Ok(())
 }

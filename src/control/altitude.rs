@@ -46,7 +46,25 @@ impl ReferenceModel {
             None => self.w * self.w * (r - self.z) - 2.0 * self.w * self.v,
         };
         self.a = a.clamp(-self.a_down, self.a_up);
-        self.v = (self.v + self.a * dt).clamp(-self.v_down, self.v_up);
+        let mut v = (self.v + self.a * dt).clamp(-self.v_down, self.v_up);
+        if rate.is_none() {
+            // Braking curve: never faster than what the opposite acceleration
+            // limit can stop within the remaining distance (no overshoot).
+            let d = r - self.z;
+            if d > 0.0 && v > 0.0 {
+                let vmax = (2.0 * 0.9 * self.a_down * d).sqrt();
+                if v > vmax {
+                    v = vmax.max(self.v - self.a_down * dt);
+                }
+            } else if d < 0.0 && v < 0.0 {
+                let vmax = (2.0 * 0.9 * self.a_up * -d).sqrt();
+                if -v > vmax {
+                    v = (-vmax).min(self.v + self.a_up * dt);
+                }
+            }
+            self.a = (v - self.v) / dt;
+        }
+        self.v = v;
         self.z += self.v * dt;
     }
 }
@@ -189,6 +207,12 @@ impl AltitudeController {
         }
     }
 
+    /// Replaces the gain set (live retuning of Q and R).
+    pub fn set_gains(&mut self, gains: GainSet) {
+        self.dk = gains.dk();
+        self.gains = gains;
+    }
+
     /// Nominal hover PWM m g / (4 K_motor) of the design mass.
     pub fn pwm_hover(&self) -> f64 {
         self.pwm_hover
@@ -268,7 +292,11 @@ impl AltitudeController {
         ];
         let u: f64 = -(k[0] * x[0] + k[1] * x[1] + k[2] * x[2] + k[3] * x[3]);
         let tilt = inp.tilt.clamp(0.5, 1.0);
-        let eff = if self.opts.observer { self.eff_hat } else { 1.0 };
+        let eff = if self.opts.observer {
+            self.eff_hat
+        } else {
+            1.0
+        };
         let raw = (f_ff / (4.0 * tilt) + u) / (self.k_motor * eff);
         let (lo, hi) = self.pwm_bounds();
         let raw = if raw.is_finite() { raw } else { self.pwm_hover };

@@ -55,7 +55,12 @@ pub fn axis_gains(
     let qm = DMatrix::from_diagonal(&nalgebra::DVector::from_row_slice(&q));
     let rm = DMatrix::from_element(1, 1, r);
     let s = care(&a, &b, &qm, &rm)?;
-    Ok(AxisGains([s.k[(0, 0)], s.k[(0, 1)], s.k[(0, 2)], s.k[(0, 3)]]))
+    Ok(AxisGains([
+        s.k[(0, 0)],
+        s.k[(0, 1)],
+        s.k[(0, 2)],
+        s.k[(0, 3)],
+    ]))
 }
 
 impl AttitudeController {
@@ -97,7 +102,13 @@ impl AttitudeController {
     }
 
     /// Roll and pitch setpoints that hold the horizontal position `hold`.
-    pub fn hold_setpoint(&self, pos: [f64; 3], vel: [f64; 3], hold: [f64; 2], yaw: f64) -> [f64; 2] {
+    pub fn hold_setpoint(
+        &self,
+        pos: [f64; 3],
+        vel: [f64; 3],
+        hold: [f64; 2],
+        yaw: f64,
+    ) -> [f64; 2] {
         let ax = -self.kp_pos * (pos[0] - hold[0]) - self.kd_pos * vel[0];
         let ay = -self.kp_pos * (pos[1] - hold[1]) - self.kd_pos * vel[1];
         // Eq. 17 near hover: x'' = g (cos psi theta + sin psi phi), y'' = g (sin psi theta - cos psi phi)
@@ -111,7 +122,13 @@ impl AttitudeController {
     }
 
     /// Torque commands [N m] for attitude `att`, rates `rate`, setpoint `sp`.
-    pub fn step(&mut self, att: [f64; 3], rate: [f64; 3], sp: [f64; 3], integrate: bool) -> [f64; 3] {
+    pub fn step(
+        &mut self,
+        att: [f64; 3],
+        rate: [f64; 3],
+        sp: [f64; 3],
+        integrate: bool,
+    ) -> [f64; 3] {
         let mut tau = [0.0; 3];
         for i in 0..3 {
             let err = if i == 2 {
@@ -123,7 +140,10 @@ impl AttitudeController {
             if integrate {
                 self.integral[i] = (self.integral[i] + err * self.dt).clamp(-0.5, 0.5);
             }
-            let t = -(k[0] * err + k[1] * rate[i] + k[2] * self.torque_est[i] + k[3] * self.integral[i]);
+            let t = -(k[0] * err
+                + k[1] * rate[i]
+                + k[2] * self.torque_est[i]
+                + k[3] * self.integral[i]);
             tau[i] = if t.is_finite() { t } else { 0.0 };
             self.torque_est[i] += self.dt * self.w_motor * (tau[i] - self.torque_est[i]);
         }

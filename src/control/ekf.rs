@@ -109,7 +109,9 @@ impl<const N: usize> ScalarEkf<N> {
 
     /// Smallest diagonal entry of P.
     pub fn min_diag(&self) -> f64 {
-        (0..N).map(|i| self.p[i * N + i]).fold(f64::INFINITY, f64::min)
+        (0..N)
+            .map(|i| self.p[i * N + i])
+            .fold(f64::INFINITY, f64::min)
     }
 }
 

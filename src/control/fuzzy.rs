@@ -24,7 +24,9 @@ pub const INPUT_SETS: [&str; 5] = ["NL", "NS", "Z", "PS", "PL"];
 
 /// Index of an output set name (Z, S, M, B).
 pub fn output_set_index(s: &str) -> Option<usize> {
-    OUTPUT_SETS.iter().position(|n| n.eq_ignore_ascii_case(s.trim()))
+    OUTPUT_SETS
+        .iter()
+        .position(|n| n.eq_ignore_ascii_case(s.trim()))
 }
 
 /// Triangle membership of Eq. 4/5 with half-widths `lo` (b-), `hi` (b+)
@@ -284,7 +286,12 @@ impl FuzzySystem {
             .filter(|&j| alpha[j] > 0.0)
             .map(|j| {
                 let o = OFF_OUT + 3 * j;
-                (self.theta[o], self.theta[o + 1], self.theta[o + 2], alpha[j])
+                (
+                    self.theta[o],
+                    self.theta[o + 1],
+                    self.theta[o + 2],
+                    alpha[j],
+                )
             })
             .collect();
         if sets.is_empty() {

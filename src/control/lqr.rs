@@ -160,7 +160,11 @@ fn lyapunov(a: &DMatrix<f64>, c: &DMatrix<f64>) -> Option<DMatrix<f64>> {
 /// Closed-loop poles of A - B K as (re, im) pairs, sorted by real part.
 pub fn closed_loop_poles(a: &DMatrix<f64>, b: &DMatrix<f64>, k: &DMatrix<f64>) -> Vec<(f64, f64)> {
     let acl = a - b * k;
-    let mut v: Vec<(f64, f64)> = acl.complex_eigenvalues().iter().map(|c| (c.re, c.im)).collect();
+    let mut v: Vec<(f64, f64)> = acl
+        .complex_eigenvalues()
+        .iter()
+        .map(|c| (c.re, c.im))
+        .collect();
     v.sort_by(|x, y| x.0.total_cmp(&y.0).then(y.1.total_cmp(&x.1)));
     v
 }

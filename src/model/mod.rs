@@ -295,7 +295,11 @@ mod tests {
         for _ in 0..2000 {
             p.step();
         }
-        assert!((p.state.pos[2] - 1.0).abs() < 1e-9, "z = {}", p.state.pos[2]);
+        assert!(
+            (p.state.pos[2] - 1.0).abs() < 1e-9,
+            "z = {}",
+            p.state.pos[2]
+        );
         assert!((p.params.pwm_hover() - 0.0286125).abs() < 1e-12);
     }
 

@@ -171,7 +171,7 @@ pub fn run_episode(
     if record {
         tr.t.reserve(n + 1);
     }
-    let mut push = |v: &Vehicle, tr: &mut Trace| {
+    let push = |v: &Vehicle, tr: &mut Trace| {
         let s = &v.plant.state;
         let a = &v.alt.last;
         tr.t.push(v.time_s());
@@ -299,9 +299,11 @@ pub fn run_scenario(
     for var in variants(cfg) {
         progress(var.name);
         let (v, tr) = run_episode(cfg, scenario, var.opts, initial_theta, true)?;
-        let theta_initial = initial_theta
-            .copied()
-            .unwrap_or_else(|| Vehicle::new(cfg, var.opts).map(|v| v.alt.fuzzy.theta).unwrap_or(v.alt.fuzzy.theta));
+        let theta_initial = initial_theta.copied().unwrap_or_else(|| {
+            Vehicle::new(cfg, var.opts)
+                .map(|v| v.alt.fuzzy.theta)
+                .unwrap_or(v.alt.fuzzy.theta)
+        });
         let mut m = metrics(cfg, scenario, &tr);
         let mut theta_final = v.alt.fuzzy.theta;
         if var.opts.mode == ControllerMode::FuzzyLqr && var.opts.learning {

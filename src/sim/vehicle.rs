@@ -47,10 +47,16 @@ pub enum Reject {
 /// Protocol-free commands.
 #[derive(Debug, Clone, PartialEq)]
 pub enum Command {
-    Arm { force: bool },
-    Disarm { force: bool },
+    Arm {
+        force: bool,
+    },
+    Disarm {
+        force: bool,
+    },
     /// climb to `altitude_m` above home (None: the configured default)
-    Takeoff { altitude_m: Option<f64> },
+    Takeoff {
+        altitude_m: Option<f64>,
+    },
     Land,
     SetMode(FlightMode),
     /// altitude setpoint above home [m]
@@ -58,11 +64,19 @@ pub enum Command {
     /// climb-rate setpoint [m/s], up positive
     SetClimbRate(f64),
     /// motor 0 = all, 1..=4 one motor; effectiveness in [0, 1]
-    SetEffectiveness { motor: u8, effectiveness: f64 },
+    SetEffectiveness {
+        motor: u8,
+        effectiveness: f64,
+    },
     SetController(ControllerMode),
     SetLearning(bool),
     /// restore the initial membership functions
     ResetLearning,
+    /// external setpoint (offboard stream): altitude above home or climb rate
+    Setpoint {
+        altitude_m: Option<f64>,
+        climb_rate: Option<f64>,
+    },
 }
 
 /// A notable event for the ground station (STATUSTEXT).
@@ -106,6 +120,8 @@ pub struct Snapshot {
     pub ekf_updates: u64,
     pub ekf_resets: u32,
     pub flyable: bool,
+    /// horizontal hold point (world x, y) [m]
+    pub hold_xy: [f64; 2],
 }
 
 /// Vehicle = plant + controllers + flight state machine.
@@ -129,6 +145,9 @@ pub struct Vehicle {
     disarm_delay_ticks: u64,
     idle_pwm: f64,
     initial_theta: [f64; N_PARAMS],
+    last_setpoint_tick: Option<u64>,
+    /// motors spun up to leave the ground (takeoff or offboard climb)
+    launching: bool,
     pub events: Vec<Event>,
 }
 
@@ -187,6 +206,8 @@ impl Vehicle {
             land_speed: cfg.service.land_speed_m_s,
             disarm_delay_ticks: (cfg.service.disarm_delay_s / dt).round() as u64,
             initial_theta,
+            last_setpoint_tick: None,
+            launching: false,
             events: Vec::new(),
         })
     }
@@ -312,6 +333,7 @@ impl Vehicle {
                 if !self.airborne {
                     self.alt.reset(self.plant.state.pos[2]);
                     self.att.reset();
+                    self.launching = true;
                 }
                 self.mode = FlightMode::Takeoff;
                 self.setpoint_z = a;
@@ -331,8 +353,15 @@ impl Vehicle {
             }
             Command::SetMode(m) => {
                 match m {
-                    FlightMode::Takeoff => return self.apply(Command::Takeoff { altitude_m: None }),
+                    FlightMode::Takeoff => {
+                        return self.apply(Command::Takeoff { altitude_m: None })
+                    }
                     FlightMode::Land => return self.apply(Command::Land),
+                    FlightMode::Offboard if !self.setpoint_fresh() => {
+                        return Err(Reject::Denied(
+                            "offboard refused: no setpoint received in the last second".into(),
+                        ))
+                    }
                     FlightMode::Hold | FlightMode::Altctl | FlightMode::Offboard => {
                         if self.mode == FlightMode::Land || self.climb_rate.is_some() {
                             self.setpoint_z = self.plant.state.pos[2].max(0.0);
@@ -349,7 +378,9 @@ impl Vehicle {
                     return Err(Reject::Denied("not armed".into()));
                 }
                 if !self.airborne {
-                    return Err(Reject::Denied("altitude change refused: take off first".into()));
+                    return Err(Reject::Denied(
+                        "altitude change refused: take off first".into(),
+                    ));
                 }
                 if self.mode == FlightMode::Land || self.mode == FlightMode::Takeoff {
                     self.mode = FlightMode::Hold;
@@ -360,7 +391,9 @@ impl Vehicle {
             }
             Command::SetClimbRate(v) => {
                 if !v.is_finite() || v.abs() > 20.0 {
-                    return Err(Reject::Denied(format!("climb rate {v} outside [-20, 20] m/s")));
+                    return Err(Reject::Denied(format!(
+                        "climb rate {v} outside [-20, 20] m/s"
+                    )));
                 }
                 if !self.armed || !self.airborne {
                     return Err(Reject::Denied("climb rate refused: not flying".into()));
@@ -368,7 +401,10 @@ impl Vehicle {
                 self.climb_rate = Some(v);
                 Ok(())
             }
-            Command::SetEffectiveness { motor, effectiveness } => {
+            Command::SetEffectiveness {
+                motor,
+                effectiveness,
+            } => {
                 if !effectiveness.is_finite() || !(0.0..=1.0).contains(&effectiveness) {
                     return Err(Reject::Denied(format!(
                         "effectiveness {effectiveness} outside [0, 1]"
@@ -411,6 +447,53 @@ impl Vehicle {
                 self.alt.opts.learning = on;
                 Ok(())
             }
+            Command::Setpoint {
+                altitude_m,
+                climb_rate,
+            } => {
+                if let Some(a) = altitude_m {
+                    self.check_alt(a)?;
+                }
+                if let Some(v) = climb_rate {
+                    if !v.is_finite() || v.abs() > 20.0 {
+                        return Err(Reject::Denied(format!(
+                            "climb rate {v} outside [-20, 20] m/s"
+                        )));
+                    }
+                }
+                self.last_setpoint_tick = Some(self.tick);
+                let applies = self.armed
+                    && self.airborne
+                    && matches!(
+                        self.mode,
+                        FlightMode::Offboard | FlightMode::Hold | FlightMode::Altctl
+                    );
+                let launch = self.armed
+                    && !self.airborne
+                    && self.mode == FlightMode::Offboard
+                    && (altitude_m.is_some_and(|a| a >= 0.5)
+                        || climb_rate.is_some_and(|v| v > 0.1));
+                if launch && !self.launching {
+                    if !self.flyable() {
+                        return Err(Reject::Denied(
+                            "offboard climb refused: motor fault makes the vehicle unflyable"
+                                .into(),
+                        ));
+                    }
+                    self.alt.reset(self.plant.state.pos[2]);
+                    self.att.reset();
+                    self.launching = true;
+                }
+                if applies || launch {
+                    if let Some(v) = climb_rate {
+                        self.climb_rate = Some(v);
+                    } else if let Some(a) = altitude_m {
+                        self.climb_rate = None;
+                        self.setpoint_z = a;
+                    }
+                }
+                Ok(())
+            }
             Command::ResetLearning => {
                 self.alt.fuzzy.theta = self.initial_theta;
                 self.alt.tuner.ekf.x = self.initial_theta;
@@ -421,8 +504,41 @@ impl Vehicle {
         }
     }
 
+    fn setpoint_fresh(&self) -> bool {
+        let window = (1.0 / self.plant.params.dt) as u64;
+        self.last_setpoint_tick
+            .is_some_and(|t| self.tick.saturating_sub(t) <= window)
+    }
+
+    /// Sets the takeoff altitude used when a takeoff names none [m].
+    pub fn set_takeoff_alt(&mut self, a: f64) {
+        self.takeoff_alt = a;
+    }
+    pub fn takeoff_alt(&self) -> f64 {
+        self.takeoff_alt
+    }
+    pub fn set_land_speed(&mut self, v: f64) {
+        self.land_speed = v;
+        if self.mode == FlightMode::Land {
+            self.climb_rate = Some(-v);
+        }
+    }
+    pub fn land_speed(&self) -> f64 {
+        self.land_speed
+    }
+    pub fn set_disarm_delay(&mut self, s: f64) {
+        self.disarm_delay_ticks = (s / self.plant.params.dt).round() as u64;
+    }
+    pub fn disarm_delay(&self) -> f64 {
+        self.disarm_delay_ticks as f64 * self.plant.params.dt
+    }
+    pub fn max_alt(&self) -> f64 {
+        self.max_alt
+    }
+
     fn disarm(&mut self, why: &str) {
         self.armed = false;
+        self.launching = false;
         self.mode = FlightMode::Hold;
         self.climb_rate = None;
         self.touchdown_tick = None;
@@ -448,7 +564,7 @@ impl Vehicle {
         let s = self.plant.state;
         let pwm = if !self.armed {
             [0.0; 4]
-        } else if !self.airborne && self.mode != FlightMode::Takeoff {
+        } else if !self.airborne && !self.launching {
             // armed on the ground: idle
             self.alt.reset(s.pos[2]);
             self.att.reset();
@@ -500,9 +616,12 @@ impl Vehicle {
         if self.plant.ground {
             if self.airborne {
                 let touching = self.plant.on_ground
-                    || (z < 0.03 && self.plant.state.vel[2].abs() < 0.2 && self.mode == FlightMode::Land);
+                    || (z < 0.03
+                        && self.plant.state.vel[2].abs() < 0.2
+                        && self.mode == FlightMode::Land);
                 if touching && (self.mode == FlightMode::Land || self.plant.on_ground) {
                     self.airborne = false;
+                    self.launching = false;
                     self.touchdown_tick = Some(self.tick);
                     self.event(Severity::Info, "Landed");
                     self.mode = FlightMode::Hold;
@@ -511,11 +630,12 @@ impl Vehicle {
                 }
             } else if z > 0.05 {
                 self.airborne = true;
+                self.launching = false;
                 self.touchdown_tick = None;
             }
             if !self.airborne {
                 if let Some(t0) = self.touchdown_tick {
-                    if self.mode != FlightMode::Takeoff
+                    if !self.launching
                         && self.tick.saturating_sub(t0) >= self.disarm_delay_ticks.max(1)
                     {
                         self.disarm("Disarmed after landing");
@@ -523,7 +643,19 @@ impl Vehicle {
                 }
             }
         }
-        if self.mode == FlightMode::Takeoff && self.airborne && (z - self.setpoint_z).abs() < 0.1 * self.setpoint_z.max(1.0) {
+        if self.mode == FlightMode::Offboard && self.airborne && !self.setpoint_fresh() {
+            self.mode = FlightMode::Hold;
+            self.climb_rate = None;
+            self.setpoint_z = z.max(0.0);
+            self.event(
+                Severity::Warning,
+                "Offboard setpoints lost: holding altitude",
+            );
+        }
+        if self.mode == FlightMode::Takeoff
+            && self.airborne
+            && (z - self.setpoint_z).abs() < 0.1 * self.setpoint_z.max(1.0)
+        {
             self.mode = FlightMode::Hold;
             self.event(Severity::Info, "Takeoff complete");
         }
@@ -554,6 +686,7 @@ impl Vehicle {
             ekf_updates: self.alt.tuner.updates,
             ekf_resets: self.alt.tuner.resets,
             flyable: self.flyable(),
+            hold_xy: self.hold_xy,
         }
     }
 }

@@ -1,0 +1,972 @@
+//! Pure translation between MAVLink and the vehicle: frames in and out,
+#![allow(deprecated)] // SET_MODE and PING are deprecated but clients still send them
+//! commands -> actions, snapshots -> telemetry. No sockets here.
+
+use crate::sim::vehicle::{Command, FlightMode, LandedState, Severity, Snapshot};
+use mavlink::dialects::common::*;
+use mavlink::{MavHeader, MessageData};
+
+/// Parsed COMMAND_LONG or COMMAND_INT, with the raw command id (so ids
+/// unknown to the dialect can still be answered UNSUPPORTED).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct CommandIn {
+    pub command: u16,
+    pub params: [f32; 7],
+    /// COMMAND_INT: x, y as degE7 and frame; COMMAND_LONG: None
+    pub int: Option<(i32, i32, u8)>,
+    pub target_system: u8,
+    pub target_component: u8,
+}
+
+fn f32_at(p: &[u8], o: usize) -> f32 {
+    f32::from_le_bytes([p[o], p[o + 1], p[o + 2], p[o + 3]])
+}
+fn i32_at(p: &[u8], o: usize) -> i32 {
+    i32::from_le_bytes([p[o], p[o + 1], p[o + 2], p[o + 3]])
+}
+
+/// Decodes a COMMAND_LONG (76) or COMMAND_INT (75) payload (zero-extended
+/// where MAVLink 2 truncated it).
+pub fn decode_command(msgid: u32, payload: &[u8]) -> Option<CommandIn> {
+    let mut p = [0u8; 40];
+    let n = payload.len().min(40);
+    p[..n].copy_from_slice(&payload[..n]);
+    match msgid {
+        76 => Some(CommandIn {
+            params: [
+                f32_at(&p, 0),
+                f32_at(&p, 4),
+                f32_at(&p, 8),
+                f32_at(&p, 12),
+                f32_at(&p, 16),
+                f32_at(&p, 20),
+                f32_at(&p, 24),
+            ],
+            command: u16::from_le_bytes([p[28], p[29]]),
+            target_system: p[30],
+            target_component: p[31],
+            int: None,
+        }),
+        75 => Some(CommandIn {
+            params: [
+                f32_at(&p, 0),
+                f32_at(&p, 4),
+                f32_at(&p, 8),
+                f32_at(&p, 12),
+                f32::NAN,
+                f32::NAN,
+                f32_at(&p, 24),
+            ],
+            int: Some((i32_at(&p, 16), i32_at(&p, 20), p[32])),
+            command: u16::from_le_bytes([p[28], p[29]]),
+            target_system: p[30],
+            target_component: p[31],
+        }),
+        _ => None,
+    }
+}
+
+/// MAV_RESULT values.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[repr(u8)]
+pub enum AckResult {
+    Accepted = 0,
+    TemporarilyRejected = 1,
+    Denied = 2,
+    Unsupported = 3,
+    Failed = 4,
+}
+
+/// Serialises a COMMAND_ACK frame by hand so any command id can be echoed.
+pub fn command_ack_frame(
+    seq: u8,
+    sysid: u8,
+    compid: u8,
+    command: u16,
+    result: AckResult,
+    target_system: u8,
+    target_component: u8,
+) -> Vec<u8> {
+    let mut payload = Vec::with_capacity(10);
+    payload.extend_from_slice(&command.to_le_bytes());
+    payload.push(result as u8);
+    payload.push(0); // progress
+    payload.extend_from_slice(&0i32.to_le_bytes()); // result_param2
+    payload.push(target_system);
+    payload.push(target_component);
+    raw_v2_frame(
+        seq,
+        sysid,
+        compid,
+        COMMAND_ACK_DATA::ID,
+        &payload,
+        COMMAND_ACK_DATA::EXTRA_CRC,
+    )
+}
+
+/// Builds a MAVLink 2 frame from a payload (trailing zeros truncated).
+pub fn raw_v2_frame(
+    seq: u8,
+    sysid: u8,
+    compid: u8,
+    msgid: u32,
+    payload: &[u8],
+    extra: u8,
+) -> Vec<u8> {
+    let mut len = payload.len();
+    while len > 1 && payload[len - 1] == 0 {
+        len -= 1;
+    }
+    let mut f = Vec::with_capacity(12 + len);
+    f.push(0xFD);
+    f.push(len as u8);
+    f.push(0);
+    f.push(0);
+    f.push(seq);
+    f.push(sysid);
+    f.push(compid);
+    f.extend_from_slice(&msgid.to_le_bytes()[..3]);
+    f.extend_from_slice(&payload[..len]);
+    let crc = mavlink::calculate_crc(&f[1..], extra);
+    f.extend_from_slice(&crc.to_le_bytes());
+    f
+}
+
+/// Serialises a typed message as MAVLink 2.
+pub fn encode(seq: u8, sysid: u8, compid: u8, msg: &MavMessage) -> Vec<u8> {
+    let mut out = Vec::with_capacity(64);
+    let header = MavHeader {
+        system_id: sysid as u32,
+        component_id: compid,
+        sequence: seq,
+    };
+    // writing into a Vec cannot fail
+    let _ = mavlink::write_v2_msg(&mut out, header, msg);
+    out
+}
+
+/// PX4 custom mode of a flight mode: main mode in bits 16-23, sub mode 24-31.
+pub fn custom_mode(m: FlightMode) -> u32 {
+    let (main, sub) = match m {
+        FlightMode::Hold => (4u32, 3u32),
+        FlightMode::Takeoff => (4, 2),
+        FlightMode::Land => (4, 6),
+        FlightMode::Offboard => (6, 0),
+        FlightMode::Altctl => (2, 0),
+    };
+    (main << 16) | (sub << 24)
+}
+
+/// Flight mode for a PX4 (main, sub) pair; None if not supported.
+pub fn mode_from_px4(main: u32, sub: u32) -> Option<FlightMode> {
+    match (main, sub) {
+        (2, _) => Some(FlightMode::Altctl),
+        (3, _) => Some(FlightMode::Hold), // POSCTL: position + altitude hold
+        (4, 3) => Some(FlightMode::Hold),
+        (4, 2) => Some(FlightMode::Takeoff),
+        (4, 6) | (4, 5) => Some(FlightMode::Land), // RTL: home is straight below
+        (6, _) => Some(FlightMode::Offboard),
+        _ => None,
+    }
+}
+
+/// Geodetic conversion around home.
+#[derive(Debug, Clone, Copy)]
+pub struct Home {
+    pub lat_deg: f64,
+    pub lon_deg: f64,
+    pub alt_m: f64,
+}
+
+const EARTH_R: f64 = 6_371_000.0;
+
+impl Home {
+    /// World (x north, y west, z up) -> (lat, lon, alt AMSL).
+    pub fn to_global(&self, pos: [f64; 3]) -> (f64, f64, f64) {
+        let north = pos[0];
+        let east = -pos[1];
+        let lat = self.lat_deg + (north / EARTH_R).to_degrees();
+        let lon = self.lon_deg + (east / (EARTH_R * self.lat_deg.to_radians().cos())).to_degrees();
+        (lat, lon, self.alt_m + pos[2])
+    }
+    /// (lat, lon) -> (north, east) from home [m].
+    pub fn to_local(&self, lat: f64, lon: f64) -> (f64, f64) {
+        let n = (lat - self.lat_deg).to_radians() * EARTH_R;
+        let e = (lon - self.lon_deg).to_radians() * EARTH_R * self.lat_deg.to_radians().cos();
+        (n, e)
+    }
+}
+
+/// What to do with a command.
+#[derive(Debug, Clone, PartialEq)]
+pub enum Action {
+    /// answer at once
+    Ack(AckResult, Option<String>),
+    /// apply to the vehicle; ACK from the result
+    Vehicle(Command),
+    /// motor fault (motor 0 = all; lost fraction None = parameter default)
+    Fault { motor: u8, lost: Option<f64> },
+    /// send a message once (REQUEST_MESSAGE)
+    Request(u32),
+    /// set a stream interval: None = default, Some(None) = disable
+    Interval(u32, Option<Option<f64>>),
+}
+
+const HORIZONTAL_TOL_M: f64 = 1.0;
+
+/// Checks a horizontal target (lat, lon in degrees) against the hold point.
+fn horizontal_ok(home: &Home, snap: &Snapshot, lat: f64, lon: f64) -> Result<(), String> {
+    let (n, e) = home.to_local(lat, lon);
+    let (hn, he) = (snap.hold_xy[0], -snap.hold_xy[1]);
+    let d = ((n - hn).powi(2) + (e - he).powi(2)).sqrt();
+    if d > HORIZONTAL_TOL_M {
+        Err(format!(
+            "horizontal target {d:.0} m away refused: vehicle flies vertically only"
+        ))
+    } else {
+        Ok(())
+    }
+}
+
+/// Reads the (lat, lon) of a command if one is set (NaN, 0 and INT32_MAX mean "here").
+fn target_latlon(c: &CommandIn) -> Option<(f64, f64)> {
+    match c.int {
+        Some((x, y, _)) => {
+            if (x == 0 && y == 0) || x == i32::MAX || y == i32::MAX {
+                None
+            } else {
+                Some((x as f64 * 1e-7, y as f64 * 1e-7))
+            }
+        }
+        None => {
+            let (a, b) = (c.params[4], c.params[5]);
+            if !a.is_finite() || !b.is_finite() || (a == 0.0 && b == 0.0) {
+                None
+            } else {
+                Some((a as f64, b as f64))
+            }
+        }
+    }
+}
+
+/// Altitude above home from a command's altitude field and frame.
+fn rel_alt(home: &Home, alt: f64, frame: u8) -> Result<f64, String> {
+    match frame {
+        3 | 6 | 10 | 11 => Ok(alt), // relative (terrain treated as home: flat ground)
+        0 | 5 => Ok(alt - home.alt_m), // AMSL
+        f => Err(format!("frame {f} not supported for altitude")),
+    }
+}
+
+/// Maps a command to an action (pure).
+pub fn command_action(c: &CommandIn, snap: &Snapshot, home: &Home) -> Action {
+    use AckResult::*;
+    let p = c.params;
+    let frame = c.int.map(|(_, _, f)| f).unwrap_or(3);
+    let deny = |s: String| Action::Ack(Denied, Some(s));
+    let check_xy = || -> Result<(), String> {
+        if let Some((lat, lon)) = target_latlon(c) {
+            if !lat.is_finite() || !lon.is_finite() || lat.abs() > 90.0 || lon.abs() > 180.0 {
+                return Err(format!("invalid latitude/longitude {lat}, {lon}"));
+            }
+            horizontal_ok(home, snap, lat, lon)?;
+        }
+        Ok(())
+    };
+    match c.command {
+        // COMPONENT_ARM_DISARM
+        400 => {
+            let force = p[1] == 21196.0;
+            if p[0] == 1.0 {
+                Action::Vehicle(Command::Arm { force })
+            } else if p[0] == 0.0 {
+                Action::Vehicle(Command::Disarm { force })
+            } else {
+                deny(format!("arm: param1 {} is neither 0 nor 1", p[0]))
+            }
+        }
+        // NAV_TAKEOFF
+        22 => {
+            if let Err(e) = check_xy() {
+                return deny(e);
+            }
+            let alt = p[6];
+            if alt.is_nan() {
+                Action::Vehicle(Command::Takeoff { altitude_m: None })
+            } else if !alt.is_finite() {
+                deny("takeoff altitude is not finite".into())
+            } else {
+                match rel_alt(home, alt as f64, frame) {
+                    Ok(a) => Action::Vehicle(Command::Takeoff {
+                        altitude_m: Some(a),
+                    }),
+                    Err(e) => deny(e),
+                }
+            }
+        }
+        // NAV_LAND, NAV_RETURN_TO_LAUNCH (home is straight below)
+        21 | 20 => {
+            if c.command == 21 {
+                if let Err(e) = check_xy() {
+                    return deny(e);
+                }
+            }
+            Action::Vehicle(Command::Land)
+        }
+        // NAV_LOITER_UNLIM
+        17 => {
+            if let Err(e) = check_xy() {
+                return deny(e);
+            }
+            Action::Vehicle(Command::SetMode(FlightMode::Hold))
+        }
+        // DO_SET_MODE
+        176 => {
+            let (base, main, sub) = (p[0], p[1], p[2]);
+            if !base.is_finite() || !main.is_finite() {
+                return deny("mode parameters are not finite".into());
+            }
+            if (base as u32) & 1 == 0 {
+                return deny("only custom modes (base mode bit 1) are supported".into());
+            }
+            let sub = if sub.is_finite() { sub as u32 } else { 0 };
+            match mode_from_px4(main as u32, sub) {
+                Some(m) => Action::Vehicle(Command::SetMode(m)),
+                None => deny(format!("mode {}/{} not supported", main as u32, sub)),
+            }
+        }
+        // MISSION_START
+        300 => deny("no mission: this vehicle flies vertically only".into()),
+        // DO_CHANGE_ALTITUDE
+        186 => {
+            let alt = p[0];
+            if !alt.is_finite() {
+                return deny("altitude is not finite".into());
+            }
+            let fr = if p[1].is_finite() { p[1] as u8 } else { 3 };
+            match rel_alt(home, alt as f64, fr) {
+                Ok(a) => Action::Vehicle(Command::SetAltitude(a)),
+                Err(e) => deny(e),
+            }
+        }
+        // DO_REPOSITION
+        192 => {
+            if let Err(e) = check_xy() {
+                return deny(e);
+            }
+            let alt = p[6];
+            if alt.is_nan() {
+                Action::Vehicle(Command::SetMode(FlightMode::Hold))
+            } else if !alt.is_finite() {
+                deny("altitude is not finite".into())
+            } else {
+                match rel_alt(home, alt as f64, if c.int.is_some() { frame } else { 0 }) {
+                    Ok(a) => Action::Vehicle(Command::SetAltitude(a)),
+                    Err(e) => deny(e),
+                }
+            }
+        }
+        // INJECT_FAILURE
+        420 => {
+            let (unit, kind, inst, frac) = (p[0], p[1], p[2], p[3]);
+            if !unit.is_finite() || !kind.is_finite() || !inst.is_finite() {
+                return deny("failure parameters are not finite".into());
+            }
+            if unit != 101.0 {
+                return Action::Ack(
+                    Unsupported,
+                    Some(format!(
+                        "failure unit {unit} not simulated (motors only: 101)"
+                    )),
+                );
+            }
+            if inst.fract() != 0.0 || !(0.0..=4.0).contains(&inst) {
+                return deny(format!("motor instance {inst} outside 0 (all) .. 4"));
+            }
+            let motor = inst as u8;
+            match kind as i32 {
+                0 if kind == 0.0 => Action::Fault {
+                    motor,
+                    lost: Some(0.0),
+                },
+                1 if kind == 1.0 => Action::Fault {
+                    motor,
+                    lost: Some(1.0),
+                },
+                5 if kind == 5.0 => {
+                    if frac.is_nan() || frac == 0.0 {
+                        Action::Fault { motor, lost: None }
+                    } else if frac > 0.0 && frac < 1.0 {
+                        Action::Fault {
+                            motor,
+                            lost: Some(frac as f64),
+                        }
+                    } else {
+                        deny(format!("lost fraction {frac} outside (0, 1)"))
+                    }
+                }
+                _ => Action::Ack(
+                    Unsupported,
+                    Some(format!(
+                        "failure type {kind} not simulated (OK 0, OFF 1, SLOW 5)"
+                    )),
+                ),
+            }
+        }
+        // SET_MESSAGE_INTERVAL
+        511 => {
+            let (id, us) = (p[0], p[1]);
+            if !id.is_finite() || id < 0.0 || id.fract() != 0.0 || !us.is_finite() || us < -1.0 {
+                return deny("bad message id or interval".into());
+            }
+            let iv = if us == -1.0 {
+                Some(None)
+            } else if us == 0.0 {
+                None
+            } else {
+                Some(Some(us as f64 * 1e-6))
+            };
+            Action::Interval(id as u32, iv)
+        }
+        // REQUEST_MESSAGE
+        512 => {
+            let id = p[0];
+            if !id.is_finite() || id < 0.0 || id.fract() != 0.0 {
+                return deny("bad message id".into());
+            }
+            Action::Request(id as u32)
+        }
+        // REQUEST_AUTOPILOT_CAPABILITIES
+        520 => Action::Request(AUTOPILOT_VERSION_DATA::ID),
+        // GET_HOME_POSITION
+        410 => Action::Request(HOME_POSITION_DATA::ID),
+        // REQUEST_PROTOCOL_VERSION
+        519 => Action::Request(PROTOCOL_VERSION_DATA::ID),
+        // DO_FLIGHTTERMINATION
+        185 => {
+            if p[0] > 0.5 {
+                Action::Vehicle(Command::Disarm { force: true })
+            } else {
+                Action::Ack(Accepted, None)
+            }
+        }
+        _ => Action::Ack(Unsupported, None),
+    }
+}
+
+/// Outcome of a SET_POSITION_TARGET_* message.
+pub fn setpoint_local(
+    m: &SET_POSITION_TARGET_LOCAL_NED_DATA,
+    snap: &Snapshot,
+) -> Result<Command, String> {
+    let mask = m.type_mask.bits();
+    let used = |bit: u16| mask & bit == 0;
+    let frame = m.coordinate_frame as u8;
+    if frame != MavFrame::MAV_FRAME_LOCAL_NED as u8 {
+        return Err(format!(
+            "setpoint frame {frame} not supported (LOCAL_NED only)"
+        ));
+    }
+    if used(1) || used(2) {
+        let (x, y) = (m.x as f64, m.y as f64);
+        if !x.is_finite() || !y.is_finite() {
+            return Err("setpoint x/y not finite".into());
+        }
+        let (hn, he) = (snap.hold_xy[0], -snap.hold_xy[1]);
+        if ((x - hn).powi(2) + (y - he).powi(2)).sqrt() > HORIZONTAL_TOL_M {
+            return Err("horizontal setpoint refused: vehicle flies vertically only".into());
+        }
+    }
+    if (used(8) && m.vx != 0.0) || (used(16) && m.vy != 0.0) {
+        return Err("horizontal velocity setpoint refused: vehicle flies vertically only".into());
+    }
+    if used(4) {
+        let z = m.z as f64;
+        if !z.is_finite() {
+            return Err("setpoint z not finite".into());
+        }
+        return Ok(Command::Setpoint {
+            altitude_m: Some(-z),
+            climb_rate: None,
+        });
+    }
+    if used(32) {
+        let vz = m.vz as f64;
+        if !vz.is_finite() {
+            return Err("setpoint vz not finite".into());
+        }
+        return Ok(Command::Setpoint {
+            altitude_m: None,
+            climb_rate: Some(-vz),
+        });
+    }
+    Err("setpoint has neither z nor vz".into())
+}
+
+/// SET_POSITION_TARGET_GLOBAL_INT as an altitude setpoint.
+pub fn setpoint_global(
+    m: &SET_POSITION_TARGET_GLOBAL_INT_DATA,
+    snap: &Snapshot,
+    home: &Home,
+) -> Result<Command, String> {
+    let mask = m.type_mask.bits();
+    let used = |bit: u16| mask & bit == 0;
+    if used(1) || used(2) {
+        let (lat, lon) = (m.lat_int as f64 * 1e-7, m.lon_int as f64 * 1e-7);
+        horizontal_ok(home, snap, lat, lon)?;
+    }
+    if (used(8) && m.vx != 0.0) || (used(16) && m.vy != 0.0) {
+        return Err("horizontal velocity setpoint refused: vehicle flies vertically only".into());
+    }
+    if used(4) {
+        let alt = m.alt as f64;
+        if !alt.is_finite() {
+            return Err("setpoint altitude not finite".into());
+        }
+        let a = rel_alt(home, alt, m.coordinate_frame as u8)?;
+        return Ok(Command::Setpoint {
+            altitude_m: Some(a),
+            climb_rate: None,
+        });
+    }
+    if used(32) {
+        let vz = m.vz as f64;
+        if !vz.is_finite() {
+            return Err("setpoint vz not finite".into());
+        }
+        return Ok(Command::Setpoint {
+            altitude_m: None,
+            climb_rate: Some(-vz),
+        });
+    }
+    Err("setpoint has neither altitude nor vz".into())
+}
+
+/// Streamed messages and their default rates [Hz] (0 = only on request).
+pub const STREAMS: &[(u32, f64)] = &[
+    (HEARTBEAT_DATA::ID, 1.0),
+    (SYS_STATUS_DATA::ID, 1.0),
+    (EXTENDED_SYS_STATE_DATA::ID, 1.0),
+    (ATTITUDE_DATA::ID, 20.0),
+    (GLOBAL_POSITION_INT_DATA::ID, 10.0),
+    (LOCAL_POSITION_NED_DATA::ID, 10.0),
+    (ALTITUDE_DATA::ID, 10.0),
+    (VFR_HUD_DATA::ID, 4.0),
+    (GPS_RAW_INT_DATA::ID, 2.0),
+    (BATTERY_STATUS_DATA::ID, 0.5),
+    (SERVO_OUTPUT_RAW_DATA::ID, 10.0),
+    (HOME_POSITION_DATA::ID, 0.5),
+    (NAMED_VALUE_FLOAT_DATA::ID, 10.0),
+    (DEBUG_FLOAT_ARRAY_DATA::ID, 0.0),
+    (AUTOPILOT_VERSION_DATA::ID, 0.0),
+    (PROTOCOL_VERSION_DATA::ID, 0.0),
+];
+
+fn ms(s: &Snapshot) -> u32 {
+    (s.time_s * 1000.0) as u32
+}
+fn us(s: &Snapshot) -> u64 {
+    (s.time_s * 1e6) as u64
+}
+
+/// Plant attitude (FLU body, z-up world) -> MAVLink FRD roll, pitch, yaw.
+pub fn frd_attitude(s: &Snapshot) -> ([f32; 3], [f32; 3]) {
+    let yaw = crate::model::wrap_pi(-s.att[2]);
+    (
+        [s.att[0] as f32, -s.att[1] as f32, yaw as f32],
+        [s.rate[0] as f32, -s.rate[1] as f32, -s.rate[2] as f32],
+    )
+}
+
+fn heading_cdeg(s: &Snapshot) -> u16 {
+    let y = frd_attitude(s).0[2] as f64;
+    (y.to_degrees().rem_euclid(360.0) * 100.0) as u16 % 36000
+}
+
+/// Sensor bits reported present/enabled/healthy in SYS_STATUS.
+fn sensors() -> MavSysStatusSensor {
+    MavSysStatusSensor::from_bits_truncate(
+        1 | 2 | 4 | 8 | 32 | 1024 | 2048 | 4096 | 8192 | 16384 | 32768 | 2_097_152,
+    )
+}
+
+/// PX4 version of this software in AUTOPILOT_VERSION (major.minor.patch, release).
+fn sw_version() -> u32 {
+    let v: Vec<u32> = env!("CARGO_PKG_VERSION")
+        .split('.')
+        .map(|x| x.parse().unwrap_or(0))
+        .collect();
+    (v.first().copied().unwrap_or(0) << 24)
+        | (v.get(1).copied().unwrap_or(0) << 16)
+        | (v.get(2).copied().unwrap_or(0) << 8)
+        | 255
+}
+
+fn name10(s: &str) -> mavlink::types::CharArray<10> {
+    s.into()
+}
+
+/// Builds one telemetry message (or several for NAMED_VALUE_FLOAT).
+pub fn telemetry(id: u32, s: &Snapshot, home: &Home, sysid: u8) -> Vec<MavMessage> {
+    let (att, rates) = frd_attitude(s);
+    let (lat, lon, amsl) = home.to_global(s.pos);
+    let vn = s.vel[0];
+    let ve = -s.vel[1];
+    let vd = -s.vel[2];
+    let one = |m: MavMessage| vec![m];
+    match id {
+        HEARTBEAT_DATA::ID => {
+            let mut base = MavModeFlag::MAV_MODE_FLAG_CUSTOM_MODE_ENABLED
+                | MavModeFlag::MAV_MODE_FLAG_STABILIZE_ENABLED;
+            if matches!(
+                s.mode,
+                FlightMode::Hold | FlightMode::Takeoff | FlightMode::Land
+            ) {
+                base |= MavModeFlag::MAV_MODE_FLAG_AUTO_ENABLED
+                    | MavModeFlag::MAV_MODE_FLAG_GUIDED_ENABLED;
+            }
+            if s.mode == FlightMode::Offboard {
+                base |= MavModeFlag::MAV_MODE_FLAG_GUIDED_ENABLED;
+            }
+            if s.armed {
+                base |= MavModeFlag::MAV_MODE_FLAG_SAFETY_ARMED;
+            }
+            let faulted = s.effectiveness.iter().any(|e| *e < 1.0);
+            let status = if !s.armed {
+                MavState::MAV_STATE_STANDBY
+            } else if faulted && s.landed != LandedState::OnGround {
+                MavState::MAV_STATE_CRITICAL
+            } else {
+                MavState::MAV_STATE_ACTIVE
+            };
+            one(MavMessage::HEARTBEAT(HEARTBEAT_DATA {
+                custom_mode: custom_mode(s.mode),
+                mavtype: MavType::MAV_TYPE_QUADROTOR,
+                autopilot: MavAutopilot::MAV_AUTOPILOT_GENERIC,
+                base_mode: base,
+                system_status: status,
+                mavlink_version: 3,
+            }))
+        }
+        SYS_STATUS_DATA::ID => {
+            let mut health = sensors();
+            // bit 28: pre-arm checks pass
+            let mut present = sensors();
+            present |= MavSysStatusSensor::from_bits_truncate(0x1000_0000);
+            if s.flyable {
+                health |= MavSysStatusSensor::from_bits_truncate(0x1000_0000);
+            } else {
+                health.remove(MavSysStatusSensor::from_bits_truncate(32768));
+            }
+            one(MavMessage::SYS_STATUS(SYS_STATUS_DATA {
+                onboard_control_sensors_present: present,
+                onboard_control_sensors_enabled: present,
+                onboard_control_sensors_health: health,
+                load: 100,
+                voltage_battery: 16_200,
+                current_battery: -1,
+                battery_remaining: 100,
+                ..Default::default()
+            }))
+        }
+        EXTENDED_SYS_STATE_DATA::ID => {
+            one(MavMessage::EXTENDED_SYS_STATE(EXTENDED_SYS_STATE_DATA {
+                vtol_state: MavVtolState::MAV_VTOL_STATE_UNDEFINED,
+                landed_state: match s.landed {
+                    LandedState::OnGround => MavLandedState::MAV_LANDED_STATE_ON_GROUND,
+                    LandedState::InAir => MavLandedState::MAV_LANDED_STATE_IN_AIR,
+                    LandedState::Takeoff => MavLandedState::MAV_LANDED_STATE_TAKEOFF,
+                    LandedState::Landing => MavLandedState::MAV_LANDED_STATE_LANDING,
+                },
+            }))
+        }
+        ATTITUDE_DATA::ID => one(MavMessage::ATTITUDE(ATTITUDE_DATA {
+            time_boot_ms: ms(s),
+            roll: att[0],
+            pitch: att[1],
+            yaw: att[2],
+            rollspeed: rates[0],
+            pitchspeed: rates[1],
+            yawspeed: rates[2],
+        })),
+        GLOBAL_POSITION_INT_DATA::ID => {
+            one(MavMessage::GLOBAL_POSITION_INT(GLOBAL_POSITION_INT_DATA {
+                time_boot_ms: ms(s),
+                lat: (lat * 1e7).round() as i32,
+                lon: (lon * 1e7).round() as i32,
+                alt: (amsl * 1000.0).round() as i32,
+                relative_alt: (s.pos[2] * 1000.0).round() as i32,
+                vx: (vn * 100.0).round() as i16,
+                vy: (ve * 100.0).round() as i16,
+                vz: (vd * 100.0).round() as i16,
+                hdg: heading_cdeg(s),
+            }))
+        }
+        LOCAL_POSITION_NED_DATA::ID => {
+            one(MavMessage::LOCAL_POSITION_NED(LOCAL_POSITION_NED_DATA {
+                time_boot_ms: ms(s),
+                x: s.pos[0] as f32,
+                y: -s.pos[1] as f32,
+                z: -s.pos[2] as f32,
+                vx: vn as f32,
+                vy: ve as f32,
+                vz: vd as f32,
+            }))
+        }
+        ALTITUDE_DATA::ID => one(MavMessage::ALTITUDE(ALTITUDE_DATA {
+            time_usec: us(s),
+            altitude_monotonic: amsl as f32,
+            altitude_amsl: amsl as f32,
+            altitude_local: s.pos[2] as f32,
+            altitude_relative: s.pos[2] as f32,
+            altitude_terrain: s.pos[2] as f32,
+            bottom_clearance: s.pos[2] as f32,
+        })),
+        VFR_HUD_DATA::ID => {
+            let thr = s.pwm.iter().sum::<f64>() / 4.0;
+            one(MavMessage::VFR_HUD(VFR_HUD_DATA {
+                airspeed: 0.0,
+                groundspeed: (vn.hypot(ve)) as f32,
+                alt: amsl as f32,
+                climb: s.vel[2] as f32,
+                heading: (heading_cdeg(s) / 100) as i16,
+                throttle: (thr * 100.0).round().clamp(0.0, 100.0) as u16,
+            }))
+        }
+        GPS_RAW_INT_DATA::ID => one(MavMessage::GPS_RAW_INT(GPS_RAW_INT_DATA {
+            time_usec: us(s),
+            lat: (lat * 1e7).round() as i32,
+            lon: (lon * 1e7).round() as i32,
+            alt: (amsl * 1000.0).round() as i32,
+            eph: 80,
+            epv: 120,
+            vel: (vn.hypot(ve) * 100.0) as u16,
+            cog: u16::MAX,
+            fix_type: GpsFixType::GPS_FIX_TYPE_3D_FIX,
+            satellites_visible: 12,
+            ..Default::default()
+        })),
+        BATTERY_STATUS_DATA::ID => {
+            let mut v = [u16::MAX; 10];
+            for c in v.iter_mut().take(4) {
+                *c = 4050;
+            }
+            one(MavMessage::BATTERY_STATUS(BATTERY_STATUS_DATA {
+                current_consumed: -1,
+                energy_consumed: -1,
+                temperature: i16::MAX,
+                voltages: v,
+                current_battery: -1,
+                id: 0,
+                battery_function: MavBatteryFunction::MAV_BATTERY_FUNCTION_ALL,
+                mavtype: MavBatteryType::MAV_BATTERY_TYPE_LIPO,
+                battery_remaining: 100,
+                ..Default::default()
+            }))
+        }
+        SERVO_OUTPUT_RAW_DATA::ID => {
+            let pw = |p: f64| (1000.0 + 1000.0 * p).round() as u16;
+            one(MavMessage::SERVO_OUTPUT_RAW(SERVO_OUTPUT_RAW_DATA {
+                time_usec: us(s) as u32,
+                servo1_raw: pw(s.pwm[0]),
+                servo2_raw: pw(s.pwm[1]),
+                servo3_raw: pw(s.pwm[2]),
+                servo4_raw: pw(s.pwm[3]),
+                ..Default::default()
+            }))
+        }
+        HOME_POSITION_DATA::ID => one(MavMessage::HOME_POSITION(HOME_POSITION_DATA {
+            latitude: (home.lat_deg * 1e7).round() as i32,
+            longitude: (home.lon_deg * 1e7).round() as i32,
+            altitude: (home.alt_m * 1000.0).round() as i32,
+            q: [1.0, 0.0, 0.0, 0.0],
+            time_usec: us(s),
+            ..Default::default()
+        })),
+        NAMED_VALUE_FLOAT_DATA::ID => {
+            let a = &s.alt;
+            let vals: [(&str, f64); 10] = [
+                ("T", a.t),
+                ("e", a.e),
+                ("e_dot", a.e_dot),
+                ("K1", a.k[0]),
+                ("K2", a.k[1]),
+                ("K3", a.k[2]),
+                ("K4", a.k[3]),
+                ("z_m", a.z_m),
+                ("eff_hat", a.eff_hat),
+                ("ekf_eps", a.eps),
+            ];
+            vals.iter()
+                .map(|(n, v)| {
+                    MavMessage::NAMED_VALUE_FLOAT(NAMED_VALUE_FLOAT_DATA {
+                        time_boot_ms: ms(s),
+                        value: *v as f32,
+                        name: name10(n),
+                    })
+                })
+                .collect()
+        }
+        DEBUG_FLOAT_ARRAY_DATA::ID => {
+            let mut data = [0f32; 58];
+            for (d, t) in data.iter_mut().zip(s.theta.iter()) {
+                *d = *t as f32;
+            }
+            one(MavMessage::DEBUG_FLOAT_ARRAY(DEBUG_FLOAT_ARRAY_DATA {
+                time_usec: us(s),
+                array_id: 1,
+                name: name10("mf_theta"),
+                data,
+            }))
+        }
+        AUTOPILOT_VERSION_DATA::ID => one(MavMessage::AUTOPILOT_VERSION(AUTOPILOT_VERSION_DATA {
+            capabilities: MavProtocolCapability::MAV_PROTOCOL_CAPABILITY_COMMAND_INT
+                | MavProtocolCapability::MAV_PROTOCOL_CAPABILITY_PARAM_ENCODE_BYTEWISE
+                | MavProtocolCapability::MAV_PROTOCOL_CAPABILITY_SET_POSITION_TARGET_LOCAL_NED
+                | MavProtocolCapability::MAV_PROTOCOL_CAPABILITY_SET_POSITION_TARGET_GLOBAL_INT
+                | MavProtocolCapability::MAV_PROTOCOL_CAPABILITY_FLIGHT_TERMINATION
+                | MavProtocolCapability::MAV_PROTOCOL_CAPABILITY_MAVLINK2,
+            uid: 0x464c_5152_0000_0000 | sysid as u64,
+            flight_sw_version: sw_version(),
+            ..Default::default()
+        })),
+        PROTOCOL_VERSION_DATA::ID => one(MavMessage::PROTOCOL_VERSION(PROTOCOL_VERSION_DATA {
+            version: 200,
+            min_version: 100,
+            max_version: 200,
+            ..Default::default()
+        })),
+        _ => Vec::new(),
+    }
+}
+
+/// STATUSTEXT for an event.
+pub fn statustext(sev: Severity, text: &str) -> MavMessage {
+    let severity = match sev {
+        Severity::Critical => MavSeverity::MAV_SEVERITY_CRITICAL,
+        Severity::Warning => MavSeverity::MAV_SEVERITY_WARNING,
+        Severity::Notice => MavSeverity::MAV_SEVERITY_NOTICE,
+        Severity::Info => MavSeverity::MAV_SEVERITY_INFO,
+    };
+    let mut bytes = [0u8; 50];
+    let t = text.as_bytes();
+    let n = t.len().min(50);
+    bytes[..n].copy_from_slice(&t[..n]);
+    MavMessage::STATUSTEXT(STATUSTEXT_DATA {
+        severity,
+        text: bytes.into(),
+        id: 0,
+        chunk_seq: 0,
+    })
+}
+
+/// Decodes a parameter name (NUL-padded, up to 16 bytes).
+pub fn param_name(raw: &[u8]) -> String {
+    let end = raw.iter().position(|b| *b == 0).unwrap_or(raw.len());
+    String::from_utf8_lossy(&raw[..end]).trim().to_string()
+}
+
+/// PARAM_VALUE for a parameter; integers bytewise-encoded.
+pub fn param_value_msg(p: &crate::service::params::ParamValue) -> MavMessage {
+    use crate::service::params::ParamKind;
+    let (value, ty) = match p.kind {
+        ParamKind::Int => (
+            f32::from_bits(p.value as i32 as u32),
+            MavParamType::MAV_PARAM_TYPE_INT32,
+        ),
+        ParamKind::Float => (p.value as f32, MavParamType::MAV_PARAM_TYPE_REAL32),
+    };
+    let mut id = [0u8; 16];
+    let n = p.name.len().min(16);
+    id[..n].copy_from_slice(&p.name.as_bytes()[..n]);
+    MavMessage::PARAM_VALUE(PARAM_VALUE_DATA {
+        param_value: value,
+        param_count: p.count,
+        param_index: p.index,
+        param_id: id.into(),
+        param_type: ty,
+    })
+}
+
+/// The value a PARAM_SET carries for a parameter of `kind`: integers are
+/// bytewise-encoded (we declare PARAM_ENCODE_BYTEWISE); a client that casts
+/// (value = 2.0) is recognised because its bits decode to an absurd integer.
+pub fn param_set_value(raw: f32, ty: u8, kind: crate::service::params::ParamKind) -> f64 {
+    use crate::service::params::ParamKind;
+    match kind {
+        ParamKind::Float => raw as f64,
+        ParamKind::Int => {
+            if ty == MavParamType::MAV_PARAM_TYPE_REAL32 as u8 {
+                return raw as f64;
+            }
+            let bytewise = raw.to_bits() as i32;
+            if bytewise.unsigned_abs() <= 1_000_000 {
+                bytewise as f64
+            } else {
+                raw as f64
+            }
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn px4_modes_round_trip() {
+        assert_eq!(custom_mode(FlightMode::Hold), 0x0304_0000);
+        assert_eq!(custom_mode(FlightMode::Takeoff), 0x0204_0000);
+        assert_eq!(custom_mode(FlightMode::Land), 0x0604_0000);
+        assert_eq!(custom_mode(FlightMode::Offboard), 0x0006_0000);
+        for m in [
+            FlightMode::Hold,
+            FlightMode::Takeoff,
+            FlightMode::Land,
+            FlightMode::Offboard,
+            FlightMode::Altctl,
+        ] {
+            let c = custom_mode(m);
+            assert_eq!(mode_from_px4((c >> 16) & 0xff, c >> 24), Some(m));
+        }
+    }
+
+    #[test]
+    fn command_long_decodes_unknown_ids_and_truncation() {
+        let mut p = vec![0u8; 33];
+        p[0..4].copy_from_slice(&1.0f32.to_le_bytes());
+        p[28..30].copy_from_slice(&31000u16.to_le_bytes());
+        p[30] = 1;
+        p[31] = 1;
+        let c = decode_command(76, &p[..32]).unwrap();
+        assert_eq!(c.command, 31000);
+        assert_eq!(c.params[0], 1.0);
+        let short = decode_command(76, &[]).unwrap();
+        assert_eq!(short.command, 0);
+    }
+
+    #[test]
+    fn ack_frame_parses_with_the_crate() {
+        let f = command_ack_frame(7, 1, 1, 400, AckResult::Denied, 255, 190);
+        let mut r = mavlink::MavlinkReader::new(&f[..]);
+        let (h, m) = r.read_any_message::<MavMessage>().unwrap();
+        assert_eq!(h.sequence, 7);
+        match m {
+            MavMessage::COMMAND_ACK(a) => {
+                assert_eq!(a.command, MavCmd::MAV_CMD_COMPONENT_ARM_DISARM);
+                assert_eq!(a.result, MavResult::MAV_RESULT_DENIED);
+                assert_eq!((a.target_system, a.target_component), (255, 190));
+            }
+            other => panic!("{other:?}"),
+        }
+    }
+
+    #[test]
+    fn int_params_are_bytewise() {
+        use crate::service::params::ParamKind;
+        let b = f32::from_bits(1);
+        assert_eq!(param_set_value(b, 6, ParamKind::Int), 1.0);
+        assert_eq!(param_set_value(1.0, 6, ParamKind::Int), 1.0);
+        assert_eq!(param_set_value(2.5, 9, ParamKind::Float), 2.5);
+    }
+}

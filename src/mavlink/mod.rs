@@ -1,0 +1,579 @@
+//! The only module that speaks MAVLink: one owned UDP socket per link with
+#![allow(deprecated)] // SET_MODE and PING are deprecated but clients still send them
+//! a peer table (every client that sends is answered at its own address,
+//! several at once), inbound handling and outbound telemetry streams.
+
+pub mod codec;
+
+use crate::service::params::{ParamError, PARAMS};
+use crate::service::SimHandle;
+use codec::{AckResult, Action, Home, STREAMS};
+use mavlink::dialects::common::*;
+use mavlink::{MAVLinkMessageRaw, MavlinkVersion, Message, MessageData};
+
+use std::collections::HashMap;
+use std::net::SocketAddr;
+use std::sync::atomic::{AtomicU64, AtomicU8, Ordering};
+use std::sync::{Arc, Mutex};
+use std::time::{Duration, Instant};
+use tokio::net::UdpSocket;
+
+/// A peer forgets a client that has been silent this long.
+const PEER_TIMEOUT: Duration = Duration::from_secs(10);
+
+#[derive(Debug, Clone, Copy)]
+struct Peer {
+    last_seen: Instant,
+}
+
+#[derive(Debug, Clone, Copy)]
+struct Stream {
+    id: u32,
+    /// None: disabled
+    period: Option<Duration>,
+    default: Option<Duration>,
+    next: Instant,
+}
+
+struct LinkState {
+    peers: HashMap<SocketAddr, Peer>,
+    streams: Vec<Stream>,
+}
+
+/// Counters of one link.
+#[derive(Debug, Default)]
+pub struct LinkStats {
+    pub rx_frames: AtomicU64,
+    pub rx_bad: AtomicU64,
+    pub tx_errors: AtomicU64,
+}
+
+/// One MAVLink link: a UDP socket, its peers and streams.
+pub struct Link {
+    name: &'static str,
+    sock: Arc<UdpSocket>,
+    default_target: Option<SocketAddr>,
+    sysid: u8,
+    compid: u8,
+    home: Home,
+    seq: AtomicU8,
+    state: Mutex<LinkState>,
+    pub stats: LinkStats,
+}
+
+fn period(hz: f64) -> Option<Duration> {
+    (hz > 0.0).then(|| Duration::from_secs_f64(1.0 / hz))
+}
+
+impl Link {
+    #[allow(clippy::too_many_arguments)]
+    pub fn new(
+        name: &'static str,
+        sock: UdpSocket,
+        default_target: Option<SocketAddr>,
+        sysid: u8,
+        compid: u8,
+        lat: f64,
+        lon: f64,
+        alt: f64,
+    ) -> Arc<Link> {
+        let now = Instant::now();
+        let streams = STREAMS
+            .iter()
+            .map(|(id, hz)| Stream {
+                id: *id,
+                period: period(*hz),
+                default: period(*hz),
+                next: now,
+            })
+            .collect();
+        Arc::new(Link {
+            name,
+            sock: Arc::new(sock),
+            default_target,
+            sysid,
+            compid,
+            home: Home {
+                lat_deg: lat,
+                lon_deg: lon,
+                alt_m: alt,
+            },
+            seq: AtomicU8::new(0),
+            state: Mutex::new(LinkState {
+                peers: HashMap::new(),
+                streams,
+            }),
+            stats: LinkStats::default(),
+        })
+    }
+
+    /// Starts the receive and telemetry tasks.
+    pub fn spawn(self: Arc<Self>, sim: SimHandle) -> Vec<tokio::task::JoinHandle<()>> {
+        let rx = {
+            let link = self.clone();
+            let sim = sim.clone();
+            tokio::spawn(async move { link.recv_loop(sim).await })
+        };
+        let tx = tokio::spawn(async move { self.telemetry_loop(sim).await });
+        vec![rx, tx]
+    }
+
+    fn next_seq(&self) -> u8 {
+        self.seq.fetch_add(1, Ordering::Relaxed)
+    }
+
+    fn encode(&self, m: &MavMessage) -> Vec<u8> {
+        codec::encode(self.next_seq(), self.sysid, self.compid, m)
+    }
+
+    async fn send_to(&self, bytes: &[u8], to: SocketAddr) {
+        if self.sock.send_to(bytes, to).await.is_err() {
+            self.stats.tx_errors.fetch_add(1, Ordering::Relaxed);
+        }
+    }
+
+    async fn reply(&self, m: &MavMessage, to: SocketAddr) {
+        let b = self.encode(m);
+        self.send_to(&b, to).await;
+    }
+
+    fn targets(&self) -> Vec<SocketAddr> {
+        let mut st = match self.state.lock() {
+            Ok(s) => s,
+            Err(p) => p.into_inner(),
+        };
+        let now = Instant::now();
+        st.peers
+            .retain(|_, p| now.duration_since(p.last_seen) < PEER_TIMEOUT);
+        let mut v: Vec<SocketAddr> = st.peers.keys().copied().collect();
+        if let Some(d) = self.default_target {
+            if !v.contains(&d) {
+                v.push(d);
+            }
+        }
+        v
+    }
+
+    async fn broadcast(&self, m: &MavMessage) {
+        let b = self.encode(m);
+        for t in self.targets() {
+            self.send_to(&b, t).await;
+        }
+    }
+
+    async fn telemetry_loop(self: Arc<Self>, sim: SimHandle) {
+        let mut events = sim.events.subscribe();
+        let mut tick = tokio::time::interval(Duration::from_millis(5));
+        tick.set_missed_tick_behavior(tokio::time::MissedTickBehavior::Skip);
+        loop {
+            tokio::select! {
+                _ = tick.tick() => {
+                    let now = Instant::now();
+                    let due: Vec<u32> = {
+                        let mut st = match self.state.lock() { Ok(s) => s, Err(p) => p.into_inner() };
+                        st.streams.iter_mut().filter_map(|s| {
+                            let p = s.period?;
+                            if now >= s.next {
+                                s.next = if now.duration_since(s.next) > p { now + p } else { s.next + p };
+                                Some(s.id)
+                            } else { None }
+                        }).collect()
+                    };
+                    if due.is_empty() { continue; }
+                    let snap = sim.snapshot();
+                    for id in due {
+                        for m in codec::telemetry(id, &snap, &self.home, self.sysid) {
+                            self.broadcast(&m).await;
+                        }
+                    }
+                }
+                ev = events.recv() => {
+                    match ev {
+                        Ok(e) => self.broadcast(&codec::statustext(e.severity, &e.text)).await,
+                        Err(tokio::sync::broadcast::error::RecvError::Lagged(_)) => {}
+                        Err(_) => break,
+                    }
+                }
+            }
+        }
+    }
+
+    async fn recv_loop(self: Arc<Self>, sim: SimHandle) {
+        let mut buf = vec![0u8; 65_536];
+        loop {
+            let (n, from) = match self.sock.recv_from(&mut buf).await {
+                Ok(x) => x,
+                Err(e) => {
+                    // ICMP port-unreachable from a silent default target
+                    // surfaces here on Linux: not fatal.
+                    tracing::debug!(link = self.name, error = %e, "recv error");
+                    tokio::time::sleep(Duration::from_millis(1)).await;
+                    continue;
+                }
+            };
+            let mut frames = Vec::new();
+            {
+                let mut r = mavlink::MavlinkReader::new(&buf[..n]);
+                for _ in 0..64 {
+                    match r.read_any_raw_message::<MavMessage>() {
+                        Ok(raw) => frames.push(raw),
+                        Err(mavlink::error::MessageReadError::Io(_)) => break,
+                        Err(_) => {
+                            self.stats.rx_bad.fetch_add(1, Ordering::Relaxed);
+                        }
+                    }
+                }
+            }
+            if frames.is_empty() {
+                self.stats.rx_bad.fetch_add(1, Ordering::Relaxed);
+                continue;
+            }
+            {
+                let mut st = match self.state.lock() {
+                    Ok(s) => s,
+                    Err(p) => p.into_inner(),
+                };
+                st.peers.insert(
+                    from,
+                    Peer {
+                        last_seen: Instant::now(),
+                    },
+                );
+            }
+            for raw in frames {
+                self.stats.rx_frames.fetch_add(1, Ordering::Relaxed);
+                self.handle_frame(&sim, &raw, from).await;
+            }
+        }
+    }
+
+    fn for_us(&self, ts: u8, tc: u8) -> bool {
+        (ts == 0 || ts == self.sysid) && (tc == 0 || tc == self.compid)
+    }
+
+    async fn handle_frame(&self, sim: &SimHandle, raw: &MAVLinkMessageRaw, from: SocketAddr) {
+        let src_sys = raw.system_id() as u8;
+        let src_comp = raw.component_id();
+        let msgid = raw.message_id();
+        if msgid == COMMAND_LONG_DATA::ID || msgid == COMMAND_INT_DATA::ID {
+            if let Some(c) = codec::decode_command(msgid, raw.payload()) {
+                if self.for_us(c.target_system, c.target_component) {
+                    self.handle_command(sim, c, src_sys, src_comp, from).await;
+                }
+            }
+            return;
+        }
+        let msg = match MavMessage::parse(MavlinkVersion::V2, msgid, raw.payload()) {
+            Ok(m) => m,
+            Err(_) => {
+                self.stats.rx_bad.fetch_add(1, Ordering::Relaxed);
+                return;
+            }
+        };
+        match msg {
+            MavMessage::PARAM_REQUEST_LIST(m) => {
+                if self.for_us(m.target_system, m.target_component) {
+                    for p in sim.param_list().await {
+                        self.reply(&codec::param_value_msg(&p), from).await;
+                    }
+                }
+            }
+            MavMessage::PARAM_REQUEST_READ(m) => {
+                if !self.for_us(m.target_system, m.target_component) {
+                    return;
+                }
+                let p = if m.param_index >= 0 {
+                    sim.param_by_index(m.param_index as usize).await
+                } else {
+                    sim.param_by_name(&codec::param_name(&m.param_id[..])).await
+                };
+                if let Some(p) = p {
+                    self.reply(&codec::param_value_msg(&p), from).await;
+                }
+            }
+            MavMessage::PARAM_SET(m) => {
+                if !self.for_us(m.target_system, m.target_component) {
+                    return;
+                }
+                let name = codec::param_name(&m.param_id[..]);
+                let Some(def) = PARAMS.iter().find(|d| d.name == name) else {
+                    self.reply(
+                        &codec::statustext(
+                            crate::sim::vehicle::Severity::Warning,
+                            &format!("param {name} unknown"),
+                        ),
+                        from,
+                    )
+                    .await;
+                    return;
+                };
+                let v = codec::param_set_value(m.param_value, m.param_type as u8, def.kind);
+                match sim.param_set(&name, v).await {
+                    Ok(p) => self.broadcast(&codec::param_value_msg(&p)).await,
+                    Err(ParamError::Refused(cur, why)) => {
+                        self.reply(
+                            &codec::statustext(crate::sim::vehicle::Severity::Warning, &why),
+                            from,
+                        )
+                        .await;
+                        self.reply(&codec::param_value_msg(&cur), from).await;
+                    }
+                    Err(ParamError::Unknown) => {}
+                }
+            }
+            MavMessage::SET_MODE(m) => {
+                if m.target_system != self.sysid && m.target_system != 0 {
+                    return;
+                }
+                let main = (m.custom_mode >> 16) & 0xff;
+                let sub = m.custom_mode >> 24;
+                let result = match codec::mode_from_px4(main, sub) {
+                    Some(mode) => ack_of(
+                        sim.command(crate::sim::vehicle::Command::SetMode(mode))
+                            .await,
+                    ),
+                    None => (
+                        AckResult::Denied,
+                        Some(format!("mode {main}/{sub} not supported")),
+                    ),
+                };
+                self.ack(176, result, src_sys, src_comp, from).await;
+            }
+            MavMessage::SET_POSITION_TARGET_LOCAL_NED(m) => {
+                if !self.for_us(m.target_system, m.target_component) {
+                    return;
+                }
+                let snap = sim.snapshot();
+                let r = codec::setpoint_local(&m, &snap);
+                self.apply_setpoint(sim, r, from).await;
+            }
+            MavMessage::SET_POSITION_TARGET_GLOBAL_INT(m) => {
+                if !self.for_us(m.target_system, m.target_component) {
+                    return;
+                }
+                let snap = sim.snapshot();
+                let r = codec::setpoint_global(&m, &snap, &self.home);
+                self.apply_setpoint(sim, r, from).await;
+            }
+            MavMessage::PING(m) => {
+                if m.target_system == 0 && m.target_component == 0 {
+                    let r = MavMessage::PING(PING_DATA {
+                        time_usec: m.time_usec,
+                        seq: m.seq,
+                        target_system: src_sys,
+                        target_component: src_comp,
+                    });
+                    self.reply(&r, from).await;
+                }
+            }
+            MavMessage::TIMESYNC(m) => {
+                if m.tc1 == 0 {
+                    let now = sim.snapshot().time_s;
+                    let r = MavMessage::TIMESYNC(TIMESYNC_DATA {
+                        tc1: (now * 1e9) as i64,
+                        ts1: m.ts1,
+                        target_system: src_sys,
+                        target_component: src_comp,
+                    });
+                    self.reply(&r, from).await;
+                }
+            }
+            MavMessage::MISSION_REQUEST_LIST(m) => {
+                if self.for_us(m.target_system, m.target_component) {
+                    let r = MavMessage::MISSION_COUNT(MISSION_COUNT_DATA {
+                        count: 0,
+                        target_system: src_sys,
+                        target_component: src_comp,
+                        mission_type: m.mission_type,
+                        opaque_id: 0,
+                    });
+                    self.reply(&r, from).await;
+                }
+            }
+            MavMessage::MISSION_COUNT(m) => {
+                if self.for_us(m.target_system, m.target_component) {
+                    let result = if m.count == 0 {
+                        MavMissionResult::MAV_MISSION_ACCEPTED
+                    } else {
+                        self.reply(
+                            &codec::statustext(
+                                crate::sim::vehicle::Severity::Warning,
+                                "mission refused: vehicle flies vertically only",
+                            ),
+                            from,
+                        )
+                        .await;
+                        MavMissionResult::MAV_MISSION_UNSUPPORTED
+                    };
+                    self.mission_ack(result, m.mission_type, src_sys, src_comp, from)
+                        .await;
+                }
+            }
+            MavMessage::MISSION_CLEAR_ALL(m) => {
+                if self.for_us(m.target_system, m.target_component) {
+                    self.mission_ack(
+                        MavMissionResult::MAV_MISSION_ACCEPTED,
+                        m.mission_type,
+                        src_sys,
+                        src_comp,
+                        from,
+                    )
+                    .await;
+                }
+            }
+            MavMessage::FILE_TRANSFER_PROTOCOL(m) => {
+                if m.target_system != self.sysid && m.target_system != 0 {
+                    return;
+                }
+                // No MAVLink FTP: NAK every request at once so clients fall
+                // back (to PARAM_REQUEST_LIST) instead of timing out.
+                let mut payload = [0u8; 251];
+                payload[0..2].copy_from_slice(&m.payload[0..2]); // seq
+                payload[2] = m.payload[2]; // session
+                payload[3] = 129; // NAK
+                payload[4] = 1; // size
+                payload[5] = m.payload[3]; // req opcode
+                payload[12] = 10; // FileNotFound
+                let r = MavMessage::FILE_TRANSFER_PROTOCOL(FILE_TRANSFER_PROTOCOL_DATA {
+                    target_network: 0,
+                    target_system: src_sys,
+                    target_component: src_comp,
+                    payload,
+                });
+                self.reply(&r, from).await;
+            }
+            _ => {}
+        }
+    }
+
+    async fn apply_setpoint(
+        &self,
+        sim: &SimHandle,
+        r: Result<crate::sim::vehicle::Command, String>,
+        from: SocketAddr,
+    ) {
+        let why = match r {
+            Ok(c) => match sim.command(c).await {
+                Ok(()) => return,
+                Err(e) => reject_text(&e),
+            },
+            Err(e) => e,
+        };
+        self.reply(
+            &codec::statustext(crate::sim::vehicle::Severity::Warning, &why),
+            from,
+        )
+        .await;
+    }
+
+    async fn mission_ack(
+        &self,
+        r: MavMissionResult,
+        t: MavMissionType,
+        ts: u8,
+        tc: u8,
+        to: SocketAddr,
+    ) {
+        let m = MavMessage::MISSION_ACK(MISSION_ACK_DATA {
+            target_system: ts,
+            target_component: tc,
+            mavtype: r,
+            mission_type: t,
+            opaque_id: 0,
+        });
+        self.reply(&m, to).await;
+    }
+
+    async fn ack(&self, cmd: u16, r: (AckResult, Option<String>), ts: u8, tc: u8, to: SocketAddr) {
+        let f =
+            codec::command_ack_frame(self.next_seq(), self.sysid, self.compid, cmd, r.0, ts, tc);
+        self.send_to(&f, to).await;
+        if let Some(text) = r.1 {
+            let sev = if r.0 == AckResult::Accepted {
+                crate::sim::vehicle::Severity::Info
+            } else {
+                crate::sim::vehicle::Severity::Warning
+            };
+            self.reply(&codec::statustext(sev, &text), to).await;
+        }
+    }
+
+    fn set_interval(&self, id: u32, iv: Option<Option<f64>>) -> bool {
+        let mut st = match self.state.lock() {
+            Ok(s) => s,
+            Err(p) => p.into_inner(),
+        };
+        match st.streams.iter_mut().find(|s| s.id == id) {
+            Some(s) => {
+                s.period = match iv {
+                    None => s.default,
+                    Some(None) => None,
+                    Some(Some(secs)) => Some(Duration::from_secs_f64(secs.max(0.001))),
+                };
+                s.next = Instant::now();
+                true
+            }
+            None => false,
+        }
+    }
+
+    async fn handle_command(
+        &self,
+        sim: &SimHandle,
+        c: codec::CommandIn,
+        ss: u8,
+        sc: u8,
+        from: SocketAddr,
+    ) {
+        let snap = sim.snapshot();
+        let action = codec::command_action(&c, &snap, &self.home);
+        let mut then_send: Option<u32> = None;
+        let result = match action {
+            Action::Ack(r, why) => (r, why),
+            Action::Vehicle(cmd) => ack_of(sim.command(cmd).await),
+            Action::Fault { motor, lost } => ack_of(sim.fault(motor, lost).await),
+            Action::Interval(id, iv) => {
+                if self.set_interval(id, iv) {
+                    (AckResult::Accepted, None)
+                } else {
+                    (
+                        AckResult::Unsupported,
+                        Some(format!("message {id} cannot be streamed")),
+                    )
+                }
+            }
+            Action::Request(id) => {
+                if STREAMS.iter().any(|(s, _)| *s == id) {
+                    then_send = Some(id);
+                    (AckResult::Accepted, None)
+                } else {
+                    (AckResult::Unsupported, None)
+                }
+            }
+        };
+        self.ack(c.command, result, ss, sc, from).await;
+        if let Some(id) = then_send {
+            let snap = sim.snapshot();
+            for m in codec::telemetry(id, &snap, &self.home, self.sysid) {
+                self.reply(&m, from).await;
+            }
+        }
+    }
+}
+
+fn reject_text(r: &crate::sim::vehicle::Reject) -> String {
+    use crate::sim::vehicle::Reject;
+    match r {
+        Reject::Denied(s) | Reject::Failed(s) | Reject::Temporarily(s) => s.clone(),
+    }
+}
+
+fn ack_of(r: Result<(), crate::sim::vehicle::Reject>) -> (AckResult, Option<String>) {
+    use crate::sim::vehicle::Reject;
+    match r {
+        Ok(()) => (AckResult::Accepted, None),
+        Err(Reject::Denied(s)) => (AckResult::Denied, Some(s)),
+        Err(Reject::Failed(s)) => (AckResult::Failed, Some(s)),
+        Err(Reject::Temporarily(s)) => (AckResult::TemporarilyRejected, Some(s)),
+    }
+}

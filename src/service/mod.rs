@@ -1,0 +1,359 @@
+//! The SITL service: one thread owns the [`Vehicle`] and steps it on
+//! simulated time, paced against the wall clock by a speed factor; MAVLink
+//! links run as tokio tasks and talk to it through a bounded request
+//! channel (requests in) and a `watch` channel (snapshots out).
+
+pub mod params;
+
+use crate::config::Config;
+use crate::control::fuzzy::N_PARAMS;
+use crate::sim::vehicle::{options_from_config, Command, Event, Reject, Snapshot, Vehicle};
+use anyhow::{Context, Result};
+use params::{ParamError, ParamState, ParamValue};
+use std::net::SocketAddr;
+use std::sync::mpsc::{self, RecvTimeoutError, SyncSender, TrySendError};
+use std::sync::Arc;
+use std::time::{Duration, Instant};
+use tokio::sync::{broadcast, oneshot, watch};
+
+/// A request to the simulation thread.
+pub enum Request {
+    Command(Command, oneshot::Sender<Result<(), Reject>>),
+    /// INJECT_FAILURE: motor 0 = all; `lost` None = SIM_FAULT_FRAC, Some(1) = off, Some(0) = clear
+    Fault {
+        motor: u8,
+        lost: Option<f64>,
+        reply: oneshot::Sender<Result<(), Reject>>,
+    },
+    ParamList(oneshot::Sender<Vec<ParamValue>>),
+    ParamByName(String, oneshot::Sender<Option<ParamValue>>),
+    ParamByIndex(usize, oneshot::Sender<Option<ParamValue>>),
+    ParamSet(String, f64, oneshot::Sender<Result<ParamValue, ParamError>>),
+    Shutdown,
+}
+
+/// Cheap clonable handle to the simulation thread.
+#[derive(Clone)]
+pub struct SimHandle {
+    tx: SyncSender<Request>,
+    pub snapshots: watch::Receiver<Arc<Snapshot>>,
+    pub events: broadcast::Sender<Event>,
+    /// initial learned MFs, for reference in telemetry
+    pub speed: f64,
+}
+
+fn busy() -> Reject {
+    Reject::Temporarily("simulation busy".into())
+}
+
+impl SimHandle {
+    fn send(&self, r: Request) -> bool {
+        match self.tx.try_send(r) {
+            Ok(()) => true,
+            Err(TrySendError::Full(_)) | Err(TrySendError::Disconnected(_)) => false,
+        }
+    }
+
+    /// Applies a vehicle command.
+    pub async fn command(&self, c: Command) -> Result<(), Reject> {
+        let (tx, rx) = oneshot::channel();
+        if !self.send(Request::Command(c, tx)) {
+            return Err(busy());
+        }
+        rx.await.unwrap_or_else(|_| Err(busy()))
+    }
+
+    /// Injects or clears a motor fault.
+    pub async fn fault(&self, motor: u8, lost: Option<f64>) -> Result<(), Reject> {
+        let (tx, rx) = oneshot::channel();
+        if !self.send(Request::Fault {
+            motor,
+            lost,
+            reply: tx,
+        }) {
+            return Err(busy());
+        }
+        rx.await.unwrap_or_else(|_| Err(busy()))
+    }
+
+    pub async fn param_list(&self) -> Vec<ParamValue> {
+        let (tx, rx) = oneshot::channel();
+        if !self.send(Request::ParamList(tx)) {
+            return Vec::new();
+        }
+        rx.await.unwrap_or_default()
+    }
+
+    pub async fn param_by_name(&self, name: &str) -> Option<ParamValue> {
+        let (tx, rx) = oneshot::channel();
+        if !self.send(Request::ParamByName(name.to_string(), tx)) {
+            return None;
+        }
+        rx.await.ok().flatten()
+    }
+
+    pub async fn param_by_index(&self, i: usize) -> Option<ParamValue> {
+        let (tx, rx) = oneshot::channel();
+        if !self.send(Request::ParamByIndex(i, tx)) {
+            return None;
+        }
+        rx.await.ok().flatten()
+    }
+
+    pub async fn param_set(&self, name: &str, v: f64) -> Result<ParamValue, ParamError> {
+        let (tx, rx) = oneshot::channel();
+        if !self.send(Request::ParamSet(name.to_string(), v, tx)) {
+            return Err(ParamError::Unknown);
+        }
+        rx.await.unwrap_or(Err(ParamError::Unknown))
+    }
+
+    /// Latest snapshot.
+    pub fn snapshot(&self) -> Arc<Snapshot> {
+        self.snapshots.borrow().clone()
+    }
+}
+
+const MAX_BATCH: u64 = 5_000;
+
+fn handle_request(v: &mut Vehicle, p: &mut ParamState, r: Request) -> bool {
+    match r {
+        Request::Command(c, reply) => {
+            let _ = reply.send(v.apply(c));
+        }
+        Request::Fault { motor, lost, reply } => {
+            let lost = lost.unwrap_or(p.fault_fraction);
+            let _ = reply.send(v.apply(Command::SetEffectiveness {
+                motor,
+                effectiveness: 1.0 - lost,
+            }));
+        }
+        Request::ParamList(reply) => {
+            let _ = reply.send(p.list(v));
+        }
+        Request::ParamByName(n, reply) => {
+            let _ = reply.send(p.get(v, &n));
+        }
+        Request::ParamByIndex(i, reply) => {
+            let _ = reply.send(p.get_index(v, i));
+        }
+        Request::ParamSet(n, val, reply) => {
+            let _ = reply.send(p.set(v, &n, val));
+        }
+        Request::Shutdown => return false,
+    }
+    true
+}
+
+/// Publishes the vehicle's pending events; true if there were any.
+fn flush_events(v: &mut Vehicle, ev_tx: &broadcast::Sender<Event>) -> bool {
+    let t = v.time_s();
+    let evs: Vec<Event> = v.events.drain(..).collect();
+    for e in &evs {
+        tracing::info!(sim_time = t, text = %e.text, "event");
+        let _ = ev_tx.send(e.clone());
+    }
+    !evs.is_empty()
+}
+
+/// The simulation loop: steps the vehicle on simulated time paced by `speed`.
+fn sim_loop(
+    mut v: Vehicle,
+    mut params: ParamState,
+    rx: mpsc::Receiver<Request>,
+    snap_tx: watch::Sender<Arc<Snapshot>>,
+    ev_tx: broadcast::Sender<Event>,
+    speed: f64,
+) {
+    let dt = v.dt();
+    let mut start = Instant::now();
+    let mut base_ticks: u64 = 0;
+    let mut done: u64 = 0;
+    loop {
+        let elapsed = start.elapsed().as_secs_f64();
+        let due = base_ticks + (elapsed * speed / dt) as u64;
+        let mut n = due.saturating_sub(done).min(MAX_BATCH);
+        let stepped = n > 0;
+        while n > 0 {
+            v.step();
+            done += 1;
+            n -= 1;
+        }
+        // more than a second of simulated time behind: drop the backlog
+        if due > done + (1.0 / dt) as u64 {
+            start = Instant::now();
+            base_ticks = done;
+        }
+        let had_events = flush_events(&mut v, &ev_tx);
+        if stepped || had_events {
+            snap_tx.send_replace(Arc::new(v.snapshot()));
+        }
+        let now = start.elapsed().as_secs_f64();
+        let next = (done + 1 - base_ticks) as f64 * dt / speed;
+        let wait = (next - now).clamp(0.0, 0.5).max(0.0005);
+        match rx.recv_timeout(Duration::from_secs_f64(wait)) {
+            Ok(r) => {
+                let mut alive = handle_request(&mut v, &mut params, r);
+                while alive {
+                    match rx.try_recv() {
+                        Ok(r) => alive = handle_request(&mut v, &mut params, r),
+                        Err(_) => break,
+                    }
+                }
+                flush_events(&mut v, &ev_tx);
+                snap_tx.send_replace(Arc::new(v.snapshot()));
+                if !alive {
+                    break;
+                }
+            }
+            Err(RecvTimeoutError::Timeout) => {}
+            Err(RecvTimeoutError::Disconnected) => break,
+        }
+    }
+}
+
+/// A running service.
+pub struct Service {
+    pub sim: SimHandle,
+    /// bound local address of each link (ground station, API)
+    pub links: Vec<(String, SocketAddr)>,
+    tasks: Vec<tokio::task::JoinHandle<()>>,
+    thread: Option<std::thread::JoinHandle<()>>,
+    tx: SyncSender<Request>,
+}
+
+fn shift_port(addr: &str, by: u8) -> Result<Option<SocketAddr>> {
+    if addr.is_empty() {
+        return Ok(None);
+    }
+    let mut a: SocketAddr = addr
+        .parse()
+        .with_context(|| format!("bad address {addr}"))?;
+    if a.port() != 0 {
+        a.set_port(a.port().saturating_add(by as u16));
+    }
+    Ok(Some(a))
+}
+
+impl Service {
+    /// Binds the links and starts the simulation thread and link tasks.
+    pub async fn start(cfg: Config, theta: Option<[f64; N_PARAMS]>) -> Result<Service> {
+        let s = &cfg.service;
+        let inst = s.instance;
+        let sysid = s.system_id.saturating_add(inst);
+        let mut v =
+            Vehicle::new(&cfg, options_from_config(&cfg)).context("vehicle design failed")?;
+        if let Some(th) = theta {
+            v.alt.fuzzy.theta = th;
+            v.alt.tuner.ekf.x = th;
+        }
+        let params = ParamState::new(&cfg, sysid);
+        let (tx, rx) = mpsc::sync_channel(256);
+        let (snap_tx, snap_rx) = watch::channel(Arc::new(v.snapshot()));
+        let (ev_tx, _) = broadcast::channel(64);
+        let sim = SimHandle {
+            tx: tx.clone(),
+            snapshots: snap_rx,
+            events: ev_tx.clone(),
+            speed: s.speed,
+        };
+        let mut links = Vec::new();
+        let mut tasks = Vec::new();
+        for (name, bind, target) in [
+            ("gcs", &s.gcs_bind, &s.gcs_target),
+            ("api", &s.api_bind, &s.api_target),
+        ] {
+            let Some(bind) = shift_port(bind, inst)? else {
+                continue;
+            };
+            let target = shift_port(target, inst)?;
+            let sock = tokio::net::UdpSocket::bind(bind)
+                .await
+                .with_context(|| format!("cannot bind {name} link on {bind}"))?;
+            let local = sock.local_addr()?;
+            links.push((name.to_string(), local));
+            let link = crate::mavlink::Link::new(
+                name,
+                sock,
+                target,
+                sysid,
+                s.component_id,
+                cfg.service.home_lat_deg,
+                cfg.service.home_lon_deg,
+                cfg.service.home_alt_m,
+            );
+            tasks.extend(link.spawn(sim.clone()));
+        }
+        let speed = s.speed;
+        let thread = std::thread::Builder::new()
+            .name("sim".into())
+            .spawn(move || sim_loop(v, params, rx, snap_tx, ev_tx, speed))
+            .context("cannot start the simulation thread")?;
+        Ok(Service {
+            sim,
+            links,
+            tasks,
+            thread: Some(thread),
+            tx,
+        })
+    }
+
+    /// Stops the link tasks and the simulation thread.
+    pub async fn shutdown(mut self) {
+        for t in &self.tasks {
+            t.abort();
+        }
+        let _ = self.tx.send(Request::Shutdown);
+        if let Some(th) = self.thread.take() {
+            let _ = tokio::task::spawn_blocking(move || th.join()).await;
+        }
+    }
+}
+
+/// Runs the service until SIGINT or SIGTERM.
+pub fn run_blocking(cfg: Config, theta: Option<[f64; N_PARAMS]>) -> Result<()> {
+    let rt = tokio::runtime::Builder::new_multi_thread()
+        .worker_threads(2)
+        .enable_all()
+        .build()?;
+    rt.block_on(async move {
+        let svc = Service::start(cfg.clone(), theta).await?;
+        let links: serde_json::Map<String, serde_json::Value> = svc
+            .links
+            .iter()
+            .map(|(n, a)| (n.clone(), serde_json::Value::String(a.to_string())))
+            .collect();
+        // one machine-readable line so scripts can find OS-chosen ports
+        println!(
+            "{}",
+            serde_json::json!({"event": "listening", "links": links, "speed": cfg.service.speed})
+        );
+        tracing::info!(?svc.links, speed = cfg.service.speed, "fuzzy-lqr-sitl serving");
+        wait_for_signal().await;
+        tracing::info!("shutting down");
+        svc.shutdown().await;
+        Ok(())
+    })
+}
+
+async fn wait_for_signal() {
+    #[cfg(unix)]
+    {
+        use tokio::signal::unix::{signal, SignalKind};
+        match signal(SignalKind::terminate()) {
+            Ok(mut term) => {
+                tokio::select! {
+                    _ = tokio::signal::ctrl_c() => {}
+                    _ = term.recv() => {}
+                }
+            }
+            Err(_) => {
+                let _ = tokio::signal::ctrl_c().await;
+            }
+        }
+    }
+    #[cfg(not(unix))]
+    {
+        let _ = tokio::signal::ctrl_c().await;
+    }
+}
