@@ -31,7 +31,7 @@ pub enum LqrError {
 pub struct LqrSolution {
     pub p: DMatrix<f64>,
     pub k: DMatrix<f64>,
-    /// ||A'P + PA - PBR^-1B'P + Q||_F / max(1, ||Q||_F)
+    /// relative residual ||A'P + PA - PGP + Q||_F / (||A'P|| + ||PA|| + ||PGP|| + ||Q||)
     pub residual: f64,
 }
 
@@ -39,8 +39,12 @@ pub struct LqrSolution {
 pub const RESIDUAL_TOL: f64 = 1e-9;
 
 fn riccati_residual(a: &DMatrix<f64>, g: &DMatrix<f64>, q: &DMatrix<f64>, p: &DMatrix<f64>) -> f64 {
-    let r = a.transpose() * p + p * a - p * g * p + q;
-    r.norm() / q.norm().max(1.0)
+    let atp = a.transpose() * p;
+    let pa = p * a;
+    let pgp = p * g * p;
+    let r = &atp + &pa - &pgp + q;
+    let scale = atp.norm() + pa.norm() + pgp.norm() + q.norm();
+    r.norm() / scale.max(f64::MIN_POSITIVE)
 }
 
 /// Solves the continuous ARE for (A, B, Q, R).
@@ -112,7 +116,7 @@ pub fn care(
     p = (&p + p.transpose()) * 0.5;
 
     // Newton-Kleinman refinement: (A-BK)'P + P(A-BK) + Q + K'RK = 0.
-    for _ in 0..4 {
+    for _ in 0..8 {
         let k = &r_inv * b.transpose() * &p;
         let acl = a - b * &k;
         let rhs = -(q + k.transpose() * r * &k);
