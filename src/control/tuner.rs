@@ -224,12 +224,13 @@ fn project_group(theta: &mut [f64; N_PARAMS], b: &InputBounds) {
         return;
     }
     // outer sets reach the range ends
-    if theta[c(0)] - theta[lo_w(0)] > b.lo {
-        theta[lo_w(0)] = (theta[c(0)] - b.lo).clamp(b.w_min, f64::INFINITY);
+    // (with a margin, so the membership at the range end is positive)
+    if theta[c(0)] - theta[lo_w(0)] >= b.lo {
+        theta[lo_w(0)] = ((theta[c(0)] - b.lo) * 1.05).max(b.w_min);
     }
     let last = b.n - 1;
-    if theta[c(last)] + theta[hi_w(last)] < b.hi {
-        theta[hi_w(last)] = (b.hi - theta[c(last)]).clamp(b.w_min, f64::INFINITY);
+    if theta[c(last)] + theta[hi_w(last)] <= b.hi {
+        theta[hi_w(last)] = ((b.hi - theta[c(last)]) * 1.05).max(b.w_min);
     }
     // neighbours overlap: each set reaches at least to the next centre's
     // foot plus a margin, growing both widths equally when they do not.

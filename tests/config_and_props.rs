@@ -1,0 +1,179 @@
+//! Configuration errors and property tests of the core's invariants.
+
+use fuzzy_lqr_sitl::config::{self, Config, ConfigError};
+use fuzzy_lqr_sitl::control::fuzzy::{FuzzySystem, N_PARAMS};
+use fuzzy_lqr_sitl::control::tuner::Tuner;
+use fuzzy_lqr_sitl::sim::vehicle::{options_from_config, Command, FlightMode, Vehicle};
+use proptest::prelude::*;
+
+fn err(sets: &[&str]) -> String {
+    let sets: Vec<String> = sets.iter().map(|s| s.to_string()).collect();
+    match config::load(None, &sets) {
+        Ok(_) => panic!("{sets:?} was accepted"),
+        Err(e) => e.to_string(),
+    }
+}
+
+#[test]
+fn embedded_default_is_valid_and_round_trips() {
+    let c = Config::default();
+    let v = serde_json::to_value(&c).unwrap();
+    assert_eq!(config::from_value(v).unwrap(), c);
+}
+
+#[test]
+fn bad_values_name_field_value_and_range() {
+    let e = err(&["plant.mass_kg=-1"]);
+    assert!(
+        e.contains("plant.mass_kg") && e.contains("-1") && e.contains("(0, 100]"),
+        "{e}"
+    );
+    let e = err(&["scenario.fault.effectiveness=1.5"]);
+    assert!(
+        e.contains("scenario.fault.effectiveness") && e.contains("1.5") && e.contains("[0, 1]"),
+        "{e}"
+    );
+    let e = err(&["scenario.fault.motors=[0,5]"]);
+    assert!(
+        e.contains("scenario.fault.motors") && e.contains("1..=4"),
+        "{e}"
+    );
+    let e = err(&["plant.dt_s=NaN"]);
+    assert!(e.contains("plant.dt_s"), "{e}");
+    let e = err(&["plant.nope=1"]);
+    assert!(
+        e.contains("plant.nope") && e.contains("unknown field"),
+        "{e}"
+    );
+    let e = err(&["controller.mode=pid"]);
+    assert!(e.contains("controller.mode"), "{e}");
+    let e = err(&["lqr.q_diag=[1,2,3]"]);
+    assert!(e.contains("lqr.q_diag"), "{e}");
+    let e = err(&["fuzzy.rules.0.0=X"]);
+    assert!(e.contains("fuzzy.rules.0.0") && e.contains("\"Z\""), "{e}");
+    let e = err(&["scenario.step_m"]);
+    assert!(e.contains("dotted.path=value"), "{e}");
+    let e = err(&["service.gcs_bind=localhost"]);
+    assert!(e.contains("service.gcs_bind"), "{e}");
+}
+
+#[test]
+fn config_file_merges_and_rejects_unknown_fields() {
+    let dir = std::env::temp_dir().join(format!("flqr-cfg-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let good = dir.join("good.json");
+    std::fs::write(&good, r#"{"plant": {"mass_kg": 1.5}}"#).unwrap();
+    let c = config::load(good.to_str(), &[]).unwrap();
+    assert_eq!(c.plant.mass_kg, 1.5);
+    let bad = dir.join("bad.json");
+    std::fs::write(&bad, r#"{"plant": {"mass": 1.5}}"#).unwrap();
+    match config::load(bad.to_str(), &[]) {
+        Err(ConfigError::Invalid { field, .. }) => assert_eq!(field, "plant.mass"),
+        other => panic!("{other:?}"),
+    }
+    let broken = dir.join("broken.json");
+    std::fs::write(&broken, "{ not json").unwrap();
+    assert!(config::load(broken.to_str(), &[]).is_err());
+    assert!(config::load(Some("/nonexistent/x.json"), &[]).is_err());
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig::with_cases(256))]
+
+    #[test]
+    fn memberships_stay_in_unit_interval(e in -10.0f64..10.0, ed in -50.0f64..50.0) {
+        let f = FuzzySystem::from_config(&Config::default().fuzzy);
+        let (fe, fd) = f.memberships(e, ed);
+        for m in fe.iter().chain(fd.iter()) {
+            prop_assert!((0.0..=1.0).contains(m));
+        }
+        let o = f.output(e, ed);
+        prop_assert!((0.0..=1.0).contains(&o.t));
+        let y = f.output_maxmin(e, ed);
+        prop_assert!((-1.0..=1.0).contains(&y));
+    }
+
+    #[test]
+    fn projection_keeps_a_valid_fuzzy_system(noise in prop::collection::vec(-3.0f64..3.0, N_PARAMS)) {
+        let cfg = Config::default();
+        let f = FuzzySystem::from_config(&cfg.fuzzy);
+        let t = Tuner::new(&cfg.ekf, &f);
+        let mut th = f.theta;
+        for (x, n) in th.iter_mut().zip(&noise) {
+            *x += n * x.abs().max(0.3);
+        }
+        t.project(&mut th);
+        for (off, n) in [(0usize, 5usize), (15, 5), (30, 4)] {
+            for i in 0..n {
+                let o = off + 3 * i;
+                prop_assert!(th[o] > 0.0 && th[o + 1] > 0.0);
+                if i > 0 {
+                    prop_assert!(th[o + 2] > th[o - 1]);
+                }
+            }
+        }
+        let g = FuzzySystem { theta: th, ..f };
+        for k in 0..200 {
+            let e = -4.0 + 8.0 * k as f64 / 199.0;
+            let ed = -20.0 + 40.0 * k as f64 / 199.0;
+            let (fe, fd) = g.memberships(e, ed);
+            prop_assert!(fe.iter().any(|m| *m > 0.0) && fd.iter().any(|m| *m > 0.0));
+        }
+    }
+
+    #[test]
+    fn no_command_sequence_puts_nan_into_the_motors(
+        cmds in prop::collection::vec((0u8..9, -1e3f64..1e3, any::<bool>()), 1..25)
+    ) {
+        let cfg = Config::default();
+        let mut v = Vehicle::new(&cfg, options_from_config(&cfg)).unwrap();
+        let specials = [f64::NAN, f64::INFINITY, f64::NEG_INFINITY, -0.0, 1e300];
+        for (i, (kind, x, special)) in cmds.into_iter().enumerate() {
+            let x = if special { specials[i % specials.len()] } else { x };
+            let c = match kind {
+                0 => Command::Arm { force: false },
+                1 => Command::Takeoff { altitude_m: Some(x) },
+                2 => Command::SetAltitude(x),
+                3 => Command::SetClimbRate(x),
+                4 => Command::SetEffectiveness { motor: (i % 6) as u8, effectiveness: x },
+                5 => Command::Land,
+                6 => Command::Setpoint { altitude_m: Some(x), climb_rate: None },
+                7 => Command::SetMode(FlightMode::Offboard),
+                _ => Command::Disarm { force: special },
+            };
+            let _ = v.apply(c);
+            for _ in 0..200 {
+                v.step();
+            }
+            let s = v.snapshot();
+            prop_assert!(s.pwm.iter().all(|p| p.is_finite() && (0.0..=1.0).contains(p)));
+            prop_assert!(s.pos.iter().all(|p| p.is_finite()));
+            prop_assert!(s.pos[2] >= 0.0);
+        }
+    }
+}
+
+#[test]
+fn ekf_covariance_stays_symmetric_and_positive_during_a_fault_run() {
+    let cfg = Config::default();
+    let mut v = Vehicle::new_airborne(&cfg, options_from_config(&cfg), 1.0).unwrap();
+    v.setpoint_z = 1.0;
+    for i in 0..20_000 {
+        if i == 5_000 {
+            v.apply(Command::SetEffectiveness {
+                motor: 0,
+                effectiveness: 0.7,
+            })
+            .unwrap();
+        }
+        v.step();
+        if i % 1000 == 0 {
+            assert!(v.alt.tuner.ekf.asymmetry() < 1e-12);
+            assert!(v.alt.tuner.ekf.min_diag() > 0.0);
+        }
+    }
+    // the EKF learns after the fault (at hover the sensitivity is zero)
+    assert!(v.alt.tuner.updates > 100, "{} updates", v.alt.tuner.updates);
+    assert_eq!(v.alt.tuner.resets, 0);
+}
