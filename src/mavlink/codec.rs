@@ -221,7 +221,7 @@ fn horizontal_ok(home: &Home, snap: &Snapshot, lat: f64, lon: f64) -> Result<(),
     let d = ((n - hn).powi(2) + (e - he).powi(2)).sqrt();
     if d > HORIZONTAL_TOL_M {
         Err(format!(
-            "horizontal target {d:.0} m away refused: vehicle flies vertically only"
+            "target {d:.0} m away refused: vertical flight only"
         ))
     } else {
         Ok(())
@@ -336,7 +336,7 @@ pub fn command_action(c: &CommandIn, snap: &Snapshot, home: &Home) -> Action {
             }
         }
         // MISSION_START
-        300 => deny("no mission: this vehicle flies vertically only".into()),
+        300 => deny("no missions: vertical flight only".into()),
         // DO_CHANGE_ALTITUDE
         186 => {
             let alt = p[0];
@@ -474,11 +474,11 @@ pub fn setpoint_local(
         }
         let (hn, he) = (snap.hold_xy[0], -snap.hold_xy[1]);
         if ((x - hn).powi(2) + (y - he).powi(2)).sqrt() > HORIZONTAL_TOL_M {
-            return Err("horizontal setpoint refused: vehicle flies vertically only".into());
+            return Err("horizontal setpoint refused: vertical flight only".into());
         }
     }
     if (used(8) && m.vx != 0.0) || (used(16) && m.vy != 0.0) {
-        return Err("horizontal velocity setpoint refused: vehicle flies vertically only".into());
+        return Err("horizontal velocity refused: vertical flight only".into());
     }
     if used(4) {
         let z = m.z as f64;
@@ -516,7 +516,7 @@ pub fn setpoint_global(
         horizontal_ok(home, snap, lat, lon)?;
     }
     if (used(8) && m.vx != 0.0) || (used(16) && m.vy != 0.0) {
-        return Err("horizontal velocity setpoint refused: vehicle flies vertically only".into());
+        return Err("horizontal velocity refused: vertical flight only".into());
     }
     if used(4) {
         let alt = m.alt as f64;
@@ -840,24 +840,42 @@ pub fn telemetry(id: u32, s: &Snapshot, home: &Home, sysid: u8) -> Vec<MavMessag
     }
 }
 
-/// STATUSTEXT for an event.
-pub fn statustext(sev: Severity, text: &str) -> MavMessage {
+/// STATUSTEXT for an event; texts over 50 bytes go out in chunks sharing
+/// a non-zero id (MAVLink 2 chunking).
+pub fn statustext(sev: Severity, text: &str) -> Vec<MavMessage> {
+    use std::sync::atomic::{AtomicU16, Ordering};
+    static NEXT_ID: AtomicU16 = AtomicU16::new(1);
     let severity = match sev {
         Severity::Critical => MavSeverity::MAV_SEVERITY_CRITICAL,
         Severity::Warning => MavSeverity::MAV_SEVERITY_WARNING,
         Severity::Notice => MavSeverity::MAV_SEVERITY_NOTICE,
         Severity::Info => MavSeverity::MAV_SEVERITY_INFO,
     };
-    let mut bytes = [0u8; 50];
     let t = text.as_bytes();
-    let n = t.len().min(50);
-    bytes[..n].copy_from_slice(&t[..n]);
-    MavMessage::STATUSTEXT(STATUSTEXT_DATA {
-        severity,
-        text: bytes.into(),
-        id: 0,
-        chunk_seq: 0,
-    })
+    let chunks: Vec<&[u8]> = if t.is_empty() {
+        vec![t]
+    } else {
+        t.chunks(50).collect()
+    };
+    let id = if chunks.len() > 1 {
+        NEXT_ID.fetch_add(1, Ordering::Relaxed).max(1)
+    } else {
+        0
+    };
+    chunks
+        .iter()
+        .enumerate()
+        .map(|(i, ch)| {
+            let mut bytes = [0u8; 50];
+            bytes[..ch.len()].copy_from_slice(ch);
+            MavMessage::STATUSTEXT(STATUSTEXT_DATA {
+                severity,
+                text: bytes.into(),
+                id,
+                chunk_seq: i as u8,
+            })
+        })
+        .collect()
 }
 
 /// Decodes a parameter name (NUL-padded, up to 16 bytes).

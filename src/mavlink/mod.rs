@@ -189,7 +189,11 @@ impl Link {
                 }
                 ev = events.recv() => {
                     match ev {
-                        Ok(e) => self.broadcast(&codec::statustext(e.severity, &e.text)).await,
+                        Ok(e) => {
+                            for m in codec::statustext(e.severity, &e.text) {
+                                self.broadcast(&m).await;
+                            }
+                        }
                         Err(tokio::sync::broadcast::error::RecvError::Lagged(_)) => {}
                         Err(_) => break,
                     }
@@ -297,11 +301,9 @@ impl Link {
                 }
                 let name = codec::param_name(&m.param_id[..]);
                 let Some(def) = PARAMS.iter().find(|d| d.name == name) else {
-                    self.reply(
-                        &codec::statustext(
-                            crate::sim::vehicle::Severity::Warning,
-                            &format!("param {name} unknown"),
-                        ),
+                    self.text(
+                        crate::sim::vehicle::Severity::Warning,
+                        &format!("param {name} unknown"),
                         from,
                     )
                     .await;
@@ -311,11 +313,8 @@ impl Link {
                 match sim.param_set(&name, v).await {
                     Ok(p) => self.broadcast(&codec::param_value_msg(&p)).await,
                     Err(ParamError::Refused(cur, why)) => {
-                        self.reply(
-                            &codec::statustext(crate::sim::vehicle::Severity::Warning, &why),
-                            from,
-                        )
-                        .await;
+                        self.text(crate::sim::vehicle::Severity::Warning, &why, from)
+                            .await;
                         self.reply(&codec::param_value_msg(&cur), from).await;
                     }
                     Err(ParamError::Unknown) => {}
@@ -395,11 +394,9 @@ impl Link {
                     let result = if m.count == 0 {
                         MavMissionResult::MAV_MISSION_ACCEPTED
                     } else {
-                        self.reply(
-                            &codec::statustext(
-                                crate::sim::vehicle::Severity::Warning,
-                                "mission refused: vehicle flies vertically only",
-                            ),
+                        self.text(
+                            crate::sim::vehicle::Severity::Warning,
+                            "mission refused: vertical flight only",
                             from,
                         )
                         .await;
@@ -459,11 +456,14 @@ impl Link {
             },
             Err(e) => e,
         };
-        self.reply(
-            &codec::statustext(crate::sim::vehicle::Severity::Warning, &why),
-            from,
-        )
-        .await;
+        self.text(crate::sim::vehicle::Severity::Warning, &why, from)
+            .await;
+    }
+
+    async fn text(&self, sev: crate::sim::vehicle::Severity, text: &str, to: SocketAddr) {
+        for m in codec::statustext(sev, text) {
+            self.reply(&m, to).await;
+        }
     }
 
     async fn mission_ack(
@@ -494,7 +494,7 @@ impl Link {
             } else {
                 crate::sim::vehicle::Severity::Warning
             };
-            self.reply(&codec::statustext(sev, &text), to).await;
+            self.text(sev, &text, to).await;
         }
     }
 

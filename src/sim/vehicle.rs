@@ -9,6 +9,9 @@ use crate::control::fuzzy::N_PARAMS;
 use crate::control::lqr::{design_gains, GainSet, LqrError};
 use crate::model::{Plant, PlantParams};
 
+/// Seconds an armed vehicle may idle on the ground before it disarms.
+pub const PREFLIGHT_DISARM_S: f64 = 10.0;
+
 /// Flight modes (encoded on the wire as PX4 custom modes by the MAVLink layer).
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum FlightMode {
@@ -290,7 +293,11 @@ impl Vehicle {
                     return Err(Reject::Denied("arming refused: not on the ground".into()));
                 }
                 self.armed = true;
-                self.touchdown_tick = Some(self.tick);
+                // armed on the ground without taking off: disarm after
+                // PREFLIGHT_DISARM_S (PX4's COM_DISARM_PRFLT)
+                let preflight = (PREFLIGHT_DISARM_S / self.plant.params.dt) as u64;
+                self.touchdown_tick =
+                    Some(self.tick + preflight.saturating_sub(self.disarm_delay_ticks));
                 self.mode = FlightMode::Hold;
                 self.setpoint_z = 0.0;
                 self.climb_rate = None;

@@ -1,0 +1,831 @@
+//! The service over real UDP on loopback (OS-chosen ports), driven by a
+//! small MAVLink client built on the mavlink crate.
+#![allow(deprecated)]
+
+use fuzzy_lqr_sitl::config;
+use fuzzy_lqr_sitl::mavlink::codec::raw_v2_frame;
+use fuzzy_lqr_sitl::service::Service;
+use mavlink::dialects::common::*;
+use mavlink::{MavHeader, MavlinkVersion, Message, MessageData};
+use std::net::SocketAddr;
+use std::time::{Duration, Instant};
+use tokio::net::UdpSocket;
+
+const SPEED: &str = "8";
+
+async fn start(extra: &[&str]) -> Service {
+    let mut sets: Vec<String> = vec![
+        "service.gcs_bind=127.0.0.1:0".into(),
+        "service.api_bind=127.0.0.1:0".into(),
+        "service.gcs_target=".into(),
+        "service.api_target=".into(),
+        format!("service.speed={SPEED}"),
+    ];
+    sets.extend(extra.iter().map(|s| s.to_string()));
+    let cfg = config::load(None, &sets).unwrap();
+    Service::start(cfg, None).await.unwrap()
+}
+
+fn gcs(svc: &Service) -> SocketAddr {
+    svc.links.iter().find(|(n, _)| n == "gcs").unwrap().1
+}
+
+struct Client {
+    sock: UdpSocket,
+    to: SocketAddr,
+    sysid: u8,
+    compid: u8,
+    seq: u8,
+    buf: Vec<u8>,
+}
+
+/// A received frame: id, payload, and the typed message if the dialect parses it.
+struct Frame {
+    id: u32,
+    payload: Vec<u8>,
+    sys: u8,
+    msg: Option<MavMessage>,
+}
+
+impl Client {
+    async fn new(to: SocketAddr, sysid: u8, compid: u8) -> Client {
+        let sock = UdpSocket::bind("127.0.0.1:0").await.unwrap();
+        let mut c = Client {
+            sock,
+            to,
+            sysid,
+            compid,
+            seq: 0,
+            buf: vec![0; 65536],
+        };
+        c.send(&MavMessage::HEARTBEAT(HEARTBEAT_DATA {
+            mavtype: MavType::MAV_TYPE_GCS,
+            autopilot: MavAutopilot::MAV_AUTOPILOT_INVALID,
+            ..Default::default()
+        }))
+        .await;
+        c
+    }
+
+    async fn send(&mut self, m: &MavMessage) {
+        let mut out = Vec::new();
+        let h = MavHeader {
+            system_id: self.sysid as u32,
+            component_id: self.compid,
+            sequence: self.seq,
+        };
+        self.seq = self.seq.wrapping_add(1);
+        mavlink::write_v2_msg(&mut out, h, m).unwrap();
+        self.sock.send_to(&out, self.to).await.unwrap();
+    }
+
+    async fn send_raw(&mut self, bytes: &[u8]) {
+        self.sock.send_to(bytes, self.to).await.unwrap();
+    }
+
+    async fn command(&mut self, cmd: u16, p: [f32; 7]) {
+        let mut payload = Vec::with_capacity(33);
+        for v in p {
+            payload.extend_from_slice(&v.to_le_bytes());
+        }
+        payload.extend_from_slice(&cmd.to_le_bytes());
+        payload.extend_from_slice(&[1, 1, 0]);
+        let f = raw_v2_frame(
+            self.seq,
+            self.sysid,
+            self.compid,
+            COMMAND_LONG_DATA::ID,
+            &payload,
+            COMMAND_LONG_DATA::EXTRA_CRC,
+        );
+        self.seq = self.seq.wrapping_add(1);
+        self.send_raw(&f).await;
+    }
+
+    async fn recv(&mut self, until: Instant) -> Vec<Frame> {
+        let left = until.saturating_duration_since(Instant::now());
+        let Ok(Ok((n, _))) = tokio::time::timeout(left, self.sock.recv_from(&mut self.buf)).await
+        else {
+            return Vec::new();
+        };
+        let mut r = mavlink::MavlinkReader::new(&self.buf[..n]);
+        let mut v = Vec::new();
+        while let Ok(raw) = r.read_any_raw_message::<MavMessage>() {
+            let msg = MavMessage::parse(MavlinkVersion::V2, raw.message_id(), raw.payload()).ok();
+            v.push(Frame {
+                id: raw.message_id(),
+                payload: raw.payload().to_vec(),
+                sys: raw.system_id() as u8,
+                msg,
+            });
+        }
+        v
+    }
+
+    /// Waits for a frame matching `f`.
+    async fn wait(&mut self, secs: f64, f: impl Fn(&Frame) -> bool) -> Option<Frame> {
+        let until = Instant::now() + Duration::from_secs_f64(secs);
+        while Instant::now() < until {
+            for fr in self.recv(until).await {
+                if f(&fr) {
+                    return Some(fr);
+                }
+            }
+        }
+        None
+    }
+
+    /// Sends a COMMAND_LONG and returns (result, ack target system, ack target component).
+    async fn cmd(&mut self, cmd: u16, p: [f32; 7]) -> (u8, u8, u8) {
+        self.command(cmd, p).await;
+        let fr = self
+            .wait(3.0, |f| {
+                f.id == 77
+                    && u16::from_le_bytes([f.payload[0], *f.payload.get(1).unwrap_or(&0)]) == cmd
+            })
+            .await
+            .unwrap_or_else(|| panic!("no ACK for command {cmd}"));
+        let mut p = fr.payload.clone();
+        p.resize(10, 0);
+        (p[2], p[8], p[9])
+    }
+
+    /// Waits for a heartbeat that satisfies `f` (older ones may still be queued).
+    async fn heartbeat_where(&mut self, f: impl Fn(&HEARTBEAT_DATA) -> bool) -> HEARTBEAT_DATA {
+        for _ in 0..5 {
+            let h = self.heartbeat().await;
+            if f(&h) {
+                return h;
+            }
+        }
+        panic!("no matching heartbeat");
+    }
+
+    async fn heartbeat(&mut self) -> HEARTBEAT_DATA {
+        match self.wait(3.0, |f| f.id == 0).await.and_then(|f| f.msg) {
+            Some(MavMessage::HEARTBEAT(h)) => h,
+            _ => panic!("no heartbeat"),
+        }
+    }
+
+    async fn altitude(&mut self) -> f64 {
+        match self.wait(3.0, |f| f.id == 33).await.and_then(|f| f.msg) {
+            Some(MavMessage::GLOBAL_POSITION_INT(g)) => g.relative_alt as f64 / 1000.0,
+            _ => panic!("no GLOBAL_POSITION_INT"),
+        }
+    }
+
+    /// Waits (sim time scaled) until the altitude is within `tol` of `target`.
+    async fn reach(&mut self, target: f64, tol: f64, secs: f64) -> f64 {
+        let until = Instant::now() + Duration::from_secs_f64(secs);
+        let mut last = f64::NAN;
+        while Instant::now() < until {
+            last = self.altitude().await;
+            if (last - target).abs() < tol {
+                return last;
+            }
+        }
+        panic!("altitude {last} did not reach {target}");
+    }
+
+    async fn statustext(&mut self, needle: &str, secs: f64) -> String {
+        let fr = self
+            .wait(secs, |f| {
+                matches!(&f.msg, Some(MavMessage::STATUSTEXT(s)) if String::from_utf8_lossy(&s.text[..]).contains(needle))
+            })
+            .await
+            .unwrap_or_else(|| panic!("no STATUSTEXT containing {needle:?}"));
+        match fr.msg {
+            Some(MavMessage::STATUSTEXT(s)) => String::from_utf8_lossy(&s.text[..])
+                .trim_end_matches('\0')
+                .to_string(),
+            _ => unreachable!(),
+        }
+    }
+
+    async fn landed_state(&mut self) -> MavLandedState {
+        match self.wait(3.0, |f| f.id == 245).await.and_then(|f| f.msg) {
+            Some(MavMessage::EXTENDED_SYS_STATE(e)) => e.landed_state,
+            _ => panic!("no EXTENDED_SYS_STATE"),
+        }
+    }
+}
+
+const NAN: f32 = f32::NAN;
+const ACCEPTED: u8 = 0;
+const DENIED: u8 = 2;
+const UNSUPPORTED: u8 = 3;
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn identity_heartbeat_and_autopilot_version() {
+    let svc = start(&[]).await;
+    let mut c = Client::new(gcs(&svc), 255, 190).await;
+    let h = c.heartbeat().await;
+    assert_eq!(h.mavtype, MavType::MAV_TYPE_QUADROTOR);
+    assert_eq!(h.autopilot, MavAutopilot::MAV_AUTOPILOT_GENERIC);
+    assert_eq!(h.custom_mode, 0x0304_0000);
+    assert!(h
+        .base_mode
+        .contains(MavModeFlag::MAV_MODE_FLAG_CUSTOM_MODE_ENABLED));
+    assert!(!h
+        .base_mode
+        .contains(MavModeFlag::MAV_MODE_FLAG_SAFETY_ARMED));
+    assert_eq!(h.system_status, MavState::MAV_STATE_STANDBY);
+    assert_eq!(
+        c.cmd(512, [148.0, 0., 0., 0., 0., 0., 0.]).await.0,
+        ACCEPTED
+    );
+    let av = c.wait(2.0, |f| f.id == 148).await.and_then(|f| f.msg);
+    match av {
+        Some(MavMessage::AUTOPILOT_VERSION(a)) => {
+            assert!(a
+                .capabilities
+                .contains(MavProtocolCapability::MAV_PROTOCOL_CAPABILITY_MAVLINK2));
+            assert!(a
+                .capabilities
+                .contains(MavProtocolCapability::MAV_PROTOCOL_CAPABILITY_COMMAND_INT));
+            assert!(!a
+                .capabilities
+                .contains(MavProtocolCapability::MAV_PROTOCOL_CAPABILITY_MISSION_INT));
+        }
+        other => panic!("{other:?}"),
+    }
+    assert_eq!(
+        c.cmd(512, [242.0, 0., 0., 0., 0., 0., 0.]).await.0,
+        ACCEPTED
+    );
+    assert!(c.wait(2.0, |f| f.id == 242).await.is_some());
+    // unsupported message id
+    assert_eq!(
+        c.cmd(512, [395.0, 0., 0., 0., 0., 0., 0.]).await.0,
+        UNSUPPORTED
+    );
+    // PING and TIMESYNC
+    c.send(&MavMessage::PING(PING_DATA {
+        time_usec: 42,
+        seq: 7,
+        target_system: 0,
+        target_component: 0,
+    }))
+    .await;
+    let p = c.wait(2.0, |f| f.id == 4).await.and_then(|f| f.msg);
+    assert!(
+        matches!(p, Some(MavMessage::PING(p)) if p.seq == 7 && p.target_system == 255 && p.target_component == 190)
+    );
+    c.send(&MavMessage::TIMESYNC(TIMESYNC_DATA {
+        tc1: 0,
+        ts1: 99,
+        target_system: 1,
+        target_component: 1,
+    }))
+    .await;
+    let t = c.wait(2.0, |f| f.id == 111).await.and_then(|f| f.msg);
+    assert!(matches!(t, Some(MavMessage::TIMESYNC(t)) if t.ts1 == 99 && t.tc1 > 0));
+    // SET_MESSAGE_INTERVAL: ATTITUDE off, then at 50 Hz
+    assert_eq!(
+        c.cmd(511, [30.0, -1.0, 0., 0., 0., 0., 0.]).await.0,
+        ACCEPTED
+    );
+    tokio::time::sleep(Duration::from_millis(200)).await;
+    let got = c.wait(1.0, |f| f.id == 30).await;
+    assert!(got.is_none(), "ATTITUDE still streaming after disable");
+    assert_eq!(
+        c.cmd(511, [30.0, 20_000.0, 0., 0., 0., 0., 0.]).await.0,
+        ACCEPTED
+    );
+    let t0 = Instant::now();
+    let mut n = 0;
+    while t0.elapsed() < Duration::from_secs(1) {
+        if c.wait(1.0, |f| f.id == 30).await.is_some() {
+            n += 1;
+        }
+    }
+    assert!((35..=65).contains(&n), "{n} ATTITUDE in 1 s at 50 Hz");
+    assert_eq!(
+        c.cmd(511, [f32::NAN, 1000.0, 0., 0., 0., 0., 0.]).await.0,
+        DENIED
+    );
+    svc.shutdown().await;
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn takeoff_altitude_change_fault_land_and_auto_disarm() {
+    let svc = start(&[]).await;
+    let mut c = Client::new(gcs(&svc), 255, 190).await;
+    assert_eq!(
+        c.landed_state().await,
+        MavLandedState::MAV_LANDED_STATE_ON_GROUND
+    );
+    assert_eq!(
+        c.cmd(22, [NAN, NAN, NAN, NAN, NAN, NAN, 3.0]).await.0,
+        DENIED,
+        "takeoff while disarmed"
+    );
+    assert_eq!(c.cmd(400, [1.0, 0., 0., 0., 0., 0., 0.]).await.0, ACCEPTED);
+    c.heartbeat_where(|h| {
+        h.base_mode
+            .contains(MavModeFlag::MAV_MODE_FLAG_SAFETY_ARMED)
+    })
+    .await;
+    assert_eq!(
+        c.cmd(22, [NAN, NAN, NAN, NAN, NAN, NAN, 3.0]).await.0,
+        ACCEPTED
+    );
+    c.reach(3.0, 0.05, 10.0).await;
+    assert_eq!(
+        c.landed_state().await,
+        MavLandedState::MAV_LANDED_STATE_IN_AIR
+    );
+    // disarm in the air refused without force
+    assert_eq!(c.cmd(400, [0.0, 0., 0., 0., 0., 0., 0.]).await.0, DENIED);
+    // altitude change
+    assert_eq!(c.cmd(186, [6.0, 3.0, 0., 0., 0., 0., 0.]).await.0, ACCEPTED);
+    c.reach(6.0, 0.05, 10.0).await;
+    // the paper's fault on all motors: announced, and the vehicle holds
+    assert_eq!(
+        c.cmd(420, [101.0, 5.0, 0.0, NAN, NAN, NAN, NAN]).await.0,
+        ACCEPTED
+    );
+    let t = c.statustext("Fault injected", 2.0).await;
+    assert!(t.contains("80 %"), "{t}");
+    let mut worst: f64 = 0.0;
+    let until = Instant::now() + Duration::from_secs_f64(3.0);
+    while Instant::now() < until {
+        worst = worst.max((c.altitude().await - 6.0).abs());
+    }
+    assert!(worst < 0.3, "deviation {worst} m after the fault");
+    c.reach(6.0, 0.03, 5.0).await;
+    // clear, then land
+    assert_eq!(
+        c.cmd(420, [101.0, 0.0, 0.0, NAN, NAN, NAN, NAN]).await.0,
+        ACCEPTED
+    );
+    c.statustext("Fault cleared", 2.0).await;
+    assert_eq!(c.cmd(21, [NAN; 7]).await.0, ACCEPTED);
+    c.heartbeat_where(|h| h.custom_mode == 0x0604_0000).await;
+    c.statustext("Landed", 20.0).await;
+    c.statustext("Disarmed", 5.0).await;
+    c.heartbeat_where(|h| {
+        !h.base_mode
+            .contains(MavModeFlag::MAV_MODE_FLAG_SAFETY_ARMED)
+    })
+    .await;
+    assert_eq!(
+        c.landed_state().await,
+        MavLandedState::MAV_LANDED_STATE_ON_GROUND
+    );
+    assert!(c.altitude().await.abs() < 0.01);
+    svc.shutdown().await;
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn setpoints_offboard_and_controller_telemetry() {
+    let svc = start(&[]).await;
+    let mut c = Client::new(gcs(&svc), 255, 190).await;
+    assert_eq!(c.cmd(400, [1.0, 0., 0., 0., 0., 0., 0.]).await.0, ACCEPTED);
+    assert_eq!(c.cmd(22, [0., 0., 0., 0., 0., 0., 2.0]).await.0, ACCEPTED);
+    c.reach(2.0, 0.05, 10.0).await;
+    // offboard without a setpoint stream is refused
+    assert_eq!(c.cmd(176, [1.0, 6.0, 0., 0., 0., 0., 0.]).await.0, DENIED);
+    let sp = |z: f32, vz: f32, mask: u16| {
+        MavMessage::SET_POSITION_TARGET_LOCAL_NED(SET_POSITION_TARGET_LOCAL_NED_DATA {
+            x: 0.0,
+            y: 0.0,
+            z,
+            vz,
+            type_mask: PositionTargetTypemask::from_bits_truncate(mask),
+            target_system: 1,
+            target_component: 1,
+            coordinate_frame: MavFrame::MAV_FRAME_LOCAL_NED,
+            ..Default::default()
+        })
+    };
+    c.send(&sp(-4.0, 0.0, 2552)).await;
+    assert_eq!(c.cmd(176, [1.0, 6.0, 0., 0., 0., 0., 0.]).await.0, ACCEPTED);
+    for _ in 0..30 {
+        c.send(&sp(-4.0, 0.0, 2552)).await;
+        let h = c.heartbeat().await;
+        if h.custom_mode == 0x0006_0000 && (c.altitude().await - 4.0).abs() < 0.05 {
+            break;
+        }
+    }
+    assert!((c.altitude().await - 4.0).abs() < 0.1);
+    // a horizontal target is refused with a reason
+    c.send(&sp(-4.0, 0.0, 0b0000_1111_1111_1000)).await;
+    c.send(&MavMessage::SET_POSITION_TARGET_LOCAL_NED(
+        SET_POSITION_TARGET_LOCAL_NED_DATA {
+            x: 50.0,
+            y: 0.0,
+            z: -4.0,
+            type_mask: PositionTargetTypemask::from_bits_truncate(2552),
+            target_system: 1,
+            target_component: 1,
+            coordinate_frame: MavFrame::MAV_FRAME_LOCAL_NED,
+            ..Default::default()
+        },
+    ))
+    .await;
+    c.statustext("vertical flight only", 2.0).await;
+    // global-int altitude setpoint (relative frame), back to hold mode first
+    assert_eq!(
+        c.cmd(176, [1.0, 4.0, 3.0, 0., 0., 0., 0.]).await.0,
+        ACCEPTED
+    );
+    c.send(&MavMessage::SET_POSITION_TARGET_GLOBAL_INT(
+        SET_POSITION_TARGET_GLOBAL_INT_DATA {
+            alt: 5.0,
+            type_mask: PositionTargetTypemask::from_bits_truncate(0b1111_1111_1011),
+            target_system: 1,
+            target_component: 1,
+            coordinate_frame: MavFrame::MAV_FRAME_GLOBAL_RELATIVE_ALT_INT,
+            ..Default::default()
+        },
+    ))
+    .await;
+    c.reach(5.0, 0.05, 10.0).await;
+    // controller internals as NAMED_VALUE_FLOAT
+    let t = c
+        .wait(
+            2.0,
+            |f| matches!(&f.msg, Some(MavMessage::NAMED_VALUE_FLOAT(n)) if &n.name[..2] == b"T\0"),
+        )
+        .await;
+    match t.and_then(|f| f.msg) {
+        Some(MavMessage::NAMED_VALUE_FLOAT(n)) => assert!((0.0..=1.0).contains(&n.value)),
+        _ => panic!("no T"),
+    }
+    assert!(c
+        .wait(
+            2.0,
+            |f| matches!(&f.msg, Some(MavMessage::NAMED_VALUE_FLOAT(n)) if &n.name[..3] == b"K1\0")
+        )
+        .await
+        .is_some());
+    // learned MFs on request
+    assert_eq!(
+        c.cmd(512, [350.0, 0., 0., 0., 0., 0., 0.]).await.0,
+        ACCEPTED
+    );
+    match c.wait(2.0, |f| f.id == 350).await.and_then(|f| f.msg) {
+        Some(MavMessage::DEBUG_FLOAT_ARRAY(d)) => {
+            assert_eq!(d.data[2], -4.0); // c of the NL set of e
+            assert!(d.data[..42].iter().all(|v| v.is_finite()));
+        }
+        other => panic!("{other:?}"),
+    }
+    svc.shutdown().await;
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn parameters_list_read_set_and_refuse() {
+    let svc = start(&[]).await;
+    let mut c = Client::new(gcs(&svc), 255, 190).await;
+    c.send(&MavMessage::PARAM_REQUEST_LIST(PARAM_REQUEST_LIST_DATA {
+        target_system: 1,
+        target_component: 1,
+    }))
+    .await;
+    let mut seen = std::collections::BTreeSet::new();
+    let mut count = 0;
+    let until = Instant::now() + Duration::from_secs(3);
+    while Instant::now() < until && (count == 0 || seen.len() < count) {
+        for f in c.recv(until).await {
+            if let Some(MavMessage::PARAM_VALUE(p)) = f.msg {
+                count = p.param_count as usize;
+                seen.insert(p.param_index);
+            }
+        }
+    }
+    assert!(
+        count >= 15 && seen.len() == count,
+        "{} of {count}",
+        seen.len()
+    );
+    let name = |s: &str| {
+        let mut b = [0u8; 16];
+        b[..s.len()].copy_from_slice(s.as_bytes());
+        b
+    };
+    let value_of = |f: &Frame, n: &str| match &f.msg {
+        Some(MavMessage::PARAM_VALUE(p)) if p.param_id[..n.len()] == *n.as_bytes() => {
+            Some(p.clone())
+        }
+        _ => None,
+    };
+    // read by name and by index
+    c.send(&MavMessage::PARAM_REQUEST_READ(PARAM_REQUEST_READ_DATA {
+        param_index: -1,
+        target_system: 1,
+        target_component: 1,
+        param_id: name("MIS_TAKEOFF_ALT").into(),
+    }))
+    .await;
+    let p = c
+        .wait(2.0, |f| value_of(f, "MIS_TAKEOFF_ALT").is_some())
+        .await
+        .unwrap();
+    let p = value_of(&p, "MIS_TAKEOFF_ALT").unwrap();
+    assert_eq!(p.param_value, 2.5);
+    assert_eq!(p.param_type, MavParamType::MAV_PARAM_TYPE_REAL32);
+    c.send(&MavMessage::PARAM_REQUEST_READ(PARAM_REQUEST_READ_DATA {
+        param_index: p.param_index as i16,
+        target_system: 1,
+        target_component: 1,
+        param_id: [0u8; 16].into(),
+    }))
+    .await;
+    assert!(c
+        .wait(2.0, |f| value_of(f, "MIS_TAKEOFF_ALT").is_some())
+        .await
+        .is_some());
+    // set with echo
+    let set = |n: &str, v: f32, t: MavParamType| {
+        MavMessage::PARAM_SET(PARAM_SET_DATA {
+            param_value: v,
+            target_system: 1,
+            target_component: 1,
+            param_id: name(n).into(),
+            param_type: t,
+        })
+    };
+    c.send(&set(
+        "MIS_TAKEOFF_ALT",
+        4.0,
+        MavParamType::MAV_PARAM_TYPE_REAL32,
+    ))
+    .await;
+    let e = c
+        .wait(2.0, |f| {
+            value_of(f, "MIS_TAKEOFF_ALT").is_some_and(|p| p.param_value == 4.0)
+        })
+        .await;
+    assert!(e.is_some(), "no echo of the new value");
+    // out of range: echo of the current value
+    c.send(&set(
+        "MIS_TAKEOFF_ALT",
+        -5.0,
+        MavParamType::MAV_PARAM_TYPE_REAL32,
+    ))
+    .await;
+    let e = c
+        .wait(2.0, |f| value_of(f, "MIS_TAKEOFF_ALT").is_some())
+        .await
+        .unwrap();
+    assert_eq!(value_of(&e, "MIS_TAKEOFF_ALT").unwrap().param_value, 4.0);
+    c.send(&set(
+        "MIS_TAKEOFF_ALT",
+        f32::NAN,
+        MavParamType::MAV_PARAM_TYPE_REAL32,
+    ))
+    .await;
+    let e = c
+        .wait(2.0, |f| value_of(f, "MIS_TAKEOFF_ALT").is_some())
+        .await
+        .unwrap();
+    assert_eq!(value_of(&e, "MIS_TAKEOFF_ALT").unwrap().param_value, 4.0);
+    // integer parameter, bytewise: switch to the conventional LQR live
+    c.send(&set(
+        "FLQR_MODE",
+        f32::from_bits(0),
+        MavParamType::MAV_PARAM_TYPE_INT32,
+    ))
+    .await;
+    let e = c
+        .wait(2.0, |f| value_of(f, "FLQR_MODE").is_some())
+        .await
+        .unwrap();
+    let p = value_of(&e, "FLQR_MODE").unwrap();
+    assert_eq!(p.param_value.to_bits(), 0);
+    assert_eq!(p.param_type, MavParamType::MAV_PARAM_TYPE_INT32);
+    // a takeoff without altitude uses the new MIS_TAKEOFF_ALT, flown by the LQR
+    assert_eq!(c.cmd(400, [1.0, 0., 0., 0., 0., 0., 0.]).await.0, ACCEPTED);
+    assert_eq!(c.cmd(22, [NAN; 7]).await.0, ACCEPTED);
+    c.reach(4.0, 0.1, 15.0).await;
+    let t = c
+        .wait(
+            2.0,
+            |f| matches!(&f.msg, Some(MavMessage::NAMED_VALUE_FLOAT(n)) if &n.name[..2] == b"T\0"),
+        )
+        .await;
+    assert!(
+        matches!(t.and_then(|f| f.msg), Some(MavMessage::NAMED_VALUE_FLOAT(n)) if n.value == 0.0)
+    );
+    // per-motor effectiveness as a parameter
+    c.send(&set(
+        "SIM_MOT2_EFF",
+        0.7,
+        MavParamType::MAV_PARAM_TYPE_REAL32,
+    ))
+    .await;
+    c.statustext("motor 2 at 70 %", 2.0).await;
+    svc.shutdown().await;
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn bad_input_gets_the_right_ack_and_the_vehicle_keeps_flying() {
+    let svc = start(&[]).await;
+    let mut c = Client::new(gcs(&svc), 255, 190).await;
+    // garbage and truncated frames are skipped
+    c.send_raw(b"\xfd\x09garbage-not-mavlink").await;
+    c.send_raw(&[0xfd; 300]).await;
+    c.send_raw(&[]).await;
+    c.heartbeat().await;
+    assert_eq!(c.cmd(31000, [0.0; 7]).await.0, UNSUPPORTED, "unknown id");
+    assert_eq!(
+        c.cmd(400, [2.0, 0., 0., 0., 0., 0., 0.]).await.0,
+        DENIED,
+        "arm param1 2"
+    );
+    assert_eq!(
+        c.cmd(400, [NAN, 0., 0., 0., 0., 0., 0.]).await.0,
+        DENIED,
+        "arm NaN"
+    );
+    assert_eq!(c.cmd(400, [1.0, 0., 0., 0., 0., 0., 0.]).await.0, ACCEPTED);
+    assert_eq!(
+        c.cmd(22, [NAN, NAN, NAN, NAN, NAN, NAN, f32::INFINITY])
+            .await
+            .0,
+        DENIED,
+        "inf alt"
+    );
+    assert_eq!(
+        c.cmd(22, [NAN, NAN, NAN, NAN, NAN, NAN, -3.0]).await.0,
+        DENIED,
+        "negative alt"
+    );
+    assert_eq!(
+        c.cmd(22, [NAN, NAN, NAN, NAN, NAN, NAN, 1e9]).await.0,
+        DENIED,
+        "above max alt"
+    );
+    assert_eq!(
+        c.cmd(22, [NAN, NAN, NAN, NAN, 47.5, 8.6, 3.0]).await.0,
+        DENIED,
+        "far takeoff target"
+    );
+    c.statustext("vertical flight only", 2.0).await;
+    assert_eq!(
+        c.cmd(22, [NAN, NAN, NAN, NAN, NAN, NAN, 3.0]).await.0,
+        ACCEPTED
+    );
+    c.reach(3.0, 0.05, 10.0).await;
+    assert_eq!(
+        c.cmd(186, [NAN, 3.0, 0., 0., 0., 0., 0.]).await.0,
+        DENIED,
+        "NaN altitude"
+    );
+    assert_eq!(
+        c.cmd(186, [5.0, 1.0, 0., 0., 0., 0., 0.]).await.0,
+        DENIED,
+        "unsupported frame"
+    );
+    assert_eq!(
+        c.cmd(420, [101.0, 5.0, 7.0, NAN, NAN, NAN, NAN]).await.0,
+        DENIED,
+        "motor 7"
+    );
+    assert_eq!(
+        c.cmd(420, [101.0, 5.0, 1.0, 1.5, NAN, NAN, NAN]).await.0,
+        DENIED,
+        "fraction 1.5"
+    );
+    assert_eq!(
+        c.cmd(420, [101.0, 5.0, 1.0, f32::NEG_INFINITY, NAN, NAN, NAN])
+            .await
+            .0,
+        DENIED
+    );
+    assert_eq!(
+        c.cmd(420, [101.0, 3.0, 1.0, NAN, NAN, NAN, NAN]).await.0,
+        UNSUPPORTED,
+        "GARBAGE"
+    );
+    assert_eq!(
+        c.cmd(420, [4.0, 1.0, 0.0, NAN, NAN, NAN, NAN]).await.0,
+        UNSUPPORTED,
+        "GPS"
+    );
+    assert_eq!(
+        c.cmd(176, [1.0, 9.0, 0., 0., 0., 0., 0.]).await.0,
+        DENIED,
+        "unknown mode"
+    );
+    assert_eq!(
+        c.cmd(176, [1.0, 4.0, 4.0, 0., 0., 0., 0.]).await.0,
+        DENIED,
+        "mission mode"
+    );
+    assert_eq!(c.cmd(300, [0.0; 7]).await.0, DENIED, "mission start");
+    assert_eq!(
+        c.cmd(511, [30.0, -7.0, 0., 0., 0., 0., 0.]).await.0,
+        DENIED,
+        "bad interval"
+    );
+    // DO_REPOSITION as COMMAND_INT far away: DENIED
+    let mut payload = Vec::new();
+    for v in [NAN, NAN, NAN, NAN] {
+        payload.extend_from_slice(&v.to_le_bytes());
+    }
+    payload.extend_from_slice(&(475_000_000i32).to_le_bytes());
+    payload.extend_from_slice(&(86_000_000i32).to_le_bytes());
+    payload.extend_from_slice(&(5.0f32).to_le_bytes());
+    payload.extend_from_slice(&192u16.to_le_bytes());
+    payload.extend_from_slice(&[1, 1, 6, 0, 0]);
+    let f = raw_v2_frame(
+        9,
+        255,
+        190,
+        COMMAND_INT_DATA::ID,
+        &payload,
+        COMMAND_INT_DATA::EXTRA_CRC,
+    );
+    c.send_raw(&f).await;
+    let ack = c
+        .wait(3.0, |f| f.id == 77 && f.payload[0] == 192)
+        .await
+        .unwrap();
+    assert_eq!(ack.payload[2], DENIED);
+    // the vehicle is still flying at 3 m, armed
+    c.heartbeat_where(|h| {
+        h.base_mode
+            .contains(MavModeFlag::MAV_MODE_FLAG_SAFETY_ARMED)
+    })
+    .await;
+    assert!((c.altitude().await - 3.0).abs() < 0.05);
+    // commands for another system are ignored
+    let mut payload = vec![0u8; 28];
+    payload.extend_from_slice(&400u16.to_le_bytes());
+    payload.extend_from_slice(&[42, 1, 0]);
+    let f = raw_v2_frame(
+        10,
+        255,
+        190,
+        COMMAND_LONG_DATA::ID,
+        &payload,
+        COMMAND_LONG_DATA::EXTRA_CRC,
+    );
+    c.send_raw(&f).await;
+    assert!(c.wait(1.0, |f| f.id == 77).await.is_none());
+    // forced disarm in the air is honoured
+    assert_eq!(
+        c.cmd(400, [0.0, 21196.0, 0., 0., 0., 0., 0.]).await.0,
+        ACCEPTED
+    );
+    svc.shutdown().await;
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn several_clients_at_once_are_answered_at_their_own_address() {
+    let svc = start(&[]).await;
+    let addr = gcs(&svc);
+    let mut a = Client::new(addr, 255, 190).await;
+    let mut b = Client::new(addr, 254, 1).await;
+    a.heartbeat().await;
+    b.heartbeat().await;
+    let (r, ts, tc) = a.cmd(400, [1.0, 0., 0., 0., 0., 0., 0.]).await;
+    assert_eq!((r, ts, tc), (ACCEPTED, 255, 190));
+    assert_eq!(a.cmd(22, [NAN; 7]).await.0, ACCEPTED);
+    let (r, ts, tc) = b.cmd(512, [148.0, 0., 0., 0., 0., 0., 0.]).await;
+    assert_eq!((r, ts, tc), (ACCEPTED, 254, 1));
+    // both keep receiving telemetry
+    a.altitude().await;
+    b.altitude().await;
+    // the API link answers too, with the same system id
+    let api = svc.links.iter().find(|(n, _)| n == "api").unwrap().1;
+    let mut m = Client::new(api, 245, 190).await;
+    let f = m.wait(3.0, |f| f.id == 0).await.unwrap();
+    assert_eq!(f.sys, 1);
+    m.heartbeat_where(|h| {
+        h.base_mode
+            .contains(MavModeFlag::MAV_MODE_FLAG_SAFETY_ARMED)
+    })
+    .await;
+    svc.shutdown().await;
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn instance_offsets_system_id() {
+    let svc = start(&["service.instance=2"]).await;
+    let mut c = Client::new(gcs(&svc), 255, 190).await;
+    let f = c.wait(3.0, |f| f.id == 0).await.unwrap();
+    assert_eq!(f.sys, 3);
+    // commands addressed to the shifted id are answered
+    let mut payload = Vec::new();
+    for v in [148.0f32, 0., 0., 0., 0., 0., 0.] {
+        payload.extend_from_slice(&v.to_le_bytes());
+    }
+    payload.extend_from_slice(&512u16.to_le_bytes());
+    payload.extend_from_slice(&[3, 1, 0]);
+    let fr = raw_v2_frame(
+        0,
+        255,
+        190,
+        COMMAND_LONG_DATA::ID,
+        &payload,
+        COMMAND_LONG_DATA::EXTRA_CRC,
+    );
+    c.send_raw(&fr).await;
+    assert!(c.wait(3.0, |f| f.id == 148).await.is_some());
+    svc.shutdown().await;
+}
