@@ -165,10 +165,23 @@ impl Link {
         let mut events = sim.events.subscribe();
         let mut tick = tokio::time::interval(Duration::from_millis(5));
         tick.set_missed_tick_behavior(tokio::time::MissedTickBehavior::Skip);
+        let mut last_state = None;
         loop {
             tokio::select! {
                 _ = tick.tick() => {
                     let now = Instant::now();
+                    // state changes (arming, mode, landed state) go out at once,
+                    // not at the next 1 Hz slot
+                    let s = sim.snapshot();
+                    let state = (s.armed, s.mode, s.landed);
+                    if last_state.is_some_and(|l| l != state) {
+                        for id in [HEARTBEAT_DATA::ID, EXTENDED_SYS_STATE_DATA::ID] {
+                            for m in codec::telemetry(id, &s, &self.home, self.sysid) {
+                                self.broadcast(&m).await;
+                            }
+                        }
+                    }
+                    last_state = Some(state);
                     let due: Vec<u32> = {
                         let mut st = match self.state.lock() { Ok(s) => s, Err(p) => p.into_inner() };
                         st.streams.iter_mut().filter_map(|s| {

@@ -1,0 +1,104 @@
+"""Fly the service with MAVSDK-Python 4 (the native binding), as an API user would."""
+
+import asyncio
+import math
+
+import pytest
+from mavsdk.asyncio import ComponentType, Configuration, Mavsdk
+from mavsdk.asyncio.plugins.action import ActionAsync
+from mavsdk.asyncio.plugins.failure import FailureAsync, FailureType, FailureUnit
+from mavsdk.asyncio.plugins.offboard import OffboardAsync, PositionNedYaw
+from mavsdk.asyncio.plugins.param import ParamAsync
+from mavsdk.asyncio.plugins.telemetry import FlightMode, LandedState, TelemetryAsync
+
+
+async def wait_for(pred, timeout):
+    loop = asyncio.get_running_loop()
+    end = loop.time() + timeout
+    while loop.time() < end:
+        if await pred():
+            return True
+        await asyncio.sleep(0.05)
+    return False
+
+
+async def fly(url, speed):
+    cfg = Configuration.create_with_component_type(ComponentType.GROUND_STATION)
+    async with Mavsdk(cfg) as mav:
+        await mav.add_any_connection(url)
+        system = await mav.first_autopilot(timeout_s=10.0)
+        assert system is not None, "MAVSDK found no autopilot"
+        action, tel = ActionAsync(system), TelemetryAsync(system)
+        failure, param = FailureAsync(system), ParamAsync(system)
+
+        async def healthy():
+            h = await tel.health()
+            return h.is_home_position_ok and h.is_armable and h.is_global_position_ok
+
+        assert await wait_for(healthy, 10), await tel.health()
+        params = await param.get_all_params()
+        assert any(p.name == "FLQR_MODE" for p in params.int_params)
+        await action.set_takeoff_altitude(3.0)
+        await action.arm()
+        assert await wait_for(tel.armed, 3)
+        await action.takeoff()
+
+        async def at(alt, tol):
+            async def check():
+                return abs((await tel.position()).relative_altitude_m - alt) < tol
+            return check
+
+        assert await wait_for(await at(3.0, 0.1), 15 / speed + 3)
+        assert await wait_for(tel.in_air, 2)
+
+        async def landed_in_air():
+            return await tel.landed_state() == LandedState.IN_AIR
+        assert await wait_for(landed_in_air, 2)
+        # climb with goto at the current position (altitude change only)
+        pos = await tel.position()
+        home = await tel.home()
+        target = 5.0
+        await action.goto_location(pos.latitude_deg, pos.longitude_deg, home.absolute_altitude_m + target, 0.0)
+        assert await wait_for(await at(target, 0.05), 15 / speed + 3)
+        # a horizontal goto is refused: the vehicle flies vertically only
+        with pytest.raises(Exception):
+            await action.goto_location(pos.latitude_deg + 0.01, pos.longitude_deg, pos.absolute_altitude_m, 0.0)
+        # the paper's fault: 20 % loss of all motors
+        await failure.inject(FailureUnit.SYSTEM_MOTOR, FailureType.SLOW, 0)
+        worst = 0.0
+        loop = asyncio.get_running_loop()
+        end = loop.time() + 3.0 / speed
+        while loop.time() < end:
+            worst = max(worst, abs((await tel.position()).relative_altitude_m - target))
+            await asyncio.sleep(0.02)
+        assert worst < 0.3, worst
+        assert await wait_for(await at(target, 0.03), 10 / speed + 3)
+        # an unsupported failure is refused, the vehicle keeps flying
+        with pytest.raises(Exception):
+            await failure.inject(FailureUnit.SENSOR_GPS, FailureType.OFF, 0)
+        # offboard: a position setpoint 1 m lower
+        offboard = OffboardAsync(system)
+        await offboard.set_position_ned(PositionNedYaw(0.0, 0.0, -4.0, 0.0))
+        await offboard.start()
+        assert await wait_for(await at(4.0, 0.1), 10 / speed + 3)
+
+        async def offboard_mode():
+            return await tel.flight_mode() == FlightMode.OFFBOARD
+        assert await wait_for(offboard_mode, 3)
+        await offboard.stop()
+        await action.land()
+
+        async def disarmed():
+            return not await tel.armed()
+        assert await wait_for(disarmed, 40 / speed + 5)
+        assert not await tel.in_air()
+        assert math.isclose((await tel.position()).relative_altitude_m, 0.0, abs_tol=0.02)
+
+
+def test_mavsdk_udpout(service):
+    asyncio.run(asyncio.wait_for(fly("udpout://127.0.0.1:%d" % service.api_port, service.speed), 120))
+
+
+def test_mavsdk_udpin_px4_convention(service_api_target):
+    s = service_api_target
+    asyncio.run(asyncio.wait_for(fly("udpin://0.0.0.0:%d" % s.mavsdk_port, s.speed), 120))

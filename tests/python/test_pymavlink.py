@@ -1,0 +1,146 @@
+"""Fly the service with pymavlink, as a script author would."""
+
+import math
+import time
+
+from pymavlink import mavutil
+
+from conftest import sim_sleep
+
+NAN = float("nan")
+
+
+def connect(service):
+    m = mavutil.mavlink_connection("udpout:127.0.0.1:%d" % service.gcs_port, source_system=255, source_component=190)
+    m.mav.heartbeat_send(mavutil.mavlink.MAV_TYPE_GCS, mavutil.mavlink.MAV_AUTOPILOT_INVALID, 0, 0, 0)
+    hb = m.wait_heartbeat(timeout=5)
+    assert hb is not None, "no heartbeat"
+    return m, hb
+
+
+def command(m, cmd, *params, timeout=3):
+    p = list(params) + [0.0] * (7 - len(params))
+    m.mav.command_long_send(m.target_system, m.target_component, cmd, 0, *p)
+    t0 = time.time()
+    while time.time() - t0 < timeout:
+        ack = m.recv_match(type="COMMAND_ACK", blocking=True, timeout=0.5)
+        if ack is not None and ack.command == cmd:
+            assert ack.target_system == 255 and ack.target_component == 190, ack
+            return ack.result
+    raise AssertionError("no ACK for %d" % cmd)
+
+
+def altitude(m):
+    msg = m.recv_match(type="GLOBAL_POSITION_INT", blocking=True, timeout=3)
+    assert msg is not None
+    return msg.relative_alt / 1000.0
+
+
+def wait_altitude(m, target, tol, sim_s, service):
+    t_end = time.time() + sim_s / service.speed + 2
+    alt = None
+    while time.time() < t_end:
+        alt = altitude(m)
+        if abs(alt - target) < tol:
+            return alt
+    raise AssertionError("altitude %s never within %s of %s" % (alt, tol, target))
+
+
+def named_values(m, names, timeout=3):
+    out = {}
+    t0 = time.time()
+    while time.time() - t0 < timeout and len(out) < len(names):
+        msg = m.recv_match(type="NAMED_VALUE_FLOAT", blocking=True, timeout=0.5)
+        if msg is not None and msg.name in names:
+            out[msg.name] = msg.value
+    return out
+
+
+def test_identity(service):
+    m, hb = connect(service)
+    assert hb.type == mavutil.mavlink.MAV_TYPE_QUADROTOR
+    assert hb.autopilot == mavutil.mavlink.MAV_AUTOPILOT_GENERIC
+    assert hb.custom_mode == 0x03040000
+    assert not hb.base_mode & mavutil.mavlink.MAV_MODE_FLAG_SAFETY_ARMED
+    assert command(m, 512, 148) == 0
+    av = m.recv_match(type="AUTOPILOT_VERSION", blocking=True, timeout=3)
+    assert av is not None and av.capabilities & mavutil.mavlink.MAV_PROTOCOL_CAPABILITY_MAVLINK2
+
+
+def test_arm_takeoff_climb_fault_land(service):
+    m, _ = connect(service)
+    assert command(m, 400, 1) == 0
+    assert command(m, 22, NAN, NAN, NAN, NAN, NAN, NAN, 3.0) == 0
+    wait_altitude(m, 3.0, 0.05, 15, service)
+    assert command(m, 186, 5.0, 3) == 0  # DO_CHANGE_ALTITUDE, relative frame
+    wait_altitude(m, 5.0, 0.05, 15, service)
+    vals = named_values(m, {"T", "K1", "e"})
+    assert set(vals) == {"T", "K1", "e"}
+    assert 0.0 <= vals["T"] <= 1.0
+    # the paper's 20 % loss on all motors (SLOW, param4 unused -> SIM_FAULT_FRAC)
+    assert command(m, 420, 101, 5, 0, NAN) == 0
+    st = m.recv_match(type="STATUSTEXT", blocking=True, timeout=3)
+    while st is not None and "Fault" not in st.text:
+        st = m.recv_match(type="STATUSTEXT", blocking=True, timeout=3)
+    assert st is not None and "80 %" in st.text, st
+    worst = 0.0
+    t_end = time.time() + 3.0 / service.speed
+    while time.time() < t_end:
+        worst = max(worst, abs(altitude(m) - 5.0))
+    assert worst < 0.3, worst
+    wait_altitude(m, 5.0, 0.03, 10, service)
+    p = m.recv_match(type="SERVO_OUTPUT_RAW", blocking=True, timeout=3)
+    assert p is not None and 1000 < p.servo1_raw < 2000
+    assert command(m, 21, *([NAN] * 7)) == 0
+    t_end = time.time() + 40 / service.speed + 2
+    while time.time() < t_end:
+        hb = m.recv_match(type="HEARTBEAT", blocking=True, timeout=1)
+        if hb is not None and not hb.base_mode & mavutil.mavlink.MAV_MODE_FLAG_SAFETY_ARMED:
+            break
+    else:
+        raise AssertionError("not disarmed after landing")
+    ext = m.recv_match(type="EXTENDED_SYS_STATE", blocking=True, timeout=3)
+    assert ext.landed_state == mavutil.mavlink.MAV_LANDED_STATE_ON_GROUND
+    assert abs(altitude(m)) < 0.01
+
+
+def test_bad_input_acks(service):
+    m, _ = connect(service)
+    assert command(m, 31000) == mavutil.mavlink.MAV_RESULT_UNSUPPORTED
+    assert command(m, 400, 1) == 0
+    assert command(m, 22, NAN, NAN, NAN, NAN, NAN, NAN, float("inf")) == mavutil.mavlink.MAV_RESULT_DENIED
+    assert command(m, 22, NAN, NAN, NAN, NAN, NAN, NAN, 2.0) == 0
+    wait_altitude(m, 2.0, 0.05, 15, service)
+    assert command(m, 186, NAN, 3) == mavutil.mavlink.MAV_RESULT_DENIED
+    assert command(m, 420, 101, 5, 9) == mavutil.mavlink.MAV_RESULT_DENIED
+    assert command(m, 420, 101, 5, 1, 7.5) == mavutil.mavlink.MAV_RESULT_DENIED
+    assert command(m, 400, 0) == mavutil.mavlink.MAV_RESULT_DENIED  # in the air, not forced
+    m.write(b"\xfd\x05\x00\x00junk-bytes")
+    assert abs(altitude(m) - 2.0) < 0.05
+
+
+def test_parameters(service):
+    m, _ = connect(service)
+    m.mav.param_request_list_send(m.target_system, m.target_component)
+    seen = {}
+    count = None
+    t0 = time.time()
+    while time.time() - t0 < 5 and (count is None or len(seen) < count):
+        p = m.recv_match(type="PARAM_VALUE", blocking=True, timeout=0.5)
+        if p is not None:
+            count = p.param_count
+            seen[p.param_id] = p
+    assert count is not None and len(seen) == count
+    assert "FLQR_MODE" in seen and "SIM_FAULT_FRAC" in seen
+    assert math.isclose(seen["SIM_FAULT_FRAC"].param_value, 0.2, rel_tol=1e-6)
+    m.mav.param_set_send(m.target_system, m.target_component, b"SIM_FAULT_FRAC", 0.3, mavutil.mavlink.MAV_PARAM_TYPE_REAL32)
+    p = m.recv_match(type="PARAM_VALUE", blocking=True, timeout=3)
+    while p is not None and p.param_id != "SIM_FAULT_FRAC":
+        p = m.recv_match(type="PARAM_VALUE", blocking=True, timeout=3)
+    assert p is not None and math.isclose(p.param_value, 0.3, rel_tol=1e-6)
+    # out of range: the current value is echoed
+    m.mav.param_set_send(m.target_system, m.target_component, b"SIM_FAULT_FRAC", 4.0, mavutil.mavlink.MAV_PARAM_TYPE_REAL32)
+    p = m.recv_match(type="PARAM_VALUE", blocking=True, timeout=3)
+    while p is not None and p.param_id != "SIM_FAULT_FRAC":
+        p = m.recv_match(type="PARAM_VALUE", blocking=True, timeout=3)
+    assert p is not None and math.isclose(p.param_value, 0.3, rel_tol=1e-6)

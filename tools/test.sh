@@ -1,0 +1,15 @@
+#!/usr/bin/env bash
+# The project's test command (README quickstart, .ci/run): Rust unit,
+# integration and property tests, then the client tests that fly the real
+# service binary with pymavlink and MAVSDK-Python over UDP.
+set -euo pipefail
+cd "$(dirname "$0")/.."
+VENV="${FLQR_VENV:-.venv}"
+if ! "$VENV/bin/python" -c "import pymavlink, mavsdk, pytest" 2>/dev/null; then
+  echo "setting up $VENV with the client libraries (tests/python/requirements.txt)"
+  python3 -m venv "$VENV"
+  "$VENV/bin/pip" install --quiet --disable-pip-version-check -r tests/python/requirements.txt
+fi
+cargo test --release --locked
+cargo build --release --locked --bin fuzzy-lqr-sitl
+FLQR_BIN="$PWD/target/release/fuzzy-lqr-sitl" "$VENV/bin/python" -m pytest -q tests/python
