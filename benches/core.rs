@@ -1,1 +1,128 @@
-fn main() {}
+//! Criterion benchmarks of the control core: `cargo bench --bench core`.
+
+use criterion::{criterion_group, criterion_main, BatchSize, Criterion};
+use fuzzy_lqr_sitl::config::{Config, ControllerMode};
+use fuzzy_lqr_sitl::control::altitude::AltOptions;
+use fuzzy_lqr_sitl::control::fuzzy::{FuzzySystem, N_PARAMS};
+use fuzzy_lqr_sitl::control::tuner::Tuner;
+use fuzzy_lqr_sitl::model::{Plant, PlantParams};
+use fuzzy_lqr_sitl::sim::experiment::{run_episode, Scenario};
+use fuzzy_lqr_sitl::sim::vehicle::{options_from_config, Command, Vehicle};
+use std::hint::black_box;
+
+fn learning() -> AltOptions {
+    let cfg = Config::default();
+    AltOptions {
+        mode: ControllerMode::FuzzyLqr,
+        learning: true,
+        ..options_from_config(&cfg)
+    }
+}
+
+fn benches(c: &mut Criterion) {
+    let cfg = Config::default();
+    let f = FuzzySystem::from_config(&cfg.fuzzy);
+    let inputs = [(0.5, -2.0), (2.37, 7.05), (-0.87, -6.69), (1.33, -16.1)];
+
+    c.bench_function("fuzzy_output_eq9", |b| {
+        let mut i = 0;
+        b.iter(|| {
+            i = (i + 1) & 3;
+            let (e, ed) = inputs[i];
+            black_box(f.output(black_box(e), black_box(ed)))
+        })
+    });
+
+    c.bench_function("fuzzy_output_with_gradient", |b| {
+        let mut g = [0.0; N_PARAMS];
+        let mut i = 0;
+        b.iter(|| {
+            i = (i + 1) & 3;
+            let (e, ed) = inputs[i];
+            black_box(f.output_with_grad(black_box(e), black_box(ed), &mut g))
+        })
+    });
+
+    c.bench_function("ekf_update_42_params", |b| {
+        let tuner = {
+            let mut t = Tuner::new(&cfg.ekf, &f);
+            t.sens = [0.01, 0.02, 0.0, 0.001];
+            t
+        };
+        b.iter_batched(
+            || (tuner.clone(), f.clone()),
+            |(mut t, mut fz)| {
+                let applied = t.learn(&mut fz, 0.5, -2.0, 0.01);
+                assert!(applied);
+                (t, fz)
+            },
+            BatchSize::SmallInput,
+        )
+    });
+
+    c.bench_function("plant_rk4_step", |b| {
+        let mut p = Plant::new(PlantParams::from_config(&cfg.plant));
+        p.set_hover(1.0);
+        b.iter(|| {
+            p.set_pwm(black_box([0.0287, 0.0286, 0.0285, 0.0286]));
+            p.step();
+            black_box(p.state.pos[2])
+        })
+    });
+
+    // A vehicle 20 ms after the paper's fault, while the EKF is learning:
+    // each measured step runs plant + attitude + fuzzy-LQR + one EKF update.
+    let v0 = {
+        let mut v = Vehicle::new_airborne(&cfg, learning(), 1.0).unwrap();
+        v.setpoint_z = 1.0;
+        for _ in 0..2000 {
+            v.step();
+        }
+        v.apply(Command::SetEffectiveness {
+            motor: 0,
+            effectiveness: 0.8,
+        })
+        .unwrap();
+        for _ in 0..20 {
+            v.step();
+        }
+        let before = v.alt.tuner.updates;
+        let mut probe = v.clone();
+        probe.step();
+        assert_eq!(
+            probe.alt.tuner.updates,
+            before + 1,
+            "EKF must update in the benchmarked step"
+        );
+        v
+    };
+    c.bench_function("full_control_step_with_ekf", |b| {
+        b.iter_batched(
+            || v0.clone(),
+            |mut v| {
+                v.step();
+                v
+            },
+            BatchSize::SmallInput,
+        )
+    });
+
+    let mut g = c.benchmark_group("scenario");
+    g.sample_size(20);
+    g.bench_function("fault_20s_1khz_learning", |b| {
+        b.iter(|| {
+            let (v, _) = run_episode(&cfg, Scenario::Fault, learning(), None, false).unwrap();
+            black_box(v.plant.state.pos[2])
+        })
+    });
+    g.bench_function("step_20s_1khz_learning", |b| {
+        b.iter(|| {
+            let (v, _) = run_episode(&cfg, Scenario::Step, learning(), None, false).unwrap();
+            black_box(v.plant.state.pos[2])
+        })
+    });
+    g.finish();
+}
+
+criterion_group!(core, benches);
+criterion_main!(core);

@@ -382,7 +382,7 @@ impl Link {
                 if m.tc1 == 0 {
                     let now = sim.snapshot().time_s;
                     let r = MavMessage::TIMESYNC(TIMESYNC_DATA {
-                        tc1: (now * 1e9) as i64,
+                        tc1: ((now * 1e9) as i64).max(1), // 0 would mean "request"
                         ts1: m.ts1,
                         target_system: src_sys,
                         target_component: src_comp,
