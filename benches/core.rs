@@ -1,6 +1,6 @@
 //! Criterion benchmarks of the control core: `cargo bench --bench core`.
 
-use criterion::{criterion_group, criterion_main, BatchSize, Criterion};
+use criterion::{criterion_group, criterion_main, Criterion};
 use fuzzy_lqr_sitl::config::{Config, ControllerMode};
 use fuzzy_lqr_sitl::control::altitude::AltOptions;
 use fuzzy_lqr_sitl::control::fuzzy::{FuzzySystem, N_PARAMS};
@@ -44,20 +44,25 @@ fn benches(c: &mut Criterion) {
     });
 
     c.bench_function("ekf_update_42_params", |b| {
-        let tuner = {
+        let t0 = {
             let mut t = Tuner::new(&cfg.ekf, &f);
             t.sens = [0.01, 0.02, 0.0, 0.001];
             t
         };
-        b.iter_batched(
-            || (tuner.clone(), f.clone()),
-            |(mut t, mut fz)| {
-                let applied = t.learn(&mut fz, 0.5, -2.0, 0.01);
-                assert!(applied);
-                (t, fz)
-            },
-            BatchSize::SmallInput,
-        )
+        let (mut t, mut fz) = (t0.clone(), f.clone());
+        let mut k = 0u32;
+        // hot cache as in the control loop; restored every 64 updates
+        // (amortised copy included) so every call applies an update
+        b.iter(|| {
+            k += 1;
+            if k == 64 {
+                t.clone_from(&t0);
+                fz.clone_from(&f);
+                k = 0;
+            }
+            let eps = if k & 1 == 0 { 0.01 } else { -0.01 };
+            black_box(t.learn(&mut fz, 0.5, -2.0, black_box(eps)))
+        })
     });
 
     c.bench_function("plant_rk4_step", |b| {
@@ -97,14 +102,19 @@ fn benches(c: &mut Criterion) {
         v
     };
     c.bench_function("full_control_step_with_ekf", |b| {
-        b.iter_batched(
-            || v0.clone(),
-            |mut v| {
-                v.step();
-                v
-            },
-            BatchSize::SmallInput,
-        )
+        let mut v = v0.clone();
+        let mut k = 0u32;
+        // restored every 32 steps (amortised copy included), so the EKF
+        // updates in every measured step as it does just after the fault
+        b.iter(|| {
+            k += 1;
+            if k == 32 {
+                v.clone_from(&v0);
+                k = 0;
+            }
+            v.step();
+            black_box(v.plant.state.pos[2])
+        })
     });
 
     let mut g = c.benchmark_group("scenario");

@@ -86,8 +86,11 @@ fn wait_ack(sock: &UdpSocket, cmd: u16, buf: &mut [u8]) -> bool {
     false
 }
 
-/// Latest time_boot_ms seen in ATTITUDE (id 30) telemetry.
+/// time_boot_ms of the next fresh ATTITUDE (id 30), after draining what is queued.
 fn sim_time_ms(sock: &UdpSocket, buf: &mut [u8]) -> Option<u32> {
+    sock.set_nonblocking(true).ok()?;
+    while sock.recv(buf).is_ok() {}
+    sock.set_nonblocking(false).ok()?;
     let until = Instant::now() + Duration::from_secs(2);
     while Instant::now() < until {
         if let Ok(n) = sock.recv(buf) {

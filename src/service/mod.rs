@@ -115,6 +115,8 @@ impl SimHandle {
 }
 
 const MAX_BATCH: u64 = 5_000;
+/// Shortest sleep of the simulation thread between batches [s].
+const WAKE_S: f64 = 0.004;
 
 fn handle_request(v: &mut Vehicle, p: &mut ParamState, r: Request) -> bool {
     match r {
@@ -190,7 +192,9 @@ fn sim_loop(
         }
         let now = start.elapsed().as_secs_f64();
         let next = (done + 1 - base_ticks) as f64 * dt / speed;
-        let wait = (next - now).clamp(0.0, 0.5).max(0.0005);
+        // wake at most every WAKE_S: the physics runs in batches, requests
+        // interrupt the wait at once
+        let wait = (next - now).clamp(WAKE_S, 0.5);
         match rx.recv_timeout(Duration::from_secs_f64(wait)) {
             Ok(r) => {
                 let mut alive = handle_request(&mut v, &mut params, r);
