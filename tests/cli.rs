@@ -1,0 +1,146 @@
+//! The binary as a user runs it: experiment output, design, config errors.
+
+use std::path::PathBuf;
+use std::process::Command;
+
+fn bin() -> Command {
+    Command::new(env!("CARGO_BIN_EXE_fuzzy-lqr-sitl"))
+}
+
+fn tmp(name: &str) -> PathBuf {
+    let d = std::env::temp_dir().join(format!("flqr-cli-{}-{name}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&d);
+    d
+}
+
+#[test]
+fn experiment_all_writes_traces_metrics_and_plots() {
+    let out = tmp("all");
+    let o = bin()
+        .args(["experiment", "all", "--out"])
+        .arg(&out)
+        .args([
+            "--set",
+            "scenario.duration_s=12",
+            "--set",
+            "scenario.episodes=2",
+        ])
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let stdout = String::from_utf8_lossy(&o.stdout);
+    assert!(stdout.contains("scenario: step") && stdout.contains("scenario: fault"));
+    for sc in ["step", "fault"] {
+        let d = out.join(sc);
+        let m: serde_json::Value =
+            serde_json::from_str(&std::fs::read_to_string(d.join("metrics.json")).unwrap())
+                .unwrap();
+        assert_eq!(m["scenario"], sc);
+        for c in ["lqr", "fuzzy_lqr", "fuzzy_lqr_frozen", "lqr_aug"] {
+            let x = &m["controllers"][c];
+            for k in [
+                "overshoot_pct",
+                "rise_time_s",
+                "settling_time_s",
+                "iae",
+                "max_error_pct",
+                "recovery_time_s",
+                "peak_pwm",
+                "saturated",
+            ] {
+                assert!(x.get(k).is_some(), "{sc}/{c} lacks {k}");
+            }
+        }
+        let f = &m["controllers"]["fuzzy_lqr"];
+        assert!(f["ekf_cost_first"].is_number() && f["ekf_cost_last"].is_number());
+        assert_eq!(f["ekf_cost_by_episode"].as_array().unwrap().len(), 2);
+        let csv = std::fs::read_to_string(d.join("fuzzy_lqr.csv")).unwrap();
+        let mut lines = csv.lines();
+        assert_eq!(
+            lines.next().unwrap(),
+            "t,setpoint,z,z_dot,pwm1,pwm2,pwm3,pwm4,T,k1,k2,k3,k4"
+        );
+        assert_eq!(lines.count(), 1201, "12 s at 1 kHz every 10th tick");
+        for svg in ["t_history.svg", "membership_functions.svg"] {
+            assert!(std::fs::read_to_string(d.join(svg))
+                .unwrap()
+                .starts_with("<svg"));
+        }
+    }
+    assert!(out.join("step/step_comparison.svg").exists());
+    assert!(out.join("fault/fault_comparison.svg").exists());
+
+    // learned MFs load back, frozen, and fly the fault test
+    let mf = out.join("fault/mf_learned.json");
+    let out2 = tmp("frozen");
+    let o = bin()
+        .args(["experiment", "fault", "--no-plots", "--out"])
+        .arg(&out2)
+        .args(["--set", "scenario.duration_s=12", "--set"])
+        .arg(format!("controller.mf_file=\"{}\"", mf.display()))
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let m: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out2.join("metrics.json")).unwrap()).unwrap();
+    assert!(
+        m["controllers"]["fuzzy_lqr_frozen"]["mean_t"]
+            .as_f64()
+            .unwrap()
+            > 0.34
+    );
+    let _ = std::fs::remove_dir_all(&out);
+    let _ = std::fs::remove_dir_all(&out2);
+}
+
+#[test]
+fn bad_config_and_mf_files_exit_nonzero_with_the_field() {
+    for (set, needle) in [
+        ("plant.mass_kg=-1", "plant.mass_kg"),
+        (
+            "scenario.fault.effectiveness=NaN",
+            "scenario.fault.effectiveness",
+        ),
+        ("plant.nonsense=3", "plant.nonsense"),
+        ("service.speed=0", "service.speed"),
+    ] {
+        let o = bin().args(["check-config", "--set", set]).output().unwrap();
+        assert!(!o.status.success(), "{set} accepted");
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert!(err.contains(needle), "{set}: {err}");
+    }
+    let bad = tmp("badmf");
+    std::fs::create_dir_all(&bad).unwrap();
+    let f = bad.join("mf.json");
+    std::fs::write(&f, r#"{"theta": [1, 2, 3]}"#).unwrap();
+    let o = bin()
+        .args(["experiment", "step", "--no-plots", "--out"])
+        .arg(&bad)
+        .arg("--set")
+        .arg(format!("controller.mf_file=\"{}\"", f.display()))
+        .output()
+        .unwrap();
+    assert!(!o.status.success());
+    assert!(String::from_utf8_lossy(&o.stderr).contains("expected 42"));
+    let _ = std::fs::remove_dir_all(&bad);
+}
+
+#[test]
+fn design_json_prints_gains_and_poles() {
+    let o = bin().args(["design", "--json"]).output().unwrap();
+    assert!(o.status.success());
+    let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    let k0: Vec<f64> = v["K0"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|x| x.as_f64().unwrap())
+        .collect();
+    assert!((k0[0] - 3.230895366).abs() < 1e-6);
+    assert_eq!(v["closed_loop_poles"].as_array().unwrap().len(), 4);
+    assert!(v["riccati_residuals"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .all(|r| r.as_f64().unwrap() < 1e-9));
+}
