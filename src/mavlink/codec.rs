@@ -649,7 +649,9 @@ pub fn telemetry(id: u32, s: &Snapshot, home: &Home, sysid: u8) -> Vec<MavMessag
             }))
         }
         SYS_STATUS_DATA::ID => {
-            let mut health = sensors();
+            // geofence reported healthy (there is none to breach): MAVProxy
+            // otherwise announces "fence breach"
+            let mut health = sensors() | MavSysStatusSensor::from_bits_truncate(0x10_0000);
             // bit 28: pre-arm checks pass
             let mut present = sensors();
             present |= MavSysStatusSensor::from_bits_truncate(0x1000_0000);
