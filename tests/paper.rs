@@ -4,8 +4,9 @@
 
 use fuzzy_lqr_sitl::config::{self, Config};
 use fuzzy_lqr_sitl::control::fuzzy::{FuzzySystem, N_PARAMS};
-use fuzzy_lqr_sitl::control::lqr::{care, closed_loop_poles, design_gains};
+use fuzzy_lqr_sitl::control::lqr::{care, closed_loop_poles};
 use fuzzy_lqr_sitl::sim::experiment::{run_scenario, Metrics, Scenario};
+use fuzzy_lqr_sitl::sim::vehicle::gains_from_config;
 use nalgebra::DMatrix;
 use serde_json::Value;
 use std::collections::HashMap;
@@ -30,15 +31,7 @@ fn rel(a: f64, b: f64) -> f64 {
 fn gains_and_poles_match_the_reference() {
     let r = reference();
     let cfg = Config::default();
-    let g = design_gains(
-        cfg.lqr.design_mass_kg,
-        cfg.plant.motor_bandwidth_rad_s,
-        cfg.lqr.q_diag,
-        cfg.lqr.r,
-        cfg.lqr.kmin_q_scale,
-        cfg.lqr.kmax_q_scale,
-    )
-    .unwrap();
+    let g = gains_from_config(&cfg).unwrap();
     let gr = &r["gains_design_units"];
     for (name, got) in [("K0", g.k0), ("Kmin", g.kmin), ("Kmax", g.kmax)] {
         let want = arr(&gr[name]);

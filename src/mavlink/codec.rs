@@ -477,30 +477,14 @@ pub fn setpoint_local(
             return Err("horizontal setpoint refused: vertical flight only".into());
         }
     }
-    if (used(8) && m.vx != 0.0) || (used(16) && m.vy != 0.0) {
-        return Err("horizontal velocity refused: vertical flight only".into());
-    }
-    if used(4) {
+    vertical_setpoint(mask, [m.vx, m.vy, m.vz], || {
         let z = m.z as f64;
-        if !z.is_finite() {
-            return Err("setpoint z not finite".into());
+        if z.is_finite() {
+            Ok(-z)
+        } else {
+            Err("setpoint z not finite".into())
         }
-        return Ok(Command::Setpoint {
-            altitude_m: Some(-z),
-            climb_rate: None,
-        });
-    }
-    if used(32) {
-        let vz = m.vz as f64;
-        if !vz.is_finite() {
-            return Err("setpoint vz not finite".into());
-        }
-        return Ok(Command::Setpoint {
-            altitude_m: None,
-            climb_rate: Some(-vz),
-        });
-    }
-    Err("setpoint has neither z nor vz".into())
+    })
 }
 
 /// SET_POSITION_TARGET_GLOBAL_INT as an altitude setpoint.
@@ -510,27 +494,39 @@ pub fn setpoint_global(
     home: &Home,
 ) -> Result<Command, String> {
     let mask = m.type_mask.bits();
-    let used = |bit: u16| mask & bit == 0;
-    if used(1) || used(2) {
+    if mask & 1 == 0 || mask & 2 == 0 {
         let (lat, lon) = (m.lat_int as f64 * 1e-7, m.lon_int as f64 * 1e-7);
         horizontal_ok(home, snap, lat, lon)?;
     }
-    if (used(8) && m.vx != 0.0) || (used(16) && m.vy != 0.0) {
-        return Err("horizontal velocity refused: vertical flight only".into());
-    }
-    if used(4) {
+    vertical_setpoint(mask, [m.vx, m.vy, m.vz], || {
         let alt = m.alt as f64;
         if !alt.is_finite() {
             return Err("setpoint altitude not finite".into());
         }
-        let a = rel_alt(home, alt, m.coordinate_frame as u8)?;
+        rel_alt(home, alt, m.coordinate_frame as u8)
+    })
+}
+
+/// The vertical part of a position-target message (after its horizontal
+/// part was checked): altitude if z is used, else climb rate if vz is used.
+/// Horizontal velocities must be ignored or zero.
+fn vertical_setpoint(
+    mask: u16,
+    vel: [f32; 3],
+    altitude: impl FnOnce() -> Result<f64, String>,
+) -> Result<Command, String> {
+    let used = |bit: u16| mask & bit == 0;
+    if (used(8) && vel[0] != 0.0) || (used(16) && vel[1] != 0.0) {
+        return Err("horizontal velocity refused: vertical flight only".into());
+    }
+    if used(4) {
         return Ok(Command::Setpoint {
-            altitude_m: Some(a),
+            altitude_m: Some(altitude()?),
             climb_rate: None,
         });
     }
     if used(32) {
-        let vz = m.vz as f64;
+        let vz = vel[2] as f64;
         if !vz.is_finite() {
             return Err("setpoint vz not finite".into());
         }
