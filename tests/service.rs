@@ -37,6 +37,9 @@ struct Client {
     compid: u8,
     seq: u8,
     buf: Vec<u8>,
+    /// STATUSTEXTs seen while waiting for something else (events can
+    /// overtake the ACK of the command that caused them)
+    texts: std::collections::VecDeque<Frame>,
 }
 
 /// A received frame: id, payload, and the typed message if the dialect parses it.
@@ -57,6 +60,7 @@ impl Client {
             compid,
             seq: 0,
             buf: vec![0; 65536],
+            texts: Default::default(),
         };
         c.send(&MavMessage::HEARTBEAT(HEARTBEAT_DATA {
             mavtype: MavType::MAV_TYPE_GCS,
@@ -124,11 +128,20 @@ impl Client {
 
     /// Waits for a frame matching `f`.
     async fn wait(&mut self, secs: f64, f: impl Fn(&Frame) -> bool) -> Option<Frame> {
+        if let Some(i) = self.texts.iter().position(&f) {
+            return self.texts.remove(i);
+        }
         let until = Instant::now() + Duration::from_secs_f64(secs);
         while Instant::now() < until {
             for fr in self.recv(until).await {
                 if f(&fr) {
                     return Some(fr);
+                }
+                if fr.id == 253 {
+                    self.texts.push_back(fr);
+                    if self.texts.len() > 64 {
+                        self.texts.pop_front();
+                    }
                 }
             }
         }

@@ -8,6 +8,20 @@ from pymavlink import mavutil
 from conftest import sim_sleep
 
 NAN = float("nan")
+TEXTS = []
+
+
+def wait_text(m, needle, timeout=3):
+    for t in TEXTS:
+        if needle in t:
+            TEXTS.remove(t)
+            return t
+    end = time.time() + timeout
+    while time.time() < end:
+        st = m.recv_match(type="STATUSTEXT", blocking=True, timeout=0.5)
+        if st is not None and needle in st.text:
+            return st.text
+    raise AssertionError("no STATUSTEXT with %r" % needle)
 
 
 def connect(service):
@@ -23,7 +37,11 @@ def command(m, cmd, *params, timeout=3):
     m.mav.command_long_send(m.target_system, m.target_component, cmd, 0, *p)
     t0 = time.time()
     while time.time() - t0 < timeout:
-        ack = m.recv_match(type="COMMAND_ACK", blocking=True, timeout=0.5)
+        ack = m.recv_match(type=["COMMAND_ACK", "STATUSTEXT"], blocking=True, timeout=0.5)
+        if ack is not None and ack.get_type() == "STATUSTEXT":
+            # an event can overtake the ACK of the command that caused it
+            TEXTS.append(ack.text)
+            continue
         if ack is not None and ack.command == cmd:
             assert ack.target_system == 255 and ack.target_component == 190, ack
             return ack.result
@@ -79,10 +97,7 @@ def test_arm_takeoff_climb_fault_land(service):
     assert 0.0 <= vals["T"] <= 1.0
     # the paper's 20 % loss on all motors (SLOW, param4 unused -> SIM_FAULT_FRAC)
     assert command(m, 420, 101, 5, 0, NAN) == 0
-    st = m.recv_match(type="STATUSTEXT", blocking=True, timeout=3)
-    while st is not None and "Fault" not in st.text:
-        st = m.recv_match(type="STATUSTEXT", blocking=True, timeout=3)
-    assert st is not None and "80 %" in st.text, st
+    assert "80 %" in wait_text(m, "Fault injected")
     worst = 0.0
     t_end = time.time() + 3.0 / service.speed
     while time.time() < t_end:
