@@ -257,7 +257,7 @@ async fn identity_heartbeat_and_autopilot_version() {
             assert!(a
                 .capabilities
                 .contains(MavProtocolCapability::MAV_PROTOCOL_CAPABILITY_COMMAND_INT));
-            assert!(!a
+            assert!(a
                 .capabilities
                 .contains(MavProtocolCapability::MAV_PROTOCOL_CAPABILITY_MISSION_INT));
         }
@@ -840,5 +840,167 @@ async fn instance_offsets_system_id() {
     );
     c.send_raw(&fr).await;
     assert!(c.wait(3.0, |f| f.id == 148).await.is_some());
+    svc.shutdown().await;
+}
+
+fn mission_item(
+    seq: u16,
+    cmd: u16,
+    frame: u8,
+    p1: f32,
+    lat_e7: i32,
+    lon_e7: i32,
+    z: f32,
+) -> Vec<u8> {
+    let mut p = Vec::new();
+    for v in [p1, 0.0, 0.0, NAN] {
+        p.extend_from_slice(&v.to_le_bytes());
+    }
+    p.extend_from_slice(&lat_e7.to_le_bytes());
+    p.extend_from_slice(&lon_e7.to_le_bytes());
+    p.extend_from_slice(&z.to_le_bytes());
+    p.extend_from_slice(&seq.to_le_bytes());
+    p.extend_from_slice(&cmd.to_le_bytes());
+    p.extend_from_slice(&[1, 1, frame, 0, 1, 0]);
+    raw_v2_frame(
+        seq as u8,
+        255,
+        190,
+        MISSION_ITEM_INT_DATA::ID,
+        &p,
+        MISSION_ITEM_INT_DATA::EXTRA_CRC,
+    )
+}
+
+/// Uploads items (answering each MISSION_REQUEST_INT) and returns the MISSION_ACK result.
+async fn upload(c: &mut Client, items: &[Vec<u8>]) -> MavMissionResult {
+    c.send(&MavMessage::MISSION_COUNT(MISSION_COUNT_DATA {
+        count: items.len() as u16,
+        target_system: 1,
+        target_component: 1,
+        mission_type: MavMissionType::MAV_MISSION_TYPE_MISSION,
+        opaque_id: 0,
+    }))
+    .await;
+    loop {
+        let f = c
+            .wait(3.0, |f| f.id == 51 || f.id == 47)
+            .await
+            .expect("mission request or ack");
+        match f.msg {
+            Some(MavMessage::MISSION_REQUEST_INT(r)) => {
+                let it = items[r.seq as usize].clone();
+                c.send_raw(&it).await;
+            }
+            Some(MavMessage::MISSION_ACK(a)) => return a.mavtype,
+            _ => unreachable!(),
+        }
+    }
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn vertical_mission_upload_download_fly_and_refusals() {
+    let svc = start(&[]).await;
+    let mut c = Client::new(gcs(&svc), 255, 190).await;
+    let (lat, lon) = (473_977_420, 85_455_940); // home
+                                                // a horizontal waypoint is refused with a reason
+    let far = [mission_item(0, 16, 6, 0.0, lat + 10_000, lon, 5.0)];
+    assert_eq!(
+        upload(&mut c, &far).await,
+        MavMissionResult::MAV_MISSION_DENIED
+    );
+    c.statustext("vertical flight only", 2.0).await;
+    // an unsupported command
+    let bad = [mission_item(0, 84, 6, 0.0, lat, lon, 5.0)];
+    assert_eq!(
+        upload(&mut c, &bad).await,
+        MavMissionResult::MAV_MISSION_UNSUPPORTED
+    );
+    // mission start without a mission
+    assert_eq!(c.cmd(400, [1.0, 0., 0., 0., 0., 0., 0.]).await.0, ACCEPTED);
+    assert_eq!(c.cmd(176, [1.0, 4.0, 4.0, 0., 0., 0., 0.]).await.0, DENIED);
+    // takeoff to 3 m, waypoint at 5 m held 1 s, change speed (skipped), land
+    let items = [
+        mission_item(0, 22, 6, 0.0, lat, lon, 3.0),
+        mission_item(1, 16, 6, 1.0, lat, lon, 5.0),
+        mission_item(2, 178, 2, 1.0, 0, 0, 0.0),
+        mission_item(3, 21, 6, 0.0, 0, 0, 0.0),
+    ];
+    assert_eq!(
+        upload(&mut c, &items).await,
+        MavMissionResult::MAV_MISSION_ACCEPTED
+    );
+    // download gives the same items back
+    c.send(&MavMessage::MISSION_REQUEST_LIST(
+        MISSION_REQUEST_LIST_DATA {
+            target_system: 1,
+            target_component: 1,
+            mission_type: MavMissionType::MAV_MISSION_TYPE_MISSION,
+        },
+    ))
+    .await;
+    let n = match c.wait(2.0, |f| f.id == 44).await.and_then(|f| f.msg) {
+        Some(MavMessage::MISSION_COUNT(m)) => m.count,
+        other => panic!("{other:?}"),
+    };
+    assert_eq!(n, 4);
+    c.send(&MavMessage::MISSION_REQUEST_INT(MISSION_REQUEST_INT_DATA {
+        seq: 1,
+        target_system: 1,
+        target_component: 1,
+        mission_type: MavMissionType::MAV_MISSION_TYPE_MISSION,
+    }))
+    .await;
+    match c.wait(2.0, |f| f.id == 73).await.and_then(|f| f.msg) {
+        Some(MavMessage::MISSION_ITEM_INT(m)) => {
+            assert_eq!(
+                (m.seq, m.command, m.z, m.x),
+                (1, MavCmd::MAV_CMD_NAV_WAYPOINT, 5.0, lat)
+            );
+        }
+        other => panic!("{other:?}"),
+    }
+    // fly it
+    assert_eq!(
+        c.cmd(176, [1.0, 4.0, 4.0, 0., 0., 0., 0.]).await.0,
+        ACCEPTED
+    );
+    c.heartbeat_where(|h| h.custom_mode == 0x0404_0000).await;
+    let mut reached = Vec::new();
+    let until = Instant::now() + Duration::from_secs(20);
+    while reached.len() < 4 && Instant::now() < until {
+        if let Some(MavMessage::MISSION_ITEM_REACHED(r)) =
+            c.wait(1.0, |f| f.id == 46).await.and_then(|f| f.msg)
+        {
+            if !reached.contains(&r.seq) {
+                reached.push(r.seq);
+            }
+        }
+    }
+    assert_eq!(reached, vec![0, 1, 2, 3]);
+    c.statustext("Mission complete", 5.0).await;
+    c.heartbeat_where(|h| {
+        !h.base_mode
+            .contains(MavModeFlag::MAV_MODE_FLAG_SAFETY_ARMED)
+    })
+    .await;
+    match c.wait(3.0, |f| f.id == 42).await.and_then(|f| f.msg) {
+        Some(MavMessage::MISSION_CURRENT(m)) => {
+            assert_eq!(m.total, 4);
+            assert_eq!(m.mission_state, MissionState::MISSION_STATE_COMPLETE);
+        }
+        other => panic!("{other:?}"),
+    }
+    // clear
+    c.send(&MavMessage::MISSION_CLEAR_ALL(MISSION_CLEAR_ALL_DATA {
+        target_system: 1,
+        target_component: 1,
+        mission_type: MavMissionType::MAV_MISSION_TYPE_MISSION,
+    }))
+    .await;
+    assert!(matches!(
+        c.wait(2.0, |f| f.id == 47).await.and_then(|f| f.msg),
+        Some(MavMessage::MISSION_ACK(a)) if a.mavtype == MavMissionResult::MAV_MISSION_ACCEPTED
+    ));
     svc.shutdown().await;
 }

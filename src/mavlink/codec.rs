@@ -153,6 +153,7 @@ pub fn custom_mode(m: FlightMode) -> u32 {
         FlightMode::Land => (4, 6),
         FlightMode::Offboard => (6, 0),
         FlightMode::Altctl => (2, 0),
+        FlightMode::Mission => (4, 4),
     };
     (main << 16) | (sub << 24)
 }
@@ -163,6 +164,7 @@ pub fn mode_from_px4(main: u32, sub: u32) -> Option<FlightMode> {
         (2, _) => Some(FlightMode::Altctl),
         (3, _) => Some(FlightMode::Hold), // POSCTL: position + altitude hold
         (4, 3) => Some(FlightMode::Hold),
+        (4, 4) => Some(FlightMode::Mission),
         (4, 2) => Some(FlightMode::Takeoff),
         (4, 6) | (4, 5) => Some(FlightMode::Land), // RTL: home is straight below
         (6, _) => Some(FlightMode::Offboard),
@@ -210,6 +212,8 @@ pub enum Action {
     Request(u32),
     /// set a stream interval: None = default, Some(None) = disable
     Interval(u32, Option<Option<f64>>),
+    /// start the mission at an item
+    Mission(u16),
 }
 
 const HORIZONTAL_TOL_M: f64 = 1.0;
@@ -335,8 +339,18 @@ pub fn command_action(c: &CommandIn, snap: &Snapshot, home: &Home) -> Action {
                 None => deny(format!("mode {}/{} not supported", main as u32, sub)),
             }
         }
-        // MISSION_START
-        300 => deny("no missions: vertical flight only".into()),
+        // MISSION_START (p1 first item; the last item is the mission's end)
+        300 => {
+            let first = p[0];
+            if first.is_finite() && first >= 1.0 {
+                if first.fract() != 0.0 {
+                    return deny("mission start item is not an integer".into());
+                }
+                Action::Mission(first as u16)
+            } else {
+                Action::Vehicle(Command::SetMode(FlightMode::Mission))
+            }
+        }
         // DO_CHANGE_ALTITUDE
         186 => {
             let alt = p[0];
@@ -552,6 +566,7 @@ pub const STREAMS: &[(u32, f64)] = &[
     (BATTERY_STATUS_DATA::ID, 0.5),
     (SERVO_OUTPUT_RAW_DATA::ID, 10.0),
     (HOME_POSITION_DATA::ID, 0.5),
+    (MISSION_CURRENT_DATA::ID, 1.0),
     (NAMED_VALUE_FLOAT_DATA::ID, 10.0),
     (DEBUG_FLOAT_ARRAY_DATA::ID, 0.0),
     (AUTOPILOT_VERSION_DATA::ID, 0.0),
@@ -818,7 +833,8 @@ pub fn telemetry(id: u32, s: &Snapshot, home: &Home, sysid: u8) -> Vec<MavMessag
             }))
         }
         AUTOPILOT_VERSION_DATA::ID => one(MavMessage::AUTOPILOT_VERSION(AUTOPILOT_VERSION_DATA {
-            capabilities: MavProtocolCapability::MAV_PROTOCOL_CAPABILITY_COMMAND_INT
+            capabilities: MavProtocolCapability::MAV_PROTOCOL_CAPABILITY_MISSION_INT
+                | MavProtocolCapability::MAV_PROTOCOL_CAPABILITY_COMMAND_INT
                 | MavProtocolCapability::MAV_PROTOCOL_CAPABILITY_PARAM_ENCODE_BYTEWISE
                 | MavProtocolCapability::MAV_PROTOCOL_CAPABILITY_SET_POSITION_TARGET_LOCAL_NED
                 | MavProtocolCapability::MAV_PROTOCOL_CAPABILITY_SET_POSITION_TARGET_GLOBAL_INT
@@ -828,6 +844,22 @@ pub fn telemetry(id: u32, s: &Snapshot, home: &Home, sysid: u8) -> Vec<MavMessag
             flight_sw_version: sw_version(),
             ..Default::default()
         })),
+        MISSION_CURRENT_DATA::ID => {
+            use crate::sim::mission::MissionState as S;
+            one(MavMessage::MISSION_CURRENT(MISSION_CURRENT_DATA {
+                seq: s.mission_seq,
+                total: s.mission.len() as u16,
+                mission_state: match s.mission_state {
+                    S::NoMission => MissionState::MISSION_STATE_NO_MISSION,
+                    S::NotStarted => MissionState::MISSION_STATE_NOT_STARTED,
+                    S::Active => MissionState::MISSION_STATE_ACTIVE,
+                    S::Paused => MissionState::MISSION_STATE_PAUSED,
+                    S::Complete => MissionState::MISSION_STATE_COMPLETE,
+                },
+                mission_mode: u8::from(s.mode == FlightMode::Mission),
+                ..Default::default()
+            }))
+        }
         PROTOCOL_VERSION_DATA::ID => one(MavMessage::PROTOCOL_VERSION(PROTOCOL_VERSION_DATA {
             version: 200,
             min_version: 100,

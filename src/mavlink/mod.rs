@@ -4,6 +4,7 @@
 //! several at once), inbound handling and outbound telemetry streams.
 
 pub mod codec;
+pub mod mission;
 
 use crate::service::params::{ParamError, PARAMS};
 use crate::service::SimHandle;
@@ -58,6 +59,8 @@ pub struct Link {
     home: Home,
     seq: AtomicU8,
     state: Mutex<LinkState>,
+    upload: Mutex<Option<mission::Upload>>,
+    max_alt: f64,
     pub stats: LinkStats,
 }
 
@@ -76,6 +79,7 @@ impl Link {
         lat: f64,
         lon: f64,
         alt: f64,
+        max_alt: f64,
     ) -> Arc<Link> {
         let now = Instant::now();
         let streams = STREAMS
@@ -103,6 +107,8 @@ impl Link {
                 peers: HashMap::new(),
                 streams,
             }),
+            upload: Mutex::new(None),
+            max_alt,
             stats: LinkStats::default(),
         })
     }
@@ -118,7 +124,14 @@ impl Link {
         vec![rx, tx]
     }
 
-    fn next_seq(&self) -> u8 {
+    fn lock_upload(&self) -> std::sync::MutexGuard<'_, Option<mission::Upload>> {
+        match self.upload.lock() {
+            Ok(g) => g,
+            Err(p) => p.into_inner(),
+        }
+    }
+
+    pub(crate) fn next_seq(&self) -> u8 {
         self.seq.fetch_add(1, Ordering::Relaxed)
     }
 
@@ -126,13 +139,13 @@ impl Link {
         codec::encode(self.next_seq(), self.sysid, self.compid, m)
     }
 
-    async fn send_to(&self, bytes: &[u8], to: SocketAddr) {
+    pub(crate) async fn send_to(&self, bytes: &[u8], to: SocketAddr) {
         if self.sock.send_to(bytes, to).await.is_err() {
             self.stats.tx_errors.fetch_add(1, Ordering::Relaxed);
         }
     }
 
-    async fn reply(&self, m: &MavMessage, to: SocketAddr) {
+    pub(crate) async fn reply(&self, m: &MavMessage, to: SocketAddr) {
         let b = self.encode(m);
         self.send_to(&b, to).await;
     }
@@ -182,6 +195,7 @@ impl Link {
                         }
                     }
                     last_state = Some(state);
+                    self.mission_retry().await;
                     let due: Vec<u32> = {
                         let mut st = match self.state.lock() { Ok(s) => s, Err(p) => p.into_inner() };
                         st.streams.iter_mut().filter_map(|s| {
@@ -203,6 +217,14 @@ impl Link {
                 ev = events.recv() => {
                     match ev {
                         Ok(e) => {
+                            if let Some(seq) = e.reached {
+                                let m = MavMessage::MISSION_ITEM_REACHED(MISSION_ITEM_REACHED_DATA { seq });
+                                self.broadcast(&m).await;
+                                let s = sim.snapshot();
+                                for m in codec::telemetry(MISSION_CURRENT_DATA::ID, &s, &self.home, self.sysid) {
+                                    self.broadcast(&m).await;
+                                }
+                            }
                             for m in codec::statustext(e.severity, &e.text) {
                                 self.broadcast(&m).await;
                             }
@@ -272,10 +294,19 @@ impl Link {
         let src_sys = raw.system_id() as u8;
         let src_comp = raw.component_id();
         let msgid = raw.message_id();
+        tracing::trace!(link = self.name, msgid, src_sys, src_comp, %from, "frame in");
         if msgid == COMMAND_LONG_DATA::ID || msgid == COMMAND_INT_DATA::ID {
             if let Some(c) = codec::decode_command(msgid, raw.payload()) {
                 if self.for_us(c.target_system, c.target_component) {
                     self.handle_command(sim, c, src_sys, src_comp, from).await;
+                }
+            }
+            return;
+        }
+        if msgid == MISSION_ITEM_INT_DATA::ID || msgid == MISSION_ITEM_DATA::ID {
+            if let Some(it) = mission::decode_item(msgid, raw.payload()) {
+                if self.for_us(it.target_system, it.target_component) {
+                    self.mission_item(sim, it, from).await;
                 }
             }
             return;
@@ -392,43 +423,65 @@ impl Link {
             }
             MavMessage::MISSION_REQUEST_LIST(m) => {
                 if self.for_us(m.target_system, m.target_component) {
-                    let r = MavMessage::MISSION_COUNT(MISSION_COUNT_DATA {
-                        count: 0,
-                        target_system: src_sys,
-                        target_component: src_comp,
-                        mission_type: m.mission_type,
-                        opaque_id: 0,
-                    });
-                    self.reply(&r, from).await;
+                    self.mission_list(sim, m.mission_type, src_sys, src_comp, from)
+                        .await;
                 }
             }
             MavMessage::MISSION_COUNT(m) => {
                 if self.for_us(m.target_system, m.target_component) {
-                    let result = if m.count == 0 {
-                        MavMissionResult::MAV_MISSION_ACCEPTED
-                    } else {
-                        self.text(
-                            crate::sim::vehicle::Severity::Warning,
-                            "mission refused: vertical flight only",
-                            from,
-                        )
-                        .await;
-                        MavMissionResult::MAV_MISSION_UNSUPPORTED
-                    };
-                    self.mission_ack(result, m.mission_type, src_sys, src_comp, from)
-                        .await;
+                    self.mission_count(sim, m, src_sys, src_comp, from).await;
                 }
             }
-            MavMessage::MISSION_CLEAR_ALL(m) => {
+            MavMessage::MISSION_REQUEST_INT(m) => {
                 if self.for_us(m.target_system, m.target_component) {
-                    self.mission_ack(
-                        MavMissionResult::MAV_MISSION_ACCEPTED,
-                        m.mission_type,
+                    self.mission_send_item(
+                        sim,
+                        m.seq,
+                        m.mission_type as u8,
                         src_sys,
                         src_comp,
                         from,
                     )
                     .await;
+                }
+            }
+            MavMessage::MISSION_REQUEST(m) => {
+                if self.for_us(m.target_system, m.target_component) {
+                    self.mission_send_item(
+                        sim,
+                        m.seq,
+                        m.mission_type as u8,
+                        src_sys,
+                        src_comp,
+                        from,
+                    )
+                    .await;
+                }
+            }
+            MavMessage::MISSION_SET_CURRENT(m) => {
+                if self.for_us(m.target_system, m.target_component) {
+                    self.mission_set_current(sim, m.seq, from).await;
+                }
+            }
+            MavMessage::MISSION_CLEAR_ALL(m) => {
+                if self.for_us(m.target_system, m.target_component) {
+                    let r = if matches!(
+                        m.mission_type,
+                        MavMissionType::MAV_MISSION_TYPE_MISSION
+                            | MavMissionType::MAV_MISSION_TYPE_ALL
+                    ) {
+                        match sim
+                            .command(crate::sim::vehicle::Command::ClearMission)
+                            .await
+                        {
+                            Ok(()) => MavMissionResult::MAV_MISSION_ACCEPTED,
+                            Err(_) => MavMissionResult::MAV_MISSION_ERROR,
+                        }
+                    } else {
+                        MavMissionResult::MAV_MISSION_ACCEPTED
+                    };
+                    self.mission_ack(r, m.mission_type, src_sys, src_comp, from)
+                        .await;
                 }
             }
             MavMessage::FILE_TRANSFER_PROTOCOL(m) => {
@@ -473,28 +526,15 @@ impl Link {
             .await;
     }
 
-    async fn text(&self, sev: crate::sim::vehicle::Severity, text: &str, to: SocketAddr) {
+    pub(crate) async fn text(
+        &self,
+        sev: crate::sim::vehicle::Severity,
+        text: &str,
+        to: SocketAddr,
+    ) {
         for m in codec::statustext(sev, text) {
             self.reply(&m, to).await;
         }
-    }
-
-    async fn mission_ack(
-        &self,
-        r: MavMissionResult,
-        t: MavMissionType,
-        ts: u8,
-        tc: u8,
-        to: SocketAddr,
-    ) {
-        let m = MavMessage::MISSION_ACK(MISSION_ACK_DATA {
-            target_system: ts,
-            target_component: tc,
-            mavtype: r,
-            mission_type: t,
-            opaque_id: 0,
-        });
-        self.reply(&m, to).await;
     }
 
     async fn ack(&self, cmd: u16, r: (AckResult, Option<String>), ts: u8, tc: u8, to: SocketAddr) {
@@ -545,6 +585,13 @@ impl Link {
             Action::Ack(r, why) => (r, why),
             Action::Vehicle(cmd) => ack_of(sim.command(cmd).await),
             Action::Fault { motor, lost } => ack_of(sim.fault(motor, lost).await),
+            Action::Mission(seq) => {
+                use crate::sim::vehicle::{Command, FlightMode};
+                match sim.command(Command::SetMissionCurrent(seq)).await {
+                    Ok(()) => ack_of(sim.command(Command::SetMode(FlightMode::Mission)).await),
+                    Err(e) => ack_of(Err(e)),
+                }
+            }
             Action::Interval(id, iv) => {
                 if self.set_interval(id, iv) {
                     (AckResult::Accepted, None)
@@ -574,7 +621,7 @@ impl Link {
     }
 }
 
-fn reject_text(r: &crate::sim::vehicle::Reject) -> String {
+pub(crate) fn reject_text(r: &crate::sim::vehicle::Reject) -> String {
     use crate::sim::vehicle::Reject;
     match r {
         Reject::Denied(s) | Reject::Failed(s) | Reject::Temporarily(s) => s.clone(),

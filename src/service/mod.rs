@@ -285,6 +285,7 @@ impl Service {
                 cfg.service.home_lat_deg,
                 cfg.service.home_lon_deg,
                 cfg.service.home_alt_m,
+                cfg.service.max_alt_m,
             );
             tasks.extend(link.spawn(sim.clone()));
         }

@@ -2,4 +2,5 @@
 //! experiments with their metrics.
 
 pub mod experiment;
+pub mod mission;
 pub mod vehicle;

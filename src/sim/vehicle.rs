@@ -8,6 +8,8 @@ use crate::control::attitude::AttitudeController;
 use crate::control::fuzzy::N_PARAMS;
 use crate::control::lqr::{design_gains, GainSet, LqrError};
 use crate::model::{Plant, PlantParams};
+use crate::sim::mission::{MissionItem, MissionState, Step};
+use std::sync::Arc;
 
 /// Seconds an armed vehicle may idle on the ground before it disarms.
 pub const PREFLIGHT_DISARM_S: f64 = 10.0;
@@ -25,6 +27,8 @@ pub enum FlightMode {
     Offboard,
     /// altitude control (ALTCTL): hold, setpoints by command
     Altctl,
+    /// fly the uploaded vertical mission (AUTO.MISSION)
+    Mission,
 }
 
 /// Landed state as MAVLink's EXTENDED_SYS_STATE reports it.
@@ -80,6 +84,11 @@ pub enum Command {
         altitude_m: Option<f64>,
         climb_rate: Option<f64>,
     },
+    /// replace the mission (validated items)
+    SetMission(Vec<MissionItem>),
+    ClearMission,
+    /// make item `seq` the current one
+    SetMissionCurrent(u16),
 }
 
 /// A notable event for the ground station (STATUSTEXT).
@@ -87,6 +96,8 @@ pub enum Command {
 pub struct Event {
     pub severity: Severity,
     pub text: String,
+    /// a mission item reached (MISSION_ITEM_REACHED)
+    pub reached: Option<u16>,
 }
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -125,6 +136,9 @@ pub struct Snapshot {
     pub flyable: bool,
     /// horizontal hold point (world x, y) [m]
     pub hold_xy: [f64; 2],
+    pub mission: Arc<Vec<MissionItem>>,
+    pub mission_seq: u16,
+    pub mission_state: MissionState,
 }
 
 /// Vehicle = plant + controllers + flight state machine.
@@ -151,6 +165,13 @@ pub struct Vehicle {
     last_setpoint_tick: Option<u64>,
     /// motors spun up to leave the ground (takeoff or offboard climb)
     launching: bool,
+    mission: Arc<Vec<MissionItem>>,
+    mission_seq: usize,
+    mission_state: MissionState,
+    /// the current item's targets are set
+    item_started: bool,
+    /// tick until which a reached waypoint holds
+    hold_until: Option<u64>,
     pub events: Vec<Event>,
 }
 
@@ -211,6 +232,11 @@ impl Vehicle {
             initial_theta,
             last_setpoint_tick: None,
             launching: false,
+            mission: Arc::new(Vec::new()),
+            mission_seq: 0,
+            mission_state: MissionState::NoMission,
+            item_started: false,
+            hold_until: None,
             events: Vec::new(),
         })
     }
@@ -261,6 +287,7 @@ impl Vehicle {
         self.events.push(Event {
             severity,
             text: text.into(),
+            reached: None,
         });
     }
 
@@ -369,7 +396,36 @@ impl Vehicle {
                             "offboard refused: no setpoint received in the last second".into(),
                         ))
                     }
+                    FlightMode::Mission => {
+                        if self.mission.is_empty() {
+                            return Err(Reject::Denied(
+                                "mission refused: no mission uploaded".into(),
+                            ));
+                        }
+                        if !self.armed {
+                            return Err(Reject::Denied("mission refused: not armed".into()));
+                        }
+                        if !self.flyable() {
+                            return Err(Reject::Denied(
+                                "mission refused: motor fault makes the vehicle unflyable".into(),
+                            ));
+                        }
+                        if self.mission_state == MissionState::Complete {
+                            self.mission_seq = 0;
+                        }
+                        self.mode = FlightMode::Mission;
+                        self.mission_state = MissionState::Active;
+                        self.item_started = false;
+                        self.hold_until = None;
+                        self.event(
+                            Severity::Info,
+                            format!("Mission started at item {}", self.mission_seq),
+                        );
+                    }
                     FlightMode::Hold | FlightMode::Altctl | FlightMode::Offboard => {
+                        if self.mode == FlightMode::Mission {
+                            self.mission_state = MissionState::Paused;
+                        }
                         if self.mode == FlightMode::Land || self.climb_rate.is_some() {
                             self.setpoint_z = self.plant.state.pos[2].max(0.0);
                         }
@@ -501,6 +557,39 @@ impl Vehicle {
                 }
                 Ok(())
             }
+            Command::SetMission(items) => {
+                if self.mode == FlightMode::Mission {
+                    self.mode = FlightMode::Hold;
+                    self.climb_rate = None;
+                    self.setpoint_z = self.plant.state.pos[2].max(0.0);
+                }
+                let n = items.len();
+                self.mission = Arc::new(items);
+                self.mission_seq = 0;
+                self.mission_state = if n == 0 {
+                    MissionState::NoMission
+                } else {
+                    MissionState::NotStarted
+                };
+                self.event(Severity::Info, format!("Mission of {n} items accepted"));
+                Ok(())
+            }
+            Command::ClearMission => self.apply(Command::SetMission(Vec::new())),
+            Command::SetMissionCurrent(seq) => {
+                if seq as usize >= self.mission.len() {
+                    return Err(Reject::Denied(format!(
+                        "mission item {seq} does not exist ({} items)",
+                        self.mission.len()
+                    )));
+                }
+                self.mission_seq = seq as usize;
+                self.item_started = false;
+                self.hold_until = None;
+                if self.mission_state == MissionState::Complete {
+                    self.mission_state = MissionState::NotStarted;
+                }
+                Ok(())
+            }
             Command::ResetLearning => {
                 self.alt.fuzzy.theta = self.initial_theta;
                 self.alt.tuner.ekf.x = self.initial_theta;
@@ -508,6 +597,87 @@ impl Vehicle {
                 self.event(Severity::Info, "Fuzzy membership functions reset");
                 Ok(())
             }
+        }
+    }
+
+    /// Descending to land (Land mode or a mission's land item).
+    fn is_landing(&self) -> bool {
+        self.mode == FlightMode::Land
+            || (self.mode == FlightMode::Mission
+                && self
+                    .mission
+                    .get(self.mission_seq)
+                    .is_some_and(|i| i.step == Step::Land))
+    }
+
+    fn mission_reached(&mut self) {
+        self.events.push(Event {
+            severity: Severity::Info,
+            text: format!("Mission item {} reached", self.mission_seq),
+            reached: Some(self.mission_seq as u16),
+        });
+        self.mission_seq += 1;
+        self.item_started = false;
+        self.hold_until = None;
+        if self.mission_seq >= self.mission.len() {
+            self.mission_seq = self.mission.len().saturating_sub(1);
+            self.mission_state = MissionState::Complete;
+            if self.mode == FlightMode::Mission {
+                self.mode = FlightMode::Hold;
+                self.climb_rate = None;
+            }
+            self.event(Severity::Info, "Mission complete");
+        }
+    }
+
+    /// Runs the current mission item.
+    fn run_mission(&mut self) {
+        let Some(item) = self.mission.get(self.mission_seq).cloned() else {
+            return;
+        };
+        let z = self.plant.state.pos[2];
+        let vz = self.plant.state.vel[2];
+        if !self.item_started {
+            self.item_started = true;
+            let launch_to = |v: &mut Vehicle, a: f64| {
+                if !v.airborne && !v.launching && a >= 0.5 {
+                    v.alt.reset(z);
+                    v.att.reset();
+                    v.launching = true;
+                    v.touchdown_tick = None;
+                }
+                v.setpoint_z = a;
+                v.climb_rate = None;
+            };
+            match item.step {
+                Step::Takeoff(a) => launch_to(self, a),
+                Step::Waypoint(a, _) | Step::LoiterUnlimited(a) => {
+                    let a = a.unwrap_or(self.setpoint_z);
+                    launch_to(self, a)
+                }
+                Step::Land => self.climb_rate = Some(-self.land_speed),
+                Step::Skip => {}
+            }
+        }
+        match item.step {
+            Step::Skip => self.mission_reached(),
+            Step::Takeoff(a) | Step::Waypoint(Some(a), _) if !self.airborne && a < 0.5 => {
+                self.mission_reached()
+            }
+            Step::Takeoff(_) | Step::Waypoint(..) => {
+                let hold = match item.step {
+                    Step::Waypoint(_, h) => h,
+                    _ => 0.0,
+                };
+                let there = self.airborne && (z - self.setpoint_z).abs() < 0.15 && vz.abs() < 0.3;
+                if there && self.hold_until.is_none() {
+                    self.hold_until = Some(self.tick + (hold / self.plant.params.dt) as u64);
+                }
+                if self.hold_until.is_some_and(|t| self.tick >= t) {
+                    self.mission_reached();
+                }
+            }
+            Step::LoiterUnlimited(_) | Step::Land => {}
         }
     }
 
@@ -558,7 +728,7 @@ impl Vehicle {
             LandedState::OnGround
         } else if self.mode == FlightMode::Takeoff {
             LandedState::Takeoff
-        } else if self.mode == FlightMode::Land {
+        } else if self.is_landing() {
             LandedState::Landing
         } else {
             LandedState::InAir
@@ -622,11 +792,13 @@ impl Vehicle {
         }
         if self.plant.ground {
             if self.airborne {
+                let landing = self.is_landing();
                 let touching = self.plant.on_ground
-                    || (z < 0.03
-                        && self.plant.state.vel[2].abs() < 0.2
-                        && self.mode == FlightMode::Land);
-                if touching && (self.mode == FlightMode::Land || self.plant.on_ground) {
+                    || (z < 0.03 && self.plant.state.vel[2].abs() < 0.2 && landing);
+                if touching && (landing || self.plant.on_ground) {
+                    if self.mode == FlightMode::Mission && landing {
+                        self.mission_reached();
+                    }
                     self.airborne = false;
                     self.launching = false;
                     self.touchdown_tick = Some(self.tick);
@@ -649,6 +821,9 @@ impl Vehicle {
                     }
                 }
             }
+        }
+        if self.mode == FlightMode::Mission && self.armed {
+            self.run_mission();
         }
         if self.mode == FlightMode::Offboard && self.airborne && !self.setpoint_fresh() {
             self.mode = FlightMode::Hold;
@@ -694,6 +869,9 @@ impl Vehicle {
             ekf_resets: self.alt.tuner.resets,
             flyable: self.flyable(),
             hold_xy: self.hold_xy,
+            mission: self.mission.clone(),
+            mission_seq: self.mission_seq as u16,
+            mission_state: self.mission_state,
         }
     }
 }

@@ -102,3 +102,58 @@ def test_mavsdk_udpout(service):
 def test_mavsdk_udpin_px4_convention(service_api_target):
     s = service_api_target
     asyncio.run(asyncio.wait_for(fly("udpin://0.0.0.0:%d" % s.mavsdk_port, s.speed), 120))
+
+
+async def fly_mission(url, speed):
+    from mavsdk.asyncio.plugins.mission import MissionAsync, MissionItem, MissionPlan
+
+    cfg = Configuration.create_with_component_type(ComponentType.GROUND_STATION)
+    async with Mavsdk(cfg) as mav:
+        await mav.add_any_connection(url)
+        system = await mav.first_autopilot(timeout_s=10.0)
+        assert system is not None
+        action, tel, mission = ActionAsync(system), TelemetryAsync(system), MissionAsync(system)
+
+        async def home_ok():
+            return (await tel.health()).is_home_position_ok
+        assert await wait_for(home_ok, 10)
+        home = await tel.home()
+        lat, lon = home.latitude_deg, home.longitude_deg
+
+        def item(alt, action_=MissionItem.VehicleAction.NONE, loiter=None):
+            return MissionItem(
+                latitude_deg=lat, longitude_deg=lon, relative_altitude_m=alt, speed_m_s=2.0,
+                is_fly_through=False, loiter_time_s=loiter, acceptance_radius_m=0.5,
+                camera_action=MissionItem.CameraAction.NONE, vehicle_action=action_)
+
+        # a waypoint 100 m north is refused
+        with pytest.raises(Exception):
+            await mission.upload_mission(MissionPlan([item(5.0), MissionItem(
+                latitude_deg=lat + 0.001, longitude_deg=lon, relative_altitude_m=5.0,
+                camera_action=MissionItem.CameraAction.NONE, vehicle_action=MissionItem.VehicleAction.NONE)]))
+        plan = MissionPlan([
+            item(3.0, MissionItem.VehicleAction.TAKEOFF),
+            item(5.0, loiter=1.0),
+            item(4.0),
+            item(0.0, MissionItem.VehicleAction.LAND),
+        ])
+        await mission.upload_mission(plan)
+        got = await mission.download_mission()
+        assert len(got.mission_items) == 4
+        assert math.isclose(got.mission_items[1].relative_altitude_m, 5.0, abs_tol=1e-3)
+        await action.arm()
+        await mission.start_mission()
+
+        async def finished():
+            return await mission.is_mission_finished()
+        assert await wait_for(finished, 60 / speed + 10)
+
+        async def disarmed():
+            return not await tel.armed()
+        assert await wait_for(disarmed, 20 / speed + 5)
+        p = await mission.mission_progress()
+        assert p.current == p.total == 4
+
+
+def test_mavsdk_vertical_mission(service):
+    asyncio.run(asyncio.wait_for(fly_mission("udpout://127.0.0.1:%d" % service.api_port, service.speed), 120))

@@ -1,0 +1,414 @@
+//! The mission protocol on one link: upload (MISSION_COUNT ->
+//! MISSION_REQUEST_INT per item -> MISSION_ITEM_INT -> MISSION_ACK),
+//! download, clear, set current, and progress (MISSION_CURRENT,
+//! MISSION_ITEM_REACHED). Items are validated by [`crate::sim::mission`].
+
+use super::codec::{raw_v2_frame, Home};
+use super::Link;
+use crate::service::SimHandle;
+use crate::sim::mission::{Geometry, ItemError, MissionItem};
+use crate::sim::vehicle::{Command, Severity, Snapshot};
+use mavlink::dialects::common::*;
+use mavlink::MessageData;
+use std::net::SocketAddr;
+use std::time::{Duration, Instant};
+
+/// An upload in progress.
+#[derive(Debug)]
+pub struct Upload {
+    pub peer: SocketAddr,
+    pub sys: u8,
+    pub comp: u8,
+    pub count: u16,
+    pub items: Vec<MissionItem>,
+    pub last_request: Instant,
+    pub retries: u32,
+}
+
+/// A mission item decoded from MISSION_ITEM_INT (73) or MISSION_ITEM (39),
+/// raw so that command ids unknown to the dialect still arrive.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ItemIn {
+    pub params: [f32; 4],
+    pub x: i32,
+    pub y: i32,
+    pub z: f32,
+    pub seq: u16,
+    pub command: u16,
+    pub target_system: u8,
+    pub target_component: u8,
+    pub frame: u8,
+    pub autocontinue: bool,
+    pub mission_type: u8,
+}
+
+fn f32_at(p: &[u8], o: usize) -> f32 {
+    f32::from_le_bytes([p[o], p[o + 1], p[o + 2], p[o + 3]])
+}
+
+/// Decodes MISSION_ITEM_INT (73) or MISSION_ITEM (39, lat/lon as float degrees).
+pub fn decode_item(msgid: u32, payload: &[u8]) -> Option<ItemIn> {
+    let mut p = [0u8; 40];
+    let n = payload.len().min(40);
+    p[..n].copy_from_slice(&payload[..n]);
+    let (x, y) = match msgid {
+        73 => (
+            i32::from_le_bytes([p[16], p[17], p[18], p[19]]),
+            i32::from_le_bytes([p[20], p[21], p[22], p[23]]),
+        ),
+        39 => {
+            let to_e7 = |v: f32| {
+                let d = v as f64 * 1e7;
+                if d.is_finite() && d.abs() < i32::MAX as f64 {
+                    d.round() as i32
+                } else {
+                    i32::MAX
+                }
+            };
+            (to_e7(f32_at(&p, 16)), to_e7(f32_at(&p, 20)))
+        }
+        _ => return None,
+    };
+    Some(ItemIn {
+        params: [f32_at(&p, 0), f32_at(&p, 4), f32_at(&p, 8), f32_at(&p, 12)],
+        x,
+        y,
+        z: f32_at(&p, 24),
+        seq: u16::from_le_bytes([p[28], p[29]]),
+        command: u16::from_le_bytes([p[30], p[31]]),
+        target_system: p[32],
+        target_component: p[33],
+        frame: p[34],
+        autocontinue: p[36] != 0,
+        mission_type: p[37],
+    })
+}
+
+/// MISSION_ITEM_INT frame of a stored item.
+pub fn item_frame(
+    seq_no: u8,
+    sysid: u8,
+    compid: u8,
+    it: &MissionItem,
+    current: bool,
+    ts: u8,
+    tc: u8,
+) -> Vec<u8> {
+    let mut p = Vec::with_capacity(38);
+    for v in it.params {
+        p.extend_from_slice(&v.to_le_bytes());
+    }
+    p.extend_from_slice(&it.x.to_le_bytes());
+    p.extend_from_slice(&it.y.to_le_bytes());
+    p.extend_from_slice(&it.z.to_le_bytes());
+    p.extend_from_slice(&it.seq.to_le_bytes());
+    p.extend_from_slice(&it.command.to_le_bytes());
+    p.extend_from_slice(&[
+        ts,
+        tc,
+        it.frame,
+        u8::from(current),
+        u8::from(it.autocontinue),
+        0,
+    ]);
+    raw_v2_frame(
+        seq_no,
+        sysid,
+        compid,
+        MISSION_ITEM_INT_DATA::ID,
+        &p,
+        MISSION_ITEM_INT_DATA::EXTRA_CRC,
+    )
+}
+
+fn mission_type(t: u8) -> MavMissionType {
+    match t {
+        1 => MavMissionType::MAV_MISSION_TYPE_FENCE,
+        2 => MavMissionType::MAV_MISSION_TYPE_RALLY,
+        255 => MavMissionType::MAV_MISSION_TYPE_ALL,
+        _ => MavMissionType::MAV_MISSION_TYPE_MISSION,
+    }
+}
+
+fn item_result(e: &ItemError) -> (MavMissionResult, &str) {
+    match e {
+        ItemError::Unsupported(s) => (MavMissionResult::MAV_MISSION_UNSUPPORTED, s),
+        ItemError::UnsupportedFrame(s) => (MavMissionResult::MAV_MISSION_UNSUPPORTED_FRAME, s),
+        ItemError::InvalidAltitude(s) => (MavMissionResult::MAV_MISSION_INVALID_PARAM7, s),
+        ItemError::Denied(s) => (MavMissionResult::MAV_MISSION_DENIED, s),
+    }
+}
+
+/// Distance [m] of (lat, lon) from the snapshot's hold point.
+fn distance(home: &Home, snap: &Snapshot, lat: f64, lon: f64) -> f64 {
+    let (n, e) = home.to_local(lat, lon);
+    let (hn, he) = (snap.hold_xy[0], -snap.hold_xy[1]);
+    ((n - hn).powi(2) + (e - he).powi(2)).sqrt()
+}
+
+impl Link {
+    pub(super) async fn mission_ack(
+        &self,
+        r: MavMissionResult,
+        t: MavMissionType,
+        ts: u8,
+        tc: u8,
+        to: SocketAddr,
+    ) {
+        let m = MavMessage::MISSION_ACK(MISSION_ACK_DATA {
+            target_system: ts,
+            target_component: tc,
+            mavtype: r,
+            mission_type: t,
+            opaque_id: 0,
+        });
+        self.reply(&m, to).await;
+    }
+
+    async fn request_item(&self, seq: u16, ts: u8, tc: u8, to: SocketAddr) {
+        let m = MavMessage::MISSION_REQUEST_INT(MISSION_REQUEST_INT_DATA {
+            seq,
+            target_system: ts,
+            target_component: tc,
+            mission_type: MavMissionType::MAV_MISSION_TYPE_MISSION,
+        });
+        self.reply(&m, to).await;
+    }
+
+    /// MISSION_COUNT: starts an upload (or clears with count 0).
+    pub(super) async fn mission_count(
+        &self,
+        sim: &SimHandle,
+        m: MISSION_COUNT_DATA,
+        ss: u8,
+        sc: u8,
+        from: SocketAddr,
+    ) {
+        if m.mission_type != MavMissionType::MAV_MISSION_TYPE_MISSION {
+            let r = if m.count == 0 {
+                MavMissionResult::MAV_MISSION_ACCEPTED
+            } else {
+                MavMissionResult::MAV_MISSION_UNSUPPORTED
+            };
+            self.mission_ack(r, m.mission_type, ss, sc, from).await;
+            return;
+        }
+        if m.count == 0 {
+            let r = match sim.command(Command::ClearMission).await {
+                Ok(()) => MavMissionResult::MAV_MISSION_ACCEPTED,
+                Err(_) => MavMissionResult::MAV_MISSION_ERROR,
+            };
+            self.mission_ack(r, m.mission_type, ss, sc, from).await;
+            return;
+        }
+        if m.count > 1000 {
+            self.mission_ack(
+                MavMissionResult::MAV_MISSION_NO_SPACE,
+                m.mission_type,
+                ss,
+                sc,
+                from,
+            )
+            .await;
+            return;
+        }
+        *self.lock_upload() = Some(Upload {
+            peer: from,
+            sys: ss,
+            comp: sc,
+            count: m.count,
+            items: Vec::with_capacity(m.count as usize),
+            last_request: Instant::now(),
+            retries: 0,
+        });
+        self.request_item(0, ss, sc, from).await;
+    }
+
+    /// MISSION_ITEM_INT / MISSION_ITEM during an upload.
+    pub(super) async fn mission_item(&self, sim: &SimHandle, it: ItemIn, from: SocketAddr) {
+        enum Next {
+            Request(u16, u8, u8),
+            Done(Vec<MissionItem>, u8, u8),
+            Fail(MavMissionResult, String, u8, u8),
+            Ignore,
+        }
+        let snap = sim.snapshot();
+        let next = {
+            let mut up = self.lock_upload();
+            match up.as_mut() {
+                Some(u) if u.peer == from && it.mission_type == 0 => {
+                    let want = u.items.len() as u16;
+                    if it.seq != want {
+                        Next::Request(want, u.sys, u.comp)
+                    } else {
+                        let home = self.home;
+                        let dist = move |lat: f64, lon: f64| distance(&home, &snap, lat, lon);
+                        let g = Geometry {
+                            home_alt_m: self.home.alt_m,
+                            max_alt_m: self.max_alt,
+                            distance_m: &dist,
+                        };
+                        match MissionItem::new(
+                            it.seq,
+                            it.command,
+                            it.frame,
+                            it.params,
+                            it.x,
+                            it.y,
+                            it.z,
+                            it.autocontinue,
+                            &g,
+                        ) {
+                            Ok(item) => {
+                                u.items.push(item);
+                                u.last_request = Instant::now();
+                                u.retries = 0;
+                                if u.items.len() as u16 == u.count {
+                                    let (s, c) = (u.sys, u.comp);
+                                    let items = std::mem::take(&mut u.items);
+                                    *up = None;
+                                    Next::Done(items, s, c)
+                                } else {
+                                    Next::Request(u.items.len() as u16, u.sys, u.comp)
+                                }
+                            }
+                            Err(e) => {
+                                let (r, why) = item_result(&e);
+                                let (s, c) = (u.sys, u.comp);
+                                let why = why.to_string();
+                                *up = None;
+                                Next::Fail(r, why, s, c)
+                            }
+                        }
+                    }
+                }
+                _ => Next::Ignore,
+            }
+        };
+        let t = MavMissionType::MAV_MISSION_TYPE_MISSION;
+        match next {
+            Next::Request(seq, s, c) => self.request_item(seq, s, c, from).await,
+            Next::Done(items, s, c) => {
+                let r = match sim.command(Command::SetMission(items)).await {
+                    Ok(()) => MavMissionResult::MAV_MISSION_ACCEPTED,
+                    Err(_) => MavMissionResult::MAV_MISSION_ERROR,
+                };
+                self.mission_ack(r, t, s, c, from).await;
+            }
+            Next::Fail(r, why, s, c) => {
+                self.text(Severity::Warning, &format!("mission {why}"), from)
+                    .await;
+                self.mission_ack(r, t, s, c, from).await;
+            }
+            Next::Ignore => {}
+        }
+    }
+
+    /// Re-requests a stalled upload item; gives up after 5 tries.
+    pub(super) async fn mission_retry(&self) {
+        let action = {
+            let mut up = self.lock_upload();
+            match up.as_mut() {
+                Some(u) if u.last_request.elapsed() > Duration::from_millis(1500) => {
+                    u.retries += 1;
+                    u.last_request = Instant::now();
+                    if u.retries > 5 {
+                        let r = (u.sys, u.comp, u.peer);
+                        *up = None;
+                        Some(Err(r))
+                    } else {
+                        Some(Ok((u.items.len() as u16, u.sys, u.comp, u.peer)))
+                    }
+                }
+                _ => None,
+            }
+        };
+        match action {
+            Some(Ok((seq, s, c, to))) => self.request_item(seq, s, c, to).await,
+            Some(Err((s, c, to))) => {
+                self.mission_ack(
+                    MavMissionResult::MAV_MISSION_OPERATION_CANCELLED,
+                    MavMissionType::MAV_MISSION_TYPE_MISSION,
+                    s,
+                    c,
+                    to,
+                )
+                .await
+            }
+            None => {}
+        }
+    }
+
+    /// MISSION_REQUEST_LIST: the count of the stored mission (0 for fence and rally).
+    pub(super) async fn mission_list(
+        &self,
+        sim: &SimHandle,
+        t: MavMissionType,
+        ss: u8,
+        sc: u8,
+        from: SocketAddr,
+    ) {
+        let n = if t == MavMissionType::MAV_MISSION_TYPE_MISSION {
+            sim.snapshot().mission.len() as u16
+        } else {
+            0
+        };
+        let m = MavMessage::MISSION_COUNT(MISSION_COUNT_DATA {
+            count: n,
+            target_system: ss,
+            target_component: sc,
+            mission_type: t,
+            opaque_id: 0,
+        });
+        self.reply(&m, from).await;
+    }
+
+    /// MISSION_REQUEST_INT / MISSION_REQUEST: one stored item.
+    pub(super) async fn mission_send_item(
+        &self,
+        sim: &SimHandle,
+        seq: u16,
+        t: u8,
+        ss: u8,
+        sc: u8,
+        from: SocketAddr,
+    ) {
+        let snap = sim.snapshot();
+        match (t, snap.mission.get(seq as usize)) {
+            (0, Some(it)) => {
+                let f = item_frame(
+                    self.next_seq(),
+                    self.sysid,
+                    self.compid,
+                    it,
+                    seq == snap.mission_seq,
+                    ss,
+                    sc,
+                );
+                self.send_to(&f, from).await;
+            }
+            _ => {
+                self.mission_ack(
+                    MavMissionResult::MAV_MISSION_INVALID_SEQUENCE,
+                    mission_type(t),
+                    ss,
+                    sc,
+                    from,
+                )
+                .await
+            }
+        }
+    }
+
+    /// MISSION_SET_CURRENT: answered with MISSION_CURRENT.
+    pub(super) async fn mission_set_current(&self, sim: &SimHandle, seq: u16, from: SocketAddr) {
+        if let Err(e) = sim.command(Command::SetMissionCurrent(seq)).await {
+            self.text(Severity::Warning, &super::reject_text(&e), from)
+                .await;
+        }
+        let snap = sim.snapshot();
+        for m in super::codec::telemetry(MISSION_CURRENT_DATA::ID, &snap, &self.home, self.sysid) {
+            self.reply(&m, from).await;
+        }
+    }
+}
