@@ -188,6 +188,32 @@ pub struct ServiceConfig {
     pub fault_fraction: f64,
     pub land_speed_m_s: f64,
     pub disarm_delay_s: f64,
+    pub signing: SigningConfig,
+}
+
+/// MAVLink 2 signing per link: off (null) by default.
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct SigningConfig {
+    /// 32-byte secret key as 64 hex characters for the ground-station link
+    pub gcs_key_hex: Option<String>,
+    /// the same for the API link
+    pub api_key_hex: Option<String>,
+    /// accept unsigned frames on a signed link
+    pub allow_unsigned: bool,
+}
+
+/// Parses a 64-hex-character key.
+pub fn parse_key(hex: &str) -> Option<[u8; 32]> {
+    let h = hex.trim();
+    if h.len() != 64 || !h.is_ascii() {
+        return None;
+    }
+    let mut k = [0u8; 32];
+    for (i, b) in k.iter_mut().enumerate() {
+        *b = u8::from_str_radix(&h[2 * i..2 * i + 2], 16).ok()?;
+    }
+    Some(k)
 }
 
 #[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
@@ -553,6 +579,20 @@ impl Config {
                     addr,
                     "an IP:port address, or \"\" to disable",
                 ));
+            }
+        }
+        for (name, key) in [
+            ("service.signing.gcs_key_hex", &v.signing.gcs_key_hex),
+            ("service.signing.api_key_hex", &v.signing.api_key_hex),
+        ] {
+            if let Some(k) = key {
+                if parse_key(k).is_none() {
+                    return Err(invalid(
+                        name,
+                        "(hidden)",
+                        "64 hexadecimal characters (a 32-byte key) or null",
+                    ));
+                }
             }
         }
         if let Some(path) = &c.mf_file {

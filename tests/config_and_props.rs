@@ -53,6 +53,21 @@ fn bad_values_name_field_value_and_range() {
     assert!(e.contains("fuzzy.rules.0.0") && e.contains("\"Z\""), "{e}");
     let e = err(&["scenario.step_m"]);
     assert!(e.contains("dotted.path=value"), "{e}");
+    let e = err(&["service.signing.gcs_key_hex=abc"]);
+    assert!(
+        e.contains("service.signing.gcs_key_hex") && e.contains("64 hexadecimal"),
+        "{e}"
+    );
+    assert!(!e.contains("abc"), "keys are not echoed: {e}");
+    let ok = config::load(
+        None,
+        &[format!("service.signing.api_key_hex={}", "0f".repeat(32))],
+    )
+    .unwrap();
+    assert_eq!(
+        config::parse_key(ok.service.signing.api_key_hex.as_deref().unwrap()),
+        Some([0x0f; 32])
+    );
     let e = err(&["service.gcs_bind=localhost"]);
     assert!(e.contains("service.gcs_bind"), "{e}");
 }

@@ -86,6 +86,7 @@ pub fn command_ack_frame(
     result: AckResult,
     target_system: u8,
     target_component: u8,
+    signed: bool,
 ) -> Vec<u8> {
     let mut payload = Vec::with_capacity(10);
     payload.extend_from_slice(&command.to_le_bytes());
@@ -94,13 +95,14 @@ pub fn command_ack_frame(
     payload.extend_from_slice(&0i32.to_le_bytes()); // result_param2
     payload.push(target_system);
     payload.push(target_component);
-    raw_v2_frame(
+    raw_v2_frame_flags(
         seq,
         sysid,
         compid,
         COMMAND_ACK_DATA::ID,
         &payload,
         COMMAND_ACK_DATA::EXTRA_CRC,
+        signed,
     )
 }
 
@@ -113,14 +115,28 @@ pub fn raw_v2_frame(
     payload: &[u8],
     extra: u8,
 ) -> Vec<u8> {
+    raw_v2_frame_flags(seq, sysid, compid, msgid, payload, extra, false)
+}
+
+/// As [`raw_v2_frame`]; with `signed` the frame carries the signed flag and
+/// 13 zero bytes for the signature, to be filled by [`sign_frame`].
+pub fn raw_v2_frame_flags(
+    seq: u8,
+    sysid: u8,
+    compid: u8,
+    msgid: u32,
+    payload: &[u8],
+    extra: u8,
+    signed: bool,
+) -> Vec<u8> {
     let mut len = payload.len();
     while len > 1 && payload[len - 1] == 0 {
         len -= 1;
     }
-    let mut f = Vec::with_capacity(12 + len);
+    let mut f = Vec::with_capacity(25 + len);
     f.push(0xFD);
     f.push(len as u8);
-    f.push(0);
+    f.push(u8::from(signed));
     f.push(0);
     f.push(seq);
     f.push(sysid);
@@ -129,19 +145,37 @@ pub fn raw_v2_frame(
     f.extend_from_slice(&payload[..len]);
     let crc = mavlink::calculate_crc(&f[1..], extra);
     f.extend_from_slice(&crc.to_le_bytes());
+    if signed {
+        f.extend_from_slice(&[0u8; 13]);
+    }
     f
 }
 
-/// Serialises a typed message as MAVLink 2.
-pub fn encode(seq: u8, sysid: u8, compid: u8, msg: &MavMessage) -> Vec<u8> {
-    let mut out = Vec::with_capacity(64);
+/// Signs a frame built with `raw_v2_frame_flags(.., signed = true)`.
+pub fn sign_frame(frame: &[u8], signing: &mavlink::SigningData) -> Vec<u8> {
+    let mut raw = mavlink::MAVLinkV2MessageRaw::new();
+    let n = frame.len().min(raw.as_mut_slice().len());
+    raw.as_mut_slice()[..n].copy_from_slice(&frame[..n]);
+    signing.sign_message(&mut raw);
+    raw.raw_bytes().to_vec()
+}
+
+/// Serialises a typed message as MAVLink 2, signed when `signing` is given.
+pub fn encode_signed(
+    seq: u8,
+    sysid: u8,
+    compid: u8,
+    msg: &MavMessage,
+    signing: Option<&mavlink::SigningData>,
+) -> Vec<u8> {
+    let mut out = Vec::with_capacity(80);
     let header = MavHeader {
         system_id: sysid as u32,
         component_id: compid,
         sequence: seq,
     };
     // writing into a Vec cannot fail
-    let _ = mavlink::write_v2_msg(&mut out, header, msg);
+    let _ = mavlink::write_v2_msg_signed(&mut out, header, msg, signing);
     out
 }
 
@@ -995,7 +1029,7 @@ mod tests {
 
     #[test]
     fn ack_frame_parses_with_the_crate() {
-        let f = command_ack_frame(7, 1, 1, 400, AckResult::Denied, 255, 190);
+        let f = command_ack_frame(7, 1, 1, 400, AckResult::Denied, 255, 190, false);
         let mut r = mavlink::MavlinkReader::new(&f[..]);
         let (h, m) = r.read_any_message::<MavMessage>().unwrap();
         assert_eq!(h.sequence, 7);

@@ -3,7 +3,7 @@
 //! download, clear, set current, and progress (MISSION_CURRENT,
 //! MISSION_ITEM_REACHED). Items are validated by [`crate::sim::mission`].
 
-use super::codec::{raw_v2_frame, Home};
+use super::codec::{raw_v2_frame_flags, Home};
 use super::Link;
 use crate::service::SimHandle;
 use crate::sim::mission::{Geometry, ItemError, MissionItem};
@@ -85,6 +85,7 @@ pub fn decode_item(msgid: u32, payload: &[u8]) -> Option<ItemIn> {
 }
 
 /// MISSION_ITEM_INT frame of a stored item.
+#[allow(clippy::too_many_arguments)]
 pub fn item_frame(
     seq_no: u8,
     sysid: u8,
@@ -93,6 +94,7 @@ pub fn item_frame(
     current: bool,
     ts: u8,
     tc: u8,
+    signed: bool,
 ) -> Vec<u8> {
     let mut p = Vec::with_capacity(38);
     for v in it.params {
@@ -111,13 +113,14 @@ pub fn item_frame(
         u8::from(it.autocontinue),
         0,
     ]);
-    raw_v2_frame(
+    raw_v2_frame_flags(
         seq_no,
         sysid,
         compid,
         MISSION_ITEM_INT_DATA::ID,
         &p,
         MISSION_ITEM_INT_DATA::EXTRA_CRC,
+        signed,
     )
 }
 
@@ -384,8 +387,9 @@ impl Link {
                     seq == snap.mission_seq,
                     ss,
                     sc,
+                    self.signing.is_some(),
                 );
-                self.send_to(&f, from).await;
+                self.send_to(&self.finish(f), from).await;
             }
             _ => {
                 self.mission_ack(

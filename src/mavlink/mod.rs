@@ -61,6 +61,8 @@ pub struct Link {
     state: Mutex<LinkState>,
     upload: Mutex<Option<mission::Upload>>,
     max_alt: f64,
+    /// MAVLink 2 signing of this link (None: unsigned)
+    signing: Option<mavlink::SigningData>,
     pub stats: LinkStats,
 }
 
@@ -80,6 +82,7 @@ impl Link {
         lon: f64,
         alt: f64,
         max_alt: f64,
+        signing: Option<mavlink::SigningConfig>,
     ) -> Arc<Link> {
         let now = Instant::now();
         let streams = STREAMS
@@ -109,6 +112,7 @@ impl Link {
             }),
             upload: Mutex::new(None),
             max_alt,
+            signing: signing.map(mavlink::SigningData::from_config),
             stats: LinkStats::default(),
         })
     }
@@ -136,7 +140,21 @@ impl Link {
     }
 
     fn encode(&self, m: &MavMessage) -> Vec<u8> {
-        codec::encode(self.next_seq(), self.sysid, self.compid, m)
+        codec::encode_signed(
+            self.next_seq(),
+            self.sysid,
+            self.compid,
+            m,
+            self.signing.as_ref(),
+        )
+    }
+
+    /// Signs a hand-built frame when this link signs.
+    pub(crate) fn finish(&self, frame: Vec<u8>) -> Vec<u8> {
+        match &self.signing {
+            Some(s) => codec::sign_frame(&frame, s),
+            None => frame,
+        }
     }
 
     pub(crate) async fn send_to(&self, bytes: &[u8], to: SocketAddr) {
@@ -254,7 +272,7 @@ impl Link {
             {
                 let mut r = mavlink::MavlinkReader::new(&buf[..n]);
                 for _ in 0..64 {
-                    match r.read_any_raw_message::<MavMessage>() {
+                    match r.read_any_raw_message_signed::<MavMessage>(self.signing.as_ref()) {
                         Ok(raw) => frames.push(raw),
                         Err(mavlink::error::MessageReadError::Io(_)) => break,
                         Err(_) => {
@@ -538,9 +556,17 @@ impl Link {
     }
 
     async fn ack(&self, cmd: u16, r: (AckResult, Option<String>), ts: u8, tc: u8, to: SocketAddr) {
-        let f =
-            codec::command_ack_frame(self.next_seq(), self.sysid, self.compid, cmd, r.0, ts, tc);
-        self.send_to(&f, to).await;
+        let f = codec::command_ack_frame(
+            self.next_seq(),
+            self.sysid,
+            self.compid,
+            cmd,
+            r.0,
+            ts,
+            tc,
+            self.signing.is_some(),
+        );
+        self.send_to(&self.finish(f), to).await;
         if let Some(text) = r.1 {
             let sev = if r.0 == AckResult::Accepted {
                 crate::sim::vehicle::Severity::Info

@@ -263,10 +263,16 @@ impl Service {
         };
         let mut links = Vec::new();
         let mut tasks = Vec::new();
-        for (name, bind, target) in [
-            ("gcs", &s.gcs_bind, &s.gcs_target),
-            ("api", &s.api_bind, &s.api_target),
-        ] {
+        for (link_id, (name, bind, target, key)) in [
+            ("gcs", &s.gcs_bind, &s.gcs_target, &s.signing.gcs_key_hex),
+            ("api", &s.api_bind, &s.api_target, &s.signing.api_key_hex),
+        ]
+        .into_iter()
+        .enumerate()
+        {
+            let signing = key.as_deref().and_then(crate::config::parse_key).map(|k| {
+                mavlink::SigningConfig::new(k, link_id as u8, true, s.signing.allow_unsigned)
+            });
             let Some(bind) = shift_port(bind, inst)? else {
                 continue;
             };
@@ -286,6 +292,7 @@ impl Service {
                 cfg.service.home_lon_deg,
                 cfg.service.home_alt_m,
                 cfg.service.max_alt_m,
+                signing,
             );
             tasks.extend(link.spawn(sim.clone()));
         }

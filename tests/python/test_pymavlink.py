@@ -1,6 +1,7 @@
 """Fly the service with pymavlink, as a script author would."""
 
 import math
+import os
 import time
 
 from pymavlink import mavutil
@@ -159,3 +160,36 @@ def test_parameters(service):
     while p is not None and p.param_id != "SIM_FAULT_FRAC":
         p = m.recv_match(type="PARAM_VALUE", blocking=True, timeout=3)
     assert p is not None and math.isclose(p.param_value, 0.3, rel_tol=1e-6)
+
+
+KEY = bytes(range(32))
+
+
+def test_signing_on_the_ground_station_link():
+    """MAVLink 2 signing, checked against pymavlink's own implementation."""
+    from conftest import Service
+
+    old = os.environ.get("MAVLINK20")
+    os.environ["MAVLINK20"] = "1"  # signing needs pymavlink's MAVLink 2 module
+    s = Service(["service.api_target=", "service.signing.gcs_key_hex=" + KEY.hex()])
+    try:
+        good = mavutil.mavlink_connection("udpout:127.0.0.1:%d" % s.gcs_port, source_system=255, source_component=190, dialect="common")
+        good.setup_signing(KEY, sign_outgoing=True)
+        good.mav.heartbeat_send(mavutil.mavlink.MAV_TYPE_GCS, mavutil.mavlink.MAV_AUTOPILOT_INVALID, 0, 0, 0)
+        hb = good.wait_heartbeat(timeout=5)
+        assert hb is not None and hb.get_signed(), "no signed heartbeat"
+        assert command(good, 512, 148) == 0  # the hand-built ACK is signed and verified too
+        # unsigned and wrongly signed clients are ignored: no peer, no answer
+        for key in (None, bytes(32)):
+            bad = mavutil.mavlink_connection("udpout:127.0.0.1:%d" % s.gcs_port, source_system=254, source_component=190, dialect="common")
+            if key is not None:
+                bad.setup_signing(key, sign_outgoing=True)
+            bad.mav.heartbeat_send(mavutil.mavlink.MAV_TYPE_GCS, mavutil.mavlink.MAV_AUTOPILOT_INVALID, 0, 0, 0)
+            bad.mav.command_long_send(1, 1, 400, 0, 1, 0, 0, 0, 0, 0, 0)
+            assert bad.recv_match(type=["HEARTBEAT", "COMMAND_ACK"], blocking=True, timeout=2) is None
+    finally:
+        s.stop()
+        if old is None:
+            os.environ.pop("MAVLINK20", None)
+        else:
+            os.environ["MAVLINK20"] = old
