@@ -1004,3 +1004,139 @@ async fn vertical_mission_upload_download_fly_and_refusals() {
     ));
     svc.shutdown().await;
 }
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn random_frames_cannot_break_the_service() {
+    let svc = start(&[]).await;
+    let mut c = Client::new(gcs(&svc), 255, 190).await;
+    assert_eq!(c.cmd(400, [1.0, 0., 0., 0., 0., 0., 0.]).await.0, ACCEPTED);
+    assert_eq!(c.cmd(22, [NAN; 7]).await.0, ACCEPTED);
+    let mut seed = 0x9e37_79b9_7f4a_7c15u64;
+    let mut rnd = move || {
+        seed ^= seed << 13;
+        seed ^= seed >> 7;
+        seed ^= seed << 17;
+        seed
+    };
+    let specials = [
+        f32::NAN,
+        f32::INFINITY,
+        f32::NEG_INFINITY,
+        f32::MAX,
+        f32::MIN,
+        -0.0,
+        1e-40,
+        21196.0,
+        101.0,
+    ];
+    let cmds = [
+        16u16, 17, 20, 21, 22, 176, 178, 185, 186, 192, 300, 400, 410, 420, 511, 512, 519, 520,
+    ];
+    let msgs = [
+        (COMMAND_INT_DATA::ID, COMMAND_INT_DATA::EXTRA_CRC, 35usize),
+        (
+            SET_POSITION_TARGET_LOCAL_NED_DATA::ID,
+            SET_POSITION_TARGET_LOCAL_NED_DATA::EXTRA_CRC,
+            53,
+        ),
+        (
+            SET_POSITION_TARGET_GLOBAL_INT_DATA::ID,
+            SET_POSITION_TARGET_GLOBAL_INT_DATA::EXTRA_CRC,
+            53,
+        ),
+        (PARAM_SET_DATA::ID, PARAM_SET_DATA::EXTRA_CRC, 23),
+        (
+            MISSION_ITEM_INT_DATA::ID,
+            MISSION_ITEM_INT_DATA::EXTRA_CRC,
+            38,
+        ),
+        (MISSION_COUNT_DATA::ID, MISSION_COUNT_DATA::EXTRA_CRC, 9),
+        (SET_MODE_DATA::ID, SET_MODE_DATA::EXTRA_CRC, 6),
+        (
+            FILE_TRANSFER_PROTOCOL_DATA::ID,
+            FILE_TRANSFER_PROTOCOL_DATA::EXTRA_CRC,
+            254,
+        ),
+    ];
+    let t0 = Instant::now();
+    for i in 0..3000u32 {
+        let r = rnd();
+        if i % 3 == 0 {
+            // COMMAND_LONG with special or random parameters
+            let mut p = [0f32; 7];
+            for (k, v) in p.iter_mut().enumerate() {
+                let x = rnd();
+                *v = if x % 3 == 0 {
+                    specials[(x >> 8) as usize % specials.len()]
+                } else {
+                    ((x >> 16) as i32 as f32) / 1000.0 * if k == 0 { 0.001 } else { 1.0 }
+                };
+            }
+            let cmd = if r % 4 == 0 {
+                (r >> 20) as u16
+            } else {
+                cmds[(r >> 8) as usize % cmds.len()]
+            };
+            c.command(cmd, p).await;
+        } else if i % 3 == 1 {
+            // a valid frame of another message with random payload bytes
+            let (id, crc, len) = msgs[(r >> 8) as usize % msgs.len()];
+            let mut payload: Vec<u8> = (0..len).map(|_| rnd() as u8).collect();
+            if payload.len() > 6 && r % 2 == 0 {
+                payload[..4].copy_from_slice(&f32::NAN.to_le_bytes());
+            }
+            let f = raw_v2_frame(i as u8, 255, 190, id, &payload, crc);
+            c.send_raw(&f).await;
+        } else {
+            // garbage and corrupted frames
+            let n = (r % 300) as usize;
+            let mut junk: Vec<u8> = (0..n).map(|_| rnd() as u8).collect();
+            if !junk.is_empty() && r % 2 == 0 {
+                junk[0] = 0xfd;
+            }
+            c.send_raw(&junk).await;
+        }
+        if i % 200 == 0 {
+            tokio::time::sleep(Duration::from_millis(5)).await;
+        }
+        if t0.elapsed() > Duration::from_secs(20) {
+            break;
+        }
+    }
+    // still alive: it answers, streams, and its state is finite
+    tokio::time::sleep(Duration::from_millis(300)).await;
+    loop {
+        // drain replies to the random commands: a 300 ms window without an ACK
+        let until = Instant::now() + Duration::from_millis(300);
+        let mut acks = 0;
+        while Instant::now() < until {
+            acks += c.recv(until).await.iter().filter(|f| f.id == 77).count();
+        }
+        if acks == 0 {
+            break;
+        }
+    }
+    assert_eq!(
+        c.cmd(512, [148.0, 0., 0., 0., 0., 0., 0.]).await.0,
+        ACCEPTED
+    );
+    // through the simulation thread, which still steps
+    assert_eq!(
+        c.cmd(176, [1.0, 4.0, 3.0, 0., 0., 0., 0.]).await.0,
+        ACCEPTED
+    );
+    c.heartbeat().await;
+    let t1 = svc.sim.snapshot().tick;
+    tokio::time::sleep(Duration::from_millis(100)).await;
+    let s = svc.sim.snapshot();
+    assert!(s.tick > t1, "simulation stopped");
+    assert!(s
+        .pos
+        .iter()
+        .chain(s.vel.iter())
+        .chain(s.pwm.iter())
+        .all(|v| v.is_finite()));
+    assert!(s.pos[2] >= 0.0);
+    assert!(s.theta.iter().all(|v| v.is_finite()));
+    svc.shutdown().await;
+}

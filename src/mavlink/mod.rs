@@ -587,7 +587,7 @@ impl Link {
                 s.period = match iv {
                     None => s.default,
                     Some(None) => None,
-                    Some(Some(secs)) => Some(Duration::from_secs_f64(secs.max(0.001))),
+                    Some(Some(secs)) => Some(Duration::from_secs_f64(secs.clamp(0.001, 86_400.0))),
                 };
                 s.next = Instant::now();
                 true

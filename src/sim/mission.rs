@@ -51,6 +51,15 @@ pub struct Geometry<'a> {
 
 const TOL_M: f64 = 1.0;
 
+/// A hold time from a param: NaN or negative is 0, at most a day [s].
+fn hold_time(p: f32) -> f64 {
+    if p.is_finite() {
+        (p as f64).clamp(0.0, 86_400.0)
+    } else {
+        0.0
+    }
+}
+
 impl MissionItem {
     /// Interprets and validates one item.
     #[allow(clippy::too_many_arguments)]
@@ -117,7 +126,7 @@ impl MissionItem {
             // NAV_DELAY (MAVSDK's loiter time): hold where it is for param1 seconds
             93 => {
                 if params[0].is_finite() && params[0] >= 0.0 {
-                    Step::Waypoint(None, params[0] as f64)
+                    Step::Waypoint(None, hold_time(params[0]))
                 } else {
                     return Err(ItemError::Unsupported(format!(
                         "item {seq}: delay until a time of day not supported"

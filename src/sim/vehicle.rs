@@ -323,8 +323,10 @@ impl Vehicle {
                 // armed on the ground without taking off: disarm after
                 // PREFLIGHT_DISARM_S (PX4's COM_DISARM_PRFLT)
                 let preflight = (PREFLIGHT_DISARM_S / self.plant.params.dt) as u64;
-                self.touchdown_tick =
-                    Some(self.tick + preflight.saturating_sub(self.disarm_delay_ticks));
+                self.touchdown_tick = Some(
+                    self.tick
+                        .saturating_add(preflight.saturating_sub(self.disarm_delay_ticks)),
+                );
                 self.mode = FlightMode::Hold;
                 self.setpoint_z = 0.0;
                 self.climb_rate = None;
@@ -671,7 +673,10 @@ impl Vehicle {
                 };
                 let there = self.airborne && (z - self.setpoint_z).abs() < 0.15 && vz.abs() < 0.3;
                 if there && self.hold_until.is_none() {
-                    self.hold_until = Some(self.tick + (hold / self.plant.params.dt) as u64);
+                    self.hold_until = Some(
+                        self.tick
+                            .saturating_add((hold / self.plant.params.dt) as u64),
+                    );
                 }
                 if self.hold_until.is_some_and(|t| self.tick >= t) {
                     self.mission_reached();
