@@ -192,3 +192,57 @@ fn ekf_covariance_stays_symmetric_and_positive_during_a_fault_run() {
     assert!(v.alt.tuner.updates > 100, "{} updates", v.alt.tuner.updates);
     assert_eq!(v.alt.tuner.resets, 0);
 }
+
+proptest! {
+    #![proptest_config(ProptestConfig::with_cases(512))]
+
+    #[test]
+    fn command_translation_never_panics(
+        bytes in prop::collection::vec(any::<u8>(), 0..40),
+        int in any::<bool>(),
+        cmd in prop::sample::select(vec![16u16, 17, 20, 21, 22, 176, 185, 186, 192, 300, 400, 420, 511, 512, 9999]),
+        params in prop::collection::vec(prop::num::f32::ANY, 7),
+    ) {
+        use fuzzy_lqr_sitl::mavlink::codec::{command_action, decode_command, Home};
+        let cfg = Config::default();
+        let v = Vehicle::new(&cfg, options_from_config(&cfg)).unwrap();
+        let snap = v.snapshot();
+        let home = Home { lat_deg: 47.4, lon_deg: 8.5, alt_m: 488.0 };
+        let id = if int { 75 } else { 76 };
+        if let Some(c) = decode_command(id, &bytes) {
+            let _ = command_action(&c, &snap, &home);
+        }
+        let mut payload = Vec::new();
+        for p in &params {
+            payload.extend_from_slice(&p.to_le_bytes());
+        }
+        payload.extend_from_slice(&cmd.to_le_bytes());
+        payload.extend_from_slice(&[1, 1, 6, 0, 0]);
+        let c = decode_command(id, &payload).unwrap();
+        let _ = command_action(&c, &snap, &home);
+    }
+
+    #[test]
+    fn mission_items_never_panic(
+        bytes in prop::collection::vec(any::<u8>(), 0..40),
+        msgid in prop::sample::select(vec![39u32, 73]),
+    ) {
+        use fuzzy_lqr_sitl::mavlink::mission::decode_item;
+        use fuzzy_lqr_sitl::sim::mission::{Geometry, MissionItem};
+        if let Some(it) = decode_item(msgid, &bytes) {
+            let d = |lat: f64, lon: f64| (lat * lat + lon * lon).sqrt();
+            let g = Geometry { home_alt_m: 488.0, max_alt_m: 100.0, distance_m: &d };
+            if let Ok(m) = MissionItem::new(it.seq, it.command, it.frame, it.params, it.x, it.y, it.z, it.autocontinue, &g) {
+                let cfg = Config::default();
+                let mut v = Vehicle::new(&cfg, options_from_config(&cfg)).unwrap();
+                v.apply(Command::SetMission(vec![m])).unwrap();
+                let _ = v.apply(Command::Arm { force: false });
+                let _ = v.apply(Command::SetMode(FlightMode::Mission));
+                for _ in 0..300 {
+                    v.step();
+                }
+                prop_assert!(v.snapshot().pwm.iter().all(|p| p.is_finite()));
+            }
+        }
+    }
+}

@@ -130,8 +130,7 @@ impl Tuner {
             return false;
         }
         self.count = 0;
-        let out = fuzzy.output_with_grad(e, ed, &mut self.grad);
-        let _ = out;
+        fuzzy.output_with_grad(e, ed, &mut self.grad);
         let dz_dt = self.sens[0];
         let mut h = [0.0; N_PARAMS];
         let mut nz = [0usize; N_PARAMS];
@@ -250,6 +249,31 @@ fn project_group(theta: &mut [f64; N_PARAMS], b: &InputBounds) {
 mod tests {
     use super::*;
     use crate::config::Config;
+
+    #[test]
+    fn divergence_is_detected_and_survived() {
+        let cfg = Config::default();
+        let mut f = FuzzySystem::from_config(&cfg.fuzzy);
+        let mut t = Tuner::new(&cfg.ekf, &f);
+        t.sens = [0.05, 0.1, 0.0, 0.01];
+        let theta0 = f.theta;
+        // a covariance that lost positive definiteness
+        for i in 0..N_PARAMS {
+            t.ekf.p[i * N_PARAMS + i] = -1.0;
+        }
+        assert!(!t.learn(&mut f, 0.5, -2.0, 0.01));
+        assert_eq!(t.resets, 1);
+        assert_eq!(f.theta, theta0, "a rejected update changes nothing");
+        assert!(t.ekf.min_diag() > 0.0, "covariance restored");
+        // non-finite innovation: rejected, counted, nothing changes
+        assert!(!t.learn(&mut f, 0.5, -2.0, f64::NAN));
+        assert_eq!(t.resets, 2);
+        assert_eq!(f.theta, theta0);
+        // and learning goes on afterwards
+        assert!(t.learn(&mut f, 0.5, -2.0, 0.01));
+        assert_ne!(f.theta, theta0);
+        assert_eq!(t.updates, 1);
+    }
 
     #[test]
     fn projection_repairs_a_broken_system() {
