@@ -596,6 +596,21 @@ async fn parameters_list_read_set_and_refuse() {
         .await
         .unwrap();
     assert_eq!(value_of(&e, "MIS_TAKEOFF_ALT").unwrap().param_value, 4.0);
+    // unknown names get PARAM_ERROR
+    c.send(&set(
+        "NO_SUCH_PARAM",
+        1.0,
+        MavParamType::MAV_PARAM_TYPE_REAL32,
+    ))
+    .await;
+    let is_ours = |f: &Frame| matches!(&f.msg, Some(MavMessage::PARAM_ERROR(e)) if &e.param_id[..13] == b"NO_SUCH_PARAM");
+    match c.wait(2.0, is_ours).await.and_then(|f| f.msg) {
+        Some(MavMessage::PARAM_ERROR(e)) => {
+            assert_eq!(e.error, MavParamError::MAV_PARAM_ERROR_DOES_NOT_EXIST);
+            assert_eq!(&e.param_id[..13], b"NO_SUCH_PARAM");
+        }
+        other => panic!("{other:?}"),
+    }
     // integer parameter, bytewise: switch to the conventional LQR live
     c.send(&set(
         "FLQR_MODE",

@@ -970,6 +970,20 @@ pub fn param_value_msg(p: &crate::service::params::ParamValue) -> MavMessage {
     })
 }
 
+/// PARAM_ERROR (the protocol's answer to a read or set that failed).
+pub fn param_error(index: i16, id: &[u8], error: MavParamError, ts: u8, tc: u8) -> MavMessage {
+    let mut name = [0u8; 16];
+    let n = id.len().min(16);
+    name[..n].copy_from_slice(&id[..n]);
+    MavMessage::PARAM_ERROR(PARAM_ERROR_DATA {
+        param_index: index,
+        target_system: ts,
+        target_component: tc,
+        param_id: name.into(),
+        error,
+    })
+}
+
 /// The value a PARAM_SET carries for a parameter of `kind`: integers are
 /// bytewise-encoded (we declare PARAM_ENCODE_BYTEWISE); a client that casts
 /// (value = 2.0) is recognised because its bits decode to an absurd integer.

@@ -353,8 +353,18 @@ impl Link {
                 } else {
                     sim.param_by_name(&codec::param_name(&m.param_id[..])).await
                 };
-                if let Some(p) = p {
-                    self.reply(&codec::param_value_msg(&p), from).await;
+                match p {
+                    Some(p) => self.reply(&codec::param_value_msg(&p), from).await,
+                    None => {
+                        let e = codec::param_error(
+                            m.param_index,
+                            &m.param_id[..],
+                            MavParamError::MAV_PARAM_ERROR_DOES_NOT_EXIST,
+                            src_sys,
+                            src_comp,
+                        );
+                        self.reply(&e, from).await;
+                    }
                 }
             }
             MavMessage::PARAM_SET(m) => {
@@ -369,6 +379,14 @@ impl Link {
                         from,
                     )
                     .await;
+                    let e = codec::param_error(
+                        -1,
+                        &m.param_id[..],
+                        MavParamError::MAV_PARAM_ERROR_DOES_NOT_EXIST,
+                        src_sys,
+                        src_comp,
+                    );
+                    self.reply(&e, from).await;
                     return;
                 };
                 let v = codec::param_set_value(m.param_value, m.param_type as u8, def.kind);
@@ -378,6 +396,19 @@ impl Link {
                         self.text(crate::sim::vehicle::Severity::Warning, &why, from)
                             .await;
                         self.reply(&codec::param_value_msg(&cur), from).await;
+                        let kind = if cur.name == "MAV_SYS_ID" {
+                            MavParamError::MAV_PARAM_ERROR_READ_ONLY
+                        } else {
+                            MavParamError::MAV_PARAM_ERROR_VALUE_OUT_OF_RANGE
+                        };
+                        let e = codec::param_error(
+                            cur.index as i16,
+                            &m.param_id[..],
+                            kind,
+                            src_sys,
+                            src_comp,
+                        );
+                        self.reply(&e, from).await;
                     }
                     Err(ParamError::Unknown) => {}
                 }
