@@ -237,6 +237,28 @@ impl AltitudeController {
         self.last = AltOutput::default();
     }
 
+    /// Fills `last` with the T and K the first step at (r, z) will use, so a
+    /// trace's first sample is not a placeholder.
+    pub fn prime(&mut self, r: f64, z: f64) {
+        let t = match self.opts.mode {
+            ControllerMode::Lqr => 0.0,
+            ControllerMode::FuzzyLqr => self.fuzzy.output(r - z, 0.0).t,
+        };
+        let mut k = self.gains.k0;
+        for (i, ki) in k.iter_mut().enumerate() {
+            *ki += t * self.dk[i];
+        }
+        self.last = AltOutput {
+            pwm: self.pwm_hover,
+            t,
+            k,
+            e: r - z,
+            z_m: self.refm.z,
+            eff_hat: 1.0,
+            ..AltOutput::default()
+        };
+    }
+
     /// Mean EKF cost (1/2N) sum eps^2 (Eq. 11 with g_n = 1) since the last call.
     pub fn take_cost(&mut self) -> f64 {
         let c = if self.cost_n > 0 {

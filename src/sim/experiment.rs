@@ -164,6 +164,7 @@ pub fn run_episode(
         v.alt.tuner.ekf.x = *th;
     }
     v.setpoint_z = r;
+    v.alt.prime(r, z0);
     let dt = v.dt();
     let n = (cfg.scenario.duration_s / dt).round() as usize;
     let fault_tick = (cfg.scenario.fault.time_s / dt).round() as usize;
