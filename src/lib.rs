@@ -18,6 +18,10 @@
 //! `report`; `mavlink` sees only `sim`'s types. The core never reads a clock
 //! or a file.
 
+// Index loops read like the equations they implement, and `!(x > 0.0)`
+// deliberately treats NaN as failing the check.
+#![allow(clippy::needless_range_loop, clippy::neg_cmp_op_on_partial_ord)]
+
 pub mod config;
 pub mod control;
 pub mod mavlink;

@@ -337,11 +337,11 @@ impl Link {
             }
         };
         match msg {
-            MavMessage::PARAM_REQUEST_LIST(m) => {
-                if self.for_us(m.target_system, m.target_component) {
-                    for p in sim.param_list().await {
-                        self.reply(&codec::param_value_msg(&p), from).await;
-                    }
+            MavMessage::PARAM_REQUEST_LIST(m)
+                if self.for_us(m.target_system, m.target_component) =>
+            {
+                for p in sim.param_list().await {
+                    self.reply(&codec::param_value_msg(&p), from).await;
                 }
             }
             MavMessage::PARAM_REQUEST_READ(m) => {
@@ -447,91 +447,68 @@ impl Link {
                 let r = codec::setpoint_global(&m, &snap, &self.home);
                 self.apply_setpoint(sim, r, from).await;
             }
-            MavMessage::PING(m) => {
-                if m.target_system == 0 && m.target_component == 0 {
-                    let r = MavMessage::PING(PING_DATA {
-                        time_usec: m.time_usec,
-                        seq: m.seq,
-                        target_system: src_sys,
-                        target_component: src_comp,
-                    });
-                    self.reply(&r, from).await;
-                }
+            MavMessage::PING(m) if m.target_system == 0 && m.target_component == 0 => {
+                let r = MavMessage::PING(PING_DATA {
+                    time_usec: m.time_usec,
+                    seq: m.seq,
+                    target_system: src_sys,
+                    target_component: src_comp,
+                });
+                self.reply(&r, from).await;
             }
-            MavMessage::TIMESYNC(m) => {
-                if m.tc1 == 0 {
-                    let now = sim.snapshot().time_s;
-                    let r = MavMessage::TIMESYNC(TIMESYNC_DATA {
-                        tc1: ((now * 1e9) as i64).max(1), // 0 would mean "request"
-                        ts1: m.ts1,
-                        target_system: src_sys,
-                        target_component: src_comp,
-                    });
-                    self.reply(&r, from).await;
-                }
+            MavMessage::TIMESYNC(m) if m.tc1 == 0 => {
+                let now = sim.snapshot().time_s;
+                let r = MavMessage::TIMESYNC(TIMESYNC_DATA {
+                    tc1: ((now * 1e9) as i64).max(1), // 0 would mean "request"
+                    ts1: m.ts1,
+                    target_system: src_sys,
+                    target_component: src_comp,
+                });
+                self.reply(&r, from).await;
             }
-            MavMessage::MISSION_REQUEST_LIST(m) => {
-                if self.for_us(m.target_system, m.target_component) {
-                    self.mission_list(sim, m.mission_type, src_sys, src_comp, from)
-                        .await;
-                }
-            }
-            MavMessage::MISSION_COUNT(m) => {
-                if self.for_us(m.target_system, m.target_component) {
-                    self.mission_count(sim, m, src_sys, src_comp, from).await;
-                }
-            }
-            MavMessage::MISSION_REQUEST_INT(m) => {
-                if self.for_us(m.target_system, m.target_component) {
-                    self.mission_send_item(
-                        sim,
-                        m.seq,
-                        m.mission_type as u8,
-                        src_sys,
-                        src_comp,
-                        from,
-                    )
+            MavMessage::MISSION_REQUEST_LIST(m)
+                if self.for_us(m.target_system, m.target_component) =>
+            {
+                self.mission_list(sim, m.mission_type, src_sys, src_comp, from)
                     .await;
-                }
             }
-            MavMessage::MISSION_REQUEST(m) => {
-                if self.for_us(m.target_system, m.target_component) {
-                    self.mission_send_item(
-                        sim,
-                        m.seq,
-                        m.mission_type as u8,
-                        src_sys,
-                        src_comp,
-                        from,
-                    )
+            MavMessage::MISSION_COUNT(m) if self.for_us(m.target_system, m.target_component) => {
+                self.mission_count(sim, m, src_sys, src_comp, from).await;
+            }
+            MavMessage::MISSION_REQUEST_INT(m)
+                if self.for_us(m.target_system, m.target_component) =>
+            {
+                self.mission_send_item(sim, m.seq, m.mission_type as u8, src_sys, src_comp, from)
                     .await;
-                }
             }
-            MavMessage::MISSION_SET_CURRENT(m) => {
-                if self.for_us(m.target_system, m.target_component) {
-                    self.mission_set_current(sim, m.seq, from).await;
-                }
+            MavMessage::MISSION_REQUEST(m) if self.for_us(m.target_system, m.target_component) => {
+                self.mission_send_item(sim, m.seq, m.mission_type as u8, src_sys, src_comp, from)
+                    .await;
             }
-            MavMessage::MISSION_CLEAR_ALL(m) => {
-                if self.for_us(m.target_system, m.target_component) {
-                    let r = if matches!(
-                        m.mission_type,
-                        MavMissionType::MAV_MISSION_TYPE_MISSION
-                            | MavMissionType::MAV_MISSION_TYPE_ALL
-                    ) {
-                        match sim
-                            .command(crate::sim::vehicle::Command::ClearMission)
-                            .await
-                        {
-                            Ok(()) => MavMissionResult::MAV_MISSION_ACCEPTED,
-                            Err(_) => MavMissionResult::MAV_MISSION_ERROR,
-                        }
-                    } else {
-                        MavMissionResult::MAV_MISSION_ACCEPTED
-                    };
-                    self.mission_ack(r, m.mission_type, src_sys, src_comp, from)
-                        .await;
-                }
+            MavMessage::MISSION_SET_CURRENT(m)
+                if self.for_us(m.target_system, m.target_component) =>
+            {
+                self.mission_set_current(sim, m.seq, from).await;
+            }
+            MavMessage::MISSION_CLEAR_ALL(m)
+                if self.for_us(m.target_system, m.target_component) =>
+            {
+                let r = if matches!(
+                    m.mission_type,
+                    MavMissionType::MAV_MISSION_TYPE_MISSION | MavMissionType::MAV_MISSION_TYPE_ALL
+                ) {
+                    match sim
+                        .command(crate::sim::vehicle::Command::ClearMission)
+                        .await
+                    {
+                        Ok(()) => MavMissionResult::MAV_MISSION_ACCEPTED,
+                        Err(_) => MavMissionResult::MAV_MISSION_ERROR,
+                    }
+                } else {
+                    MavMissionResult::MAV_MISSION_ACCEPTED
+                };
+                self.mission_ack(r, m.mission_type, src_sys, src_comp, from)
+                    .await;
             }
             MavMessage::FILE_TRANSFER_PROTOCOL(m) => {
                 if m.target_system != self.sysid && m.target_system != 0 {
