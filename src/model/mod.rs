@@ -252,11 +252,8 @@ impl Plant {
             s.att[0] = 0.0;
             s.att[1] = 0.0;
             s.rate = [0.0; 3];
+            // resting unless the rotors carry more than the weight (lift-off)
             self.on_ground = lift <= weight;
-            if !self.on_ground {
-                // thrust exceeds weight: lift-off from rest
-                s.pos[2] = 0.0;
-            }
         } else {
             self.on_ground = false;
         }

@@ -81,7 +81,8 @@ pub fn mf_json(theta: &[f64; N_PARAMS]) -> Value {
 }
 
 /// Reads an MF file written by [`mf_json`] and checks it describes a valid
-/// fuzzy system for `base` (42 finite values, ordered centres, positive widths).
+/// fuzzy system for `base`: 42 finite values, positive widths, increasing
+/// centres inside `base`'s input ranges (outputs inside [-1, 1]).
 pub fn read_mf_file(path: &str, base: &FuzzySystem) -> Result<[f64; N_PARAMS], ReportError> {
     let err = |m: String| ReportError::MfFile(path.to_string(), m);
     let text = std::fs::read_to_string(path).map_err(|e| err(e.to_string()))?;
@@ -104,13 +105,26 @@ pub fn read_mf_file(path: &str, base: &FuzzySystem) -> Result<[f64; N_PARAMS], R
             .ok_or_else(|| err(format!("theta[{i}] = {x} is not a finite number")))?;
         theta[i] = f;
     }
-    for (group, off, n) in [("e", 0, 5), ("e_dot", 15, 5), ("output", 30, 4)] {
+    for (group, off, n, range) in [
+        ("e", 0, 5, base.e_range),
+        ("e_dot", 15, 5, base.d_range),
+        ("output", 30, 4, [-1.0, 1.0]),
+    ] {
         for i in 0..n {
             let o = off + 3 * i;
             if !(theta[o] > 0.0 && theta[o + 1] > 0.0) {
                 return Err(err(format!(
                     "theta[{o}..{}]: half-widths of {group} set {i} must be above 0",
                     o + 2
+                )));
+            }
+            let c = theta[o + 2];
+            if c < range[0] || c > range[1] {
+                return Err(err(format!(
+                    "theta[{}] = {c}: centre of {group} set {i} outside [{}, {}]",
+                    o + 2,
+                    range[0],
+                    range[1]
                 )));
             }
             if i > 0 && !(theta[o + 2] > theta[o - 1]) {
@@ -121,7 +135,6 @@ pub fn read_mf_file(path: &str, base: &FuzzySystem) -> Result<[f64; N_PARAMS], R
             }
         }
     }
-    let _ = base;
     Ok(theta)
 }
 

@@ -38,7 +38,7 @@ pub struct SimHandle {
     tx: SyncSender<Request>,
     pub snapshots: watch::Receiver<Arc<Snapshot>>,
     pub events: broadcast::Sender<Event>,
-    /// initial learned MFs, for reference in telemetry
+    /// simulated seconds per wall second
     pub speed: f64,
 }
 

@@ -300,11 +300,9 @@ pub fn run_scenario(
     for var in variants(cfg) {
         progress(var.name);
         let (v, tr) = run_episode(cfg, scenario, var.opts, initial_theta, true)?;
-        let theta_initial = initial_theta.copied().unwrap_or_else(|| {
-            Vehicle::new(cfg, var.opts)
-                .map(|v| v.alt.fuzzy.theta)
-                .unwrap_or(v.alt.fuzzy.theta)
-        });
+        let theta_initial = initial_theta
+            .copied()
+            .unwrap_or_else(|| crate::control::fuzzy::FuzzySystem::from_config(&cfg.fuzzy).theta);
         let mut m = metrics(cfg, scenario, &tr);
         let mut theta_final = v.alt.fuzzy.theta;
         if var.opts.mode == ControllerMode::FuzzyLqr && var.opts.learning {

@@ -742,7 +742,6 @@ impl Vehicle {
 
     /// One tick: controllers, then the plant.
     pub fn step(&mut self) {
-        let dt = self.plant.params.dt;
         let s = self.plant.state;
         let pwm = if !self.armed {
             [0.0; 4]
@@ -783,10 +782,10 @@ impl Vehicle {
         self.plant.set_pwm(pwm);
         self.plant.step();
         self.tick += 1;
-        self.update_flight_state(dt);
+        self.update_flight_state();
     }
 
-    fn update_flight_state(&mut self, _dt: f64) {
+    fn update_flight_state(&mut self) {
         let z = self.plant.state.pos[2];
         if !self.armed {
             self.airborne = !self.plant.on_ground && self.plant.ground && z > 0.0;
