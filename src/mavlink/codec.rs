@@ -18,10 +18,10 @@ pub struct CommandIn {
     pub target_component: u8,
 }
 
-fn f32_at(p: &[u8], o: usize) -> f32 {
+pub(crate) fn f32_at(p: &[u8], o: usize) -> f32 {
     f32::from_le_bytes([p[o], p[o + 1], p[o + 2], p[o + 3]])
 }
-fn i32_at(p: &[u8], o: usize) -> i32 {
+pub(crate) fn i32_at(p: &[u8], o: usize) -> i32 {
     i32::from_le_bytes([p[o], p[o + 1], p[o + 2], p[o + 3]])
 }
 

@@ -3,7 +3,7 @@
 //! download, clear, set current, and progress (MISSION_CURRENT,
 //! MISSION_ITEM_REACHED). Items are validated by [`crate::sim::mission`].
 
-use super::codec::{raw_v2_frame_flags, Home};
+use super::codec::{f32_at, i32_at, raw_v2_frame_flags, Home};
 use super::Link;
 use crate::service::SimHandle;
 use crate::sim::mission::{Geometry, ItemError, MissionItem};
@@ -42,20 +42,13 @@ pub struct ItemIn {
     pub mission_type: u8,
 }
 
-fn f32_at(p: &[u8], o: usize) -> f32 {
-    f32::from_le_bytes([p[o], p[o + 1], p[o + 2], p[o + 3]])
-}
-
 /// Decodes MISSION_ITEM_INT (73) or MISSION_ITEM (39, lat/lon as float degrees).
 pub fn decode_item(msgid: u32, payload: &[u8]) -> Option<ItemIn> {
     let mut p = [0u8; 40];
     let n = payload.len().min(40);
     p[..n].copy_from_slice(&payload[..n]);
     let (x, y) = match msgid {
-        73 => (
-            i32::from_le_bytes([p[16], p[17], p[18], p[19]]),
-            i32::from_le_bytes([p[20], p[21], p[22], p[23]]),
-        ),
+        73 => (i32_at(&p, 16), i32_at(&p, 20)),
         39 => {
             let to_e7 = |v: f32| {
                 let d = v as f64 * 1e7;
