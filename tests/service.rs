@@ -713,10 +713,15 @@ async fn bad_input_gets_the_right_ack_and_the_vehicle_keeps_flying() {
         DENIED,
         "motor 7"
     );
+    // param4 outside (0, 1): the SIM_FAULT_FRAC default (20 %)
     assert_eq!(
         c.cmd(420, [101.0, 5.0, 1.0, 1.5, NAN, NAN, NAN]).await.0,
-        DENIED,
-        "fraction 1.5"
+        ACCEPTED
+    );
+    c.statustext("motor 1 at 80 %", 2.0).await;
+    assert_eq!(
+        c.cmd(420, [101.0, 0.0, 1.0, NAN, NAN, NAN, NAN]).await.0,
+        ACCEPTED
     );
     assert_eq!(
         c.cmd(420, [101.0, 5.0, 1.0, f32::NEG_INFINITY, NAN, NAN, NAN])

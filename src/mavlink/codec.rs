@@ -442,15 +442,17 @@ pub fn command_action(c: &CommandIn, snap: &Snapshot, home: &Home) -> Action {
                     lost: Some(1.0),
                 },
                 5 if kind == 5.0 => {
-                    if frac.is_nan() || frac == 0.0 {
-                        Action::Fault { motor, lost: None }
+                    // param4 in (0, 1) is the lost fraction; unused (NaN) or any
+                    // other finite value selects SIM_FAULT_FRAC; infinite is refused
+                    if frac.is_infinite() {
+                        deny("lost fraction is infinite".into())
                     } else if frac > 0.0 && frac < 1.0 {
                         Action::Fault {
                             motor,
                             lost: Some(frac as f64),
                         }
                     } else {
-                        deny(format!("lost fraction {frac} outside (0, 1)"))
+                        Action::Fault { motor, lost: None }
                     }
                 }
                 _ => Action::Ack(

@@ -129,7 +129,7 @@ def test_bad_input_acks(service):
     wait_altitude(m, 2.0, 0.05, 15, service)
     assert command(m, 186, NAN, 3) == mavutil.mavlink.MAV_RESULT_DENIED
     assert command(m, 420, 101, 5, 9) == mavutil.mavlink.MAV_RESULT_DENIED
-    assert command(m, 420, 101, 5, 1, 7.5) == mavutil.mavlink.MAV_RESULT_DENIED
+    assert command(m, 420, 101, 5, 1, float("inf")) == mavutil.mavlink.MAV_RESULT_DENIED
     assert command(m, 400, 0) == mavutil.mavlink.MAV_RESULT_DENIED  # in the air, not forced
     m.write(b"\xfd\x05\x00\x00junk-bytes")
     assert abs(altitude(m) - 2.0) < 0.05
