@@ -246,3 +246,40 @@ proptest! {
         }
     }
 }
+
+#[test]
+fn a_motor_lost_in_flight_ends_on_the_ground_with_finite_state() {
+    let cfg = Config::default();
+    let mut v = Vehicle::new(&cfg, options_from_config(&cfg)).unwrap();
+    v.apply(Command::Arm { force: false }).unwrap();
+    v.apply(Command::Takeoff {
+        altitude_m: Some(10.0),
+    })
+    .unwrap();
+    for _ in 0..8000 {
+        v.step();
+    }
+    assert!((v.plant.state.pos[2] - 10.0).abs() < 0.2);
+    v.apply(Command::SetEffectiveness {
+        motor: 1,
+        effectiveness: 0.0,
+    })
+    .unwrap();
+    assert!(!v.flyable());
+    for _ in 0..60_000 {
+        v.step();
+        let s = v.snapshot();
+        assert!(s
+            .pos
+            .iter()
+            .chain(&s.att)
+            .chain(&s.vel)
+            .all(|x| x.is_finite()));
+        assert!(s.pos[2] >= 0.0);
+    }
+    // it came down and disarmed; it cannot be re-armed with the fault
+    let s = v.snapshot();
+    assert!(s.pos[2] < 0.01, "z = {}", s.pos[2]);
+    assert!(!s.armed, "disarmed after the touchdown");
+    assert!(v.apply(Command::Arm { force: false }).is_err());
+}
