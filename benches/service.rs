@@ -168,7 +168,7 @@ fn main() {
     }
 
     // 2. highest speed factor held: ask for far more than the CPU can give
-    for asked in [50.0, 200.0, 1000.0] {
+    for asked in [50.0, 200.0, 500.0, 1000.0] {
         let svc = start(asked);
         let sock = client(&svc);
         let nan = f32::NAN;

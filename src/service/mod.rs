@@ -193,9 +193,21 @@ fn sim_loop(
         let now = start.elapsed().as_secs_f64();
         let next = (done + 1 - base_ticks) as f64 * dt / speed;
         // wake at most every WAKE_S: the physics runs in batches, requests
-        // interrupt the wait at once
-        let wait = (next - now).clamp(WAKE_S, 0.5);
-        match rx.recv_timeout(Duration::from_secs_f64(wait)) {
+        // interrupt the wait at once; behind schedule, only poll
+        let wait = if next <= now {
+            0.0
+        } else {
+            (next - now).clamp(WAKE_S, 0.5)
+        };
+        let got = if wait == 0.0 {
+            rx.try_recv().map_err(|e| match e {
+                mpsc::TryRecvError::Empty => RecvTimeoutError::Timeout,
+                mpsc::TryRecvError::Disconnected => RecvTimeoutError::Disconnected,
+            })
+        } else {
+            rx.recv_timeout(Duration::from_secs_f64(wait))
+        };
+        match got {
             Ok(r) => {
                 let mut alive = handle_request(&mut v, &mut params, r);
                 while alive {
