@@ -531,7 +531,7 @@ impl Config {
         check("scenario.step_m", s.step_m, 0.05, 50.0)?;
         check("scenario.duration_s", s.duration_s, 1.0, 3600.0)?;
         check("scenario.episodes", s.episodes as f64, 1.0, 100.0)?;
-        check("scenario.fault.time_s", s.fault.time_s, 0.0, s.duration_s)?;
+        check("scenario.fault.time_s", s.fault.time_s, 0.0, 3600.0)?;
         check(
             "scenario.fault.effectiveness",
             s.fault.effectiveness,

@@ -128,6 +128,15 @@ fn run(cli: Cli) -> Result<()> {
                 Which::Fault => vec![Scenario::Fault],
                 Which::All => vec![Scenario::Step, Scenario::Fault],
             };
+            if scenarios.contains(&Scenario::Fault)
+                && cfg.scenario.fault.time_s >= cfg.scenario.duration_s
+            {
+                anyhow::bail!(
+                    "config field `scenario.fault.time_s` = {}: must be below scenario.duration_s = {} for the fault test",
+                    cfg.scenario.fault.time_s,
+                    cfg.scenario.duration_s
+                );
+            }
             let fuzzy = FuzzySystem::from_config(&cfg.fuzzy);
             let tty = std::io::stdout().is_terminal();
             for sc in &scenarios {

@@ -109,6 +109,24 @@ fn bad_config_and_mf_files_exit_nonzero_with_the_field() {
         let err = String::from_utf8_lossy(&o.stderr);
         assert!(err.contains(needle), "{set}: {err}");
     }
+    // a short step run needs no fault time; a fault run past its end is refused
+    let short = tmp("short");
+    let o = bin()
+        .args(["experiment", "step", "--no-plots", "--out"])
+        .arg(&short)
+        .args(["--set", "scenario.duration_s=5"])
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let o = bin()
+        .args(["experiment", "fault", "--no-plots", "--out"])
+        .arg(&short)
+        .args(["--set", "scenario.duration_s=5"])
+        .output()
+        .unwrap();
+    assert!(!o.status.success());
+    assert!(String::from_utf8_lossy(&o.stderr).contains("scenario.fault.time_s"));
+    let _ = std::fs::remove_dir_all(&short);
     let bad = tmp("badmf");
     std::fs::create_dir_all(&bad).unwrap();
     let f = bad.join("mf.json");
