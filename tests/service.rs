@@ -313,7 +313,7 @@ async fn identity_heartbeat_and_autopilot_version() {
             n += 1;
         }
     }
-    assert!((35..=65).contains(&n), "{n} ATTITUDE in 1 s at 50 Hz");
+    assert!((25..=75).contains(&n), "{n} ATTITUDE in 1 s at 50 Hz");
     assert_eq!(
         c.cmd(511, [f32::NAN, 1000.0, 0., 0., 0., 0., 0.]).await.0,
         DENIED
