@@ -112,7 +112,16 @@ fn run(cli: Cli) -> Result<()> {
             fuzzy_lqr_sitl::service::run_blocking(cfg, theta)
         }
         Cmd::CheckConfig => {
-            println!("{}", serde_json::to_string_pretty(&cfg)?);
+            let mut shown = cfg.clone();
+            for key in [
+                &mut shown.service.signing.gcs_key_hex,
+                &mut shown.service.signing.api_key_hex,
+            ] {
+                if key.is_some() {
+                    *key = Some("(set, not shown)".into());
+                }
+            }
+            println!("{}", serde_json::to_string_pretty(&shown)?);
             Ok(())
         }
         Cmd::Design { json } => design(&cfg, json),
