@@ -591,6 +591,7 @@ fn vertical_setpoint(
 /// Streamed messages and their default rates [Hz] (0 = only on request).
 pub const STREAMS: &[(u32, f64)] = &[
     (HEARTBEAT_DATA::ID, 1.0),
+    (SYSTEM_TIME_DATA::ID, 1.0),
     (SYS_STATUS_DATA::ID, 1.0),
     (EXTENDED_SYS_STATE_DATA::ID, 1.0),
     (ATTITUDE_DATA::ID, 20.0),
@@ -904,6 +905,14 @@ pub fn telemetry(id: u32, s: &Snapshot, home: &Home, sysid: u8) -> Vec<MavMessag
         })),
         _ => Vec::new(),
     }
+}
+
+/// SYSTEM_TIME: host Unix time and simulated time since boot.
+pub fn system_time(s: &Snapshot, unix_us: u64) -> MavMessage {
+    MavMessage::SYSTEM_TIME(SYSTEM_TIME_DATA {
+        time_unix_usec: unix_us,
+        time_boot_ms: ms(s),
+    })
 }
 
 /// STATUSTEXT for an event; texts over 50 bytes go out in chunks sharing

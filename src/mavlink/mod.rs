@@ -139,6 +139,19 @@ impl Link {
         self.seq.fetch_add(1, Ordering::Relaxed)
     }
 
+    /// Telemetry message(s) `id` for a snapshot; SYSTEM_TIME carries the
+    /// host's Unix time (the only wall-clock value on the wire).
+    fn messages(&self, id: u32, snap: &crate::sim::vehicle::Snapshot) -> Vec<MavMessage> {
+        if id == SYSTEM_TIME_DATA::ID {
+            let unix_us = std::time::SystemTime::now()
+                .duration_since(std::time::UNIX_EPOCH)
+                .map(|d| d.as_micros() as u64)
+                .unwrap_or(0);
+            return vec![codec::system_time(snap, unix_us)];
+        }
+        codec::telemetry(id, snap, &self.home, self.sysid)
+    }
+
     fn encode(&self, m: &MavMessage) -> Vec<u8> {
         codec::encode_signed(
             self.next_seq(),
@@ -227,7 +240,7 @@ impl Link {
                     if due.is_empty() { continue; }
                     let snap = sim.snapshot();
                     for id in due {
-                        for m in codec::telemetry(id, &snap, &self.home, self.sysid) {
+                        for m in self.messages(id, &snap) {
                             self.broadcast(&m).await;
                         }
                     }
@@ -648,7 +661,7 @@ impl Link {
         self.ack(c.command, result, ss, sc, from).await;
         if let Some(id) = then_send {
             let snap = sim.snapshot();
-            for m in codec::telemetry(id, &snap, &self.home, self.sysid) {
+            for m in self.messages(id, &snap) {
                 self.reply(&m, from).await;
             }
         }
