@@ -439,6 +439,24 @@ async fn setpoints_offboard_and_controller_telemetry() {
     ))
     .await;
     c.statustext("vertical flight only", 2.0).await;
+    // MAVSDK's set_velocity_body: a climb rate in BODY_NED, then hold 1 m/s down for a while
+    let body = |vz: f32| {
+        MavMessage::SET_POSITION_TARGET_LOCAL_NED(SET_POSITION_TARGET_LOCAL_NED_DATA {
+            vz,
+            type_mask: PositionTargetTypemask::from_bits_truncate(0b0000_1111_1100_0111),
+            target_system: 1,
+            target_component: 1,
+            coordinate_frame: MavFrame::MAV_FRAME_BODY_NED,
+            ..Default::default()
+        })
+    };
+    let a0 = c.altitude().await;
+    for _ in 0..20 {
+        c.send(&body(-1.0)).await;
+        tokio::time::sleep(Duration::from_millis(25)).await;
+    }
+    let a1 = c.altitude().await;
+    assert!(a1 > a0 + 0.5, "climbed {a0} -> {a1} at 1 m/s body-frame vz");
     // global-int altitude setpoint (relative frame), back to hold mode first
     assert_eq!(
         c.cmd(176, [1.0, 4.0, 3.0, 0., 0., 0., 0.]).await.0,

@@ -511,29 +511,38 @@ pub fn setpoint_local(
 ) -> Result<Command, String> {
     let mask = m.type_mask.bits();
     let used = |bit: u16| mask & bit == 0;
-    let frame = m.coordinate_frame as u8;
-    if frame != MavFrame::MAV_FRAME_LOCAL_NED as u8 {
-        return Err(format!(
-            "setpoint frame {frame} not supported (LOCAL_NED only)"
-        ));
-    }
+    // LOCAL_NED: positions from home. LOCAL_OFFSET_NED, BODY_NED,
+    // BODY_OFFSET_NED, BODY_FRD: positions are offsets from the vehicle,
+    // and the vertical axis is the same (yaw does not turn it)
+    let offset = match m.coordinate_frame as u8 {
+        1 => false,
+        7 | 8 | 9 | 12 => true,
+        f => {
+            return Err(format!(
+                "setpoint frame {f} not supported (LOCAL_NED, offsets, body)"
+            ))
+        }
+    };
     if used(1) || used(2) {
         let (x, y) = (m.x as f64, m.y as f64);
         if !x.is_finite() || !y.is_finite() {
             return Err("setpoint x/y not finite".into());
         }
-        let (hn, he) = (snap.hold_xy[0], -snap.hold_xy[1]);
+        let (hn, he) = if offset {
+            (0.0, 0.0)
+        } else {
+            (snap.hold_xy[0], -snap.hold_xy[1])
+        };
         if ((x - hn).powi(2) + (y - he).powi(2)).sqrt() > HORIZONTAL_TOL_M {
             return Err("horizontal setpoint refused: vertical flight only".into());
         }
     }
     vertical_setpoint(mask, [m.vx, m.vy, m.vz], || {
         let z = m.z as f64;
-        if z.is_finite() {
-            Ok(-z)
-        } else {
-            Err("setpoint z not finite".into())
+        if !z.is_finite() {
+            return Err("setpoint z not finite".into());
         }
+        Ok(if offset { snap.pos[2] - z } else { -z })
     })
 }
 
