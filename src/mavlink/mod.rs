@@ -21,6 +21,8 @@ use tokio::net::UdpSocket;
 
 /// A peer forgets a client that has been silent this long.
 const PEER_TIMEOUT: Duration = Duration::from_secs(10);
+/// At most this many clients per link receive telemetry.
+const MAX_PEERS: usize = 32;
 
 #[derive(Debug, Clone, Copy)]
 struct Peer {
@@ -303,6 +305,17 @@ impl Link {
                     Ok(s) => s,
                     Err(p) => p.into_inner(),
                 };
+                if !st.peers.contains_key(&from) && st.peers.len() >= MAX_PEERS {
+                    // a full table forgets its quietest client
+                    if let Some(oldest) = st
+                        .peers
+                        .iter()
+                        .min_by_key(|(_, p)| p.last_seen)
+                        .map(|(a, _)| *a)
+                    {
+                        st.peers.remove(&oldest);
+                    }
+                }
                 st.peers.insert(
                     from,
                     Peer {
