@@ -384,6 +384,11 @@ impl Vehicle {
                 }
                 self.mode = FlightMode::Land;
                 self.climb_rate = Some(-self.land_speed);
+                if !self.airborne {
+                    // already down: the landed timer starts now
+                    self.launching = false;
+                    self.touchdown_tick = Some(self.tick);
+                }
                 self.event(Severity::Info, "Landing");
                 Ok(())
             }
