@@ -3,6 +3,7 @@
 use super::ReportError;
 use crate::control::fuzzy::{FuzzySystem, INPUT_SETS, N_PARAMS, OFF_D, OFF_OUT, OUTPUT_SETS};
 use crate::sim::experiment::{RunResult, Scenario};
+use plotters::coord::types::RangedCoordf64;
 use plotters::prelude::*;
 
 const COLORS: [RGBColor; 5] = [
@@ -46,8 +47,27 @@ pub fn all(
     Ok(out)
 }
 
-fn decimate(n: usize) -> usize {
-    (n / 2000).max(1)
+type Chart<'a, 'b> = ChartContext<'a, SVGBackend<'b>, Cartesian2d<RangedCoordf64, RangedCoordf64>>;
+
+/// Draws y(t) (at most about 2000 points) as a labelled line.
+fn line(
+    chart: &mut Chart,
+    t: &[f64],
+    y: &[f64],
+    c: RGBColor,
+    width: u32,
+    label: String,
+) -> Result<(), String> {
+    let step = (t.len() / 2000).max(1);
+    chart
+        .draw_series(LineSeries::new(
+            t.iter().zip(y).step_by(step).map(|(t, y)| (*t, *y)),
+            c.stroke_width(width),
+        ))
+        .map_err(|e| e.to_string())?
+        .label(label)
+        .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], c.stroke_width(width)));
+    Ok(())
 }
 
 /// Height response of every controller (Fig. 8 / Fig. 9).
@@ -86,39 +106,25 @@ fn response(scenario: Scenario, runs: &[RunResult]) -> Result<String, String> {
             .draw()
             .map_err(|e| e.to_string())?;
         if let Some(r) = runs.first() {
-            let d = decimate(r.trace.t.len());
-            chart
-                .draw_series(LineSeries::new(
-                    r.trace
-                        .t
-                        .iter()
-                        .zip(&r.trace.setpoint)
-                        .step_by(d)
-                        .map(|(t, z)| (*t, *z)),
-                    BLACK.stroke_width(1),
-                ))
-                .map_err(|e| e.to_string())?
-                .label("setpoint")
-                .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], BLACK));
+            line(
+                &mut chart,
+                &r.trace.t,
+                &r.trace.setpoint,
+                BLACK,
+                1,
+                "setpoint".into(),
+            )?;
         }
         for (i, r) in runs.iter().enumerate() {
             let c = COLORS[i % COLORS.len()];
-            let d = decimate(r.trace.t.len());
-            chart
-                .draw_series(LineSeries::new(
-                    r.trace
-                        .t
-                        .iter()
-                        .zip(&r.trace.z)
-                        .step_by(d)
-                        .map(|(t, z)| (*t, *z)),
-                    c.stroke_width(2),
-                ))
-                .map_err(|e| e.to_string())?
-                .label(format!("{} ({})", r.name, r.label))
-                .legend(move |(x, y)| {
-                    PathElement::new(vec![(x, y), (x + 20, y)], c.stroke_width(2))
-                });
+            line(
+                &mut chart,
+                &r.trace.t,
+                &r.trace.z,
+                c,
+                2,
+                format!("{} ({})", r.name, r.label),
+            )?;
         }
         chart
             .configure_series_labels()
@@ -156,26 +162,17 @@ fn t_history(runs: &[RunResult]) -> Result<String, String> {
             .draw()
             .map_err(|e| e.to_string())?;
         for (i, r) in runs.iter().enumerate() {
-            if !r.name.starts_with("fuzzy") {
-                continue;
+            if r.name.starts_with("fuzzy") {
+                let c = COLORS[i % COLORS.len()];
+                line(
+                    &mut chart,
+                    &r.trace.t,
+                    &r.trace.tt,
+                    c,
+                    2,
+                    r.name.to_string(),
+                )?;
             }
-            let c = COLORS[i % COLORS.len()];
-            let d = decimate(r.trace.t.len());
-            chart
-                .draw_series(LineSeries::new(
-                    r.trace
-                        .t
-                        .iter()
-                        .zip(&r.trace.tt)
-                        .step_by(d)
-                        .map(|(t, v)| (*t, *v)),
-                    c.stroke_width(2),
-                ))
-                .map_err(|e| e.to_string())?
-                .label(r.name)
-                .legend(move |(x, y)| {
-                    PathElement::new(vec![(x, y), (x + 20, y)], c.stroke_width(2))
-                });
         }
         chart
             .configure_series_labels()
