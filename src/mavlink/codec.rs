@@ -1078,6 +1078,55 @@ mod tests {
     }
 
     #[test]
+    fn telemetry_uses_ned_and_frd() {
+        use crate::config::Config;
+        use crate::sim::vehicle::{options_from_config, Vehicle};
+        let cfg = Config::default();
+        let v = Vehicle::new(&cfg, options_from_config(&cfg)).unwrap();
+        let mut s = v.snapshot();
+        // 100 m north, 50 m west, 10 m up, climbing, nose down, yawed left
+        s.pos = [100.0, 50.0, 10.0];
+        s.vel = [1.0, 0.0, 2.0];
+        s.att = [0.1, 0.2, 0.3];
+        let home = Home {
+            lat_deg: 47.0,
+            lon_deg: 8.0,
+            alt_m: 500.0,
+        };
+        match &telemetry(GLOBAL_POSITION_INT_DATA::ID, &s, &home, 1)[0] {
+            MavMessage::GLOBAL_POSITION_INT(g) => {
+                let (n, e) = home.to_local(g.lat as f64 * 1e-7, g.lon as f64 * 1e-7);
+                assert!(
+                    (n - 100.0).abs() < 0.05 && (e + 50.0).abs() < 0.05,
+                    "{n} {e}"
+                );
+                assert_eq!((g.alt, g.relative_alt), (510_000, 10_000));
+                assert_eq!((g.vx, g.vz), (100, -200));
+                // yaw 0.3 rad to the left (CCW) is a heading of 360 - 17.2 degrees
+                assert!((g.hdg as f64 - (360.0 - 0.3f64.to_degrees()) * 100.0).abs() < 2.0);
+            }
+            m => panic!("{m:?}"),
+        }
+        match &telemetry(ATTITUDE_DATA::ID, &s, &home, 1)[0] {
+            MavMessage::ATTITUDE(a) => {
+                assert!((a.roll - 0.1).abs() < 1e-6);
+                assert!(
+                    (a.pitch + 0.2).abs() < 1e-6,
+                    "nose down is negative FRD pitch"
+                );
+                assert!((a.yaw + 0.3).abs() < 1e-6);
+            }
+            m => panic!("{m:?}"),
+        }
+        match &telemetry(LOCAL_POSITION_NED_DATA::ID, &s, &home, 1)[0] {
+            MavMessage::LOCAL_POSITION_NED(l) => {
+                assert_eq!((l.x, l.y, l.z, l.vz), (100.0, -50.0, -10.0, -2.0));
+            }
+            m => panic!("{m:?}"),
+        }
+    }
+
+    #[test]
     fn int_params_are_bytewise() {
         use crate::service::params::ParamKind;
         let b = f32::from_bits(1);
