@@ -181,6 +181,12 @@ impl Client {
         }
     }
 
+    /// The altitude of a position message sent after this call (drops what is queued).
+    async fn fresh_altitude(&mut self) -> f64 {
+        while self.sock.try_recv_from(&mut self.buf).is_ok() {}
+        self.altitude().await
+    }
+
     async fn altitude(&mut self) -> f64 {
         match self.wait(3.0, |f| f.id == 33).await.and_then(|f| f.msg) {
             Some(MavMessage::GLOBAL_POSITION_INT(g)) => g.relative_alt as f64 / 1000.0,
@@ -387,7 +393,7 @@ async fn takeoff_altitude_change_fault_land_and_auto_disarm() {
         c.landed_state().await,
         MavLandedState::MAV_LANDED_STATE_ON_GROUND
     );
-    assert!(c.altitude().await.abs() < 0.01);
+    assert!(c.fresh_altitude().await.abs() < 0.01);
     svc.shutdown().await;
 }
 
@@ -422,7 +428,7 @@ async fn setpoints_offboard_and_controller_telemetry() {
             break;
         }
     }
-    assert!((c.altitude().await - 4.0).abs() < 0.1);
+    assert!((c.fresh_altitude().await - 4.0).abs() < 0.1);
     // a horizontal target is refused with a reason
     c.send(&sp(-4.0, 0.0, 0b0000_1111_1111_1000)).await;
     c.send(&MavMessage::SET_POSITION_TARGET_LOCAL_NED(
@@ -450,12 +456,12 @@ async fn setpoints_offboard_and_controller_telemetry() {
             ..Default::default()
         })
     };
-    let a0 = c.altitude().await;
+    let a0 = c.fresh_altitude().await;
     for _ in 0..20 {
         c.send(&body(-1.0)).await;
         tokio::time::sleep(Duration::from_millis(25)).await;
     }
-    let a1 = c.altitude().await;
+    let a1 = c.fresh_altitude().await;
     assert!(a1 > a0 + 0.5, "climbed {a0} -> {a1} at 1 m/s body-frame vz");
     // global-int altitude setpoint (relative frame), back to hold mode first
     assert_eq!(
@@ -803,7 +809,7 @@ async fn bad_input_gets_the_right_ack_and_the_vehicle_keeps_flying() {
             .contains(MavModeFlag::MAV_MODE_FLAG_SAFETY_ARMED)
     })
     .await;
-    assert!((c.altitude().await - 3.0).abs() < 0.05);
+    assert!((c.fresh_altitude().await - 3.0).abs() < 0.05);
     // commands for another system are ignored
     let mut payload = vec![0u8; 28];
     payload.extend_from_slice(&400u16.to_le_bytes());
