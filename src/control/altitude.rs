@@ -146,9 +146,6 @@ pub struct AltitudeController {
     pwm_min: f64,
     pwm_max: f64,
     dt: f64,
-    /// running EKF cost sum of eps^2 / 2 and sample count
-    pub cost_sum: f64,
-    pub cost_n: u64,
     pub last: AltOutput,
 }
 
@@ -201,8 +198,6 @@ impl AltitudeController {
             pwm_min: cfg.plant.pwm_min,
             pwm_max: cfg.plant.pwm_max,
             dt: cfg.plant.dt_s,
-            cost_sum: 0.0,
-            cost_n: 0,
             last: AltOutput::default(),
         }
     }
@@ -257,18 +252,6 @@ impl AltitudeController {
             eff_hat: 1.0,
             ..AltOutput::default()
         };
-    }
-
-    /// Mean EKF cost (1/2N) sum eps^2 (Eq. 11 with g_n = 1) since the last call.
-    pub fn take_cost(&mut self) -> f64 {
-        let c = if self.cost_n > 0 {
-            self.cost_sum / self.cost_n as f64
-        } else {
-            0.0
-        };
-        self.cost_sum = 0.0;
-        self.cost_n = 0;
-        c
     }
 
     /// One control step of `dt`.
@@ -333,8 +316,6 @@ impl AltitudeController {
             self.integral += err * dt;
         }
         let eps = self.refm.z - inp.z;
-        self.cost_sum += 0.5 * eps * eps;
-        self.cost_n += 1;
         if self.opts.mode == ControllerMode::FuzzyLqr && self.opts.learning {
             self.tuner
                 .propagate_sensitivity(&self.a_rows, &self.b_col, &k, &self.dk, &x, dt);

@@ -31,39 +31,25 @@ pub fn decode_command(msgid: u32, payload: &[u8]) -> Option<CommandIn> {
     let mut p = [0u8; 40];
     let n = payload.len().min(40);
     p[..n].copy_from_slice(&payload[..n]);
-    match msgid {
-        76 => Some(CommandIn {
-            params: [
-                f32_at(&p, 0),
-                f32_at(&p, 4),
-                f32_at(&p, 8),
-                f32_at(&p, 12),
-                f32_at(&p, 16),
-                f32_at(&p, 20),
-                f32_at(&p, 24),
-            ],
-            command: u16::from_le_bytes([p[28], p[29]]),
-            target_system: p[30],
-            target_component: p[31],
-            int: None,
-        }),
-        75 => Some(CommandIn {
-            params: [
-                f32_at(&p, 0),
-                f32_at(&p, 4),
-                f32_at(&p, 8),
-                f32_at(&p, 12),
-                f32::NAN,
-                f32::NAN,
-                f32_at(&p, 24),
-            ],
-            int: Some((i32_at(&p, 16), i32_at(&p, 20), p[32])),
-            command: u16::from_le_bytes([p[28], p[29]]),
-            target_system: p[30],
-            target_component: p[31],
-        }),
-        _ => None,
-    }
+    // shared layout: param1-4 at 0..16, command at 28, targets at 30, 31
+    let head = [f32_at(&p, 0), f32_at(&p, 4), f32_at(&p, 8), f32_at(&p, 12)];
+    let (p5, p6, int) = match msgid {
+        76 => (f32_at(&p, 16), f32_at(&p, 20), None),
+        // COMMAND_INT: x, y are integers (degE7) and the frame follows the targets
+        75 => (
+            f32::NAN,
+            f32::NAN,
+            Some((i32_at(&p, 16), i32_at(&p, 20), p[32])),
+        ),
+        _ => return None,
+    };
+    Some(CommandIn {
+        params: [head[0], head[1], head[2], head[3], p5, p6, f32_at(&p, 24)],
+        int,
+        command: u16::from_le_bytes([p[28], p[29]]),
+        target_system: p[30],
+        target_component: p[31],
+    })
 }
 
 /// MAV_RESULT values.

@@ -172,9 +172,23 @@ impl Link {
         }
     }
 
+    /// Counts and skips a bad input frame.
+    fn bad_frame(&self, why: &str) {
+        let bad = self.stats.rx_bad.fetch_add(1, Ordering::Relaxed) + 1;
+        let good = self.stats.rx_frames.load(Ordering::Relaxed);
+        tracing::debug!(
+            link = self.name,
+            rx_bad = bad,
+            rx_frames = good,
+            why,
+            "bad frame skipped"
+        );
+    }
+
     pub(crate) async fn send_to(&self, bytes: &[u8], to: SocketAddr) {
         if self.sock.send_to(bytes, to).await.is_err() {
-            self.stats.tx_errors.fetch_add(1, Ordering::Relaxed);
+            let n = self.stats.tx_errors.fetch_add(1, Ordering::Relaxed) + 1;
+            tracing::debug!(link = self.name, %to, tx_errors = n, "send failed");
         }
     }
 
@@ -290,14 +304,12 @@ impl Link {
                     match r.read_any_raw_message_signed::<MavMessage>(self.signing.as_ref()) {
                         Ok(raw) => frames.push(raw),
                         Err(mavlink::error::MessageReadError::Io(_)) => break,
-                        Err(_) => {
-                            self.stats.rx_bad.fetch_add(1, Ordering::Relaxed);
-                        }
+                        Err(_) => self.bad_frame("undecodable frame"),
                     }
                 }
             }
             if frames.is_empty() {
-                self.stats.rx_bad.fetch_add(1, Ordering::Relaxed);
+                self.bad_frame("datagram without a valid frame");
                 continue;
             }
             {
@@ -358,7 +370,7 @@ impl Link {
         let msg = match MavMessage::parse(MavlinkVersion::V2, msgid, raw.payload()) {
             Ok(m) => m,
             Err(_) => {
-                self.stats.rx_bad.fetch_add(1, Ordering::Relaxed);
+                self.bad_frame("payload does not parse");
                 return;
             }
         };

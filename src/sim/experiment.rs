@@ -235,17 +235,16 @@ pub fn metrics(cfg: &Config, scenario: Scenario, tr: &Trace) -> Metrics {
             iae += e.abs() * (tr.t[i] - tr.t[i - 1]);
         }
     }
-    let (rise, settle_band) = match scenario {
+    let rise = match scenario {
         Scenario::Step => {
             let t10 = tr.z.iter().position(|z| *z >= 0.1 * r);
             let t90 = tr.z.iter().position(|z| *z >= 0.9 * r);
-            let rise = match (t10, t90) {
+            match (t10, t90) {
                 (Some(a), Some(b)) => Some(tr.t[b] - tr.t[a]),
                 _ => None,
-            };
-            (rise, 0.02 * r)
+            }
         }
-        Scenario::Fault => (None, 0.02 * r),
+        Scenario::Fault => None,
     };
     let last_outside = |band: f64| -> Option<f64> {
         let mut last = None;
@@ -260,7 +259,7 @@ pub fn metrics(cfg: &Config, scenario: Scenario, tr: &Trace) -> Metrics {
             Some(_) => None,
         }
     };
-    let settling = last_outside(settle_band);
+    let settling = last_outside(0.02 * r);
     let (max_error_pct, recovery) = match scenario {
         Scenario::Step => (None, None),
         Scenario::Fault => (Some(100.0 * max_err / r), last_outside(0.01 * r)),
