@@ -24,12 +24,31 @@ pub enum ConfigError {
     Parse(String),
 }
 
+/// Longest value or message echoed in an error [chars]; a 50 MB array in a
+/// config file must not come back as a 50 MB line.
+const ECHO_MAX: usize = 120;
+
+/// `s` cut to [`ECHO_MAX`] characters, saying how long it was.
+pub fn truncate_echo(s: &str) -> String {
+    let n = s.chars().count();
+    if n <= ECHO_MAX {
+        s.to_string()
+    } else {
+        let head: String = s.chars().take(ECHO_MAX).collect();
+        format!("{head}... ({n} characters)")
+    }
+}
+
 fn invalid(field: &str, value: impl Display, allowed: impl Display) -> ConfigError {
     ConfigError::Invalid {
-        field: field.to_string(),
-        value: value.to_string(),
+        field: truncate_echo(field),
+        value: truncate_echo(&value.to_string()),
         allowed: allowed.to_string(),
     }
+}
+
+fn parse_error(msg: String) -> ConfigError {
+    ConfigError::Parse(truncate_echo(&msg))
 }
 
 /// Table I and PAPER.md's plant parameters.
@@ -188,6 +207,10 @@ pub struct ServiceConfig {
     pub fault_fraction: f64,
     pub land_speed_m_s: f64,
     pub disarm_delay_s: f64,
+    /// System ids whose commands, setpoints, mode changes, parameter writes
+    /// and mission writes are obeyed (ArduPilot's `MAV_GCS_SYSID` with
+    /// enforcement); empty: every sender, as PX4 does
+    pub command_sysids: Vec<u8>,
     pub signing: SigningConfig,
 }
 
@@ -201,6 +224,52 @@ pub struct SigningConfig {
     pub api_key_hex: Option<String>,
     /// accept unsigned frames on a signed link
     pub allow_unsigned: bool,
+}
+
+/// Checks the signing settings: each key must apply to an enabled link, and
+/// `allow_unsigned` needs a key to relax. A security setting that cannot
+/// take effect is an error, never a silent default.
+fn check_signing(v: &ServiceConfig) -> Result<(), ConfigError> {
+    let s = &v.signing;
+    for (name, key, bind_name, bind) in [
+        (
+            "service.signing.gcs_key_hex",
+            &s.gcs_key_hex,
+            "service.gcs_bind",
+            &v.gcs_bind,
+        ),
+        (
+            "service.signing.api_key_hex",
+            &s.api_key_hex,
+            "service.api_bind",
+            &v.api_bind,
+        ),
+    ] {
+        if let Some(k) = key {
+            if parse_key(k).is_none() {
+                return Err(invalid(
+                    name,
+                    "(hidden)",
+                    "64 hexadecimal characters (a 32-byte key) or null",
+                ));
+            }
+            if bind.is_empty() {
+                return Err(invalid(
+                    name,
+                    "(set, hidden)",
+                    format!("a key for a link that is enabled, but {bind_name} is \"\" (disabled)"),
+                ));
+            }
+        }
+    }
+    if s.allow_unsigned && s.gcs_key_hex.is_none() && s.api_key_hex.is_none() {
+        return Err(invalid(
+            "service.signing.allow_unsigned",
+            true,
+            "false unless a signing key is set (it relaxes a signed link; with no key every link is unsigned already)",
+        ));
+    }
+    Ok(())
 }
 
 /// Parses a 64-hex-character key.
@@ -232,12 +301,12 @@ pub struct Config {
 /// `dotted.path=value` overrides, then validates it.
 pub fn load(file: Option<&str>, sets: &[String]) -> Result<Config, ConfigError> {
     let mut root: Value = serde_json::from_str(DEFAULT_JSON)
-        .map_err(|e| ConfigError::Parse(format!("embedded default: {e}")))?;
+        .map_err(|e| parse_error(format!("embedded default: {e}")))?;
     if let Some(path) = file {
         let text = std::fs::read_to_string(path)
-            .map_err(|e| ConfigError::Parse(format!("cannot read {path}: {e}")))?;
+            .map_err(|e| parse_error(format!("cannot read {path}: {e}")))?;
         let over: Value =
-            serde_json::from_str(&text).map_err(|e| ConfigError::Parse(format!("{path}: {e}")))?;
+            serde_json::from_str(&text).map_err(|e| parse_error(format!("{path}: {e}")))?;
         merge(&mut root, over, "")?;
     }
     for s in sets {
@@ -250,7 +319,7 @@ pub fn load(file: Option<&str>, sets: &[String]) -> Result<Config, ConfigError> 
 pub fn from_value(root: Value) -> Result<Config, ConfigError> {
     let cfg: Config = serde_path_to_error::deserialize(root).map_err(|e| {
         let path = e.path().to_string();
-        ConfigError::Parse(format!("field `{path}`: {}", e.into_inner()))
+        parse_error(format!("field `{path}`: {}", e.into_inner()))
     })?;
     cfg.validate()?;
     Ok(cfg)
@@ -293,7 +362,7 @@ fn merge(base: &mut Value, over: Value, path: &str) -> Result<(), ConfigError> {
 pub fn apply_set(root: &mut Value, set: &str) -> Result<(), ConfigError> {
     let (path, raw) = set
         .split_once('=')
-        .ok_or_else(|| ConfigError::Parse(format!("--set `{set}`: expected dotted.path=value")))?;
+        .ok_or_else(|| parse_error(format!("--set `{set}`: expected dotted.path=value")))?;
     let path = path.trim();
     let value: Value =
         serde_json::from_str(raw.trim()).unwrap_or_else(|_| Value::String(raw.trim().to_string()));
@@ -306,9 +375,11 @@ pub fn apply_set(root: &mut Value, set: &str) -> Result<(), ConfigError> {
                 .get_mut(*part)
                 .ok_or_else(|| invalid(&here, &value, "unknown field"))?,
             Value::Array(arr) => {
-                let idx: usize = part
-                    .parse()
-                    .map_err(|_| invalid(&here, &value, "an array index"))?;
+                // digits only: `usize::from_str` would also take "+1"
+                let idx: usize = Some(*part)
+                    .filter(|p| !p.is_empty() && p.bytes().all(|b| b.is_ascii_digit()))
+                    .and_then(|p| p.parse().ok())
+                    .ok_or_else(|| invalid(&here, &value, "an array index (digits only)"))?;
                 let len = arr.len();
                 arr.get_mut(idx)
                     .ok_or_else(|| invalid(&here, &value, format!("index below {len}")))?
@@ -581,16 +652,42 @@ impl Config {
                 ));
             }
         }
-        for (name, key) in [
-            ("service.signing.gcs_key_hex", &v.signing.gcs_key_hex),
-            ("service.signing.api_key_hex", &v.signing.api_key_hex),
+        check_signing(v)?;
+        for id in &v.command_sysids {
+            if *id == 0 {
+                return Err(invalid(
+                    "service.command_sysids",
+                    format!("{:?}", v.command_sysids),
+                    "system ids in 1..=255 (0 is the broadcast id), or [] for every sender",
+                ));
+            }
+        }
+        if v.system_id as u16 + v.instance as u16 > 255 {
+            return Err(invalid(
+                "service.instance",
+                v.instance,
+                format!(
+                    "at most {} (system id = service.system_id {} + instance must stay <= 255)",
+                    255 - v.system_id,
+                    v.system_id
+                ),
+            ));
+        }
+        for (name, addr) in [
+            ("service.gcs_bind", &v.gcs_bind),
+            ("service.gcs_target", &v.gcs_target),
+            ("service.api_bind", &v.api_bind),
+            ("service.api_target", &v.api_target),
         ] {
-            if let Some(k) = key {
-                if parse_key(k).is_none() {
+            if let Ok(a) = addr.parse::<std::net::SocketAddr>() {
+                if a.port() != 0 && a.port() as u32 + v.instance as u32 > 65_535 {
                     return Err(invalid(
                         name,
-                        "(hidden)",
-                        "64 hexadecimal characters (a 32-byte key) or null",
+                        addr,
+                        format!(
+                            "a port that stays <= 65535 when shifted by service.instance = {}",
+                            v.instance
+                        ),
                     ));
                 }
             }

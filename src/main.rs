@@ -14,23 +14,53 @@ use std::path::PathBuf;
 #[derive(Parser, Debug)]
 #[command(version, about)]
 struct Cli {
-    /// JSON file merged over the embedded default configuration
-    #[arg(long, global = true, value_name = "FILE")]
-    config: Option<String>,
-    /// override one value, e.g. --set plant.mass_kg=1.6 (repeatable)
-    #[arg(long = "set", global = true, value_name = "PATH=VALUE")]
-    sets: Vec<String>,
-    /// log filter (error, warn, info, debug, trace or an EnvFilter string)
-    #[arg(long, global = true, default_value = "info")]
-    log: String,
+    #[command(flatten)]
+    common: Common,
     #[command(subcommand)]
     cmd: Option<Cmd>,
+}
+
+/// Options accepted before and after the subcommand. They are not clap
+/// `global` arguments: with those, a `--set` after the subcommand silently
+/// replaced every `--set` before it. Here both lists apply, in order.
+#[derive(clap::Args, Debug, Default, Clone)]
+struct Common {
+    /// JSON file merged over the embedded default configuration
+    #[arg(long, value_name = "FILE")]
+    config: Option<String>,
+    /// override one value, e.g. --set plant.mass_kg=1.6 (repeatable)
+    #[arg(long = "set", value_name = "PATH=VALUE")]
+    sets: Vec<String>,
+    /// log filter (error, warn, info, debug, trace or an EnvFilter string) [default: info]
+    #[arg(long)]
+    log: Option<String>,
+}
+
+impl Common {
+    /// The options given before the subcommand, then those after it.
+    fn merge(self, after: Common) -> Result<Common> {
+        let one = |what: &str, a: Option<String>, b: Option<String>| match (a, b) {
+            (Some(x), Some(y)) if x != y => Err(anyhow::anyhow!(
+                "--{what} given twice (`{x}` before the subcommand, `{y}` after it)"
+            )),
+            (a, b) => Ok(b.or(a)),
+        };
+        let mut sets = self.sets;
+        sets.extend(after.sets);
+        Ok(Common {
+            config: one("config", self.config, after.config)?,
+            sets,
+            log: one("log", self.log, after.log)?,
+        })
+    }
 }
 
 #[derive(Subcommand, Debug)]
 enum Cmd {
     /// Run the MAVLink SITL service (the default command)
     Serve {
+        #[command(flatten)]
+        common: Common,
         /// simulated seconds per wall second
         #[arg(long)]
         speed: Option<f64>,
@@ -40,6 +70,8 @@ enum Cmd {
     },
     /// Run the paper's experiments for every controller
     Experiment {
+        #[command(flatten)]
+        common: Common,
         #[arg(value_enum)]
         which: Which,
         /// output folder
@@ -54,11 +86,27 @@ enum Cmd {
     },
     /// Print the LQR design: model, K0, Kmin, Kmax, closed-loop poles
     Design {
+        #[command(flatten)]
+        common: Common,
         #[arg(long)]
         json: bool,
     },
     /// Validate the configuration and print it
-    CheckConfig,
+    CheckConfig {
+        #[command(flatten)]
+        common: Common,
+    },
+}
+
+impl Cmd {
+    fn take_common(&mut self) -> Common {
+        match self {
+            Cmd::Serve { common, .. }
+            | Cmd::Experiment { common, .. }
+            | Cmd::Design { common, .. }
+            | Cmd::CheckConfig { common } => std::mem::take(common),
+        }
+    }
 }
 
 #[derive(ValueEnum, Clone, Copy, Debug)]
@@ -69,14 +117,26 @@ enum Which {
 }
 
 fn main() {
-    let cli = Cli::parse();
-    let filter = tracing_subscriber::EnvFilter::try_new(&cli.log)
-        .unwrap_or_else(|_| tracing_subscriber::EnvFilter::new("info"));
-    tracing_subscriber::fmt()
-        .with_env_filter(filter)
-        .with_writer(std::io::stderr)
-        .init();
-    if let Err(e) = run(cli) {
+    let mut cli = Cli::parse();
+    let mut cmd = cli.cmd.take().unwrap_or(Cmd::Serve {
+        common: Common::default(),
+        speed: None,
+        instance: None,
+    });
+    let after = cmd.take_common();
+    let result = std::mem::take(&mut cli.common)
+        .merge(after)
+        .and_then(|common| {
+            let log = common.log.as_deref().unwrap_or("info");
+            let filter = tracing_subscriber::EnvFilter::try_new(log)
+                .map_err(|e| anyhow::anyhow!("--log `{log}`: {e}"))?;
+            tracing_subscriber::fmt()
+                .with_env_filter(filter)
+                .with_writer(std::io::stderr)
+                .init();
+            run(common, cmd)
+        });
+    if let Err(e) = result {
         eprintln!("error: {e:#}");
         std::process::exit(2);
     }
@@ -92,9 +152,12 @@ fn load_theta(cfg: &Config) -> Result<Option<[f64; N_PARAMS]>> {
     }
 }
 
-fn run(cli: Cli) -> Result<()> {
-    let mut sets = cli.sets.clone();
-    if let Some(Cmd::Serve { speed, instance }) = &cli.cmd {
+fn run(common: Common, cmd: Cmd) -> Result<()> {
+    let mut sets = common.sets;
+    if let Cmd::Serve {
+        speed, instance, ..
+    } = &cmd
+    {
         if let Some(s) = speed {
             sets.push(format!("service.speed={s}"));
         }
@@ -102,16 +165,13 @@ fn run(cli: Cli) -> Result<()> {
             sets.push(format!("service.instance={i}"));
         }
     }
-    let cfg = config::load(cli.config.as_deref(), &sets)?;
-    match cli.cmd.unwrap_or(Cmd::Serve {
-        speed: None,
-        instance: None,
-    }) {
+    let cfg = config::load(common.config.as_deref(), &sets)?;
+    match cmd {
         Cmd::Serve { .. } => {
             let theta = load_theta(&cfg)?;
             fuzzy_lqr_sitl::service::run_blocking(cfg, theta)
         }
-        Cmd::CheckConfig => {
+        Cmd::CheckConfig { .. } => {
             let mut shown = cfg.clone();
             for key in [
                 &mut shown.service.signing.gcs_key_hex,
@@ -124,12 +184,13 @@ fn run(cli: Cli) -> Result<()> {
             println!("{}", serde_json::to_string_pretty(&shown)?);
             Ok(())
         }
-        Cmd::Design { json } => design(&cfg, json),
+        Cmd::Design { json, .. } => design(&cfg, json),
         Cmd::Experiment {
             which,
             out,
             csv_every,
             no_plots,
+            ..
         } => {
             let theta = load_theta(&cfg)?;
             let scenarios: Vec<Scenario> = match which {

@@ -105,7 +105,8 @@ pub fn raw_v2_frame(
 }
 
 /// As [`raw_v2_frame`]; with `signed` the frame carries the signed flag and
-/// 13 zero bytes for the signature, to be filled by [`sign_frame`].
+/// 13 zero bytes for the signature, to be filled by
+/// [`super::signing::Signer::sign_bytes`].
 pub fn raw_v2_frame_flags(
     seq: u8,
     sysid: u8,
@@ -137,32 +138,28 @@ pub fn raw_v2_frame_flags(
     f
 }
 
-/// Signs a frame built with `raw_v2_frame_flags(.., signed = true)`.
-pub fn sign_frame(frame: &[u8], signing: &mavlink::SigningData) -> Vec<u8> {
-    let mut raw = mavlink::MAVLinkV2MessageRaw::new();
-    let n = frame.len().min(raw.as_mut_slice().len());
-    raw.as_mut_slice()[..n].copy_from_slice(&frame[..n]);
-    signing.sign_message(&mut raw);
-    raw.raw_bytes().to_vec()
-}
-
 /// Serialises a typed message as MAVLink 2, signed when `signing` is given.
 pub fn encode_signed(
     seq: u8,
     sysid: u8,
     compid: u8,
     msg: &MavMessage,
-    signing: Option<&mavlink::SigningData>,
+    signing: Option<&super::signing::Signer>,
 ) -> Vec<u8> {
-    let mut out = Vec::with_capacity(80);
     let header = MavHeader {
         system_id: sysid as u32,
         component_id: compid,
         sequence: seq,
     };
-    // writing into a Vec cannot fail
-    let _ = mavlink::write_v2_msg_signed(&mut out, header, msg, signing);
-    out
+    let mut raw = mavlink::MAVLinkV2MessageRaw::new();
+    match signing {
+        Some(s) => {
+            raw.serialize_message_for_signing(header, msg);
+            s.sign(&mut raw, super::signing::wall_timestamp());
+        }
+        None => raw.serialize_message(header, msg),
+    }
+    raw.raw_bytes().to_vec()
 }
 
 /// PX4 custom mode of a flight mode: main mode in bits 16-23, sub mode 24-31.
@@ -478,12 +475,22 @@ pub fn command_action(c: &CommandIn, snap: &Snapshot, home: &Home) -> Action {
         410 => Action::Request(HOME_POSITION_DATA::ID),
         // REQUEST_PROTOCOL_VERSION
         519 => Action::Request(PROTOCOL_VERSION_DATA::ID),
-        // DO_FLIGHTTERMINATION
+        // DO_FLIGHTTERMINATION: param1 is 0 or 1 (common.xml: minValue 0,
+        // maxValue 1, increment 1); 0 is answered FAILED as the spec says,
+        // anything else (9.91, NaN) is not a valid request
         185 => {
-            if p[0] > 0.5 {
+            if p[0] == 1.0 {
                 Action::Vehicle(Command::Disarm { force: true })
+            } else if p[0] == 0.0 {
+                Action::Ack(
+                    Failed,
+                    Some("flight termination not activated (param1 = 0)".into()),
+                )
             } else {
-                Action::Ack(Accepted, None)
+                deny(format!(
+                    "flight termination: param1 {} is neither 0 nor 1",
+                    p[0]
+                ))
             }
         }
         _ => Action::Ack(Unsupported, None),
@@ -949,9 +956,67 @@ pub fn statustext(sev: Severity, text: &str) -> Vec<MavMessage> {
 }
 
 /// Decodes a parameter name (NUL-padded, up to 16 bytes).
+/// A parameter id up to its first NUL, exactly as sent (no trimming: " FLQR_MODE"
+/// is not FLQR_MODE).
 pub fn param_name(raw: &[u8]) -> String {
     let end = raw.iter().position(|b| *b == 0).unwrap_or(raw.len());
-    String::from_utf8_lossy(&raw[..end]).trim().to_string()
+    String::from_utf8_lossy(&raw[..end]).into_owned()
+}
+
+/// A PARAM_SET decoded from its payload without the dialect, so that a
+/// param_type outside MAV_PARAM_TYPE still reaches an answer.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ParamSetIn {
+    pub param_value: f32,
+    pub target_system: u8,
+    pub target_component: u8,
+    pub param_id: [u8; 16],
+    pub param_type: u8,
+}
+
+/// Decodes a PARAM_SET payload (zero-extended where MAVLink 2 truncated it).
+pub fn decode_param_set(payload: &[u8]) -> ParamSetIn {
+    let mut p = [0u8; 23];
+    let n = payload.len().min(23);
+    p[..n].copy_from_slice(&payload[..n]);
+    let mut param_id = [0u8; 16];
+    param_id.copy_from_slice(&p[6..22]);
+    ParamSetIn {
+        param_value: f32_at(&p, 0),
+        target_system: p[4],
+        target_component: p[5],
+        param_id,
+        param_type: p[22],
+    }
+}
+
+/// MAV_PARAM_TYPE values are 1 (UINT8) to 10 (REAL64).
+pub fn valid_param_type(t: u8) -> bool {
+    (1..=10).contains(&t)
+}
+
+/// Commands that only read (answered for every sender, whatever
+/// `command_sysids` says): message requests and stream rates.
+pub fn is_read_only_command(cmd: u16) -> bool {
+    matches!(cmd, 410 | 511 | 512 | 519 | 520)
+}
+
+/// Messages that change the vehicle's state (filtered by `command_sysids`;
+/// COMMAND_LONG / COMMAND_INT are filtered by command).
+pub fn is_state_changing(msgid: u32) -> bool {
+    matches!(
+        msgid,
+        PARAM_SET_DATA::ID
+            | SET_MODE_DATA::ID
+            | SET_POSITION_TARGET_LOCAL_NED_DATA::ID
+            | SET_POSITION_TARGET_GLOBAL_INT_DATA::ID
+            | MISSION_COUNT_DATA::ID
+            | MISSION_ITEM_DATA::ID
+            | MISSION_ITEM_INT_DATA::ID
+            | MISSION_CLEAR_ALL_DATA::ID
+            | MISSION_SET_CURRENT_DATA::ID
+            | MANUAL_CONTROL_DATA::ID
+    )
 }
 
 /// PARAM_VALUE for a parameter; integers bytewise-encoded.

@@ -117,6 +117,52 @@ pub fn item_frame(
     )
 }
 
+/// MISSION_ACK frame built by hand, so any mission_type can be echoed.
+#[allow(clippy::too_many_arguments)]
+pub fn ack_frame(
+    seq_no: u8,
+    sysid: u8,
+    compid: u8,
+    result: u8,
+    mission_type: u8,
+    ts: u8,
+    tc: u8,
+    signed: bool,
+) -> Vec<u8> {
+    let p = [ts, tc, result, mission_type, 0, 0, 0, 0];
+    raw_v2_frame_flags(
+        seq_no,
+        sysid,
+        compid,
+        MISSION_ACK_DATA::ID,
+        &p,
+        MISSION_ACK_DATA::EXTRA_CRC,
+        signed,
+    )
+}
+
+/// (target system, target component, mission_type) of a mission-protocol
+/// request read from its payload; None for other messages.
+pub fn raw_mission_type(msgid: u32, payload: &[u8]) -> Option<(u8, u8, u8)> {
+    let at = |i: usize| payload.get(i).copied().unwrap_or(0);
+    match msgid {
+        // MISSION_REQUEST_LIST, MISSION_CLEAR_ALL: targets 0, 1; type 2
+        MISSION_REQUEST_LIST_DATA::ID | MISSION_CLEAR_ALL_DATA::ID => Some((at(0), at(1), at(2))),
+        // MISSION_COUNT, MISSION_REQUEST(_INT): u16 first, targets 2, 3; type 4
+        MISSION_COUNT_DATA::ID | MISSION_REQUEST_INT_DATA::ID | MISSION_REQUEST_DATA::ID => {
+            Some((at(2), at(3), at(4)))
+        }
+        // MISSION_ITEM(_INT): type 37
+        MISSION_ITEM_INT_DATA::ID | MISSION_ITEM_DATA::ID => Some((at(32), at(33), at(37))),
+        _ => None,
+    }
+}
+
+/// MAV_MISSION_TYPE: mission 0, fence 1, rally 2, all 255.
+pub fn known_mission_type(t: u8) -> bool {
+    matches!(t, 0 | 1 | 2 | 255)
+}
+
 fn mission_type(t: u8) -> MavMissionType {
     match t {
         1 => MavMissionType::MAV_MISSION_TYPE_FENCE,
@@ -131,6 +177,7 @@ fn item_result(e: &ItemError) -> (MavMissionResult, &str) {
         ItemError::Unsupported(s) => (MavMissionResult::MAV_MISSION_UNSUPPORTED, s),
         ItemError::UnsupportedFrame(s) => (MavMissionResult::MAV_MISSION_UNSUPPORTED_FRAME, s),
         ItemError::InvalidAltitude(s) => (MavMissionResult::MAV_MISSION_INVALID_PARAM7, s),
+        ItemError::InvalidParam1(s) => (MavMissionResult::MAV_MISSION_INVALID_PARAM1, s),
         ItemError::Denied(s) => (MavMissionResult::MAV_MISSION_DENIED, s),
     }
 }
@@ -208,15 +255,43 @@ impl Link {
             .await;
             return;
         }
-        *self.lock_upload() = Some(Upload {
-            peer: from,
-            sys: ss,
-            comp: sc,
-            count: m.count,
-            items: Vec::with_capacity(m.count as usize),
-            last_request: Instant::now(),
-            retries: 0,
-        });
+        // an upload in progress belongs to its sender until it completes
+        // or times out; the same sender may restart it
+        let busy = {
+            let mut up = self.lock_upload();
+            let busy = up
+                .as_ref()
+                .is_some_and(|u| (u.peer, u.sys, u.comp) != (from, ss, sc));
+            if !busy {
+                *up = Some(Upload {
+                    peer: from,
+                    sys: ss,
+                    comp: sc,
+                    count: m.count,
+                    items: Vec::with_capacity(m.count as usize),
+                    last_request: Instant::now(),
+                    retries: 0,
+                });
+            }
+            busy
+        };
+        if busy {
+            self.text(
+                Severity::Warning,
+                "mission upload refused: another client's upload is in progress",
+                from,
+            )
+            .await;
+            self.mission_ack(
+                MavMissionResult::MAV_MISSION_DENIED,
+                m.mission_type,
+                ss,
+                sc,
+                from,
+            )
+            .await;
+            return;
+        }
         self.request_item(0, ss, sc, from).await;
     }
 

@@ -5,6 +5,8 @@
 
 pub mod codec;
 pub mod mission;
+pub mod peers;
+pub mod signing;
 
 use crate::service::params::{ParamError, PARAMS};
 use crate::service::SimHandle;
@@ -12,21 +14,24 @@ use codec::{AckResult, Action, Home, STREAMS};
 use mavlink::dialects::common::*;
 use mavlink::{MAVLinkMessageRaw, MavlinkVersion, Message, MessageData};
 
-use std::collections::HashMap;
 use std::net::SocketAddr;
 use std::sync::atomic::{AtomicU64, AtomicU8, Ordering};
 use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
 use tokio::net::UdpSocket;
 
-/// A peer forgets a client that has been silent this long.
-const PEER_TIMEOUT: Duration = Duration::from_secs(10);
-/// At most this many clients per link receive telemetry.
-const MAX_PEERS: usize = 32;
+/// Parameter-list downloads served at once per link; more are dropped
+/// (the client retries), so a flood of requests costs a bounded queue.
+const MAX_PARAM_JOBS: usize = 8;
+/// PARAM_VALUEs sent per job per 5 ms telemetry tick (400 per second): a
+/// request datagram is answered over time, not in one burst.
+const PARAMS_PER_TICK: usize = 2;
 
-#[derive(Debug, Clone, Copy)]
-struct Peer {
-    last_seen: Instant,
+/// A PARAM_REQUEST_LIST being answered.
+struct ParamJob {
+    to: SocketAddr,
+    values: Vec<crate::service::params::ParamValue>,
+    next: usize,
 }
 
 #[derive(Debug, Clone, Copy)]
@@ -39,8 +44,9 @@ struct Stream {
 }
 
 struct LinkState {
-    peers: HashMap<SocketAddr, Peer>,
+    peers: peers::PeerTable,
     streams: Vec<Stream>,
+    param_jobs: Vec<ParamJob>,
 }
 
 /// Counters of one link.
@@ -48,6 +54,12 @@ struct LinkState {
 pub struct LinkStats {
     pub rx_frames: AtomicU64,
     pub rx_bad: AtomicU64,
+    /// frames refused by signing
+    pub rx_unauthenticated: AtomicU64,
+    /// state-changing frames from a system id outside `command_sysids`
+    pub rx_filtered: AtomicU64,
+    /// PARAM_REQUEST_LISTs coalesced with one in progress or dropped
+    pub param_lists_coalesced: AtomicU64,
     pub tx_errors: AtomicU64,
 }
 
@@ -64,8 +76,22 @@ pub struct Link {
     upload: Mutex<Option<mission::Upload>>,
     max_alt: f64,
     /// MAVLink 2 signing of this link (None: unsigned)
-    signing: Option<mavlink::SigningData>,
+    signing: Option<signing::Signer>,
+    /// system ids obeyed for state-changing messages (empty: all)
+    command_sysids: Vec<u8>,
     pub stats: LinkStats,
+}
+
+/// Where a link listens and whom it obeys.
+pub struct LinkConfig {
+    pub name: &'static str,
+    pub default_target: Option<SocketAddr>,
+    pub sysid: u8,
+    pub compid: u8,
+    pub home: Home,
+    pub max_alt_m: f64,
+    pub signing: Option<signing::Signer>,
+    pub command_sysids: Vec<u8>,
 }
 
 fn period(hz: f64) -> Option<Duration> {
@@ -73,19 +99,7 @@ fn period(hz: f64) -> Option<Duration> {
 }
 
 impl Link {
-    #[allow(clippy::too_many_arguments)]
-    pub fn new(
-        name: &'static str,
-        sock: UdpSocket,
-        default_target: Option<SocketAddr>,
-        sysid: u8,
-        compid: u8,
-        lat: f64,
-        lon: f64,
-        alt: f64,
-        max_alt: f64,
-        signing: Option<mavlink::SigningConfig>,
-    ) -> Arc<Link> {
+    pub fn new(sock: UdpSocket, c: LinkConfig) -> Arc<Link> {
         let now = Instant::now();
         let streams = STREAMS
             .iter()
@@ -97,24 +111,22 @@ impl Link {
             })
             .collect();
         Arc::new(Link {
-            name,
+            name: c.name,
             sock: Arc::new(sock),
-            default_target,
-            sysid,
-            compid,
-            home: Home {
-                lat_deg: lat,
-                lon_deg: lon,
-                alt_m: alt,
-            },
+            default_target: c.default_target,
+            sysid: c.sysid,
+            compid: c.compid,
+            home: c.home,
             seq: AtomicU8::new(0),
             state: Mutex::new(LinkState {
-                peers: HashMap::new(),
+                peers: peers::PeerTable::default(),
                 streams,
+                param_jobs: Vec::new(),
             }),
             upload: Mutex::new(None),
-            max_alt,
-            signing: signing.map(mavlink::SigningData::from_config),
+            max_alt: c.max_alt_m,
+            signing: c.signing,
+            command_sysids: c.command_sysids,
             stats: LinkStats::default(),
         })
     }
@@ -167,9 +179,32 @@ impl Link {
     /// Signs a hand-built frame when this link signs.
     pub(crate) fn finish(&self, frame: Vec<u8>) -> Vec<u8> {
         match &self.signing {
-            Some(s) => codec::sign_frame(&frame, s),
+            Some(s) => s.sign_bytes(&frame, signing::wall_timestamp()),
             None => frame,
         }
+    }
+
+    fn lock_state(&self) -> std::sync::MutexGuard<'_, LinkState> {
+        match self.state.lock() {
+            Ok(s) => s,
+            Err(p) => p.into_inner(),
+        }
+    }
+
+    /// Whether `sysid` may change the vehicle's state (`command_sysids`).
+    fn obeys(&self, sysid: u8) -> bool {
+        self.command_sysids.is_empty() || self.command_sysids.contains(&sysid)
+    }
+
+    fn filtered(&self, msgid: u32, sysid: u8) {
+        let n = self.stats.rx_filtered.fetch_add(1, Ordering::Relaxed) + 1;
+        tracing::debug!(
+            link = self.name,
+            msgid,
+            sysid,
+            rx_filtered = n,
+            "sender not in command_sysids"
+        );
     }
 
     /// Counts and skips a bad input frame.
@@ -198,14 +233,7 @@ impl Link {
     }
 
     fn targets(&self) -> Vec<SocketAddr> {
-        let mut st = match self.state.lock() {
-            Ok(s) => s,
-            Err(p) => p.into_inner(),
-        };
-        let now = Instant::now();
-        st.peers
-            .retain(|_, p| now.duration_since(p.last_seen) < PEER_TIMEOUT);
-        let mut v: Vec<SocketAddr> = st.peers.keys().copied().collect();
+        let mut v = self.lock_state().peers.targets(Instant::now());
         if let Some(d) = self.default_target {
             if !v.contains(&d) {
                 v.push(d);
@@ -243,6 +271,7 @@ impl Link {
                     }
                     last_state = Some(state);
                     self.mission_retry().await;
+                    self.param_jobs_tick().await;
                     let due: Vec<u32> = {
                         let mut st = match self.state.lock() { Ok(s) => s, Err(p) => p.into_inner() };
                         st.streams.iter_mut().filter_map(|s| {
@@ -297,49 +326,57 @@ impl Link {
                     continue;
                 }
             };
-            let mut frames = Vec::new();
-            {
-                let mut r = mavlink::MavlinkReader::new(&buf[..n]);
-                for _ in 0..64 {
-                    match r.read_any_raw_message_signed::<MavMessage>(self.signing.as_ref()) {
-                        Ok(raw) => frames.push(raw),
-                        Err(mavlink::error::MessageReadError::Io(_)) => break,
-                        Err(_) => self.bad_frame("undecodable frame"),
-                    }
-                }
-            }
+            let frames = self.decode_datagram(&buf[..n]);
             if frames.is_empty() {
-                self.bad_frame("datagram without a valid frame");
                 continue;
             }
-            {
-                let mut st = match self.state.lock() {
-                    Ok(s) => s,
-                    Err(p) => p.into_inner(),
-                };
-                if !st.peers.contains_key(&from) && st.peers.len() >= MAX_PEERS {
-                    // a full table forgets its quietest client
-                    if let Some(oldest) = st
-                        .peers
-                        .iter()
-                        .min_by_key(|(_, p)| p.last_seen)
-                        .map(|(a, _)| *a)
-                    {
-                        st.peers.remove(&oldest);
-                    }
-                }
-                st.peers.insert(
-                    from,
-                    Peer {
-                        last_seen: Instant::now(),
-                    },
-                );
-            }
+            let identified = frames
+                .iter()
+                .any(|f| f.message_id() == HEARTBEAT_DATA::ID && peers::identifies(f.payload()));
+            self.lock_state()
+                .peers
+                .heard(from, identified, Instant::now());
             for raw in frames {
                 self.stats.rx_frames.fetch_add(1, Ordering::Relaxed);
                 self.handle_frame(&sim, &raw, from).await;
             }
         }
+    }
+
+    /// The frames of one datagram that pass CRC and, on a signed link, the
+    /// signature checks (at most 64 per datagram); refusals are counted.
+    fn decode_datagram(&self, bytes: &[u8]) -> Vec<MAVLinkMessageRaw> {
+        let mut frames = Vec::new();
+        let mut any = false;
+        let mut r = mavlink::MavlinkReader::new(bytes);
+        let now = self.signing.as_ref().map(|_| signing::wall_timestamp());
+        for _ in 0..64 {
+            match r.read_any_raw_message::<MavMessage>() {
+                Ok(raw) => {
+                    any = true;
+                    match (&self.signing, now) {
+                        (Some(s), Some(now)) => match s.verify(&raw, now) {
+                            Ok(()) => frames.push(raw),
+                            Err(e) => {
+                                let n = self
+                                    .stats
+                                    .rx_unauthenticated
+                                    .fetch_add(1, Ordering::Relaxed)
+                                    + 1;
+                                tracing::debug!(link = self.name, why = %e, rx_unauthenticated = n, "frame refused by signing");
+                            }
+                        },
+                        _ => frames.push(raw),
+                    }
+                }
+                Err(mavlink::error::MessageReadError::Io(_)) => break,
+                Err(_) => self.bad_frame("undecodable frame"),
+            }
+        }
+        if !any {
+            self.bad_frame("datagram without a valid frame");
+        }
+        frames
     }
 
     fn for_us(&self, ts: u8, tc: u8) -> bool {
@@ -351,19 +388,67 @@ impl Link {
         let src_comp = raw.component_id();
         let msgid = raw.message_id();
         tracing::trace!(link = self.name, msgid, src_sys, src_comp, %from, "frame in");
+        let obeyed = self.obeys(src_sys);
         if msgid == COMMAND_LONG_DATA::ID || msgid == COMMAND_INT_DATA::ID {
             if let Some(c) = codec::decode_command(msgid, raw.payload()) {
                 if self.for_us(c.target_system, c.target_component) {
-                    self.handle_command(sim, c, src_sys, src_comp, from).await;
+                    if obeyed || codec::is_read_only_command(c.command) {
+                        self.handle_command(sim, c, src_sys, src_comp, from).await;
+                    } else {
+                        self.filtered(msgid, src_sys);
+                        let why = format!(
+                            "commands from system {src_sys} refused (service.command_sysids)"
+                        );
+                        self.ack(
+                            c.command,
+                            (AckResult::Denied, Some(why)),
+                            src_sys,
+                            src_comp,
+                            from,
+                        )
+                        .await;
+                    }
                 }
             }
             return;
+        }
+        if !obeyed && codec::is_state_changing(msgid) {
+            self.filtered(msgid, src_sys);
+            self.refuse_filtered(msgid, raw.payload(), src_sys, src_comp, from)
+                .await;
+            return;
+        }
+        if let Some((ts, tc, t)) = mission::raw_mission_type(msgid, raw.payload()) {
+            if !mission::known_mission_type(t) {
+                if self.for_us(ts, tc) {
+                    let f = mission::ack_frame(
+                        self.next_seq(),
+                        self.sysid,
+                        self.compid,
+                        MavMissionResult::MAV_MISSION_UNSUPPORTED as u8,
+                        t,
+                        src_sys,
+                        src_comp,
+                        self.signing.is_some(),
+                    );
+                    self.send_to(&self.finish(f), from).await;
+                }
+                return;
+            }
         }
         if msgid == MISSION_ITEM_INT_DATA::ID || msgid == MISSION_ITEM_DATA::ID {
             if let Some(it) = mission::decode_item(msgid, raw.payload()) {
                 if self.for_us(it.target_system, it.target_component) {
                     self.mission_item(sim, it, from).await;
                 }
+            }
+            return;
+        }
+        if msgid == PARAM_SET_DATA::ID {
+            // raw: a param_type outside MAV_PARAM_TYPE must still be answered
+            let m = codec::decode_param_set(raw.payload());
+            if self.for_us(m.target_system, m.target_component) {
+                self.param_set(sim, m, src_sys, src_comp, from).await;
             }
             return;
         }
@@ -378,9 +463,7 @@ impl Link {
             MavMessage::PARAM_REQUEST_LIST(m)
                 if self.for_us(m.target_system, m.target_component) =>
             {
-                for p in sim.param_list().await {
-                    self.reply(&codec::param_value_msg(&p), from).await;
-                }
+                self.param_list_request(sim, from).await;
             }
             MavMessage::PARAM_REQUEST_READ(m) => {
                 if !self.for_us(m.target_system, m.target_component) {
@@ -403,52 +486,6 @@ impl Link {
                         );
                         self.reply(&e, from).await;
                     }
-                }
-            }
-            MavMessage::PARAM_SET(m) => {
-                if !self.for_us(m.target_system, m.target_component) {
-                    return;
-                }
-                let name = codec::param_name(&m.param_id[..]);
-                let Some(def) = PARAMS.iter().find(|d| d.name == name) else {
-                    self.text(
-                        crate::sim::vehicle::Severity::Warning,
-                        &format!("param {name} unknown"),
-                        from,
-                    )
-                    .await;
-                    let e = codec::param_error(
-                        -1,
-                        &m.param_id[..],
-                        MavParamError::MAV_PARAM_ERROR_DOES_NOT_EXIST,
-                        src_sys,
-                        src_comp,
-                    );
-                    self.reply(&e, from).await;
-                    return;
-                };
-                let v = codec::param_set_value(m.param_value, m.param_type as u8, def.kind);
-                match sim.param_set(&name, v).await {
-                    Ok(p) => self.broadcast(&codec::param_value_msg(&p)).await,
-                    Err(ParamError::Refused(cur, why)) => {
-                        self.text(crate::sim::vehicle::Severity::Warning, &why, from)
-                            .await;
-                        self.reply(&codec::param_value_msg(&cur), from).await;
-                        let kind = if cur.name == "MAV_SYS_ID" {
-                            MavParamError::MAV_PARAM_ERROR_READ_ONLY
-                        } else {
-                            MavParamError::MAV_PARAM_ERROR_VALUE_OUT_OF_RANGE
-                        };
-                        let e = codec::param_error(
-                            cur.index as i16,
-                            &m.param_id[..],
-                            kind,
-                            src_sys,
-                            src_comp,
-                        );
-                        self.reply(&e, from).await;
-                    }
-                    Err(ParamError::Unknown) => {}
                 }
             }
             MavMessage::SET_MODE(m) => {
@@ -555,7 +592,9 @@ impl Link {
                 // No MAVLink FTP: NAK every request at once so clients fall
                 // back (to PARAM_REQUEST_LIST) instead of timing out.
                 let mut payload = [0u8; 251];
-                payload[0..2].copy_from_slice(&m.payload[0..2]); // seq
+                // a reply carries the request's sequence number + 1
+                let seq = u16::from_le_bytes([m.payload[0], m.payload[1]]).wrapping_add(1);
+                payload[0..2].copy_from_slice(&seq.to_le_bytes());
                 payload[2] = m.payload[2]; // session
                 payload[3] = 129; // NAK
                 payload[4] = 1; // size
@@ -570,6 +609,176 @@ impl Link {
                 self.reply(&r, from).await;
             }
             _ => {}
+        }
+    }
+
+    /// PARAM_SET: the echo (PARAM_VALUE) on success; on refusal the
+    /// current value and a PARAM_ERROR, so no set goes unanswered.
+    async fn param_set(
+        &self,
+        sim: &SimHandle,
+        m: codec::ParamSetIn,
+        src_sys: u8,
+        src_comp: u8,
+        from: SocketAddr,
+    ) {
+        let name = codec::param_name(&m.param_id);
+        let Some(def) = PARAMS.iter().find(|d| d.name == name) else {
+            self.text(
+                crate::sim::vehicle::Severity::Warning,
+                &format!("param {} unknown", name.escape_debug()),
+                from,
+            )
+            .await;
+            let e = codec::param_error(
+                -1,
+                &m.param_id,
+                MavParamError::MAV_PARAM_ERROR_DOES_NOT_EXIST,
+                src_sys,
+                src_comp,
+            );
+            self.reply(&e, from).await;
+            return;
+        };
+        let refused = |cur: &crate::service::params::ParamValue, kind| {
+            codec::param_error(cur.index as i16, &m.param_id, kind, src_sys, src_comp)
+        };
+        if !codec::valid_param_type(m.param_type) {
+            if let Some(cur) = sim.param_by_name(&name).await {
+                self.text(
+                    crate::sim::vehicle::Severity::Warning,
+                    &format!(
+                        "param {name}: param_type {} is not a MAV_PARAM_TYPE",
+                        m.param_type
+                    ),
+                    from,
+                )
+                .await;
+                self.reply(&codec::param_value_msg(&cur), from).await;
+                let e = refused(&cur, MavParamError::MAV_PARAM_ERROR_TYPE_UNSUPPORTED);
+                self.reply(&e, from).await;
+            }
+            return;
+        }
+        let v = codec::param_set_value(m.param_value, m.param_type, def.kind);
+        match sim.param_set(&name, v).await {
+            Ok(p) => self.broadcast(&codec::param_value_msg(&p)).await,
+            Err(ParamError::Refused(cur, why)) => {
+                self.text(crate::sim::vehicle::Severity::Warning, &why, from)
+                    .await;
+                self.reply(&codec::param_value_msg(&cur), from).await;
+                let kind = if cur.name == "MAV_SYS_ID" {
+                    MavParamError::MAV_PARAM_ERROR_READ_ONLY
+                } else {
+                    MavParamError::MAV_PARAM_ERROR_VALUE_OUT_OF_RANGE
+                };
+                self.reply(&refused(&cur, kind), from).await;
+            }
+            Err(ParamError::Unknown) => {}
+        }
+    }
+
+    /// Answers a state-changing message from a system outside
+    /// `command_sysids` where the protocol has an answer.
+    async fn refuse_filtered(&self, msgid: u32, payload: &[u8], ss: u8, sc: u8, from: SocketAddr) {
+        if msgid == PARAM_SET_DATA::ID {
+            let m = codec::decode_param_set(payload);
+            if self.for_us(m.target_system, m.target_component) {
+                let e = codec::param_error(
+                    -1,
+                    &m.param_id,
+                    MavParamError::MAV_PARAM_ERROR_PERMISSION_DENIED,
+                    ss,
+                    sc,
+                );
+                self.reply(&e, from).await;
+            }
+        } else if msgid == SET_MODE_DATA::ID {
+            self.ack(
+                176,
+                (
+                    AckResult::Denied,
+                    Some(format!(
+                        "mode changes from system {ss} refused (service.command_sysids)"
+                    )),
+                ),
+                ss,
+                sc,
+                from,
+            )
+            .await;
+        } else if let Some((ts, tc, t)) = mission::raw_mission_type(msgid, payload) {
+            let item = msgid == MISSION_ITEM_DATA::ID || msgid == MISSION_ITEM_INT_DATA::ID;
+            if self.for_us(ts, tc) && !item {
+                let f = mission::ack_frame(
+                    self.next_seq(),
+                    self.sysid,
+                    self.compid,
+                    MavMissionResult::MAV_MISSION_DENIED as u8,
+                    t,
+                    ss,
+                    sc,
+                    self.signing.is_some(),
+                );
+                self.send_to(&self.finish(f), from).await;
+            }
+        }
+        // setpoints and mission items are dropped silently (counted):
+        // they stream at 20 Hz and an answer to each would be a flood
+    }
+
+    /// PARAM_REQUEST_LIST: queued and sent at [`PARAMS_PER_TICK`] per tick;
+    /// a request from a peer whose list is still being sent is coalesced
+    /// with it, and at most [`MAX_PARAM_JOBS`] lists are in flight.
+    async fn param_list_request(&self, sim: &SimHandle, from: SocketAddr) {
+        {
+            let st = self.lock_state();
+            if st.param_jobs.iter().any(|j| j.to == from) || st.param_jobs.len() >= MAX_PARAM_JOBS {
+                drop(st);
+                let n = self
+                    .stats
+                    .param_lists_coalesced
+                    .fetch_add(1, Ordering::Relaxed)
+                    + 1;
+                tracing::debug!(link = self.name, %from, coalesced = n, "PARAM_REQUEST_LIST coalesced");
+                return;
+            }
+        }
+        let values = sim.param_list().await;
+        let mut st = self.lock_state();
+        if !st.param_jobs.iter().any(|j| j.to == from) && st.param_jobs.len() < MAX_PARAM_JOBS {
+            st.param_jobs.push(ParamJob {
+                to: from,
+                values,
+                next: 0,
+            });
+        }
+    }
+
+    /// Sends the next PARAM_VALUEs of every queued list.
+    async fn param_jobs_tick(&self) {
+        let batch: Vec<(SocketAddr, Vec<crate::service::params::ParamValue>)> = {
+            let mut st = self.lock_state();
+            if st.param_jobs.is_empty() {
+                return;
+            }
+            let out = st
+                .param_jobs
+                .iter_mut()
+                .map(|j| {
+                    let end = (j.next + PARAMS_PER_TICK).min(j.values.len());
+                    let part = j.values[j.next..end].to_vec();
+                    j.next = end;
+                    (j.to, part)
+                })
+                .collect();
+            st.param_jobs.retain(|j| j.next < j.values.len());
+            out
+        };
+        for (to, values) in batch {
+            for p in values {
+                self.reply(&codec::param_value_msg(&p), to).await;
+            }
         }
     }
 

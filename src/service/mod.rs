@@ -256,6 +256,7 @@ impl Service {
     pub async fn start(cfg: Config, theta: Option<[f64; N_PARAMS]>) -> Result<Service> {
         let s = &cfg.service;
         let inst = s.instance;
+        // validated: system_id + instance <= 255
         let sysid = s.system_id.saturating_add(inst);
         let mut v =
             Vehicle::new(&cfg, options_from_config(&cfg)).context("vehicle design failed")?;
@@ -283,7 +284,7 @@ impl Service {
         .enumerate()
         {
             let signing = key.as_deref().and_then(crate::config::parse_key).map(|k| {
-                mavlink::SigningConfig::new(k, link_id as u8, true, s.signing.allow_unsigned)
+                crate::mavlink::signing::Signer::new(k, link_id as u8, s.signing.allow_unsigned)
             });
             let Some(bind) = shift_port(bind, inst)? else {
                 continue;
@@ -295,16 +296,21 @@ impl Service {
             let local = sock.local_addr()?;
             links.push((name.to_string(), local));
             let link = crate::mavlink::Link::new(
-                name,
                 sock,
-                target,
-                sysid,
-                s.component_id,
-                cfg.service.home_lat_deg,
-                cfg.service.home_lon_deg,
-                cfg.service.home_alt_m,
-                cfg.service.max_alt_m,
-                signing,
+                crate::mavlink::LinkConfig {
+                    name,
+                    default_target: target,
+                    sysid,
+                    compid: s.component_id,
+                    home: crate::mavlink::codec::Home {
+                        lat_deg: cfg.service.home_lat_deg,
+                        lon_deg: cfg.service.home_lon_deg,
+                        alt_m: cfg.service.home_alt_m,
+                    },
+                    max_alt_m: cfg.service.max_alt_m,
+                    signing,
+                    command_sysids: s.command_sysids.clone(),
+                },
             );
             tasks.extend(link.spawn(sim.clone()));
         }
@@ -360,19 +366,25 @@ pub fn run_blocking(cfg: Config, theta: Option<[f64; N_PARAMS]>) -> Result<()> {
     })
 }
 
+/// Waits for SIGINT or SIGTERM. SIGHUP (a closed terminal, `kill -HUP`)
+/// is logged and ignored: the service has no configuration to reload while
+/// flying, and a hang-up must not end a flight.
 async fn wait_for_signal() {
     #[cfg(unix)]
     {
         use tokio::signal::unix::{signal, SignalKind};
-        match signal(SignalKind::terminate()) {
-            Ok(mut term) => {
-                tokio::select! {
-                    _ = tokio::signal::ctrl_c() => {}
-                    _ = term.recv() => {}
-                }
-            }
-            Err(_) => {
-                let _ = tokio::signal::ctrl_c().await;
+        let (Ok(mut term), Ok(mut hup)) = (
+            signal(SignalKind::terminate()),
+            signal(SignalKind::hangup()),
+        ) else {
+            let _ = tokio::signal::ctrl_c().await;
+            return;
+        };
+        loop {
+            tokio::select! {
+                _ = tokio::signal::ctrl_c() => return,
+                _ = term.recv() => return,
+                _ = hup.recv() => tracing::warn!("SIGHUP ignored (SIGINT or SIGTERM stop the service)"),
             }
         }
     }

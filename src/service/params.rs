@@ -283,6 +283,16 @@ impl ParamState {
         } else {
             d.max
         };
+        // MAVLink carries values as float32: a range end is reachable as
+        // the float32 nearest to it (0.01 arrives as 0.009999999776)
+        let f32_eq = |a: f64, b: f64| a as f32 == b as f32;
+        let value = if value < d.min && f32_eq(value, d.min) {
+            d.min
+        } else if value > max && f32_eq(value, max) {
+            max
+        } else {
+            value
+        };
         if value < d.min || value > max {
             return refuse(format!("{name}: {value} outside [{}, {max}]", d.min));
         }

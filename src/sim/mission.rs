@@ -38,6 +38,8 @@ pub enum ItemError {
     Unsupported(String),
     UnsupportedFrame(String),
     InvalidAltitude(String),
+    /// param1 (a hold or delay time) out of range
+    InvalidParam1(String),
     Denied(String),
 }
 
@@ -51,13 +53,22 @@ pub struct Geometry<'a> {
 
 const TOL_M: f64 = 1.0;
 
-/// A hold time from a param: NaN or negative is 0, at most a day [s].
-fn hold_time(p: f32) -> f64 {
-    if p.is_finite() {
-        (p as f64).clamp(0.0, 86_400.0)
-    } else {
-        0.0
+/// Longest hold or delay an item may ask for [s] (a day).
+pub const MAX_HOLD_S: f64 = 86_400.0;
+
+/// A hold time from param1: NaN (unused) or negative is 0; more than
+/// [`MAX_HOLD_S`] or infinite is refused, so no item can hold forever.
+fn hold_time(seq: u16, p: f32) -> Result<f64, ItemError> {
+    if p.is_nan() {
+        return Ok(0.0);
     }
+    let v = p as f64;
+    if !v.is_finite() || v > MAX_HOLD_S {
+        return Err(ItemError::InvalidParam1(format!(
+            "item {seq}: hold time {v} s outside [0, {MAX_HOLD_S}]"
+        )));
+    }
+    Ok(v.max(0.0))
 }
 
 impl MissionItem {
@@ -106,27 +117,12 @@ impl MissionItem {
             Ok(Some(a))
         };
         let step = match command {
-            16 => {
-                let hold = if params[0].is_finite() {
-                    params[0].max(0.0) as f64
-                } else {
-                    0.0
-                };
-                Step::Waypoint(alt()?, hold)
-            }
-            19 => {
-                let hold = if params[0].is_finite() {
-                    params[0].max(0.0) as f64
-                } else {
-                    0.0
-                };
-                Step::Waypoint(alt()?, hold)
-            }
+            16 | 19 => Step::Waypoint(alt()?, hold_time(seq, params[0])?),
             17 => Step::LoiterUnlimited(alt()?),
             // NAV_DELAY (MAVSDK's loiter time): hold where it is for param1 seconds
             93 => {
-                if params[0].is_finite() && params[0] >= 0.0 {
-                    Step::Waypoint(None, hold_time(params[0]))
+                if params[0].is_nan() || params[0] >= 0.0 {
+                    Step::Waypoint(None, hold_time(seq, params[0])?)
                 } else {
                     return Err(ItemError::Unsupported(format!(
                         "item {seq}: delay until a time of day not supported"
