@@ -162,3 +162,162 @@ fn design_json_prints_gains_and_poles() {
         .iter()
         .all(|r| r.as_f64().unwrap() < 1e-9));
 }
+
+const KEY: &str = "00112233445566778899aabbccddeeff00112233445566778899aabbccddeeff";
+
+fn check_config(args: &[&str]) -> (bool, serde_json::Value, String) {
+    let o = bin().args(args).output().unwrap();
+    let v = serde_json::from_slice(&o.stdout).unwrap_or(serde_json::Value::Null);
+    (
+        o.status.success(),
+        v,
+        String::from_utf8_lossy(&o.stderr).into_owned(),
+    )
+}
+
+#[test]
+fn sets_before_and_after_the_subcommand_all_apply_in_order() {
+    let key = format!("service.signing.gcs_key_hex={KEY}");
+    // the issue's reproduction: the key before, another --set after
+    let (ok, v, err) = check_config(&[
+        "--set",
+        &key,
+        "check-config",
+        "--set",
+        "service.max_alt_m=50",
+    ]);
+    assert!(ok, "{err}");
+    assert_eq!(v["service"]["signing"]["gcs_key_hex"], "(set, not shown)");
+    assert_eq!(v["service"]["max_alt_m"], 50.0);
+    // order: the later value of the same field wins
+    let (ok, v, _) = check_config(&[
+        "--set",
+        "service.max_alt_m=40",
+        "check-config",
+        "--set",
+        "service.max_alt_m=60",
+    ]);
+    assert!(ok);
+    assert_eq!(v["service"]["max_alt_m"], 60.0);
+    // two different config files is an error, not a silent choice
+    let (ok, _, err) = check_config(&["--config", "a.json", "check-config", "--config", "b.json"]);
+    assert!(!ok && err.contains("--config given twice"), "{err}");
+}
+
+#[test]
+fn security_settings_that_cannot_apply_are_errors() {
+    let key = format!("service.signing.gcs_key_hex={KEY}");
+    let (ok, _, err) = check_config(&["check-config", "--set", &key, "--set", "service.gcs_bind="]);
+    assert!(!ok && err.contains("service.signing.gcs_key_hex"), "{err}");
+    assert!(!err.contains(KEY), "the key is echoed: {err}");
+    let (ok, _, err) = check_config(&[
+        "check-config",
+        "--set",
+        "service.signing.allow_unsigned=true",
+    ]);
+    assert!(
+        !ok && err.contains("service.signing.allow_unsigned"),
+        "{err}"
+    );
+    let (ok, _, err) = check_config(&["check-config", "--set", "service.command_sysids=[0]"]);
+    assert!(!ok && err.contains("service.command_sysids"), "{err}");
+    let (ok, v, _) = check_config(&["check-config", "--set", "service.command_sysids=[255, 245]"]);
+    assert!(ok);
+    assert_eq!(
+        v["service"]["command_sysids"],
+        serde_json::json!([255, 245])
+    );
+}
+
+#[test]
+fn config_edge_cases_are_refused_clearly() {
+    // instance 255 would give system id 256 (it wrapped to 255 before)
+    let (ok, _, err) = check_config(&["check-config", "--set", "service.instance=255"]);
+    assert!(
+        !ok && err.contains("service.instance") && err.contains("at most 254"),
+        "{err}"
+    );
+    let (ok, _, _) = check_config(&["check-config", "--set", "service.instance=254"]);
+    assert!(ok);
+    // digits only in array indices ("+1" parsed as 1 before)
+    let (ok, _, err) = check_config(&["check-config", "--set", "plant.inertia_kg_m2.+1=0.05"]);
+    assert!(!ok && err.contains("plant.inertia_kg_m2.+1"), "{err}");
+    // a huge offending value is echoed truncated
+    let dir = tmp("huge");
+    std::fs::create_dir_all(&dir).unwrap();
+    let f = dir.join("huge.json");
+    let big = vec!["1.0"; 200_000].join(",");
+    std::fs::write(
+        &f,
+        format!(r#"{{"scenario": {{"fault": {{"motors": [{big}]}}}}}}"#),
+    )
+    .unwrap();
+    let o = bin()
+        .arg("check-config")
+        .arg("--config")
+        .arg(&f)
+        .output()
+        .unwrap();
+    assert!(!o.status.success());
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(err.len() < 1_000, "{} bytes of error", err.len());
+    assert!(err.contains("scenario.fault.motors"), "{err}");
+    let _ = std::fs::remove_dir_all(&dir);
+    // a bad log filter is an error, not a silent `info`
+    let (ok, _, err) = check_config(&["--log", "bogus[", "check-config"]);
+    assert!(!ok && err.contains("--log"), "{err}");
+}
+
+#[cfg(unix)]
+#[test]
+fn sighup_is_ignored_and_sigterm_stops_cleanly() {
+    use std::io::{BufRead, BufReader};
+    let mut child = bin()
+        .args([
+            "serve",
+            "--set",
+            "service.gcs_bind=127.0.0.1:0",
+            "--set",
+            "service.api_bind=127.0.0.1:0",
+            "--set",
+            "service.gcs_target=",
+            "--set",
+            "service.api_target=",
+        ])
+        .stdout(std::process::Stdio::piped())
+        .stderr(std::process::Stdio::null())
+        .spawn()
+        .unwrap();
+    let mut line = String::new();
+    BufReader::new(child.stdout.take().unwrap())
+        .read_line(&mut line)
+        .unwrap();
+    let v: serde_json::Value = serde_json::from_str(&line).unwrap();
+    let gcs: std::net::SocketAddr = v["links"]["gcs"].as_str().unwrap().parse().unwrap();
+    let kill = |sig: &str| {
+        std::process::Command::new("kill")
+            .args([sig, &child.id().to_string()])
+            .status()
+            .unwrap()
+    };
+    assert!(kill("-HUP").success());
+    // still serving: a PING is answered
+    let sock = std::net::UdpSocket::bind("127.0.0.1:0").unwrap();
+    sock.set_read_timeout(Some(std::time::Duration::from_secs(5)))
+        .unwrap();
+    let ping = fuzzy_lqr_sitl::mavlink::codec::raw_v2_frame(
+        0,
+        255,
+        190,
+        4,
+        &[1, 0, 0, 0, 0, 0, 0, 0, 7],
+        237,
+    );
+    sock.send_to(&ping, gcs).unwrap();
+    let mut buf = [0u8; 512];
+    let (n, _) = sock.recv_from(&mut buf).expect("no answer after SIGHUP");
+    assert!(n > 0);
+    assert!(kill("-TERM").success());
+    let status = child.wait().unwrap();
+    assert_eq!(status.code(), Some(0), "{status:?}");
+}

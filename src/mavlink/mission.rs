@@ -278,7 +278,7 @@ impl Link {
         if busy {
             self.text(
                 Severity::Warning,
-                "mission upload refused: another client's upload is in progress",
+                "mission upload busy: another client is uploading",
                 from,
             )
             .await;

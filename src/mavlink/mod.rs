@@ -232,8 +232,13 @@ impl Link {
         self.send_to(&b, to).await;
     }
 
-    fn targets(&self) -> Vec<SocketAddr> {
-        let mut v = self.lock_state().peers.targets(Instant::now());
+    /// Where message `id` is streamed: identified peers (HEARTBEAT: every
+    /// peer) and the default target.
+    fn targets(&self, id: u32) -> Vec<SocketAddr> {
+        let mut v = self
+            .lock_state()
+            .peers
+            .targets(Instant::now(), id == HEARTBEAT_DATA::ID);
         if let Some(d) = self.default_target {
             if !v.contains(&d) {
                 v.push(d);
@@ -244,7 +249,7 @@ impl Link {
 
     async fn broadcast(&self, m: &MavMessage) {
         let b = self.encode(m);
-        for t in self.targets() {
+        for t in self.targets(m.message_id()) {
             self.send_to(&b, t).await;
         }
     }
@@ -396,9 +401,7 @@ impl Link {
                         self.handle_command(sim, c, src_sys, src_comp, from).await;
                     } else {
                         self.filtered(msgid, src_sys);
-                        let why = format!(
-                            "commands from system {src_sys} refused (service.command_sysids)"
-                        );
+                        let why = format!("system {src_sys} may not command (command_sysids)");
                         self.ack(
                             c.command,
                             (AckResult::Denied, Some(why)),

@@ -9,7 +9,10 @@
 //!   talk; only one silent for [`IDENTIFIED_EVICT_AFTER`] (three missed
 //!   heartbeats, MAVSDK's own timeout) may be displaced by a newcomer.
 //! - *unknown* peers have sent something else. They share a few slots and
-//!   a short timeout, and the quietest is forgotten first.
+//!   a short timeout, the quietest is forgotten first, and they receive only
+//!   the HEARTBEAT stream (so a script can still discover the vehicle) and
+//!   answers to their own requests: one spoofed datagram buys at most a few
+//!   heartbeats, not seconds of full telemetry.
 //!
 //! Time is passed in, so the rules are tested without waiting.
 
@@ -123,10 +126,15 @@ impl PeerTable {
         true
     }
 
-    /// The peers to stream to (expired ones are dropped first).
-    pub fn targets(&mut self, now: Instant) -> Vec<SocketAddr> {
+    /// The peers to stream to (expired ones are dropped first): every peer
+    /// with `all`, else only identified ones.
+    pub fn targets(&mut self, now: Instant, all: bool) -> Vec<SocketAddr> {
         self.prune(now);
-        self.peers.keys().copied().collect()
+        self.peers
+            .iter()
+            .filter(|(_, p)| all || p.identified)
+            .map(|(a, _)| *a)
+            .collect()
     }
 
     pub fn len(&self) -> usize {
@@ -158,7 +166,7 @@ mod tests {
             for p in 0..200u16 {
                 t.heard(addr(1000 + p), false, now + Duration::from_millis(p as u64));
             }
-            let targets = t.targets(now + Duration::from_millis(500));
+            let targets = t.targets(now + Duration::from_millis(500), true);
             assert!(targets.contains(&addr(1)), "client dropped at {s} s");
             assert!(targets.len() <= MAX_UNKNOWN + 1);
         }
@@ -175,7 +183,7 @@ mod tests {
             for p in 0..200u16 {
                 t.heard(addr(2000 + p), true, now + Duration::from_millis(p as u64));
             }
-            assert!(t.targets(now).contains(&addr(1)));
+            assert!(t.targets(now, false).contains(&addr(1)));
             assert!(t.len() <= MAX_IDENTIFIED + MAX_UNKNOWN);
         }
     }
@@ -191,11 +199,16 @@ mod tests {
         assert!(!t.heard(addr(999), true, t0 + Duration::from_secs(1)));
         // after three silent seconds the quietest gives way
         assert!(t.heard(addr(999), true, t0 + Duration::from_secs(4)));
-        assert!(t.targets(t0 + IDENTIFIED_TIMEOUT).len() == 1);
+        assert!(t.targets(t0 + IDENTIFIED_TIMEOUT, true).len() == 1);
         // unknown peers last UNKNOWN_TIMEOUT
         t.heard(addr(5000), false, t0);
+        assert!(t.targets(t0, true).contains(&addr(5000)));
+        assert!(
+            !t.targets(t0, false).contains(&addr(5000)),
+            "unknown peers get heartbeats only"
+        );
         assert!(t
-            .targets(t0 + UNKNOWN_TIMEOUT)
+            .targets(t0 + UNKNOWN_TIMEOUT, true)
             .iter()
             .all(|a| *a != addr(5000)));
     }
