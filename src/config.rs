@@ -300,13 +300,23 @@ pub struct Config {
 /// Builds a configuration from the embedded default, an optional file and
 /// `dotted.path=value` overrides, then validates it.
 pub fn load(file: Option<&str>, sets: &[String]) -> Result<Config, ConfigError> {
+    match file {
+        Some(path) => {
+            let text = std::fs::read_to_string(path)
+                .map_err(|e| parse_error(format!("cannot read {path}: {e}")))?;
+            load_str(Some((path, &text)), sets)
+        }
+        None => load_str(None, sets),
+    }
+}
+
+/// As [`load`], with the file's (name, text) already read.
+pub fn load_str(file: Option<(&str, &str)>, sets: &[String]) -> Result<Config, ConfigError> {
     let mut root: Value = serde_json::from_str(DEFAULT_JSON)
         .map_err(|e| parse_error(format!("embedded default: {e}")))?;
-    if let Some(path) = file {
-        let text = std::fs::read_to_string(path)
-            .map_err(|e| parse_error(format!("cannot read {path}: {e}")))?;
+    if let Some((name, text)) = file {
         let over: Value =
-            serde_json::from_str(&text).map_err(|e| parse_error(format!("{path}: {e}")))?;
+            serde_json::from_str(text).map_err(|e| parse_error(format!("{name}: {e}")))?;
         merge(&mut root, over, "")?;
     }
     for s in sets {
