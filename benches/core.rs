@@ -8,6 +8,7 @@ use fuzzy_lqr_sitl::control::tuner::Tuner;
 use fuzzy_lqr_sitl::model::{Plant, PlantParams};
 use fuzzy_lqr_sitl::sim::experiment::{run_episode, Scenario};
 use fuzzy_lqr_sitl::sim::vehicle::{options_from_config, Command, Vehicle};
+use mavlink::Message;
 use std::hint::black_box;
 
 fn learning() -> AltOptions {
@@ -134,5 +135,74 @@ fn benches(c: &mut Criterion) {
     g.finish();
 }
 
-criterion_group!(core, benches);
+/// Ingress decoding without sockets: a 64-frame datagram of COMMAND_LONGs
+/// read, decoded and mapped to actions (unsigned), and one signed frame
+/// verified. Frames per second per core = 64 / time per datagram.
+fn ingress(c: &mut Criterion) {
+    use fuzzy_lqr_sitl::mavlink::codec::{self, raw_v2_frame, Home};
+    use fuzzy_lqr_sitl::mavlink::signing::Signer;
+    use mavlink::dialects::common::{MavMessage, COMMAND_LONG_DATA};
+    use mavlink::MessageData;
+    let cfg = Config::default();
+    let snap = Vehicle::new(&cfg, options_from_config(&cfg))
+        .unwrap()
+        .snapshot();
+    let home = Home {
+        lat_deg: 47.4,
+        lon_deg: 8.5,
+        alt_m: 488.0,
+    };
+    let mut payload = Vec::new();
+    for v in [1.0f32, 4.0, 3.0, 0.0, 0.0, 0.0, 0.0] {
+        payload.extend_from_slice(&v.to_le_bytes());
+    }
+    payload.extend_from_slice(&176u16.to_le_bytes());
+    payload.extend_from_slice(&[1, 1, 0]);
+    let one = raw_v2_frame(
+        0,
+        255,
+        190,
+        COMMAND_LONG_DATA::ID,
+        &payload,
+        COMMAND_LONG_DATA::EXTRA_CRC,
+    );
+    let dgram: Vec<u8> = (0..64).flat_map(|_| one.clone()).collect();
+    c.bench_function("ingress_datagram_64_commands", |b| {
+        b.iter(|| {
+            let mut r = mavlink::MavlinkReader::new(black_box(&dgram[..]));
+            let mut n = 0;
+            while let Ok(raw) = r.read_any_raw_message::<MavMessage>() {
+                if let Some(cmd) = codec::decode_command(raw.message_id(), raw.payload()) {
+                    black_box(codec::command_action(&cmd, &snap, &home));
+                    n += 1;
+                }
+            }
+            n
+        })
+    });
+    let key = [9u8; 32];
+    let signer = Signer::new(key, 0, false);
+    let peer = Signer::new(key, 0, false);
+    let mut raw = mavlink::MAVLinkV2MessageRaw::new();
+    let h = mavlink::MavHeader {
+        system_id: 255,
+        component_id: 190,
+        sequence: 0,
+    };
+    let msg =
+        MavMessage::parse(mavlink::MavlinkVersion::V2, COMMAND_LONG_DATA::ID, &payload).unwrap();
+    raw.serialize_message_for_signing(h, &msg);
+    let mut ts = 37_600_000_000_000u64;
+    c.bench_function("ingress_verify_signed_frame", |b| {
+        b.iter(|| {
+            // a fresh timestamp each time, as a live peer sends
+            ts += 1;
+            peer.sign(&mut raw, ts);
+            let m = mavlink::MAVLinkMessageRaw::V2(raw);
+            black_box(signer.verify(&m, ts))
+        })
+    });
+}
+
+criterion_group!(core, benches, ingress);
 criterion_main!(core);

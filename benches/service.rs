@@ -2,7 +2,9 @@
 //! `cargo bench --bench service`. Prints
 //! 1. COMMAND_LONG -> COMMAND_ACK round trip (p50, p99, max) over N commands,
 //! 2. the highest speed factor the service holds while streaming telemetry,
-//! 3. CPU use of the service process at real time (speed 1) while flying.
+//! 3. CPU use of the service process at real time (speed 1) while flying,
+//! 4. ingress: a same-link flood of commands at several offered rates, the
+//!    share answered, and frames handled per CPU-second of the service.
 
 use fuzzy_lqr_sitl::mavlink::codec::raw_v2_frame;
 use mavlink::dialects::common::COMMAND_LONG_DATA;
@@ -68,6 +70,10 @@ fn command(cmd: u16, p: [f32; 7], seq: u8) -> Vec<u8> {
     )
 }
 
+fn heartbeat() -> Vec<u8> {
+    raw_v2_frame(0, 255, 190, 0, &[0, 0, 0, 0, 6, 8, 0, 0, 3], 50)
+}
+
 /// Waits for an ACK of `cmd`; returns false on timeout.
 fn wait_ack(sock: &UdpSocket, cmd: u16, buf: &mut [u8]) -> bool {
     let until = Instant::now() + Duration::from_secs(2);
@@ -117,7 +123,8 @@ fn client(svc: &Svc) -> UdpSocket {
     s.connect(svc.gcs).unwrap();
     s.set_read_timeout(Some(Duration::from_millis(200)))
         .unwrap();
-    // any frame registers us as a peer; an unknown command is cheapest
+    // a ground-station heartbeat registers us for telemetry
+    s.send(&heartbeat()).unwrap();
     s.send(&command(31000, [0.0; 7], 0)).unwrap();
     s
 }
@@ -213,5 +220,51 @@ fn main() {
         let c1 = cpu_ticks(pid);
         let pct = (c1 - c0) as f64 / hz / t0.elapsed().as_secs_f64() * 100.0;
         println!("cpu_at_real_time: {pct:.1} % of one core (10 s hover, 1 kHz physics, telemetry to one client)");
+    }
+
+    // 4. ingress: one sender floods the link with commands (an unknown id,
+    // answered UNSUPPORTED without the simulation thread); count the ACKs
+    for rate in [20_000.0f64, 50_000.0, 100_000.0, f64::INFINITY] {
+        let svc = start(1.0);
+        let pid = svc.child.id();
+        let n: usize = 200_000;
+        let tx = UdpSocket::bind("127.0.0.1:0").unwrap();
+        tx.connect(svc.gcs).unwrap();
+        let rx = tx.try_clone().unwrap();
+        // a deep client queue, so the count measures the service, not us
+        let _ = socket2::SockRef::from(&rx).set_recv_buffer_size(4 << 20);
+        rx.set_read_timeout(Some(Duration::from_millis(500)))
+            .unwrap();
+        let counter = std::thread::spawn(move || {
+            let mut buf = vec![0u8; 2048];
+            let mut acks = 0usize;
+            while let Ok(k) = rx.recv(&mut buf) {
+                if k > 12 && buf[7] == 77 && buf[8] == 0 && buf[9] == 0 {
+                    acks += 1;
+                }
+            }
+            acks
+        });
+        let frame = command(31000, [0.0; 7], 0);
+        let c0 = cpu_ticks(pid);
+        let t0 = Instant::now();
+        for i in 0..n {
+            if rate.is_finite() {
+                let due = Duration::from_secs_f64(i as f64 / rate);
+                while t0.elapsed() < due {
+                    std::hint::spin_loop();
+                }
+            }
+            let _ = tx.send(&frame);
+        }
+        let secs = t0.elapsed().as_secs_f64();
+        let acks = counter.join().unwrap();
+        let cpu_s = (cpu_ticks(pid) - c0) as f64 / 100.0;
+        println!(
+            "ingress: offered {:>7.0}/s for {n} datagrams: answered {:>5.1} % ({acks}), service CPU {cpu_s:.2} s -> {:.0} frames per CPU-second",
+            n as f64 / secs,
+            100.0 * acks as f64 / n as f64,
+            acks as f64 / cpu_s.max(0.01)
+        );
     }
 }

@@ -1,7 +1,9 @@
 #!/usr/bin/env bash
 # The project's test command (README quickstart, .ci/run): Rust unit,
-# integration and property tests, then the client tests that fly the real
-# service binary with pymavlink and MAVSDK-Python over UDP.
+# integration, property, flood and soak tests; the client tests that fly the
+# real service binary with pymavlink and MAVSDK-Python over UDP; then a
+# bounded coverage-guided fuzz run of every decoder (FLQR_FUZZ_SECONDS per
+# target, default 60; 0 leaves it out of a quick local run).
 set -euo pipefail
 cd "$(dirname "$0")/.."
 VENV="${FLQR_VENV:-.venv}"
@@ -13,3 +15,7 @@ fi
 cargo test --release --locked
 cargo build --release --locked --bin fuzzy-lqr-sitl
 FLQR_BIN="$PWD/target/release/fuzzy-lqr-sitl" "$VENV/bin/python" -m pytest -q tests/python
+FUZZ_SECONDS="${FLQR_FUZZ_SECONDS:-60}"
+if [ "$FUZZ_SECONDS" != 0 ]; then
+  tools/fuzz.sh "$FUZZ_SECONDS"
+fi

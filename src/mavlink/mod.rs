@@ -131,15 +131,39 @@ impl Link {
         })
     }
 
-    /// Starts the receive and telemetry tasks.
-    pub fn spawn(self: Arc<Self>, sim: SimHandle) -> Vec<tokio::task::JoinHandle<()>> {
-        let rx = {
-            let link = self.clone();
-            let sim = sim.clone();
-            tokio::spawn(async move { link.recv_loop(sim).await })
-        };
-        let tx = tokio::spawn(async move { self.telemetry_loop(sim).await });
-        vec![rx, tx]
+    /// Runs the link on its own thread with a single-threaded runtime (its
+    /// receive and telemetry loops) until `stop` turns true. A link per
+    /// thread keeps a flood on one link from delaying the other: the
+    /// operating system, not one shared pool of workers, shares the CPU.
+    pub fn spawn_thread(
+        sock: std::net::UdpSocket,
+        cfg: LinkConfig,
+        sim: SimHandle,
+        mut stop: tokio::sync::watch::Receiver<bool>,
+    ) -> std::io::Result<std::thread::JoinHandle<()>> {
+        let name = cfg.name;
+        let rt = tokio::runtime::Builder::new_current_thread()
+            .enable_all()
+            .build()?;
+        std::thread::Builder::new()
+            .name(format!("link-{name}"))
+            .spawn(move || {
+                rt.block_on(async move {
+                    let sock = match UdpSocket::from_std(sock) {
+                        Ok(s) => s,
+                        Err(e) => {
+                            tracing::error!(link = name, error = %e, "cannot register the socket");
+                            return;
+                        }
+                    };
+                    let link = Link::new(sock, cfg);
+                    tokio::select! {
+                        _ = link.clone().recv_loop(sim.clone()) => {}
+                        _ = link.clone().telemetry_loop(sim) => {}
+                        _ = stop.wait_for(|s| *s) => {}
+                    }
+                })
+            })
     }
 
     fn lock_upload(&self) -> std::sync::MutexGuard<'_, Option<mission::Upload>> {

@@ -1,6 +1,7 @@
 //! The SITL service: one thread owns the [`Vehicle`] and steps it on
 //! simulated time, paced against the wall clock by a speed factor; MAVLink
-//! links run as tokio tasks and talk to it through a bounded request
+//! links run on their own threads (a single-threaded tokio runtime each) and
+//! talk to it through a bounded request
 //! channel (requests in) and a `watch` channel (snapshots out).
 
 pub mod params;
@@ -228,12 +229,30 @@ fn sim_loop(
     }
 }
 
+/// Receive buffer asked for on each link [bytes]; the kernel caps it at
+/// `net.core.rmem_max`. A deep queue absorbs floods and bursts that the
+/// default (about 200 kB, a few hundred datagrams) would drop.
+pub const RECV_BUFFER_BYTES: usize = 4 << 20;
+
+/// Binds a link's UDP socket (non-blocking) with a deep receive buffer.
+fn bind_udp(addr: SocketAddr) -> Result<std::net::UdpSocket> {
+    use socket2::{Domain, Protocol, Socket, Type};
+    let s = Socket::new(Domain::for_address(addr), Type::DGRAM, Some(Protocol::UDP))?;
+    if let Err(e) = s.set_recv_buffer_size(RECV_BUFFER_BYTES) {
+        tracing::warn!(error = %e, "cannot enlarge the receive buffer");
+    }
+    s.set_nonblocking(true)?;
+    s.bind(&addr.into())?;
+    Ok(s.into())
+}
+
 /// A running service.
 pub struct Service {
     pub sim: SimHandle,
     /// bound local address of each link (ground station, API)
     pub links: Vec<(String, SocketAddr)>,
-    tasks: Vec<tokio::task::JoinHandle<()>>,
+    link_threads: Vec<std::thread::JoinHandle<()>>,
+    stop: watch::Sender<bool>,
     thread: Option<std::thread::JoinHandle<()>>,
     tx: SyncSender<Request>,
 }
@@ -275,7 +294,8 @@ impl Service {
             speed: s.speed,
         };
         let mut links = Vec::new();
-        let mut tasks = Vec::new();
+        let mut link_threads = Vec::new();
+        let (stop, stop_rx) = watch::channel(false);
         for (link_id, (name, bind, target, key)) in [
             ("gcs", &s.gcs_bind, &s.gcs_target, &s.signing.gcs_key_hex),
             ("api", &s.api_bind, &s.api_target, &s.signing.api_key_hex),
@@ -290,29 +310,28 @@ impl Service {
                 continue;
             };
             let target = shift_port(target, inst)?;
-            let sock = tokio::net::UdpSocket::bind(bind)
-                .await
-                .with_context(|| format!("cannot bind {name} link on {bind}"))?;
+            let sock =
+                bind_udp(bind).with_context(|| format!("cannot bind {name} link on {bind}"))?;
             let local = sock.local_addr()?;
             links.push((name.to_string(), local));
-            let link = crate::mavlink::Link::new(
-                sock,
-                crate::mavlink::LinkConfig {
-                    name,
-                    default_target: target,
-                    sysid,
-                    compid: s.component_id,
-                    home: crate::mavlink::codec::Home {
-                        lat_deg: cfg.service.home_lat_deg,
-                        lon_deg: cfg.service.home_lon_deg,
-                        alt_m: cfg.service.home_alt_m,
-                    },
-                    max_alt_m: cfg.service.max_alt_m,
-                    signing,
-                    command_sysids: s.command_sysids.clone(),
+            let lc = crate::mavlink::LinkConfig {
+                name,
+                default_target: target,
+                sysid,
+                compid: s.component_id,
+                home: crate::mavlink::codec::Home {
+                    lat_deg: cfg.service.home_lat_deg,
+                    lon_deg: cfg.service.home_lon_deg,
+                    alt_m: cfg.service.home_alt_m,
                 },
+                max_alt_m: cfg.service.max_alt_m,
+                signing,
+                command_sysids: s.command_sysids.clone(),
+            };
+            link_threads.push(
+                crate::mavlink::Link::spawn_thread(sock, lc, sim.clone(), stop_rx.clone())
+                    .with_context(|| format!("cannot start the {name} link thread"))?,
             );
-            tasks.extend(link.spawn(sim.clone()));
         }
         let speed = s.speed;
         let thread = std::thread::Builder::new()
@@ -322,28 +341,36 @@ impl Service {
         Ok(Service {
             sim,
             links,
-            tasks,
+            link_threads,
+            stop,
             thread: Some(thread),
             tx,
         })
     }
 
-    /// Stops the link tasks and the simulation thread.
+    /// Stops the link threads and the simulation thread.
     pub async fn shutdown(mut self) {
-        for t in &self.tasks {
-            t.abort();
-        }
+        let _ = self.stop.send(true);
         let _ = self.tx.send(Request::Shutdown);
-        if let Some(th) = self.thread.take() {
-            let _ = tokio::task::spawn_blocking(move || th.join()).await;
-        }
+        let threads: Vec<_> = self
+            .link_threads
+            .drain(..)
+            .chain(self.thread.take())
+            .collect();
+        let _ = tokio::task::spawn_blocking(move || {
+            for th in threads {
+                let _ = th.join();
+            }
+        })
+        .await;
     }
 }
 
 /// Runs the service until SIGINT or SIGTERM.
 pub fn run_blocking(cfg: Config, theta: Option<[f64; N_PARAMS]>) -> Result<()> {
-    let rt = tokio::runtime::Builder::new_multi_thread()
-        .worker_threads(2)
+    // the links and the simulation have threads of their own: this runtime
+    // only waits for signals
+    let rt = tokio::runtime::Builder::new_current_thread()
         .enable_all()
         .build()?;
     rt.block_on(async move {
