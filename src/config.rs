@@ -187,10 +187,24 @@ pub struct ScenarioConfig {
     pub fault: FaultConfig,
 }
 
+/// The HEARTBEAT's autopilot identity.
+#[derive(Debug, Clone, Copy, Serialize, Deserialize, PartialEq, Eq)]
+#[serde(rename_all = "snake_case")]
+pub enum Autopilot {
+    /// MAV_AUTOPILOT_PX4: pymavlink and MAVProxy use PX4's mode names and
+    /// decode bytewise integer parameters; MAVSDK works either way
+    Px4,
+    /// MAV_AUTOPILOT_GENERIC: pymavlink and MAVProxy fall back to
+    /// ArduCopter's mode numbers and show integers as floats
+    Generic,
+}
+
 #[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
 #[serde(deny_unknown_fields)]
 pub struct ServiceConfig {
     pub speed: f64,
+    /// HEARTBEAT autopilot identity: `px4` (default) or `generic`
+    pub autopilot: Autopilot,
     pub system_id: u8,
     pub component_id: u8,
     pub instance: u8,

@@ -16,7 +16,7 @@ async fn identity_heartbeat_and_autopilot_version() {
     let mut c = Client::new(gcs(&svc), 255, 190).await;
     let h = c.heartbeat().await;
     assert_eq!(h.mavtype, MavType::MAV_TYPE_QUADROTOR);
-    assert_eq!(h.autopilot, MavAutopilot::MAV_AUTOPILOT_GENERIC);
+    assert_eq!(h.autopilot, MavAutopilot::MAV_AUTOPILOT_PX4);
     assert_eq!(h.custom_mode, 0x0304_0000);
     assert!(h
         .base_mode
@@ -902,5 +902,39 @@ async fn random_frames_cannot_break_the_service() {
         .all(|v| v.is_finite()));
     assert!(s.pos[2] >= 0.0);
     assert!(s.theta.iter().all(|v| v.is_finite()));
+    svc.shutdown().await;
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn sys_failure_en_gates_failure_injection() {
+    let svc = start(&[]).await;
+    let mut c = Client::new(gcs(&svc), 255, 190).await;
+    let set = |v: i32| {
+        let mut id = [0u8; 16];
+        id[..14].copy_from_slice(b"SYS_FAILURE_EN");
+        MavMessage::PARAM_SET(PARAM_SET_DATA {
+            param_value: f32::from_bits(v as u32),
+            target_system: 1,
+            target_component: 1,
+            param_id: id.into(),
+            param_type: MavParamType::MAV_PARAM_TYPE_INT32,
+        })
+    };
+    c.send(&set(0)).await;
+    match c.wait(2.0, |f| f.id == 22).await.and_then(|f| f.msg) {
+        Some(MavMessage::PARAM_VALUE(p)) => assert_eq!(p.param_value.to_bits(), 0),
+        other => panic!("{other:?}"),
+    }
+    assert_eq!(
+        c.cmd(420, [101.0, 5.0, 0.0, NAN, NAN, NAN, NAN]).await.0,
+        DENIED
+    );
+    c.statustext("SYS_FAILURE_EN", 2.0).await;
+    c.send(&set(1)).await;
+    assert!(c.wait(2.0, |f| f.id == 22).await.is_some());
+    assert_eq!(
+        c.cmd(420, [101.0, 5.0, 0.0, NAN, NAN, NAN, NAN]).await.0,
+        ACCEPTED
+    );
     svc.shutdown().await;
 }

@@ -170,7 +170,9 @@ pub fn custom_mode(m: FlightMode) -> u32 {
         FlightMode::Land => (4, 6),
         FlightMode::Offboard => (6, 0),
         FlightMode::Altctl => (2, 0),
+        FlightMode::Posctl => (3, 0),
         FlightMode::Mission => (4, 4),
+        FlightMode::Rtl => (4, 5),
     };
     (main << 16) | (sub << 24)
 }
@@ -179,11 +181,12 @@ pub fn custom_mode(m: FlightMode) -> u32 {
 pub fn mode_from_px4(main: u32, sub: u32) -> Option<FlightMode> {
     match (main, sub) {
         (2, _) => Some(FlightMode::Altctl),
-        (3, _) => Some(FlightMode::Hold), // POSCTL: position + altitude hold
+        (3, _) => Some(FlightMode::Posctl),
         (4, 3) => Some(FlightMode::Hold),
         (4, 4) => Some(FlightMode::Mission),
         (4, 2) => Some(FlightMode::Takeoff),
-        (4, 6) | (4, 5) => Some(FlightMode::Land), // RTL: home is straight below
+        (4, 5) => Some(FlightMode::Rtl),
+        (4, 6) => Some(FlightMode::Land),
         (6, _) => Some(FlightMode::Offboard),
         _ => None,
     }
@@ -325,15 +328,18 @@ pub fn command_action(c: &CommandIn, snap: &Snapshot, home: &Home) -> Action {
                 }
             }
         }
-        // NAV_LAND, NAV_RETURN_TO_LAUNCH (home is straight below)
-        21 | 20 => {
-            if c.command == 21 {
-                if let Err(e) = check_xy() {
-                    return deny(e);
-                }
+        // NAV_LAND
+        21 => {
+            if let Err(e) = check_xy() {
+                return deny(e);
             }
             Action::Vehicle(Command::Land)
         }
+        // NAV_RETURN_TO_LAUNCH (home is straight below)
+        20 => Action::Vehicle(Command::ReturnToLaunch),
+        // DO_LAND_START (MAVProxy's `land`): a vertical flight's landing
+        // sequence is to land where it is
+        189 => Action::Vehicle(Command::Land),
         // NAV_LOITER_UNLIM
         17 => {
             if let Err(e) = check_xy() {
@@ -656,8 +662,19 @@ fn name10(s: &str) -> mavlink::types::CharArray<10> {
     s.into()
 }
 
+/// How the vehicle presents itself on the wire.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Identity {
+    pub sysid: u8,
+    /// the HEARTBEAT's autopilot field: PX4 (pymavlink, MAVProxy and
+    /// QGroundControl then use PX4's mode names and parameter encoding) or
+    /// GENERIC
+    pub autopilot: MavAutopilot,
+}
+
 /// Builds one telemetry message (or several for NAMED_VALUE_FLOAT).
-pub fn telemetry(id: u32, s: &Snapshot, home: &Home, sysid: u8) -> Vec<MavMessage> {
+pub fn telemetry(id: u32, s: &Snapshot, home: &Home, ident: &Identity) -> Vec<MavMessage> {
+    let sysid = ident.sysid;
     let (att, rates) = frd_attitude(s);
     let (lat, lon, amsl) = home.to_global(s.pos);
     let vn = s.vel[0];
@@ -670,7 +687,11 @@ pub fn telemetry(id: u32, s: &Snapshot, home: &Home, sysid: u8) -> Vec<MavMessag
                 | MavModeFlag::MAV_MODE_FLAG_STABILIZE_ENABLED;
             if matches!(
                 s.mode,
-                FlightMode::Hold | FlightMode::Takeoff | FlightMode::Land
+                FlightMode::Hold
+                    | FlightMode::Takeoff
+                    | FlightMode::Land
+                    | FlightMode::Rtl
+                    | FlightMode::Mission
             ) {
                 base |= MavModeFlag::MAV_MODE_FLAG_AUTO_ENABLED
                     | MavModeFlag::MAV_MODE_FLAG_GUIDED_ENABLED;
@@ -692,7 +713,7 @@ pub fn telemetry(id: u32, s: &Snapshot, home: &Home, sysid: u8) -> Vec<MavMessag
             one(MavMessage::HEARTBEAT(HEARTBEAT_DATA {
                 custom_mode: custom_mode(s.mode),
                 mavtype: MavType::MAV_TYPE_QUADROTOR,
-                autopilot: MavAutopilot::MAV_AUTOPILOT_GENERIC,
+                autopilot: ident.autopilot,
                 base_mode: base,
                 system_status: status,
                 mavlink_version: 3,
@@ -1080,18 +1101,27 @@ pub fn param_set_value(raw: f32, ty: u8, kind: crate::service::params::ParamKind
 mod tests {
     use super::*;
 
+    const IDENT: Identity = Identity {
+        sysid: 1,
+        autopilot: MavAutopilot::MAV_AUTOPILOT_PX4,
+    };
+
     #[test]
     fn px4_modes_round_trip() {
         assert_eq!(custom_mode(FlightMode::Hold), 0x0304_0000);
         assert_eq!(custom_mode(FlightMode::Takeoff), 0x0204_0000);
         assert_eq!(custom_mode(FlightMode::Land), 0x0604_0000);
         assert_eq!(custom_mode(FlightMode::Offboard), 0x0006_0000);
+        assert_eq!(custom_mode(FlightMode::Rtl), 0x0504_0000);
         for m in [
             FlightMode::Hold,
             FlightMode::Takeoff,
             FlightMode::Land,
             FlightMode::Offboard,
             FlightMode::Altctl,
+            FlightMode::Posctl,
+            FlightMode::Mission,
+            FlightMode::Rtl,
         ] {
             let c = custom_mode(m);
             assert_eq!(mode_from_px4((c >> 16) & 0xff, c >> 24), Some(m));
@@ -1144,7 +1174,7 @@ mod tests {
             lon_deg: 8.0,
             alt_m: 500.0,
         };
-        match &telemetry(GLOBAL_POSITION_INT_DATA::ID, &s, &home, 1)[0] {
+        match &telemetry(GLOBAL_POSITION_INT_DATA::ID, &s, &home, &IDENT)[0] {
             MavMessage::GLOBAL_POSITION_INT(g) => {
                 let (n, e) = home.to_local(g.lat as f64 * 1e-7, g.lon as f64 * 1e-7);
                 assert!(
@@ -1158,7 +1188,7 @@ mod tests {
             }
             m => panic!("{m:?}"),
         }
-        match &telemetry(ATTITUDE_DATA::ID, &s, &home, 1)[0] {
+        match &telemetry(ATTITUDE_DATA::ID, &s, &home, &IDENT)[0] {
             MavMessage::ATTITUDE(a) => {
                 assert!((a.roll - 0.1).abs() < 1e-6);
                 assert!(
@@ -1169,7 +1199,7 @@ mod tests {
             }
             m => panic!("{m:?}"),
         }
-        match &telemetry(LOCAL_POSITION_NED_DATA::ID, &s, &home, 1)[0] {
+        match &telemetry(LOCAL_POSITION_NED_DATA::ID, &s, &home, &IDENT)[0] {
             MavMessage::LOCAL_POSITION_NED(l) => {
                 assert_eq!((l.x, l.y, l.z, l.vz), (100.0, -50.0, -10.0, -2.0));
             }

@@ -479,7 +479,8 @@ impl Link {
                 .await;
         }
         let snap = sim.snapshot();
-        for m in super::codec::telemetry(MISSION_CURRENT_DATA::ID, &snap, &self.home, self.sysid) {
+        for m in super::codec::telemetry(MISSION_CURRENT_DATA::ID, &snap, &self.home, &self.ident())
+        {
             self.reply(&m, from).await;
         }
     }

@@ -79,6 +79,7 @@ pub struct Link {
     signing: Option<signing::Signer>,
     /// system ids obeyed for state-changing messages (empty: all)
     command_sysids: Vec<u8>,
+    autopilot: MavAutopilot,
     pub stats: LinkStats,
 }
 
@@ -92,6 +93,7 @@ pub struct LinkConfig {
     pub max_alt_m: f64,
     pub signing: Option<signing::Signer>,
     pub command_sysids: Vec<u8>,
+    pub autopilot: crate::config::Autopilot,
 }
 
 fn period(hz: f64) -> Option<Duration> {
@@ -127,6 +129,10 @@ impl Link {
             max_alt: c.max_alt_m,
             signing: c.signing,
             command_sysids: c.command_sysids,
+            autopilot: match c.autopilot {
+                crate::config::Autopilot::Px4 => MavAutopilot::MAV_AUTOPILOT_PX4,
+                crate::config::Autopilot::Generic => MavAutopilot::MAV_AUTOPILOT_GENERIC,
+            },
             stats: LinkStats::default(),
         })
     }
@@ -187,7 +193,7 @@ impl Link {
                 .unwrap_or(0);
             return vec![codec::system_time(snap, unix_us)];
         }
-        codec::telemetry(id, snap, &self.home, self.sysid)
+        codec::telemetry(id, snap, &self.home, &self.ident())
     }
 
     fn encode(&self, m: &MavMessage) -> Vec<u8> {
@@ -205,6 +211,13 @@ impl Link {
         match &self.signing {
             Some(s) => s.sign_bytes(&frame, signing::wall_timestamp()),
             None => frame,
+        }
+    }
+
+    fn ident(&self) -> codec::Identity {
+        codec::Identity {
+            sysid: self.sysid,
+            autopilot: self.autopilot,
         }
     }
 
@@ -293,7 +306,7 @@ impl Link {
                     let state = (s.armed, s.mode, s.landed);
                     if last_state.is_some_and(|l| l != state) {
                         for id in [HEARTBEAT_DATA::ID, EXTENDED_SYS_STATE_DATA::ID] {
-                            for m in codec::telemetry(id, &s, &self.home, self.sysid) {
+                            for m in codec::telemetry(id, &s, &self.home, &self.ident()) {
                                 self.broadcast(&m).await;
                             }
                         }
@@ -326,7 +339,7 @@ impl Link {
                                 let m = MavMessage::MISSION_ITEM_REACHED(MISSION_ITEM_REACHED_DATA { seq });
                                 self.broadcast(&m).await;
                                 let s = sim.snapshot();
-                                for m in codec::telemetry(MISSION_CURRENT_DATA::ID, &s, &self.home, self.sysid) {
+                                for m in codec::telemetry(MISSION_CURRENT_DATA::ID, &s, &self.home, &self.ident()) {
                                     self.broadcast(&m).await;
                                 }
                             }

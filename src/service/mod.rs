@@ -125,6 +125,12 @@ fn handle_request(v: &mut Vehicle, p: &mut ParamState, r: Request) -> bool {
             let _ = reply.send(v.apply(c));
         }
         Request::Fault { motor, lost, reply } => {
+            if !p.failure_enabled {
+                let _ = reply.send(Err(Reject::Denied(
+                    "failure injection disabled (SYS_FAILURE_EN = 0)".into(),
+                )));
+                return true;
+            }
             let lost = lost.unwrap_or(p.fault_fraction);
             let _ = reply.send(v.apply(Command::SetEffectiveness {
                 motor,
@@ -327,6 +333,7 @@ impl Service {
                 max_alt_m: cfg.service.max_alt_m,
                 signing,
                 command_sysids: s.command_sysids.clone(),
+                autopilot: s.autopilot,
             };
             link_threads.push(
                 crate::mavlink::Link::spawn_thread(sock, lc, sim.clone(), stop_rx.clone())

@@ -161,6 +161,13 @@ pub const PARAMS: &[ParamDef] = &[
         doc: "motor 4 effectiveness",
     },
     ParamDef {
+        name: "SYS_FAILURE_EN",
+        kind: ParamKind::Int,
+        min: 0.0,
+        max: 1.0,
+        doc: "failure injection (MAV_CMD_INJECT_FAILURE) enabled (1, the SITL default) or refused (0)",
+    },
+    ParamDef {
         name: "MAV_SYS_ID",
         kind: ParamKind::Int,
         min: 1.0,
@@ -175,6 +182,8 @@ pub struct ParamState {
     pub q_scale: f64,
     pub r_scale: f64,
     pub fault_fraction: f64,
+    /// SYS_FAILURE_EN
+    pub failure_enabled: bool,
     pub system_id: u8,
     cfg: Config,
 }
@@ -193,6 +202,7 @@ impl ParamState {
             q_scale: 1.0,
             r_scale: 1.0,
             fault_fraction: cfg.service.fault_fraction,
+            failure_enabled: true,
             system_id,
             cfg: cfg.clone(),
         }
@@ -215,6 +225,7 @@ impl ParamState {
             "MPC_Z_VEL_MAX_DN" => v.alt.refm.v_down,
             "COM_DISARM_LAND" => v.disarm_delay(),
             "SIM_FAULT_FRAC" => self.fault_fraction,
+            "SYS_FAILURE_EN" => b(self.failure_enabled),
             "SIM_MOT1_EFF" => v.plant.effectiveness[0],
             "SIM_MOT2_EFF" => v.plant.effectiveness[1],
             "SIM_MOT3_EFF" => v.plant.effectiveness[2],
@@ -357,6 +368,7 @@ impl ParamState {
             "MPC_Z_VEL_MAX_DN" => v.alt.refm.v_down = value,
             "COM_DISARM_LAND" => v.set_disarm_delay(value),
             "SIM_FAULT_FRAC" => self.fault_fraction = value,
+            "SYS_FAILURE_EN" => self.failure_enabled = on,
             "SIM_MOT1_EFF" | "SIM_MOT2_EFF" | "SIM_MOT3_EFF" | "SIM_MOT4_EFF" => {
                 let motor = name.as_bytes()[7] - b'0';
                 if let Err(e) = v.apply(Command::SetEffectiveness {

@@ -27,6 +27,11 @@ pub enum FlightMode {
     Offboard,
     /// altitude control (ALTCTL): hold, setpoints by command
     Altctl,
+    /// position control (POSCTL): as Altctl (position is always held)
+    Posctl,
+    /// return to launch (AUTO.RTL): home is straight below a vertical
+    /// flight, so it descends where it is and lands, reported as RTL
+    Rtl,
     /// fly the uploaded vertical mission (AUTO.MISSION)
     Mission,
 }
@@ -65,6 +70,8 @@ pub enum Command {
         altitude_m: Option<f64>,
     },
     Land,
+    /// return to launch and land (AUTO.RTL)
+    ReturnToLaunch,
     SetMode(FlightMode),
     /// altitude setpoint above home [m]
     SetAltitude(f64),
@@ -378,18 +385,34 @@ impl Vehicle {
                 self.event(Severity::Info, format!("Takeoff to {a:.1} m"));
                 Ok(())
             }
-            Command::Land => {
+            Command::Land | Command::ReturnToLaunch => {
+                let rtl = cmd == Command::ReturnToLaunch;
                 if !self.armed {
-                    return Err(Reject::Denied("land refused: not armed".into()));
+                    let what = if rtl { "return" } else { "land" };
+                    return Err(Reject::Denied(format!("{what} refused: not armed")));
                 }
-                self.mode = FlightMode::Land;
+                if self.mode == FlightMode::Mission {
+                    self.mission_state = MissionState::Paused;
+                }
+                self.mode = if rtl {
+                    FlightMode::Rtl
+                } else {
+                    FlightMode::Land
+                };
                 self.climb_rate = Some(-self.land_speed);
                 if !self.airborne {
                     // already down: the landed timer starts now
                     self.launching = false;
                     self.touchdown_tick = Some(self.tick);
                 }
-                self.event(Severity::Info, "Landing");
+                self.event(
+                    Severity::Info,
+                    if rtl {
+                        "Returning to launch (home is below): landing"
+                    } else {
+                        "Landing"
+                    },
+                );
                 Ok(())
             }
             Command::SetMode(m) => {
@@ -398,6 +421,7 @@ impl Vehicle {
                         return self.apply(Command::Takeoff { altitude_m: None })
                     }
                     FlightMode::Land => return self.apply(Command::Land),
+                    FlightMode::Rtl => return self.apply(Command::ReturnToLaunch),
                     FlightMode::Offboard if !self.setpoint_fresh() => {
                         return Err(Reject::Denied(
                             "offboard refused: no setpoint received in the last second".into(),
@@ -429,11 +453,14 @@ impl Vehicle {
                             format!("Mission started at item {}", self.mission_seq),
                         );
                     }
-                    FlightMode::Hold | FlightMode::Altctl | FlightMode::Offboard => {
+                    FlightMode::Hold
+                    | FlightMode::Altctl
+                    | FlightMode::Posctl
+                    | FlightMode::Offboard => {
                         if self.mode == FlightMode::Mission {
                             self.mission_state = MissionState::Paused;
                         }
-                        if self.mode == FlightMode::Land || self.climb_rate.is_some() {
+                        if self.landing_mode() || self.climb_rate.is_some() {
                             self.setpoint_z = self.plant.state.pos[2].max(0.0);
                         }
                         self.climb_rate = None;
@@ -452,7 +479,7 @@ impl Vehicle {
                         "altitude change refused: take off first".into(),
                     ));
                 }
-                if self.mode == FlightMode::Land || self.mode == FlightMode::Takeoff {
+                if self.landing_mode() || self.mode == FlightMode::Takeoff {
                     self.mode = FlightMode::Hold;
                 }
                 self.setpoint_z = a;
@@ -536,7 +563,10 @@ impl Vehicle {
                     && self.airborne
                     && matches!(
                         self.mode,
-                        FlightMode::Offboard | FlightMode::Hold | FlightMode::Altctl
+                        FlightMode::Offboard
+                            | FlightMode::Hold
+                            | FlightMode::Altctl
+                            | FlightMode::Posctl
                     );
                 let launch = self.armed
                     && !self.airborne
@@ -607,9 +637,14 @@ impl Vehicle {
         }
     }
 
-    /// Descending to land (Land mode or a mission's land item).
+    /// Land or RTL (which lands where it is).
+    fn landing_mode(&self) -> bool {
+        matches!(self.mode, FlightMode::Land | FlightMode::Rtl)
+    }
+
+    /// Descending to land (Land or RTL mode, or a mission's land item).
     fn is_landing(&self) -> bool {
-        self.mode == FlightMode::Land
+        self.landing_mode()
             || (self.mode == FlightMode::Mission
                 && self
                     .mission
@@ -706,7 +741,7 @@ impl Vehicle {
     }
     pub fn set_land_speed(&mut self, v: f64) {
         self.land_speed = v;
-        if self.mode == FlightMode::Land {
+        if self.landing_mode() {
             self.climb_rate = Some(-v);
         }
     }

@@ -78,12 +78,75 @@ def named_values(m, names, timeout=3):
 def test_identity(service):
     m, hb = connect(service)
     assert hb.type == mavutil.mavlink.MAV_TYPE_QUADROTOR
-    assert hb.autopilot == mavutil.mavlink.MAV_AUTOPILOT_GENERIC
+    assert hb.autopilot == mavutil.mavlink.MAV_AUTOPILOT_PX4
     assert hb.custom_mode == 0x03040000
     assert not hb.base_mode & mavutil.mavlink.MAV_MODE_FLAG_SAFETY_ARMED
     assert command(m, 512, 148) == 0
     av = m.recv_match(type="AUTOPILOT_VERSION", blocking=True, timeout=3)
     assert av is not None and av.capabilities & mavutil.mavlink.MAV_PROTOCOL_CAPABILITY_MAVLINK2
+
+
+def wait_mode(m, name, timeout=3):
+    """Waits until pymavlink's own decoding of the heartbeat shows `name`."""
+    t_end = time.time() + timeout
+    while time.time() < t_end:
+        hb = m.recv_match(type="HEARTBEAT", blocking=True, timeout=0.5)
+        if hb is not None and m.flightmode == name:
+            return
+    raise AssertionError("mode %s, wanted %s" % (m.flightmode, name))
+
+
+def mode_ack(m, timeout=3):
+    t0 = time.time()
+    while time.time() - t0 < timeout:
+        ack = m.recv_match(type="COMMAND_ACK", blocking=True, timeout=0.5)
+        if ack is not None and ack.command == mavutil.mavlink.MAV_CMD_DO_SET_MODE:
+            return ack.result
+    raise AssertionError("no ACK for DO_SET_MODE")
+
+
+def test_mode_changes_by_name(service):
+    """pymavlink's set_mode(name) for every mode of PX4's table, as a script
+    author (or MAVProxy's `mode NAME`) changes modes."""
+    m, _ = connect(service)
+    assert m.flightmode == "LOITER"
+    assert "RTL" in m.mode_mapping() and "OFFBOARD" in m.mode_mapping()
+    assert command(m, 400, 1) == 0
+    m.set_mode("TAKEOFF")
+    assert mode_ack(m) == 0
+    wait_mode(m, "TAKEOFF")
+    wait_altitude(m, 2.5, 0.1, 15, service)
+    for name in ["LOITER", "ALTCTL", "POSCTL", "LOITER"]:
+        m.set_mode(name)
+        assert mode_ack(m) == 0, name
+        wait_mode(m, name)
+    # modes this vehicle does not fly are refused, and it keeps its mode
+    for name in ["MANUAL", "STABILIZED", "ACRO", "FOLLOWME"]:
+        m.set_mode(name)
+        assert mode_ack(m) == mavutil.mavlink.MAV_RESULT_DENIED, name
+    wait_mode(m, "LOITER")
+    # OFFBOARD without a setpoint stream is refused, as PX4 does
+    m.set_mode("OFFBOARD")
+    assert mode_ack(m) == mavutil.mavlink.MAV_RESULT_DENIED
+    # RTL is a mode of its own: reported as RTL while it descends and lands
+    m.set_mode("RTL")
+    assert mode_ack(m) == 0
+    wait_mode(m, "RTL")
+    t_end = time.time() + 20 / service.speed + 2
+    while time.time() < t_end:
+        hb = m.recv_match(type="HEARTBEAT", blocking=True, timeout=1)
+        if hb is not None and not hb.base_mode & mavutil.mavlink.MAV_MODE_FLAG_SAFETY_ARMED:
+            break
+    else:
+        raise AssertionError("not disarmed after RTL")
+    assert abs(altitude(m)) < 0.05
+    # LAND by name while flying
+    assert command(m, 400, 1) == 0
+    assert command(m, 22, NAN, NAN, NAN, NAN, NAN, NAN, 2.0) == 0
+    wait_altitude(m, 2.0, 0.1, 15, service)
+    m.set_mode("LAND")
+    assert mode_ack(m) == 0
+    wait_mode(m, "LAND")
 
 
 def test_arm_takeoff_climb_fault_land(service):
