@@ -3,7 +3,7 @@
 use fuzzy_lqr_sitl::config::{self, Config, ConfigError};
 use fuzzy_lqr_sitl::control::fuzzy::{FuzzySystem, N_PARAMS};
 use fuzzy_lqr_sitl::control::tuner::Tuner;
-use fuzzy_lqr_sitl::sim::vehicle::{options_from_config, Command, FlightMode, Vehicle};
+use fuzzy_lqr_sitl::sim::vehicle::{options_from_config, Command, FlightMode, Vehicle, XySetpoint};
 use proptest::prelude::*;
 
 fn err(sets: &[&str]) -> String {
@@ -139,7 +139,7 @@ proptest! {
 
     #[test]
     fn no_command_sequence_puts_nan_into_the_motors(
-        cmds in prop::collection::vec((0u8..9, -1e3f64..1e3, any::<bool>()), 1..25)
+        cmds in prop::collection::vec((0u8..15, -1e3f64..1e3, any::<bool>()), 1..25)
     ) {
         let cfg = Config::default();
         let mut v = Vehicle::new(&cfg, options_from_config(&cfg)).unwrap();
@@ -153,8 +153,20 @@ proptest! {
                 3 => Command::SetClimbRate(x),
                 4 => Command::SetEffectiveness { motor: (i % 6) as u8, effectiveness: x },
                 5 => Command::Land,
-                6 => Command::Setpoint { altitude_m: Some(x), climb_rate: None },
+                6 => Command::Setpoint { altitude_m: Some(x), climb_rate: None, xy: None, yaw: None, yaw_rate: None },
                 7 => Command::SetMode(FlightMode::Offboard),
+                8 => Command::Goto { xy: Some([x, -x]), altitude_m: Some(x.abs().min(50.0)), yaw: Some(x) },
+                9 => Command::Setpoint {
+                    altitude_m: None,
+                    climb_rate: None,
+                    xy: Some(XySetpoint::Velocity([x, 1.0])),
+                    yaw: None,
+                    yaw_rate: Some(x),
+                },
+                10 => Command::SetSpeed(x),
+                11 => Command::SetYaw { yaw: x, rate: Some(x) },
+                12 => Command::LandAt([x, x]),
+                13 => Command::ReturnToLaunch,
                 _ => Command::Disarm { force: special },
             };
             let _ = v.apply(c);
@@ -230,8 +242,8 @@ proptest! {
         use fuzzy_lqr_sitl::mavlink::mission::decode_item;
         use fuzzy_lqr_sitl::sim::mission::{Geometry, MissionItem};
         if let Some(it) = decode_item(msgid, &bytes) {
-            let d = |lat: f64, lon: f64| (lat * lat + lon * lon).sqrt();
-            let g = Geometry { home_alt_m: 488.0, max_alt_m: 100.0, distance_m: &d };
+            let d = |lat: f64, lon: f64| [(lat - 47.4) * 1.1e5, -(lon - 8.5) * 7.5e4];
+            let g = Geometry { home_alt_m: 488.0, max_alt_m: 100.0, to_world: &d };
             if let Ok(m) = MissionItem::new(it.seq, it.command, it.frame, it.params, it.x, it.y, it.z, it.autocontinue, &g) {
                 let cfg = Config::default();
                 let mut v = Vehicle::new(&cfg, options_from_config(&cfg)).unwrap();

@@ -204,8 +204,7 @@ async fn setpoints_offboard_and_controller_telemetry() {
         }
     }
     assert!((c.fresh_altitude().await - 4.0).abs() < 0.1);
-    // a horizontal target is refused with a reason
-    c.send(&sp(-4.0, 0.0, 0b0000_1111_1111_1000)).await;
+    // a setpoint in a frame it cannot use is refused with a reason
     c.send(&MavMessage::SET_POSITION_TARGET_LOCAL_NED(
         SET_POSITION_TARGET_LOCAL_NED_DATA {
             x: 50.0,
@@ -214,12 +213,12 @@ async fn setpoints_offboard_and_controller_telemetry() {
             type_mask: PositionTargetTypemask::from_bits_truncate(2552),
             target_system: 1,
             target_component: 1,
-            coordinate_frame: MavFrame::MAV_FRAME_LOCAL_NED,
+            coordinate_frame: MavFrame::MAV_FRAME_GLOBAL,
             ..Default::default()
         },
     ))
     .await;
-    c.statustext("vertical flight only", 2.0).await;
+    c.statustext("frame 0 not supported", 2.0).await;
     // MAVSDK's set_velocity_body: a climb rate in BODY_NED, then hold 1 m/s down for a while
     let body = |vz: f32| {
         MavMessage::SET_POSITION_TARGET_LOCAL_NED(SET_POSITION_TARGET_LOCAL_NED_DATA {
@@ -489,9 +488,9 @@ async fn bad_input_gets_the_right_ack_and_the_vehicle_keeps_flying() {
     assert_eq!(
         c.cmd(22, [NAN, NAN, NAN, NAN, 47.5, 8.6, 3.0]).await.0,
         DENIED,
-        "far takeoff target"
+        "takeoff target 11 km away"
     );
-    c.statustext("vertical flight only", 2.0).await;
+    c.statustext("km from home", 2.0).await;
     assert_eq!(
         c.cmd(22, [NAN, NAN, NAN, NAN, NAN, NAN, 3.0]).await.0,
         ACCEPTED
@@ -667,13 +666,13 @@ async fn vertical_mission_upload_download_fly_and_refusals() {
     let svc = start(&[]).await;
     let mut c = Client::new(gcs(&svc), 255, 190).await;
     let (lat, lon) = (473_977_420, 85_455_940); // home
-                                                // a horizontal waypoint is refused with a reason
-    let far = [mission_item(0, 16, 6, 0.0, lat + 10_000, lon, 5.0)];
+                                                // a waypoint 22 km from home is refused with a reason
+    let far = [mission_item(0, 16, 6, 0.0, lat + 2_000_000, lon, 5.0)];
     assert_eq!(
         upload(&mut c, &far).await,
         MavMissionResult::MAV_MISSION_DENIED
     );
-    c.statustext("vertical flight only", 2.0).await;
+    c.statustext("km from home", 2.0).await;
     // an unsupported command
     let bad = [mission_item(0, 84, 6, 0.0, lat, lon, 5.0)];
     assert_eq!(

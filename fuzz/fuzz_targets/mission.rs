@@ -1,7 +1,7 @@
 //! MISSION_ITEM_INT / MISSION_ITEM payloads -> validated mission items.
 #![no_main]
 use fuzzy_lqr_sitl::mavlink::mission;
-use fuzzy_lqr_sitl::sim::mission::{Geometry, MissionItem, Step, MAX_HOLD_S};
+use fuzzy_lqr_sitl::sim::mission::{Geometry, MissionItem, Step, MAX_DISTANCE_M, MAX_HOLD_S};
 use libfuzzer_sys::fuzz_target;
 
 fuzz_target!(|data: &[u8]| {
@@ -11,11 +11,11 @@ fuzz_target!(|data: &[u8]| {
     let Some(it) = mission::decode_item(if kind & 1 == 0 { 73 } else { 39 }, payload) else {
         return;
     };
-    let dist = |lat: f64, lon: f64| ((lat - 47.4).powi(2) + (lon - 8.5).powi(2)).sqrt() * 1.1e5;
+    let to_world = |lat: f64, lon: f64| [(lat - 47.4) * 1.1e5, -(lon - 8.5) * 7.5e4];
     let g = Geometry {
         home_alt_m: 488.0,
         max_alt_m: 100.0,
-        distance_m: &dist,
+        to_world: &to_world,
     };
     if let Ok(m) = MissionItem::new(
         it.seq,
@@ -28,14 +28,24 @@ fuzz_target!(|data: &[u8]| {
         it.autocontinue,
         &g,
     ) {
+        let xy_ok = |xy: Option<[f64; 2]>| {
+            xy.is_none_or(|p| p.iter().all(|v| v.is_finite() && v.abs() <= MAX_DISTANCE_M))
+        };
         match m.step {
             Step::Takeoff(a) => assert!(a.is_finite() && (0.0..=100.0).contains(&a)),
-            Step::Waypoint(a, hold) => {
-                assert!(a.is_none_or(|a| a.is_finite() && (0.0..=100.0).contains(&a)));
+            Step::Waypoint { xy, alt, hold, radius } => {
+                assert!(xy_ok(xy));
+                assert!(alt.is_none_or(|a| a.is_finite() && (0.0..=100.0).contains(&a)));
                 assert!(hold.is_finite() && (0.0..=MAX_HOLD_S).contains(&hold));
+                assert!(radius.is_none_or(|r| r.is_finite() && r > 0.0));
             }
-            Step::LoiterUnlimited(a) => assert!(a.is_none_or(|a| a.is_finite())),
-            Step::Land | Step::Skip => {}
+            Step::LoiterUnlimited { xy, alt } => {
+                assert!(xy_ok(xy));
+                assert!(alt.is_none_or(|a| a.is_finite()));
+            }
+            Step::Land(xy) => assert!(xy_ok(xy)),
+            Step::Speed(v) => assert!(v.is_finite() && v > 0.0),
+            Step::ReturnToLaunch | Step::Skip => {}
         }
     }
 });

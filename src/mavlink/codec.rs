@@ -2,7 +2,7 @@
 #![allow(deprecated)] // SET_MODE and PING are deprecated but clients still send them
 //! commands -> actions, snapshots -> telemetry. No sockets here.
 
-use crate::sim::vehicle::{Command, FlightMode, LandedState, Severity, Snapshot};
+use crate::sim::vehicle::{Command, FlightMode, LandedState, Severity, Snapshot, XySetpoint};
 use mavlink::dialects::common::*;
 use mavlink::{MavHeader, MessageData};
 
@@ -211,6 +211,11 @@ impl Home {
         let lon = self.lon_deg + (east / (EARTH_R * self.lat_deg.to_radians().cos())).to_degrees();
         (lat, lon, self.alt_m + pos[2])
     }
+    /// (lat, lon) -> world (x north, y west) from home [m].
+    pub fn to_world(&self, lat: f64, lon: f64) -> [f64; 2] {
+        let (n, e) = self.to_local(lat, lon);
+        [n, -e]
+    }
     /// (lat, lon) -> (north, east) from home [m].
     pub fn to_local(&self, lat: f64, lon: f64) -> (f64, f64) {
         let n = (lat - self.lat_deg).to_radians() * EARTH_R;
@@ -226,6 +231,8 @@ pub enum Action {
     Ack(AckResult, Option<String>),
     /// apply to the vehicle; ACK from the result
     Vehicle(Command),
+    /// apply in order, stopping at the first refusal; ACK from the results
+    Vehicles(Vec<Command>),
     /// motor fault (motor 0 = all; lost fraction None = parameter default)
     Fault { motor: u8, lost: Option<f64> },
     /// send a message once (REQUEST_MESSAGE)
@@ -236,20 +243,38 @@ pub enum Action {
     Mission(u16),
 }
 
-const HORIZONTAL_TOL_M: f64 = 1.0;
-
-/// Checks a horizontal target (lat, lon in degrees) against the hold point.
-fn horizontal_ok(home: &Home, snap: &Snapshot, lat: f64, lon: f64) -> Result<(), String> {
-    let (n, e) = home.to_local(lat, lon);
-    let (hn, he) = (snap.hold_xy[0], -snap.hold_xy[1]);
-    let d = ((n - hn).powi(2) + (e - he).powi(2)).sqrt();
-    if d > HORIZONTAL_TOL_M {
-        Err(format!(
-            "target {d:.0} m away refused: vertical flight only"
-        ))
-    } else {
-        Ok(())
+/// A latitude/longitude [deg] as a world position, if it is valid and
+/// within [`crate::sim::mission::MAX_DISTANCE_M`] of home.
+fn world_target(home: &Home, lat: f64, lon: f64) -> Result<[f64; 2], String> {
+    if !lat.is_finite() || !lon.is_finite() || lat.abs() > 90.0 || lon.abs() > 180.0 {
+        return Err(format!("invalid latitude/longitude {lat}, {lon}"));
     }
+    let p = home.to_world(lat, lon);
+    let d = (p[0] * p[0] + p[1] * p[1]).sqrt();
+    let max = crate::sim::mission::MAX_DISTANCE_M;
+    if !d.is_finite() || d > max {
+        return Err(format!(
+            "target {:.1} km from home (limit {} km)",
+            d / 1000.0,
+            max / 1000.0
+        ));
+    }
+    Ok(p)
+}
+
+/// A MAVLink heading [deg, NED: 0 north, clockwise] as the plant's yaw [rad].
+pub fn plant_yaw(deg: f64) -> f64 {
+    crate::model::wrap_pi(-deg.to_radians())
+}
+
+/// Body (forward, right) in the frame turned by the plant yaw `psi` ->
+/// world (x north, y west).
+fn body_to_world(f: f64, r: f64, psi: f64) -> [f64; 2] {
+    // NED heading is -psi
+    let (s, c) = (-psi).sin_cos();
+    let n = c * f - s * r;
+    let e = s * f + c * r;
+    [n, -e]
 }
 
 /// Reads the (lat, lon) of a command if one is set (NaN, 0 and INT32_MAX mean "here").
@@ -288,14 +313,12 @@ pub fn command_action(c: &CommandIn, snap: &Snapshot, home: &Home) -> Action {
     let p = c.params;
     let frame = c.int.map(|(_, _, f)| f).unwrap_or(3);
     let deny = |s: String| Action::Ack(Denied, Some(s));
-    let check_xy = || -> Result<(), String> {
-        if let Some((lat, lon)) = target_latlon(c) {
-            if !lat.is_finite() || !lon.is_finite() || lat.abs() > 90.0 || lon.abs() > 180.0 {
-                return Err(format!("invalid latitude/longitude {lat}, {lon}"));
-            }
-            horizontal_ok(home, snap, lat, lon)?;
+    // the command's horizontal target, if it names one
+    let target_xy = || -> Result<Option<[f64; 2]>, String> {
+        match target_latlon(c) {
+            Some((lat, lon)) => world_target(home, lat, lon).map(Some),
+            None => Ok(None),
         }
-        Ok(())
     };
     match c.command {
         // COMPONENT_ARM_DISARM
@@ -309,9 +332,9 @@ pub fn command_action(c: &CommandIn, snap: &Snapshot, home: &Home) -> Action {
                 deny(format!("arm: param1 {} is neither 0 nor 1", p[0]))
             }
         }
-        // NAV_TAKEOFF
+        // NAV_TAKEOFF (a vertical climb where the vehicle is; a lat/lon must be valid)
         22 => {
-            if let Err(e) = check_xy() {
+            if let Err(e) = target_xy() {
                 return deny(e);
             }
             let alt = p[6];
@@ -328,24 +351,54 @@ pub fn command_action(c: &CommandIn, snap: &Snapshot, home: &Home) -> Action {
                 }
             }
         }
-        // NAV_LAND
-        21 => {
-            if let Err(e) = check_xy() {
-                return deny(e);
-            }
-            Action::Vehicle(Command::Land)
-        }
+        // NAV_LAND (at a lat/lon when one is given)
+        21 => match target_xy() {
+            Ok(Some(xy)) => Action::Vehicle(Command::LandAt(xy)),
+            Ok(None) => Action::Vehicle(Command::Land),
+            Err(e) => deny(e),
+        },
         // NAV_RETURN_TO_LAUNCH (home is straight below)
         20 => Action::Vehicle(Command::ReturnToLaunch),
         // DO_LAND_START (MAVProxy's `land`): a vertical flight's landing
         // sequence is to land where it is
         189 => Action::Vehicle(Command::Land),
-        // NAV_LOITER_UNLIM
-        17 => {
-            if let Err(e) = check_xy() {
-                return deny(e);
+        // NAV_LOITER_UNLIM (at a lat/lon when one is given)
+        17 => match target_xy() {
+            Ok(Some(xy)) => Action::Vehicle(Command::Goto {
+                xy: Some(xy),
+                altitude_m: None,
+                yaw: None,
+            }),
+            Ok(None) => Action::Vehicle(Command::SetMode(FlightMode::Hold)),
+            Err(e) => deny(e),
+        },
+        // DO_CHANGE_SPEED: p2 speed [m/s], -1 (or NaN) no change
+        178 => {
+            let v = p[1];
+            if v == -1.0 || v.is_nan() {
+                Action::Ack(Accepted, None)
+            } else {
+                Action::Vehicle(Command::SetSpeed(v as f64))
             }
-            Action::Vehicle(Command::SetMode(FlightMode::Hold))
+        }
+        // CONDITION_YAW: p1 angle [deg], p2 rate [deg/s] (0: default),
+        // p3 direction (-1 counter-clockwise, 1 clockwise), p4 1 relative
+        115 => {
+            let (angle, rate, dir, rel) = (p[0] as f64, p[1] as f64, p[2], p[3]);
+            if !angle.is_finite() || !(rate.is_finite() || rate.is_nan()) {
+                return deny("yaw angle or rate is not finite".into());
+            }
+            let rate = (rate.is_finite() && rate > 0.0).then(|| rate.to_radians());
+            let ned_now = -snap.att[2].to_degrees();
+            let heading = if rel == 1.0 {
+                ned_now + if dir == -1.0 { -angle } else { angle }
+            } else {
+                angle
+            };
+            Action::Vehicle(Command::SetYaw {
+                yaw: plant_yaw(heading),
+                rate,
+            })
         }
         // DO_SET_MODE
         176 => {
@@ -386,21 +439,48 @@ pub fn command_action(c: &CommandIn, snap: &Snapshot, home: &Home) -> Action {
                 Err(e) => deny(e),
             }
         }
-        // DO_REPOSITION
+        // DO_REPOSITION (MAVSDK goto_location): p1 ground speed (-1 or NaN:
+        // default), p4 yaw [rad] (NaN: face the target), x/y lat/lon (0 or
+        // NaN: here), z altitude (NaN: keep) in the command's frame
         192 => {
-            if let Err(e) = check_xy() {
-                return deny(e);
-            }
+            let xy = match target_xy() {
+                Ok(xy) => xy,
+                Err(e) => return deny(e),
+            };
             let alt = p[6];
-            if alt.is_nan() {
-                Action::Vehicle(Command::SetMode(FlightMode::Hold))
+            let altitude_m = if alt.is_nan() {
+                None
             } else if !alt.is_finite() {
-                deny("altitude is not finite".into())
+                return deny("altitude is not finite".into());
             } else {
                 match rel_alt(home, alt as f64, if c.int.is_some() { frame } else { 0 }) {
-                    Ok(a) => Action::Vehicle(Command::SetAltitude(a)),
-                    Err(e) => deny(e),
+                    Ok(a) => Some(a),
+                    Err(e) => return deny(e),
                 }
+            };
+            let yaw = p[3];
+            if yaw.is_infinite() {
+                return deny("yaw is not finite".into());
+            }
+            let speed = p[0];
+            if speed.is_infinite() || (speed.is_finite() && speed != -1.0 && speed <= 0.0) {
+                return deny(format!("ground speed {speed} is not valid"));
+            }
+            // p4 is read in radians, as PX4 reads it and MAVSDK's goto_location
+            // sends it (measured: yaw 90 deg arrives as 1.5707964), although
+            // common.xml documents degrees
+            let yaw = yaw
+                .is_finite()
+                .then(|| crate::model::wrap_pi(-(yaw as f64)));
+            let goto = Command::Goto {
+                xy,
+                altitude_m,
+                yaw,
+            };
+            if speed.is_finite() && speed > 0.0 {
+                Action::Vehicles(vec![Command::SetSpeed(speed as f64), goto])
+            } else {
+                Action::Vehicle(goto)
             }
         }
         // INJECT_FAILURE
@@ -503,97 +583,167 @@ pub fn command_action(c: &CommandIn, snap: &Snapshot, home: &Home) -> Action {
     }
 }
 
-/// Outcome of a SET_POSITION_TARGET_* message.
+/// SET_POSITION_TARGET_LOCAL_NED as a setpoint, with the full type mask:
+/// bits 1, 2, 4 ignore x, y, z; 8, 16, 32 vx, vy, vz; 64-256 the
+/// accelerations; 1024 yaw; 2048 yaw rate. Frames: LOCAL_NED (positions
+/// from home), LOCAL_OFFSET_NED (offsets from the vehicle), BODY_NED and
+/// BODY_FRD (velocities, and offsets, turned by the vehicle's heading, as
+/// MAVSDK's `set_velocity_body` sends), BODY_OFFSET_NED.
 pub fn setpoint_local(
     m: &SET_POSITION_TARGET_LOCAL_NED_DATA,
     snap: &Snapshot,
 ) -> Result<Command, String> {
     let mask = m.type_mask.bits();
     let used = |bit: u16| mask & bit == 0;
-    // LOCAL_NED: positions from home. LOCAL_OFFSET_NED, BODY_NED,
-    // BODY_OFFSET_NED, BODY_FRD: positions are offsets from the vehicle,
-    // and the vertical axis is the same (yaw does not turn it)
-    let offset = match m.coordinate_frame as u8 {
-        1 => false,
-        7 | 8 | 9 | 12 => true,
+    // (positions are offsets, horizontal vectors are turned by heading)
+    let (offset, body) = match m.coordinate_frame as u8 {
+        1 => (false, false),
+        7 => (true, false),
+        8 | 12 => (true, true),
+        9 => (true, true),
         f => {
             return Err(format!(
-                "setpoint frame {f} not supported (LOCAL_NED, offsets, body)"
+                "setpoint frame {f} not supported (LOCAL_NED, LOCAL_OFFSET_NED, BODY_NED, BODY_OFFSET_NED, BODY_FRD)"
             ))
         }
     };
-    if used(1) || used(2) {
-        let (x, y) = (m.x as f64, m.y as f64);
-        if !x.is_finite() || !y.is_finite() {
+    let psi = snap.att[2];
+    let to_world = |a: f64, b: f64| {
+        if body {
+            body_to_world(a, b, psi)
+        } else {
+            [a, -b]
+        }
+    };
+    let finite = |v: &[f32]| v.iter().all(|x| x.is_finite());
+    let xy = if used(1) || used(2) {
+        if !(used(1) && used(2)) {
+            return Err("setpoint x and y must be used together".into());
+        }
+        if !finite(&[m.x, m.y]) {
             return Err("setpoint x/y not finite".into());
         }
-        let (hn, he) = if offset {
-            (0.0, 0.0)
+        let d = to_world(m.x as f64, m.y as f64);
+        Some(XySetpoint::Position(if offset {
+            [snap.pos[0] + d[0], snap.pos[1] + d[1]]
         } else {
-            (snap.hold_xy[0], -snap.hold_xy[1])
-        };
-        if ((x - hn).powi(2) + (y - he).powi(2)).sqrt() > HORIZONTAL_TOL_M {
-            return Err("horizontal setpoint refused: vertical flight only".into());
+            d
+        }))
+    } else if used(8) || used(16) {
+        if !(used(8) && used(16)) {
+            return Err("setpoint vx and vy must be used together".into());
         }
-    }
-    vertical_setpoint(mask, [m.vx, m.vy, m.vz], || {
+        if !finite(&[m.vx, m.vy]) {
+            return Err("setpoint vx/vy not finite".into());
+        }
+        Some(XySetpoint::Velocity(to_world(m.vx as f64, m.vy as f64)))
+    } else {
+        None
+    };
+    let (altitude_m, climb_rate) = vertical_part(mask, m.vz, || {
         let z = m.z as f64;
         if !z.is_finite() {
             return Err("setpoint z not finite".into());
         }
         Ok(if offset { snap.pos[2] - z } else { -z })
-    })
+    })?;
+    finish_setpoint(mask, xy, altitude_m, climb_rate, m.yaw, m.yaw_rate)
 }
 
-/// SET_POSITION_TARGET_GLOBAL_INT as an altitude setpoint.
+/// SET_POSITION_TARGET_GLOBAL_INT: lat/lon (degE7), altitude in the
+/// message's frame, NED velocities, yaw and yaw rate, with the type mask.
 pub fn setpoint_global(
     m: &SET_POSITION_TARGET_GLOBAL_INT_DATA,
-    snap: &Snapshot,
+    _snap: &Snapshot,
     home: &Home,
 ) -> Result<Command, String> {
     let mask = m.type_mask.bits();
-    if mask & 1 == 0 || mask & 2 == 0 {
+    let used = |bit: u16| mask & bit == 0;
+    let xy = if used(1) || used(2) {
         let (lat, lon) = (m.lat_int as f64 * 1e-7, m.lon_int as f64 * 1e-7);
-        horizontal_ok(home, snap, lat, lon)?;
-    }
-    vertical_setpoint(mask, [m.vx, m.vy, m.vz], || {
+        Some(XySetpoint::Position(world_target(home, lat, lon)?))
+    } else if used(8) || used(16) {
+        if !m.vx.is_finite() || !m.vy.is_finite() {
+            return Err("setpoint vx/vy not finite".into());
+        }
+        Some(XySetpoint::Velocity([m.vx as f64, -(m.vy as f64)]))
+    } else {
+        None
+    };
+    let (altitude_m, climb_rate) = vertical_part(mask, m.vz, || {
         let alt = m.alt as f64;
         if !alt.is_finite() {
             return Err("setpoint altitude not finite".into());
         }
         rel_alt(home, alt, m.coordinate_frame as u8)
-    })
+    })?;
+    finish_setpoint(mask, xy, altitude_m, climb_rate, m.yaw, m.yaw_rate)
 }
 
-/// The vertical part of a position-target message (after its horizontal
-/// part was checked): altitude if z is used, else climb rate if vz is used.
-/// Horizontal velocities must be ignored or zero.
-fn vertical_setpoint(
+/// Altitude if z is used, else climb rate if vz is used, else neither.
+fn vertical_part(
     mask: u16,
-    vel: [f32; 3],
+    vz: f32,
     altitude: impl FnOnce() -> Result<f64, String>,
-) -> Result<Command, String> {
-    let used = |bit: u16| mask & bit == 0;
-    if (used(8) && vel[0] != 0.0) || (used(16) && vel[1] != 0.0) {
-        return Err("horizontal velocity refused: vertical flight only".into());
+) -> Result<(Option<f64>, Option<f64>), String> {
+    if mask & 4 == 0 {
+        return Ok((Some(altitude()?), None));
     }
-    if used(4) {
-        return Ok(Command::Setpoint {
-            altitude_m: Some(altitude()?),
-            climb_rate: None,
-        });
-    }
-    if used(32) {
-        let vz = vel[2] as f64;
+    if mask & 32 == 0 {
         if !vz.is_finite() {
             return Err("setpoint vz not finite".into());
         }
-        return Ok(Command::Setpoint {
-            altitude_m: None,
-            climb_rate: Some(-vz),
-        });
+        return Ok((None, Some(-(vz as f64))));
     }
-    Err("setpoint has neither altitude nor vz".into())
+    Ok((None, None))
+}
+
+/// Adds yaw and checks that the setpoint asks for something.
+fn finish_setpoint(
+    mask: u16,
+    xy: Option<XySetpoint>,
+    altitude_m: Option<f64>,
+    climb_rate: Option<f64>,
+    yaw: f32,
+    yaw_rate: f32,
+) -> Result<Command, String> {
+    let used = |bit: u16| mask & bit == 0;
+    let yaw = if used(1024) {
+        if !yaw.is_finite() {
+            return Err("setpoint yaw not finite".into());
+        }
+        Some(crate::model::wrap_pi(-(yaw as f64)))
+    } else {
+        None
+    };
+    let yaw_rate = if used(2048) && yaw.is_none() {
+        if !yaw_rate.is_finite() {
+            return Err("setpoint yaw rate not finite".into());
+        }
+        Some(-(yaw_rate as f64))
+    } else {
+        None
+    };
+    if xy.is_none()
+        && altitude_m.is_none()
+        && climb_rate.is_none()
+        && yaw.is_none()
+        && yaw_rate.is_none()
+    {
+        if mask & (64 | 128 | 256) != (64 | 128 | 256) {
+            return Err(
+                "acceleration setpoints are not supported (use position or velocity)".into(),
+            );
+        }
+        return Err("setpoint uses no field (every bit of the type mask is set)".into());
+    }
+    Ok(Command::Setpoint {
+        altitude_m,
+        climb_rate,
+        xy,
+        yaw,
+        yaw_rate,
+    })
 }
 
 /// Streamed messages and their default rates [Hz] (0 = only on request).

@@ -3,11 +3,11 @@
 //! download, clear, set current, and progress (MISSION_CURRENT,
 //! MISSION_ITEM_REACHED). Items are validated by [`crate::sim::mission`].
 
-use super::codec::{f32_at, i32_at, raw_v2_frame_flags, Home};
+use super::codec::{f32_at, i32_at, raw_v2_frame_flags};
 use super::Link;
 use crate::service::SimHandle;
 use crate::sim::mission::{Geometry, ItemError, MissionItem};
-use crate::sim::vehicle::{Command, Severity, Snapshot};
+use crate::sim::vehicle::{Command, Severity};
 use mavlink::dialects::common::*;
 use mavlink::MessageData;
 use std::net::SocketAddr;
@@ -182,13 +182,6 @@ fn item_result(e: &ItemError) -> (MavMissionResult, &str) {
     }
 }
 
-/// Distance [m] of (lat, lon) from the snapshot's hold point.
-fn distance(home: &Home, snap: &Snapshot, lat: f64, lon: f64) -> f64 {
-    let (n, e) = home.to_local(lat, lon);
-    let (hn, he) = (snap.hold_xy[0], -snap.hold_xy[1]);
-    ((n - hn).powi(2) + (e - he).powi(2)).sqrt()
-}
-
 impl Link {
     pub(super) async fn mission_ack(
         &self,
@@ -303,7 +296,6 @@ impl Link {
             Fail(MavMissionResult, String, u8, u8),
             Ignore,
         }
-        let snap = sim.snapshot();
         let next = {
             let mut up = self.lock_upload();
             match up.as_mut() {
@@ -313,11 +305,11 @@ impl Link {
                         Next::Request(want, u.sys, u.comp)
                     } else {
                         let home = self.home;
-                        let dist = move |lat: f64, lon: f64| distance(&home, &snap, lat, lon);
+                        let to_world = move |lat: f64, lon: f64| home.to_world(lat, lon);
                         let g = Geometry {
                             home_alt_m: self.home.alt_m,
                             max_alt_m: self.max_alt,
-                            distance_m: &dist,
+                            to_world: &to_world,
                         };
                         match MissionItem::new(
                             it.seq,

@@ -900,11 +900,22 @@ impl Link {
         from: SocketAddr,
     ) {
         let snap = sim.snapshot();
+        tracing::debug!(link = self.name, command = c.command, params = ?c.params, int = ?c.int, "command in");
         let action = codec::command_action(&c, &snap, &self.home);
         let mut then_send: Option<u32> = None;
         let result = match action {
             Action::Ack(r, why) => (r, why),
             Action::Vehicle(cmd) => ack_of(sim.command(cmd).await),
+            Action::Vehicles(cmds) => {
+                let mut r = Ok(());
+                for cmd in cmds {
+                    r = sim.command(cmd).await;
+                    if r.is_err() {
+                        break;
+                    }
+                }
+                ack_of(r)
+            }
             Action::Fault { motor, lost } => ack_of(sim.fault(motor, lost).await),
             Action::Mission(seq) => {
                 use crate::sim::vehicle::{Command, FlightMode};

@@ -119,10 +119,23 @@ const MAX_BATCH: u64 = 5_000;
 /// Shortest sleep of the simulation thread between batches [s].
 const WAKE_S: f64 = 0.004;
 
-fn handle_request(v: &mut Vehicle, p: &mut ParamState, r: Request) -> bool {
+/// Handles one request. A request that changes the vehicle publishes the
+/// new snapshot before it answers, so a client that acts on the answer
+/// (a MISSION_ACK, say) never reads the state from before it.
+fn handle_request(
+    v: &mut Vehicle,
+    p: &mut ParamState,
+    snap_tx: &watch::Sender<Arc<Snapshot>>,
+    r: Request,
+) -> bool {
+    let publish = |v: &Vehicle| {
+        snap_tx.send_replace(Arc::new(v.snapshot()));
+    };
     match r {
         Request::Command(c, reply) => {
-            let _ = reply.send(v.apply(c));
+            let r = v.apply(c);
+            publish(v);
+            let _ = reply.send(r);
         }
         Request::Fault { motor, lost, reply } => {
             if !p.failure_enabled {
@@ -132,10 +145,12 @@ fn handle_request(v: &mut Vehicle, p: &mut ParamState, r: Request) -> bool {
                 return true;
             }
             let lost = lost.unwrap_or(p.fault_fraction);
-            let _ = reply.send(v.apply(Command::SetEffectiveness {
+            let r = v.apply(Command::SetEffectiveness {
                 motor,
                 effectiveness: 1.0 - lost,
-            }));
+            });
+            publish(v);
+            let _ = reply.send(r);
         }
         Request::ParamList(reply) => {
             let _ = reply.send(p.list(v));
@@ -147,7 +162,9 @@ fn handle_request(v: &mut Vehicle, p: &mut ParamState, r: Request) -> bool {
             let _ = reply.send(p.get_index(v, i));
         }
         Request::ParamSet(n, val, reply) => {
-            let _ = reply.send(p.set(v, &n, val));
+            let r = p.set(v, &n, val);
+            publish(v);
+            let _ = reply.send(r);
         }
         Request::Shutdown => return false,
     }
@@ -216,10 +233,10 @@ fn sim_loop(
         };
         match got {
             Ok(r) => {
-                let mut alive = handle_request(&mut v, &mut params, r);
+                let mut alive = handle_request(&mut v, &mut params, &snap_tx, r);
                 while alive {
                     match rx.try_recv() {
-                        Ok(r) => alive = handle_request(&mut v, &mut params, r),
+                        Ok(r) => alive = handle_request(&mut v, &mut params, &snap_tx, r),
                         Err(_) => break,
                     }
                 }
@@ -381,6 +398,7 @@ pub fn run_blocking(cfg: Config, theta: Option<[f64; N_PARAMS]>) -> Result<()> {
         .enable_all()
         .build()?;
     rt.block_on(async move {
+        let signals = Signals::register();
         let svc = Service::start(cfg.clone(), theta).await?;
         let links: serde_json::Map<String, serde_json::Value> = svc
             .links
@@ -393,37 +411,68 @@ pub fn run_blocking(cfg: Config, theta: Option<[f64; N_PARAMS]>) -> Result<()> {
             serde_json::json!({"event": "listening", "links": links, "speed": cfg.service.speed})
         );
         tracing::info!(?svc.links, speed = cfg.service.speed, "fuzzy-lqr-sitl serving");
-        wait_for_signal().await;
+        signals.wait().await;
         tracing::info!("shutting down");
         svc.shutdown().await;
         Ok(())
     })
 }
 
-/// Waits for SIGINT or SIGTERM. SIGHUP (a closed terminal, `kill -HUP`)
-/// is logged and ignored: the service has no configuration to reload while
-/// flying, and a hang-up must not end a flight.
-async fn wait_for_signal() {
+/// SIGINT, SIGTERM and SIGHUP, registered before the service announces
+/// itself, so no signal can arrive while its default action would still
+/// kill the process.
+struct Signals {
     #[cfg(unix)]
-    {
-        use tokio::signal::unix::{signal, SignalKind};
-        let (Ok(mut term), Ok(mut hup)) = (
-            signal(SignalKind::terminate()),
-            signal(SignalKind::hangup()),
-        ) else {
-            let _ = tokio::signal::ctrl_c().await;
-            return;
-        };
-        loop {
-            tokio::select! {
-                _ = tokio::signal::ctrl_c() => return,
-                _ = term.recv() => return,
-                _ = hup.recv() => tracing::warn!("SIGHUP ignored (SIGINT or SIGTERM stop the service)"),
+    term: Option<tokio::signal::unix::Signal>,
+    #[cfg(unix)]
+    hup: Option<tokio::signal::unix::Signal>,
+}
+
+impl Signals {
+    fn register() -> Signals {
+        #[cfg(unix)]
+        {
+            use tokio::signal::unix::{signal, SignalKind};
+            Signals {
+                term: signal(SignalKind::terminate()).ok(),
+                hup: signal(SignalKind::hangup()).ok(),
             }
         }
+        #[cfg(not(unix))]
+        Signals {}
     }
-    #[cfg(not(unix))]
-    {
-        let _ = tokio::signal::ctrl_c().await;
+
+    /// Waits for SIGINT or SIGTERM. SIGHUP (a closed terminal, `kill -HUP`)
+    /// is logged and ignored: the service has no configuration to reload
+    /// while flying, and a hang-up must not end a flight.
+    async fn wait(mut self) {
+        #[cfg(unix)]
+        loop {
+            let term = async {
+                match self.term.as_mut() {
+                    Some(t) => {
+                        t.recv().await;
+                    }
+                    None => std::future::pending::<()>().await,
+                }
+            };
+            let hup = async {
+                match self.hup.as_mut() {
+                    Some(h) => {
+                        h.recv().await;
+                    }
+                    None => std::future::pending::<()>().await,
+                }
+            };
+            tokio::select! {
+                _ = tokio::signal::ctrl_c() => return,
+                _ = term => return,
+                _ = hup => tracing::warn!("SIGHUP ignored (SIGINT or SIGTERM stop the service)"),
+            }
+        }
+        #[cfg(not(unix))]
+        {
+            let _ = tokio::signal::ctrl_c().await;
+        }
     }
 }

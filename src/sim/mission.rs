@@ -1,7 +1,8 @@
-//! Vertical missions: takeoff, waypoints and loiters above the hold point,
-//! land. Items keep their generic fields (command id, frame, params,
-//! x, y, z) so they can be downloaded as they were uploaded; the vehicle
-//! executes the interpreted [`Step`].
+//! Missions: takeoff, waypoints, loiters, speed changes, land and return.
+//! Items keep their generic fields (command id, frame, params, x, y, z) so
+//! they can be downloaded as they were uploaded; the vehicle executes the
+//! interpreted [`Step`], whose positions are in the world frame (x north,
+//! y west from home [m]).
 
 /// One stored mission item.
 #[derive(Debug, Clone, PartialEq)]
@@ -21,14 +22,28 @@ pub struct MissionItem {
 /// What an item makes the vehicle do.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub enum Step {
-    /// take off to altitude above home [m]
+    /// take off to altitude above home [m], where the vehicle is
     Takeoff(f64),
-    /// fly to altitude [m] (None: keep) and hold for the given seconds
-    Waypoint(Option<f64>, f64),
-    /// hold until the mission is changed
-    LoiterUnlimited(Option<f64>),
-    Land,
-    /// DO_ items without effect on a vertical flight (e.g. change speed)
+    /// fly to a position (None: stay) and altitude [m] (None: keep), count
+    /// it reached within `radius` [m] (None: NAV_ACC_RAD), hold `hold` [s]
+    Waypoint {
+        xy: Option<[f64; 2]>,
+        alt: Option<f64>,
+        hold: f64,
+        radius: Option<f64>,
+    },
+    /// fly there and hold until the mission is changed
+    LoiterUnlimited {
+        xy: Option<[f64; 2]>,
+        alt: Option<f64>,
+    },
+    /// land (at a position, or where the vehicle is)
+    Land(Option<[f64; 2]>),
+    /// return to launch and land
+    ReturnToLaunch,
+    /// DO_CHANGE_SPEED: horizontal speed [m/s]
+    Speed(f64),
+    /// DO_ items without effect here (camera, gimbal, servo ...)
     Skip,
 }
 
@@ -43,15 +58,18 @@ pub enum ItemError {
     Denied(String),
 }
 
-/// Geometry the interpretation needs: home altitude AMSL and a function
-/// giving the horizontal distance [m] of a lat/lon from the hold point.
+/// Geometry the interpretation needs: home altitude AMSL, the altitude
+/// limit and a function giving the world position (x north, y west from
+/// home [m]) of a latitude/longitude [deg].
 pub struct Geometry<'a> {
     pub home_alt_m: f64,
     pub max_alt_m: f64,
-    pub distance_m: &'a dyn Fn(f64, f64) -> f64,
+    pub to_world: &'a dyn Fn(f64, f64) -> [f64; 2],
 }
 
-const TOL_M: f64 = 1.0;
+/// Items further than this from home are refused [m] (PX4 checks the first
+/// waypoint against MIS_DIST_1WP; a SITL mission that far is a typo).
+pub const MAX_DISTANCE_M: f64 = 10_000.0;
 
 /// Longest hold or delay an item may ask for [s] (a day).
 pub const MAX_HOLD_S: f64 = 86_400.0;
@@ -86,15 +104,27 @@ impl MissionItem {
         g: &Geometry,
     ) -> Result<MissionItem, ItemError> {
         let nav = matches!(command, 16 | 17 | 19 | 21 | 22);
-        if nav && !(x == 0 && y == 0) {
+        // (0, 0) means "here" (MAVSDK, QGroundControl send it for items without a position)
+        let xy = if nav && !(x == 0 && y == 0) {
             let (lat, lon) = (x as f64 * 1e-7, y as f64 * 1e-7);
-            let d = (g.distance_m)(lat, lon);
-            if !d.is_finite() || d > TOL_M {
+            if lat.abs() > 90.0 || lon.abs() > 180.0 {
                 return Err(ItemError::Denied(format!(
-                    "item {seq}: {d:.0} m away: vertical flight only"
+                    "item {seq}: latitude/longitude {lat}, {lon} out of range"
                 )));
             }
-        }
+            let p = (g.to_world)(lat, lon);
+            let d = (p[0] * p[0] + p[1] * p[1]).sqrt();
+            if !d.is_finite() || d > MAX_DISTANCE_M {
+                return Err(ItemError::Denied(format!(
+                    "item {seq}: {:.1} km from home (limit {} km)",
+                    d / 1000.0,
+                    MAX_DISTANCE_M / 1000.0
+                )));
+            }
+            Some(p)
+        } else {
+            None
+        };
         let alt = || -> Result<Option<f64>, ItemError> {
             if z.is_nan() {
                 return Ok(None);
@@ -117,12 +147,27 @@ impl MissionItem {
             Ok(Some(a))
         };
         let step = match command {
-            16 | 19 => Step::Waypoint(alt()?, hold_time(seq, params[0])?),
-            17 => Step::LoiterUnlimited(alt()?),
+            16 | 19 => {
+                // NAV_WAYPOINT param2 is the acceptance radius; NAV_LOITER_TIME param2 a heading flag
+                let radius = (command == 16 && params[1].is_finite() && params[1] > 0.0)
+                    .then(|| (params[1] as f64).min(1000.0));
+                Step::Waypoint {
+                    xy,
+                    alt: alt()?,
+                    hold: hold_time(seq, params[0])?,
+                    radius,
+                }
+            }
+            17 => Step::LoiterUnlimited { xy, alt: alt()? },
             // NAV_DELAY (MAVSDK's loiter time): hold where it is for param1 seconds
             93 => {
                 if params[0].is_nan() || params[0] >= 0.0 {
-                    Step::Waypoint(None, hold_time(seq, params[0])?)
+                    Step::Waypoint {
+                        xy: None,
+                        alt: None,
+                        hold: hold_time(seq, params[0])?,
+                        radius: None,
+                    }
                 } else {
                     return Err(ItemError::Unsupported(format!(
                         "item {seq}: delay until a time of day not supported"
@@ -142,9 +187,19 @@ impl MissionItem {
                     )))
                 }
             },
-            21 | 20 => Step::Land,
-            // DO_CHANGE_SPEED, DO_JUMP-free DO_ items that change nothing here
-            178 | 206 | 2000 | 2500 | 2501 | 530 | 531 | 205 | 1000 | 1001 => Step::Skip,
+            21 => Step::Land(xy),
+            20 => Step::ReturnToLaunch,
+            // DO_CHANGE_SPEED: param2 speed [m/s] (-1 or NaN: no change)
+            178 => {
+                let v = params[1];
+                if v.is_finite() && v > 0.0 {
+                    Step::Speed((v as f64).min(100.0))
+                } else {
+                    Step::Skip
+                }
+            }
+            // DO_ items that change nothing on this vehicle (camera, gimbal, servo, ...)
+            206 | 2000 | 2500 | 2501 | 530 | 531 | 205 | 1000 | 1001 | 183 | 184 => Step::Skip,
             c => {
                 return Err(ItemError::Unsupported(format!(
                     "item {seq}: command {c} not supported"

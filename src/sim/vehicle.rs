@@ -7,6 +7,7 @@ use crate::control::altitude::{AltInput, AltOptions, AltOutput, AltitudeControll
 use crate::control::attitude::AttitudeController;
 use crate::control::fuzzy::N_PARAMS;
 use crate::control::lqr::{design_gains, GainSet, LqrError};
+use crate::control::position::{tilt_for_accel, Goal, PositionController, PositionLimits};
 use crate::model::{Plant, PlantParams};
 use crate::sim::mission::{MissionItem, MissionState, Step};
 use std::sync::Arc;
@@ -86,16 +87,83 @@ pub enum Command {
     SetLearning(bool),
     /// restore the initial membership functions
     ResetLearning,
-    /// external setpoint (offboard stream): altitude above home or climb rate
+    /// external setpoint (offboard stream): altitude above home or climb
+    /// rate, a horizontal position or velocity, a heading or yaw rate
     Setpoint {
         altitude_m: Option<f64>,
         climb_rate: Option<f64>,
+        xy: Option<XySetpoint>,
+        yaw: Option<f64>,
+        yaw_rate: Option<f64>,
     },
+    /// fly to a horizontal position (world x north, y west [m]; None:
+    /// stay), an altitude above home (None: keep) and a heading [rad]
+    /// (None: face the direction of travel), then hold there (DO_REPOSITION)
+    Goto {
+        xy: Option<[f64; 2]>,
+        altitude_m: Option<f64>,
+        yaw: Option<f64>,
+    },
+    /// horizontal speed of goto, missions and RTL [m/s] (DO_CHANGE_SPEED)
+    SetSpeed(f64),
+    /// heading [rad, world: 0 north, positive toward west... see
+    /// `model`] to turn to at up to `rate` [rad/s] (CONDITION_YAW)
+    SetYaw {
+        yaw: f64,
+        rate: Option<f64>,
+    },
+    /// land at a horizontal position: fly there, then descend (NAV_LAND with lat/lon)
+    LandAt([f64; 2]),
     /// replace the mission (validated items)
     SetMission(Vec<MissionItem>),
     ClearMission,
     /// make item `seq` the current one
     SetMissionCurrent(u16),
+}
+
+/// A horizontal setpoint (world frame: x north, y west).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum XySetpoint {
+    Position([f64; 2]),
+    Velocity([f64; 2]),
+}
+
+/// Phases of a return to launch (PX4's RTL).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum RtlPhase {
+    /// climb to the return altitude (if below it and away from home)
+    Climb,
+    /// fly home at the return altitude
+    Return,
+    /// descend and land at home
+    Land,
+}
+
+/// Horizontal flight settings (PX4 parameter names).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct NavSettings {
+    /// MPC_TILTMAX_AIR [rad]
+    pub max_tilt: f64,
+    /// MPC_YAWRAUTO_MAX [rad/s]
+    pub yaw_rate_max: f64,
+    /// NAV_ACC_RAD: waypoint acceptance radius [m]
+    pub acceptance_radius_m: f64,
+    /// RTL_RETURN_ALT [m above home]
+    pub rtl_return_alt_m: f64,
+    /// below this height landing slows to MPC_LAND_SPEED [m] (MPC_LAND_ALT1)
+    pub land_alt1_m: f64,
+}
+
+impl Default for NavSettings {
+    fn default() -> Self {
+        NavSettings {
+            max_tilt: 35f64.to_radians(),
+            yaw_rate_max: 45f64.to_radians(),
+            acceptance_radius_m: 2.0,
+            rtl_return_alt_m: 30.0,
+            land_alt1_m: 10.0,
+        }
+    }
 }
 
 /// A notable event for the ground station (STATUSTEXT).
@@ -158,8 +226,21 @@ pub struct Vehicle {
     pub mode: FlightMode,
     pub setpoint_z: f64,
     pub climb_rate: Option<f64>,
-    hold_xy: [f64; 2],
+    /// horizontal trajectory and position cascade
+    pub pos_ctl: PositionController,
+    pub nav: NavSettings,
+    /// speed for goto, missions, RTL [m/s] (DO_CHANGE_SPEED; None: cruise)
+    speed: Option<f64>,
     yaw_sp: f64,
+    /// heading being turned to, and at what rate [rad], [rad/s]
+    yaw_goal: Option<(f64, f64)>,
+    /// offboard yaw rate [rad/s]
+    yaw_rate_sp: Option<f64>,
+    /// face the direction of travel toward a position goal
+    yaw_to_goal: bool,
+    /// a land-at-position target: descend once there
+    land_xy: Option<[f64; 2]>,
+    rtl_phase: RtlPhase,
     tick: u64,
     touchdown_tick: Option<u64>,
     airborne: bool,
@@ -227,8 +308,15 @@ impl Vehicle {
             mode: FlightMode::Hold,
             setpoint_z: 0.0,
             climb_rate: None,
-            hold_xy: [0.0; 2],
+            pos_ctl: PositionController::new(PositionLimits::default(), [0.0; 2]),
+            nav: NavSettings::default(),
+            speed: None,
             yaw_sp: 0.0,
+            yaw_goal: None,
+            yaw_rate_sp: None,
+            yaw_to_goal: false,
+            land_xy: None,
+            rtl_phase: RtlPhase::Climb,
             tick: 0,
             touchdown_tick: None,
             airborne: false,
@@ -338,7 +426,9 @@ impl Vehicle {
                 self.setpoint_z = 0.0;
                 self.climb_rate = None;
                 self.yaw_sp = self.plant.state.att[2];
-                self.hold_xy = [self.plant.state.pos[0], self.plant.state.pos[1]];
+                self.clear_heading();
+                self.pos_ctl
+                    .reset([self.plant.state.pos[0], self.plant.state.pos[1]]);
                 self.event(Severity::Info, "Armed");
                 Ok(())
             }
@@ -378,6 +468,20 @@ impl Vehicle {
                     self.att.reset();
                     self.launching = true;
                 }
+                // a takeoff climbs from where it is and never descends
+                let z = self.plant.state.pos[2];
+                if self.airborne && a <= z {
+                    self.mode = FlightMode::Hold;
+                    self.climb_rate = None;
+                    self.setpoint_z = self.setpoint_z.max(z);
+                    self.event(
+                        Severity::Info,
+                        format!(
+                            "Already at {z:.1} m, above the takeoff altitude {a:.1} m: holding"
+                        ),
+                    );
+                    return Ok(());
+                }
                 self.mode = FlightMode::Takeoff;
                 self.setpoint_z = a;
                 self.climb_rate = None;
@@ -399,7 +503,26 @@ impl Vehicle {
                 } else {
                     FlightMode::Land
                 };
-                self.climb_rate = Some(-self.land_speed);
+                self.land_xy = None;
+                self.speed = self.speed.filter(|_| rtl);
+                if rtl && self.airborne {
+                    let here = [self.plant.state.pos[0], self.plant.state.pos[1]];
+                    let far =
+                        (here[0].powi(2) + here[1].powi(2)).sqrt() > self.nav.acceptance_radius_m;
+                    self.rtl_phase = if far { RtlPhase::Climb } else { RtlPhase::Land };
+                    self.climb_rate = None;
+                    if far {
+                        self.pos_ctl.brake();
+                        let z = self.plant.state.pos[2];
+                        self.setpoint_z = z.max(self.nav.rtl_return_alt_m.min(self.max_alt));
+                    } else {
+                        self.climb_rate = Some(-self.land_speed);
+                    }
+                } else {
+                    self.rtl_phase = RtlPhase::Land;
+                    self.pos_ctl.brake();
+                    self.climb_rate = Some(-self.land_speed);
+                }
                 if !self.airborne {
                     // already down: the landed timer starts now
                     self.launching = false;
@@ -460,8 +583,18 @@ impl Vehicle {
                         if self.mode == FlightMode::Mission {
                             self.mission_state = MissionState::Paused;
                         }
-                        if self.landing_mode() || self.climb_rate.is_some() {
-                            self.setpoint_z = self.plant.state.pos[2].max(0.0);
+                        if m != FlightMode::Offboard {
+                            // pause: brake and hold where the vehicle stops
+                            self.pos_ctl.brake();
+                            self.clear_heading();
+                            self.land_xy = None;
+                        }
+                        let moving = self.landing_mode()
+                            || self.climb_rate.is_some()
+                            || matches!(self.mode, FlightMode::Mission | FlightMode::Takeoff);
+                        if moving && m != FlightMode::Offboard {
+                            // brake vertically too: hold where the climb or descent stops
+                            self.setpoint_z = self.vertical_stop().clamp(0.0, self.max_alt);
                         }
                         self.climb_rate = None;
                         self.mode = m;
@@ -484,6 +617,88 @@ impl Vehicle {
                 }
                 self.setpoint_z = a;
                 self.climb_rate = None;
+                Ok(())
+            }
+            Command::Goto {
+                xy,
+                altitude_m,
+                yaw,
+            } => {
+                if let Some(a) = altitude_m {
+                    self.check_alt(a)?;
+                }
+                if let Some(p) = xy {
+                    if !p.iter().all(|v| v.is_finite()) {
+                        return Err(Reject::Denied("goto target is not finite".into()));
+                    }
+                }
+                if yaw.is_some_and(|y| !y.is_finite()) {
+                    return Err(Reject::Denied("goto heading is not finite".into()));
+                }
+                if !self.armed || !self.airborne {
+                    return Err(Reject::Denied("goto refused: take off first".into()));
+                }
+                if self.mode == FlightMode::Mission {
+                    self.mission_state = MissionState::Paused;
+                }
+                self.mode = FlightMode::Hold;
+                self.land_xy = None;
+                if let Some(a) = altitude_m {
+                    self.setpoint_z = a;
+                    self.climb_rate = None;
+                } else if self.climb_rate.is_some() {
+                    self.setpoint_z = self.vertical_stop().clamp(0.0, self.max_alt);
+                    self.climb_rate = None;
+                }
+                if let Some(p) = xy {
+                    self.fly_to(p);
+                }
+                if let Some(y) = yaw {
+                    self.yaw_goal = Some((crate::model::wrap_pi(y), self.nav.yaw_rate_max));
+                    self.yaw_to_goal = false;
+                }
+                Ok(())
+            }
+            Command::SetSpeed(v) => {
+                if !v.is_finite() || v <= 0.0 || v > self.pos_ctl.limits.max_speed_m_s {
+                    return Err(Reject::Denied(format!(
+                        "speed {v} m/s outside (0, {}] m/s",
+                        self.pos_ctl.limits.max_speed_m_s
+                    )));
+                }
+                self.speed = Some(v);
+                if let Goal::Position { xy, .. } = self.pos_ctl.goal() {
+                    self.pos_ctl.set_goal(Goal::Position { xy, speed: v });
+                }
+                Ok(())
+            }
+            Command::SetYaw { yaw, rate } => {
+                if !yaw.is_finite() || rate.is_some_and(|r| !r.is_finite() || r <= 0.0) {
+                    return Err(Reject::Denied("heading or yaw rate is not valid".into()));
+                }
+                if !self.armed || !self.airborne {
+                    return Err(Reject::Denied("yaw refused: not flying".into()));
+                }
+                let r = rate
+                    .unwrap_or(self.nav.yaw_rate_max)
+                    .min(self.nav.yaw_rate_max);
+                self.yaw_goal = Some((crate::model::wrap_pi(yaw), r));
+                self.yaw_to_goal = false;
+                self.yaw_rate_sp = None;
+                Ok(())
+            }
+            Command::LandAt(xy) => {
+                if !xy.iter().all(|v| v.is_finite()) {
+                    return Err(Reject::Denied("land position is not finite".into()));
+                }
+                self.apply(Command::Land)?;
+                if self.airborne {
+                    self.fly_to(xy);
+                    self.land_xy = Some(xy);
+                    // hold the altitude until above the landing point
+                    self.climb_rate = None;
+                    self.setpoint_z = self.plant.state.pos[2].max(0.0);
+                }
                 Ok(())
             }
             Command::SetClimbRate(v) => {
@@ -547,9 +762,25 @@ impl Vehicle {
             Command::Setpoint {
                 altitude_m,
                 climb_rate,
+                xy,
+                yaw,
+                yaw_rate,
             } => {
                 if let Some(a) = altitude_m {
                     self.check_alt(a)?;
+                }
+                let finite = |v: &[f64; 2]| v.iter().all(|x| x.is_finite());
+                match xy {
+                    Some(XySetpoint::Position(p)) if !finite(&p) => {
+                        return Err(Reject::Denied("setpoint position is not finite".into()))
+                    }
+                    Some(XySetpoint::Velocity(v)) if !finite(&v) => {
+                        return Err(Reject::Denied("setpoint velocity is not finite".into()))
+                    }
+                    _ => {}
+                }
+                if yaw.is_some_and(|y| !y.is_finite()) || yaw_rate.is_some_and(|r| !r.is_finite()) {
+                    return Err(Reject::Denied("setpoint yaw is not finite".into()));
                 }
                 if let Some(v) = climb_rate {
                     if !v.is_finite() || v.abs() > 20.0 {
@@ -590,6 +821,28 @@ impl Vehicle {
                     } else if let Some(a) = altitude_m {
                         self.climb_rate = None;
                         self.setpoint_z = a;
+                    }
+                    if self.mode == FlightMode::Offboard {
+                        let max = self.pos_ctl.limits.max_speed_m_s;
+                        match xy {
+                            Some(XySetpoint::Position(p)) => {
+                                self.pos_ctl.set_goal(Goal::Position { xy: p, speed: max })
+                            }
+                            Some(XySetpoint::Velocity(v)) => {
+                                self.pos_ctl.set_goal(Goal::Velocity(v))
+                            }
+                            None => {}
+                        }
+                        if let Some(y) = yaw {
+                            self.yaw_goal = Some((crate::model::wrap_pi(y), self.nav.yaw_rate_max));
+                            self.yaw_rate_sp = None;
+                            self.yaw_to_goal = false;
+                        } else if let Some(r) = yaw_rate {
+                            self.yaw_goal = None;
+                            self.yaw_to_goal = false;
+                            self.yaw_rate_sp =
+                                Some(r.clamp(-self.nav.yaw_rate_max, self.nav.yaw_rate_max));
+                        }
                     }
                 }
                 Ok(())
@@ -637,6 +890,63 @@ impl Vehicle {
         }
     }
 
+    /// Heads for `xy` at the goto speed, facing it while far away.
+    fn fly_to(&mut self, xy: [f64; 2]) {
+        let speed = self.speed.unwrap_or(self.pos_ctl.limits.cruise_m_s);
+        self.pos_ctl.set_goal(Goal::Position { xy, speed });
+        self.yaw_to_goal = true;
+        self.yaw_goal = None;
+        self.yaw_rate_sp = None;
+    }
+
+    fn clear_heading(&mut self) {
+        self.yaw_goal = None;
+        self.yaw_rate_sp = None;
+        self.yaw_to_goal = false;
+    }
+
+    /// The altitude where the current climb or descent stops when braked
+    /// at the reference model's acceleration limits [m].
+    fn vertical_stop(&self) -> f64 {
+        let r = &self.alt.refm;
+        let a = if r.v > 0.0 { r.a_down } else { r.a_up };
+        r.z + r.v * r.v.abs() / (2.0 * a.max(0.1))
+    }
+
+    /// Horizontal distance from the vehicle to `xy` [m].
+    fn distance_to(&self, xy: [f64; 2]) -> f64 {
+        let p = self.plant.state.pos;
+        ((p[0] - xy[0]).powi(2) + (p[1] - xy[1]).powi(2)).sqrt()
+    }
+
+    /// Yaw setpoint for this tick: an offboard rate, a heading goal, or the
+    /// direction of travel toward a far position goal, at the yaw-rate limit.
+    fn update_yaw(&mut self, dt: f64) {
+        use crate::model::wrap_pi;
+        if let Some(r) = self.yaw_rate_sp {
+            self.yaw_sp = wrap_pi(self.yaw_sp + r * dt);
+            return;
+        }
+        let goal = if let Some((y, rate)) = self.yaw_goal {
+            Some((y, rate))
+        } else if self.yaw_to_goal {
+            match self.pos_ctl.goal() {
+                Goal::Position { xy, .. } if self.distance_to(xy) > 2.0 => {
+                    let p = self.plant.state.pos;
+                    Some(((xy[1] - p[1]).atan2(xy[0] - p[0]), self.nav.yaw_rate_max))
+                }
+                _ => None,
+            }
+        } else {
+            None
+        };
+        if let Some((y, rate)) = goal {
+            let err = wrap_pi(y - self.yaw_sp);
+            let step = rate * dt;
+            self.yaw_sp = wrap_pi(self.yaw_sp + err.clamp(-step, step));
+        }
+    }
+
     /// Land or RTL (which lands where it is).
     fn landing_mode(&self) -> bool {
         matches!(self.mode, FlightMode::Land | FlightMode::Rtl)
@@ -644,12 +954,14 @@ impl Vehicle {
 
     /// Descending to land (Land or RTL mode, or a mission's land item).
     fn is_landing(&self) -> bool {
-        self.landing_mode()
+        (self.mode == FlightMode::Land && self.land_xy.is_none())
+            || (self.mode == FlightMode::Rtl && self.rtl_phase == RtlPhase::Land)
             || (self.mode == FlightMode::Mission
+                && self.land_xy.is_none()
                 && self
                     .mission
                     .get(self.mission_seq)
-                    .is_some_and(|i| i.step == Step::Land))
+                    .is_some_and(|i| matches!(i.step, Step::Land(_))))
     }
 
     fn mission_reached(&mut self) {
@@ -692,26 +1004,58 @@ impl Vehicle {
                 v.climb_rate = None;
             };
             match item.step {
-                Step::Takeoff(a) => launch_to(self, a),
-                Step::Waypoint(a, _) | Step::LoiterUnlimited(a) => {
-                    let a = a.unwrap_or(self.setpoint_z);
-                    launch_to(self, a)
+                // a takeoff item climbs from where the vehicle is, never down
+                Step::Takeoff(a) => launch_to(self, a.max(if self.airborne { z } else { 0.0 })),
+                Step::Waypoint { xy, alt, .. } | Step::LoiterUnlimited { xy, alt } => {
+                    let a = alt.unwrap_or(self.setpoint_z);
+                    launch_to(self, a);
+                    if let Some(p) = xy {
+                        if self.airborne || self.launching {
+                            self.fly_to(p);
+                        }
+                    }
                 }
-                Step::Land => self.climb_rate = Some(-self.land_speed),
+                Step::Land(xy) => match xy {
+                    Some(p) if self.distance_to(p) > 0.5 => {
+                        self.fly_to(p);
+                        self.land_xy = Some(p);
+                        self.climb_rate = None;
+                        self.setpoint_z = z.max(0.0);
+                    }
+                    _ => self.climb_rate = Some(-self.land_speed),
+                },
+                Step::ReturnToLaunch => {
+                    self.mission_reached();
+                    let _ = self.apply(Command::ReturnToLaunch);
+                    return;
+                }
+                Step::Speed(v) => {
+                    let _ = self.apply(Command::SetSpeed(v.min(self.pos_ctl.limits.max_speed_m_s)));
+                }
                 Step::Skip => {}
             }
         }
         match item.step {
-            Step::Skip => self.mission_reached(),
-            Step::Takeoff(a) | Step::Waypoint(Some(a), _) if !self.airborne && a < 0.5 => {
+            Step::Skip | Step::Speed(_) => self.mission_reached(),
+            Step::Takeoff(a) | Step::Waypoint { alt: Some(a), .. } if !self.airborne && a < 0.5 => {
                 self.mission_reached()
             }
-            Step::Takeoff(_) | Step::Waypoint(..) => {
-                let hold = match item.step {
-                    Step::Waypoint(_, h) => h,
-                    _ => 0.0,
+            Step::Waypoint { xy: Some(_), .. } if !self.airborne && !self.launching => {
+                // on the ground without a climb: nothing to fly to
+                self.mission_reached()
+            }
+            Step::Takeoff(_) | Step::Waypoint { .. } => {
+                let (hold, xy, radius) = match item.step {
+                    Step::Waypoint {
+                        hold, xy, radius, ..
+                    } => (hold, xy, radius),
+                    _ => (0.0, None, None),
                 };
-                let there = self.airborne && (z - self.setpoint_z).abs() < 0.15 && vz.abs() < 0.3;
+                let radius = radius.unwrap_or(self.nav.acceptance_radius_m);
+                let vertical = (z - self.setpoint_z).abs() < if xy.is_some() { 0.5 } else { 0.15 }
+                    && vz.abs() < 0.3;
+                let horizontal = xy.is_none_or(|p| self.distance_to(p) < radius);
+                let there = self.airborne && vertical && horizontal;
                 if there && self.hold_until.is_none() {
                     self.hold_until = Some(
                         self.tick
@@ -722,7 +1066,59 @@ impl Vehicle {
                     self.mission_reached();
                 }
             }
-            Step::LoiterUnlimited(_) | Step::Land => {}
+            Step::Land(_) => {
+                if let Some(p) = self.land_xy {
+                    if self.distance_to(p) < 0.5 && self.pos_ctl.remaining() < 0.05 {
+                        self.land_xy = None;
+                        self.climb_rate = Some(-self.land_speed);
+                    }
+                }
+            }
+            Step::LoiterUnlimited { .. } | Step::ReturnToLaunch => {}
+        }
+    }
+
+    /// RTL phases, landing at a position, and the landing descent rate
+    /// (MPC_Z_VEL_MAX_DN above MPC_LAND_ALT1, MPC_LAND_SPEED below).
+    fn run_return_and_land(&mut self) {
+        let z = self.plant.state.pos[2];
+        if self.mode == FlightMode::Rtl {
+            match self.rtl_phase {
+                RtlPhase::Climb => {
+                    if z >= self.setpoint_z - 0.5 {
+                        self.rtl_phase = RtlPhase::Return;
+                        self.fly_to([0.0, 0.0]);
+                        self.event(Severity::Info, "RTL: returning home");
+                    }
+                }
+                RtlPhase::Return => {
+                    if self.distance_to([0.0, 0.0]) < 0.5 && self.pos_ctl.remaining() < 0.05 {
+                        self.rtl_phase = RtlPhase::Land;
+                        self.climb_rate = Some(-self.land_speed);
+                        self.event(Severity::Info, "RTL: landing at home");
+                    }
+                }
+                RtlPhase::Land => {}
+            }
+        }
+        if self.mode == FlightMode::Land {
+            if let Some(xy) = self.land_xy {
+                if self.distance_to(xy) < 0.5 && self.pos_ctl.remaining() < 0.05 {
+                    self.land_xy = None;
+                    self.climb_rate = Some(-self.land_speed);
+                }
+            }
+        }
+        let descending = (self.mode == FlightMode::Land && self.land_xy.is_none())
+            || (self.mode == FlightMode::Rtl && self.rtl_phase == RtlPhase::Land);
+        if descending {
+            let fast = self.alt.refm.v_down.max(self.land_speed);
+            let v = if z > self.nav.land_alt1_m {
+                fast
+            } else {
+                self.land_speed
+            };
+            self.climb_rate = Some(-v);
         }
     }
 
@@ -789,6 +1185,10 @@ impl Vehicle {
             // armed on the ground: idle
             self.alt.reset(s.pos[2]);
             self.att.reset();
+            if self.pos_ctl.reference().pos != [s.pos[0], s.pos[1]] {
+                self.pos_ctl.reset([s.pos[0], s.pos[1]]);
+            }
+            self.yaw_sp = s.att[2];
             [self.idle_pwm; 4]
         } else {
             let (rate, r) = (self.climb_rate, self.setpoint_z);
@@ -807,7 +1207,12 @@ impl Vehicle {
                 // a rate setpoint moves the altitude setpoint with the model
                 self.setpoint_z = self.alt.refm.z;
             }
-            let tilt_sp = self.att.hold_setpoint(s.pos, s.vel, self.hold_xy, s.att[2]);
+            let dt = self.plant.params.dt;
+            let a_sp = self
+                .pos_ctl
+                .update([s.pos[0], s.pos[1]], [s.vel[0], s.vel[1]], dt);
+            self.update_yaw(dt);
+            let tilt_sp = tilt_for_accel(a_sp, s.att[2], self.plant.params.g, self.nav.max_tilt);
             let sp = [tilt_sp[0], tilt_sp[1], self.yaw_sp];
             let tau = self.att.step(s.att, s.rate, sp, self.airborne);
             let df = self.att.mix(tau);
@@ -847,6 +1252,9 @@ impl Vehicle {
                     self.launching = false;
                     self.touchdown_tick = Some(self.tick);
                     self.event(Severity::Info, "Landed");
+                    let p = self.plant.state.pos;
+                    self.pos_ctl.reset([p[0], p[1]]);
+                    self.land_xy = None;
                     self.mode = FlightMode::Hold;
                     self.climb_rate = None;
                     self.setpoint_z = 0.0;
@@ -868,6 +1276,9 @@ impl Vehicle {
         }
         if self.mode == FlightMode::Mission && self.armed {
             self.run_mission();
+        }
+        if self.armed && self.airborne {
+            self.run_return_and_land();
         }
         if self.mode == FlightMode::Offboard && self.airborne && !self.setpoint_fresh() {
             self.mode = FlightMode::Hold;
@@ -912,7 +1323,10 @@ impl Vehicle {
             ekf_updates: self.alt.tuner.updates,
             ekf_resets: self.alt.tuner.resets,
             flyable: self.flyable(),
-            hold_xy: self.hold_xy,
+            hold_xy: match self.pos_ctl.goal() {
+                Goal::Position { xy, .. } => xy,
+                Goal::Velocity(_) => self.pos_ctl.reference().pos,
+            },
             mission: self.mission.clone(),
             mission_seq: self.mission_seq as u16,
             mission_state: self.mission_state,

@@ -60,9 +60,24 @@ async def fly(url, speed):
         target = 5.0
         await action.goto_location(pos.latitude_deg, pos.longitude_deg, home.absolute_altitude_m + target, 0.0)
         assert await wait_for(await at(target, 0.05), 15 / speed + 3)
-        # a horizontal goto is refused: the vehicle flies vertically only
+        # goto_location 20 m north and 10 m east, facing east (the first failing call)
+        n0, e0 = pos.latitude_deg, pos.longitude_deg
+        to = (n0 + 20.0 / 111195.0, e0 + 10.0 / (111195.0 * math.cos(math.radians(n0))))
+        await action.goto_location(to[0], to[1], home.absolute_altitude_m + target, 90.0)
+
+        async def arrived():
+            p = await tel.position()
+            dn = (p.latitude_deg - to[0]) * 111195.0
+            de = (p.longitude_deg - to[1]) * 111195.0 * math.cos(math.radians(n0))
+            return math.hypot(dn, de) < 0.5 and abs(p.relative_altitude_m - target) < 0.1
+        assert await wait_for(arrived, 30 / speed + 5)
+
+        async def facing_east():
+            return abs((await tel.heading()).heading_deg - 90.0) < 3.0
+        assert await wait_for(facing_east, 5 / speed + 3)
+        # a target 20 km away is refused
         with pytest.raises(Exception):
-            await action.goto_location(pos.latitude_deg + 0.01, pos.longitude_deg, pos.absolute_altitude_m, 0.0)
+            await action.goto_location(n0 + 0.2, e0, home.absolute_altitude_m + target, 0.0)
         # the paper's fault: 20 % loss of all motors
         await failure.inject(FailureUnit.SYSTEM_MOTOR, FailureType.SLOW, 0)
         worst = 0.0
@@ -126,21 +141,28 @@ async def fly_mission(url, speed):
                 is_fly_through=False, loiter_time_s=loiter, acceptance_radius_m=0.5,
                 camera_action=MissionItem.CameraAction.NONE, vehicle_action=action_)
 
-        # a waypoint 100 m north is refused
+        def at(dn, de, alt, action_=MissionItem.VehicleAction.NONE, loiter=None):
+            return MissionItem(
+                latitude_deg=lat + dn / 111195.0,
+                longitude_deg=lon + de / (111195.0 * math.cos(math.radians(lat))),
+                relative_altitude_m=alt, speed_m_s=4.0, is_fly_through=True, loiter_time_s=loiter,
+                acceptance_radius_m=1.0, camera_action=MissionItem.CameraAction.NONE, vehicle_action=action_)
+
+        # a waypoint 22 km away is refused
         with pytest.raises(Exception):
-            await mission.upload_mission(MissionPlan([item(5.0), MissionItem(
-                latitude_deg=lat + 0.001, longitude_deg=lon, relative_altitude_m=5.0,
-                camera_action=MissionItem.CameraAction.NONE, vehicle_action=MissionItem.VehicleAction.NONE)]))
+            await mission.upload_mission(MissionPlan([item(5.0), at(22000.0, 0.0, 5.0)]))
+        # takeoff, a 15 m square at 5 m, land at its last corner
         plan = MissionPlan([
             item(3.0, MissionItem.VehicleAction.TAKEOFF),
-            item(5.0, loiter=1.0),
-            item(4.0),
-            item(0.0, MissionItem.VehicleAction.LAND),
+            at(15.0, 0.0, 5.0, loiter=1.0),
+            at(15.0, 15.0, 5.0),
+            at(0.0, 15.0, 4.0, MissionItem.VehicleAction.LAND),
         ])
         await mission.upload_mission(plan)
         got = await mission.download_mission()
         assert len(got.mission_items) == 4
         assert math.isclose(got.mission_items[1].relative_altitude_m, 5.0, abs_tol=1e-3)
+        assert math.isclose(got.mission_items[2].longitude_deg, plan.mission_items[2].longitude_deg, abs_tol=1e-7)
         await action.arm()
         await mission.start_mission()
 
@@ -153,7 +175,12 @@ async def fly_mission(url, speed):
         assert await wait_for(disarmed, 20 / speed + 5)
         p = await mission.mission_progress()
         assert p.current == p.total == 4
+        # landed at the last corner: 15 m east of home
+        pos = await tel.position()
+        dn = (pos.latitude_deg - lat) * 111195.0
+        de = (pos.longitude_deg - lon) * 111195.0 * math.cos(math.radians(lat))
+        assert math.hypot(dn - 0.0, de - 15.0) < 1.0, (dn, de)
 
 
-def test_mavsdk_vertical_mission(service):
+def test_mavsdk_horizontal_mission(service):
     asyncio.run(asyncio.wait_for(fly_mission("udpout://127.0.0.1:%d" % service.api_port, service.speed), 120))
