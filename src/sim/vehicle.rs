@@ -241,6 +241,8 @@ pub struct Vehicle {
     /// a land-at-position target: descend once there
     land_xy: Option<[f64; 2]>,
     rtl_phase: RtlPhase,
+    /// the altitude limit stopped a climb (announced once)
+    alt_limited: bool,
     tick: u64,
     touchdown_tick: Option<u64>,
     airborne: bool,
@@ -317,6 +319,7 @@ impl Vehicle {
             yaw_to_goal: false,
             land_xy: None,
             rtl_phase: RtlPhase::Climb,
+            alt_limited: false,
             tick: 0,
             touchdown_tick: None,
             airborne: false,
@@ -913,6 +916,24 @@ impl Vehicle {
         r.z + r.v * r.v.abs() / (2.0 * a.max(0.1))
     }
 
+    /// A climb-rate setpoint (offboard, sticks, ...) stops at `max_alt_m`:
+    /// when the reference would brake to a stop at the limit, it holds there.
+    fn limit_climb(&mut self) {
+        if self.climb_rate.is_some_and(|v| v > 0.0) && self.vertical_stop() >= self.max_alt {
+            self.climb_rate = None;
+            self.setpoint_z = self.max_alt;
+            if !self.alt_limited {
+                self.alt_limited = true;
+                self.event(
+                    Severity::Warning,
+                    format!("Altitude limit {:.0} m reached: holding", self.max_alt),
+                );
+            }
+        } else if self.plant.state.pos[2] < self.max_alt - 1.0 {
+            self.alt_limited = false;
+        }
+    }
+
     /// Horizontal distance from the vehicle to `xy` [m].
     fn distance_to(&self, xy: [f64; 2]) -> f64 {
         let p = self.plant.state.pos;
@@ -1191,6 +1212,7 @@ impl Vehicle {
             self.yaw_sp = s.att[2];
             [self.idle_pwm; 4]
         } else {
+            self.limit_climb();
             let (rate, r) = (self.climb_rate, self.setpoint_z);
             let bz = crate::model::body_z(&s.att);
             let inp = AltInput {

@@ -1,0 +1,309 @@
+//! Horizontal flight over real UDP: goto, missions, RTL, offboard body
+//! velocity, the altitude limit. Distances and speeds are read from the
+//! vehicle's own telemetry (LOCAL_POSITION_NED, GLOBAL_POSITION_INT).
+#![allow(deprecated)]
+
+mod common;
+
+use common::*;
+use fuzzy_lqr_sitl::mavlink::codec::raw_v2_frame;
+use mavlink::dialects::common::*;
+use mavlink::MessageData;
+use std::time::{Duration, Instant};
+
+const HOME_LAT: f64 = 47.397742;
+const HOME_LON: f64 = 8.545594;
+const CRUISE: f64 = 5.0;
+
+/// degE7 of a point `n`, `e` metres from home.
+fn latlon_e7(n: f64, e: f64) -> (i32, i32) {
+    let r = 6_371_000.0f64;
+    let lat = HOME_LAT + (n / r).to_degrees();
+    let lon = HOME_LON + (e / (r * HOME_LAT.to_radians().cos())).to_degrees();
+    ((lat * 1e7).round() as i32, (lon * 1e7).round() as i32)
+}
+
+/// COMMAND_INT frame (global frame `frame`).
+fn command_int(cmd: u16, frame: u8, p: [f32; 4], x: i32, y: i32, z: f32) -> Vec<u8> {
+    let mut payload = Vec::new();
+    for v in p {
+        payload.extend_from_slice(&v.to_le_bytes());
+    }
+    payload.extend_from_slice(&x.to_le_bytes());
+    payload.extend_from_slice(&y.to_le_bytes());
+    payload.extend_from_slice(&z.to_le_bytes());
+    payload.extend_from_slice(&cmd.to_le_bytes());
+    payload.extend_from_slice(&[1, 1, frame, 0, 0]);
+    raw_v2_frame(
+        0,
+        255,
+        190,
+        COMMAND_INT_DATA::ID,
+        &payload,
+        COMMAND_INT_DATA::EXTRA_CRC,
+    )
+}
+
+/// The next LOCAL_POSITION_NED: (n, e, d, vn, ve, vd).
+async fn local(c: &mut Client) -> [f64; 6] {
+    match c.wait(3.0, |f| f.id == 32).await.and_then(|f| f.msg) {
+        Some(MavMessage::LOCAL_POSITION_NED(p)) => {
+            [p.x, p.y, p.z, p.vx, p.vy, p.vz].map(|v| v as f64)
+        }
+        other => panic!("no LOCAL_POSITION_NED: {other:?}"),
+    }
+}
+
+async fn take_off(c: &mut Client, alt: f32) {
+    assert_eq!(c.cmd(400, [1.0, 0., 0., 0., 0., 0., 0.]).await.0, ACCEPTED);
+    assert_eq!(
+        c.cmd(22, [NAN, NAN, NAN, NAN, NAN, NAN, alt]).await.0,
+        ACCEPTED
+    );
+    c.reach(alt as f64, 0.1, 20.0).await;
+}
+
+/// Watches LOCAL_POSITION_NED until `done` or `secs` of wall time; returns
+/// the last sample and the largest horizontal speed seen.
+async fn watch(c: &mut Client, secs: f64, done: impl Fn(&[f64; 6]) -> bool) -> ([f64; 6], f64) {
+    let until = Instant::now() + Duration::from_secs_f64(secs);
+    let mut vmax: f64 = 0.0;
+    while Instant::now() < until {
+        let p = local(c).await;
+        vmax = vmax.max(p[3].hypot(p[4]));
+        if done(&p) {
+            return (p, vmax);
+        }
+    }
+    panic!("condition not met in {secs} s");
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn goto_100_m_arrives_within_the_acceptance_radius_at_cruise_speed() {
+    let svc = start(&[]).await;
+    let mut c = Client::new(gcs(&svc), 255, 190).await;
+    take_off(&mut c, 5.0).await;
+    let (x, y) = latlon_e7(80.0, 60.0);
+    // DO_REPOSITION, AMSL altitude 488 + 8 m, yaw NaN (face the target)
+    c.send_raw(&command_int(192, 0, [-1.0, 1.0, NAN, NAN], x, y, 496.0))
+        .await;
+    let (p, vmax) = watch(&mut c, 15.0, |p| {
+        (p[0] - 80.0).hypot(p[1] - 60.0) < 2.0 && p[3].hypot(p[4]) < 0.2
+    })
+    .await;
+    assert!((-p[2] - 8.0).abs() < 0.3, "altitude {}", -p[2]);
+    assert!(vmax <= 1.1 * CRUISE, "speed {vmax:.2} m/s, cruise {CRUISE}");
+    assert!(vmax >= 0.9 * CRUISE, "never reached cruise: {vmax:.2}");
+    // it settles on the target and faces the way it flew (north-east, 36.9 deg)
+    let (p, _) = watch(&mut c, 5.0, |p| (p[0] - 80.0).hypot(p[1] - 60.0) < 0.2).await;
+    assert!((p[0] - 80.0).hypot(p[1] - 60.0) < 0.2);
+    match c.wait(2.0, |f| f.id == 33).await.and_then(|f| f.msg) {
+        Some(MavMessage::GLOBAL_POSITION_INT(g)) => {
+            let hdg = g.hdg as f64 / 100.0;
+            assert!((hdg - 36.87).abs() < 3.0, "heading {hdg}");
+        }
+        other => panic!("{other:?}"),
+    }
+    svc.shutdown().await;
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn a_square_mission_flies_and_reports_each_item() {
+    let svc = start(&[]).await;
+    let mut c = Client::new(gcs(&svc), 255, 190).await;
+    let (lat, lon) = latlon_e7(0.0, 0.0);
+    let corner = |n: f64, e: f64| latlon_e7(n, e);
+    let (a, b, d) = (corner(20.0, 0.0), corner(20.0, 20.0), corner(0.0, 20.0));
+    let items = [
+        mission_item(0, 22, 6, 0.0, lat, lon, 5.0),
+        mission_item(1, 16, 6, 0.0, a.0, a.1, 5.0),
+        mission_item(2, 16, 6, 0.0, b.0, b.1, 5.0),
+        mission_item(3, 16, 6, 0.0, d.0, d.1, 5.0),
+        mission_item(4, 16, 6, 0.0, lat, lon, 5.0),
+        mission_item(5, 21, 6, 0.0, 0, 0, 0.0),
+    ];
+    assert_eq!(
+        upload(&mut c, &items).await,
+        MavMissionResult::MAV_MISSION_ACCEPTED
+    );
+    assert_eq!(c.cmd(400, [1.0, 0., 0., 0., 0., 0., 0.]).await.0, ACCEPTED);
+    assert_eq!(c.cmd(300, [0.0; 7]).await.0, ACCEPTED);
+    let mut reached = Vec::new();
+    let mut far: f64 = 0.0;
+    let until = Instant::now() + Duration::from_secs(30);
+    while reached.len() < 6 && Instant::now() < until {
+        for f in c.recv(Instant::now() + Duration::from_millis(500)).await {
+            match f.msg {
+                Some(MavMessage::MISSION_ITEM_REACHED(r)) if !reached.contains(&r.seq) => {
+                    reached.push(r.seq)
+                }
+                Some(MavMessage::LOCAL_POSITION_NED(p)) => {
+                    far = far.max((p.x as f64).hypot(p.y as f64));
+                }
+                _ => {}
+            }
+        }
+    }
+    assert_eq!(reached, vec![0, 1, 2, 3, 4, 5]);
+    // it went round the square (the far corner is 28.3 m from home)
+    assert!(far > 26.0, "furthest {far:.1} m");
+    c.heartbeat_where(|h| {
+        !h.base_mode
+            .contains(MavModeFlag::MAV_MODE_FLAG_SAFETY_ARMED)
+    })
+    .await;
+    let p = local(&mut c).await;
+    assert!(
+        p[0].hypot(p[1]) < 2.5,
+        "landed {:.1} m from home",
+        p[0].hypot(p[1])
+    );
+    svc.shutdown().await;
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn rtl_from_200_m_climbs_returns_and_lands_at_home() {
+    let svc = start(&["service.speed=20"]).await;
+    let mut c = Client::new(gcs(&svc), 255, 190).await;
+    take_off(&mut c, 10.0).await;
+    let (x, y) = latlon_e7(0.0, 200.0);
+    c.send_raw(&command_int(192, 6, [-1.0, 1.0, NAN, NAN], x, y, 10.0))
+        .await;
+    watch(&mut c, 15.0, |p| {
+        (p[1] - 200.0).abs() < 1.0 && p[3].hypot(p[4]) < 0.2
+    })
+    .await;
+    assert_eq!(c.cmd(20, [0.0; 7]).await.0, ACCEPTED);
+    c.heartbeat_where(|h| h.custom_mode == 0x0504_0000).await;
+    let mut top: f64 = 0.0;
+    let mut left_at_altitude = None;
+    let until = Instant::now() + Duration::from_secs(20);
+    let mut disarmed = false;
+    while Instant::now() < until && !disarmed {
+        for f in c.recv(Instant::now() + Duration::from_millis(500)).await {
+            match f.msg {
+                Some(MavMessage::LOCAL_POSITION_NED(p)) => {
+                    top = top.max(-p.z as f64);
+                    if left_at_altitude.is_none() && (p.y as f64) < 190.0 {
+                        left_at_altitude = Some(-p.z as f64);
+                    }
+                }
+                Some(MavMessage::HEARTBEAT(h)) => {
+                    disarmed = !h
+                        .base_mode
+                        .contains(MavModeFlag::MAV_MODE_FLAG_SAFETY_ARMED)
+                }
+                _ => {}
+            }
+        }
+    }
+    assert!(disarmed, "not disarmed after RTL");
+    assert!(top > 29.0, "climbed only to {top:.1} m (RTL_RETURN_ALT 30)");
+    assert!(
+        left_at_altitude.is_some_and(|a| a > 29.0),
+        "returned at {left_at_altitude:?} m"
+    );
+    let p = local(&mut c).await;
+    assert!(
+        p[0].hypot(p[1]) < 2.0,
+        "landed {:.2} m from home",
+        p[0].hypot(p[1])
+    );
+    assert!(-p[2] < 0.05);
+    svc.shutdown().await;
+}
+
+/// SET_POSITION_TARGET_LOCAL_NED as MAVSDK's offboard sends it.
+fn setpoint(frame: MavFrame, mask: u16, v: [f32; 3], yaw_rate: f32) -> MavMessage {
+    MavMessage::SET_POSITION_TARGET_LOCAL_NED(SET_POSITION_TARGET_LOCAL_NED_DATA {
+        vx: v[0],
+        vy: v[1],
+        vz: v[2],
+        yaw_rate,
+        type_mask: PositionTargetTypemask::from_bits_truncate(mask),
+        target_system: 1,
+        target_component: 1,
+        coordinate_frame: frame,
+        ..Default::default()
+    })
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn offboard_body_velocity_2_m_s_for_5_s_moves_10_m() {
+    let svc = start(&["service.speed=4"]).await;
+    let mut c = Client::new(gcs(&svc), 255, 190).await;
+    take_off(&mut c, 5.0).await;
+    // face east first (CONDITION_YAW 90 deg absolute), so "forward" is east
+    assert_eq!(
+        c.cmd(115, [90.0, 0.0, 1.0, 0.0, 0., 0., 0.]).await.0,
+        ACCEPTED
+    );
+    tokio::time::sleep(Duration::from_millis(1000)).await;
+    // MAVSDK set_velocity_body: velocities used, yaw rate used (mask 0b0000_0101_1100_0111)
+    let body = setpoint(
+        MavFrame::MAV_FRAME_BODY_NED,
+        0b0000_0101_1100_0111,
+        [2.0, 0.0, 0.0],
+        0.0,
+    );
+    c.send(&body).await;
+    assert_eq!(c.cmd(176, [1.0, 6.0, 0., 0., 0., 0., 0.]).await.0, ACCEPTED);
+    let p0 = local(&mut c).await;
+    let t0 = match c.wait(2.0, |f| f.id == 30).await.and_then(|f| f.msg) {
+        Some(MavMessage::ATTITUDE(a)) => a.time_boot_ms,
+        other => panic!("{other:?}"),
+    };
+    // stream at 20 Hz of simulated time for 5 s of simulated time
+    loop {
+        c.send(&body).await;
+        tokio::time::sleep(Duration::from_millis(12)).await;
+        if let Some(MavMessage::ATTITUDE(a)) = c.wait(0.2, |f| f.id == 30).await.and_then(|f| f.msg)
+        {
+            if a.time_boot_ms - t0 >= 5000 {
+                break;
+            }
+        }
+    }
+    let p1 = local(&mut c).await;
+    let (dn, de) = (p1[0] - p0[0], p1[1] - p0[1]);
+    // 2 m/s for 5 s, less the acceleration ramp (3 m/s^2, jerk 4 m/s^3: about 0.9 m)
+    assert!((8.5..=10.5).contains(&de), "moved {de:.2} m east");
+    assert!(dn.abs() < 0.5, "drifted {dn:.2} m north");
+    assert!((-p1[2] - 5.0).abs() < 0.2, "altitude {}", -p1[2]);
+    // the stream stops: offboard loss falls back to Hold, braking
+    let h = c.heartbeat_where(|h| h.custom_mode == 0x0304_0000).await;
+    assert_eq!(h.custom_mode, 0x0304_0000);
+    svc.shutdown().await;
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn a_climb_rate_setpoint_stops_at_the_altitude_limit() {
+    let svc = start(&["service.max_alt_m=15", "service.speed=8"]).await;
+    let mut c = Client::new(gcs(&svc), 255, 190).await;
+    take_off(&mut c, 5.0).await;
+    // vz = -5 m/s (up), NED, positions ignored
+    let up = setpoint(
+        MavFrame::MAV_FRAME_LOCAL_NED,
+        0b0000_1101_1100_0111,
+        [0.0, 0.0, -5.0],
+        0.0,
+    );
+    c.send(&up).await;
+    assert_eq!(c.cmd(176, [1.0, 6.0, 0., 0., 0., 0., 0.]).await.0, ACCEPTED);
+    let mut top: f64 = 0.0;
+    let until = Instant::now() + Duration::from_secs(4);
+    while Instant::now() < until {
+        c.send(&up).await;
+        for f in c.recv(Instant::now() + Duration::from_millis(20)).await {
+            if let Some(MavMessage::LOCAL_POSITION_NED(p)) = f.msg {
+                top = top.max(-p.z as f64);
+            } else if f.id == 253 {
+                c.texts.push_back(f);
+            }
+        }
+    }
+    assert!(top <= 15.3, "climbed to {top:.2} m through the 15 m limit");
+    assert!(top >= 14.5, "stopped at {top:.2} m, short of the limit");
+    c.statustext("Altitude limit 15 m", 2.0).await;
+    svc.shutdown().await;
+}
