@@ -278,8 +278,10 @@ fn a_motor_lost_in_flight_ends_on_the_ground_with_finite_state() {
     })
     .unwrap();
     assert!(!v.flyable());
+    let mut texts = Vec::new();
     for _ in 0..60_000 {
         v.step();
+        texts.extend(v.events.drain(..).map(|e| e.text));
         let s = v.snapshot();
         assert!(s
             .pos
@@ -289,6 +291,15 @@ fn a_motor_lost_in_flight_ends_on_the_ground_with_finite_state() {
             .all(|x| x.is_finite()));
         assert!(s.pos[2] >= 0.0);
     }
+    // announced, and the flip is a crash, never a normal landing
+    texts.extend(v.events.drain(..).map(|e| e.text));
+    assert!(
+        texts.iter().any(|t| t.contains("Motor failure in flight")),
+        "{texts:?}"
+    );
+    assert!(texts.iter().any(|t| t.starts_with("Crash")), "{texts:?}");
+    assert!(!texts.iter().any(|t| t == "Landed"), "{texts:?}");
+    assert!(v.snapshot().crashed.is_some());
     // it came down and disarmed; it cannot be re-armed with the fault
     let s = v.snapshot();
     assert!(s.pos[2] < 0.01, "z = {}", s.pos[2]);

@@ -307,3 +307,36 @@ async fn a_climb_rate_setpoint_stops_at_the_altitude_limit() {
     c.statustext("Altitude limit 15 m", 2.0).await;
     svc.shutdown().await;
 }
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn a_motor_lost_at_10_m_is_announced_and_never_a_normal_landing() {
+    let svc = start(&[]).await;
+    let mut c = Client::new(gcs(&svc), 255, 190).await;
+    take_off(&mut c, 10.0).await;
+    // INJECT_FAILURE motor 1 OFF
+    assert_eq!(
+        c.cmd(420, [101.0, 1.0, 1.0, NAN, NAN, NAN, NAN]).await.0,
+        ACCEPTED
+    );
+    c.statustext("Motor failure in flight", 3.0).await;
+    let crash = c.statustext("Crash", 10.0).await;
+    assert!(
+        crash.contains("flipped") || crash.contains("impact"),
+        "{crash}"
+    );
+    let h = c
+        .heartbeat_where(|h| h.system_status == MavState::MAV_STATE_EMERGENCY)
+        .await;
+    assert!(
+        !h.base_mode
+            .contains(MavModeFlag::MAV_MODE_FLAG_SAFETY_ARMED),
+        "motors stopped"
+    );
+    assert!(
+        c.wait(1.0, |f| matches!(&f.msg, Some(MavMessage::STATUSTEXT(s)) if String::from_utf8_lossy(&s.text[..]).starts_with("Landed")))
+            .await
+            .is_none(),
+        "a crash reported as a landing"
+    );
+    svc.shutdown().await;
+}

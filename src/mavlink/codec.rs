@@ -853,7 +853,9 @@ pub fn telemetry(id: u32, s: &Snapshot, home: &Home, ident: &Identity) -> Vec<Ma
                 base |= MavModeFlag::MAV_MODE_FLAG_SAFETY_ARMED;
             }
             let faulted = s.effectiveness.iter().any(|e| *e < 1.0);
-            let status = if !s.armed {
+            let status = if s.crashed.is_some() {
+                MavState::MAV_STATE_EMERGENCY
+            } else if !s.armed {
                 MavState::MAV_STATE_STANDBY
             } else if faulted && s.landed != LandedState::OnGround {
                 MavState::MAV_STATE_CRITICAL

@@ -112,6 +112,9 @@ pub struct Plant {
     pub ground: bool,
     /// true while resting on the ground
     pub on_ground: bool,
+    /// vertical speed at which the vehicle touched the ground on this step
+    /// (0 if it did not) [m/s]
+    pub impact_speed: f64,
     /// accelerometer: specific force along body z [m/s^2]
     pub specific_force_z: f64,
     /// world-frame acceleration of the last step [m/s^2]
@@ -134,6 +137,7 @@ impl Plant {
             pwm: [0.0; 4],
             ground: false,
             on_ground: false,
+            impact_speed: 0.0,
             specific_force_z: 0.0,
             accel: [0.0; 3],
         }
@@ -218,6 +222,7 @@ impl Plant {
             x1[i] = x0[i] + h / 6.0 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i]);
         }
         let v_old = self.state.vel;
+        self.impact_speed = 0.0;
         self.state = PlantState::from_array(&x1);
         self.state.att[2] = wrap_pi(self.state.att[2]);
         if self.ground {
@@ -247,6 +252,9 @@ impl Plant {
         let lift = body_z(&s.att)[2] * s.thrust.iter().sum::<f64>();
         let weight = self.params.mass * self.params.g;
         if s.pos[2] <= 0.0 && (s.vel[2] <= 0.0 || lift <= weight) {
+            if !self.on_ground {
+                self.impact_speed = (-s.vel[2]).max(0.0);
+            }
             s.pos[2] = 0.0;
             s.vel = [0.0; 3];
             s.att[0] = 0.0;

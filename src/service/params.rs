@@ -126,6 +126,48 @@ pub const PARAMS: &[ParamDef] = &[
         doc: "auto-disarm delay after touchdown [s]",
     },
     ParamDef {
+        name: "MPC_XY_CRUISE",
+        kind: ParamKind::Float,
+        min: 0.5,
+        max: 20.0,
+        doc: "horizontal cruise speed of goto, missions and RTL [m/s]",
+    },
+    ParamDef {
+        name: "MPC_XY_VEL_MAX",
+        kind: ParamKind::Float,
+        min: 0.5,
+        max: 20.0,
+        doc: "largest horizontal speed any mode may ask for [m/s]",
+    },
+    ParamDef {
+        name: "MPC_ACC_HOR",
+        kind: ParamKind::Float,
+        min: 0.5,
+        max: 15.0,
+        doc: "horizontal acceleration [m/s^2]",
+    },
+    ParamDef {
+        name: "MPC_TILTMAX_AIR",
+        kind: ParamKind::Float,
+        min: 5.0,
+        max: 60.0,
+        doc: "largest tilt in flight [deg]",
+    },
+    ParamDef {
+        name: "NAV_ACC_RAD",
+        kind: ParamKind::Float,
+        min: 0.1,
+        max: 200.0,
+        doc: "waypoint acceptance radius [m]",
+    },
+    ParamDef {
+        name: "RTL_RETURN_ALT",
+        kind: ParamKind::Float,
+        min: 0.0,
+        max: 10_000.0,
+        doc: "altitude RTL climbs to before returning [m above home]",
+    },
+    ParamDef {
         name: "SIM_FAULT_FRAC",
         kind: ParamKind::Float,
         min: 0.01,
@@ -224,6 +266,12 @@ impl ParamState {
             "MPC_Z_VEL_MAX_UP" => v.alt.refm.v_up,
             "MPC_Z_VEL_MAX_DN" => v.alt.refm.v_down,
             "COM_DISARM_LAND" => v.disarm_delay(),
+            "MPC_XY_CRUISE" => v.pos_ctl.limits.cruise_m_s,
+            "MPC_XY_VEL_MAX" => v.pos_ctl.limits.max_speed_m_s,
+            "MPC_ACC_HOR" => v.pos_ctl.limits.accel_m_s2,
+            "MPC_TILTMAX_AIR" => v.nav.max_tilt.to_degrees(),
+            "NAV_ACC_RAD" => v.nav.acceptance_radius_m,
+            "RTL_RETURN_ALT" => v.nav.rtl_return_alt_m,
             "SIM_FAULT_FRAC" => self.fault_fraction,
             "SYS_FAILURE_EN" => b(self.failure_enabled),
             "SIM_MOT1_EFF" => v.plant.effectiveness[0],
@@ -367,6 +415,22 @@ impl ParamState {
             "MPC_Z_VEL_MAX_UP" => v.alt.refm.v_up = value,
             "MPC_Z_VEL_MAX_DN" => v.alt.refm.v_down = value,
             "COM_DISARM_LAND" => v.set_disarm_delay(value),
+            "MPC_XY_CRUISE" => {
+                if value > v.pos_ctl.limits.max_speed_m_s {
+                    return refuse(format!("{name}: {value} above MPC_XY_VEL_MAX"));
+                }
+                v.pos_ctl.limits.cruise_m_s = value
+            }
+            "MPC_XY_VEL_MAX" => {
+                if value < v.pos_ctl.limits.cruise_m_s {
+                    return refuse(format!("{name}: {value} below MPC_XY_CRUISE"));
+                }
+                v.pos_ctl.limits.max_speed_m_s = value
+            }
+            "MPC_ACC_HOR" => v.pos_ctl.limits.accel_m_s2 = value,
+            "MPC_TILTMAX_AIR" => v.nav.max_tilt = value.to_radians(),
+            "NAV_ACC_RAD" => v.nav.acceptance_radius_m = value,
+            "RTL_RETURN_ALT" => v.nav.rtl_return_alt_m = value,
             "SIM_FAULT_FRAC" => self.fault_fraction = value,
             "SYS_FAILURE_EN" => self.failure_enabled = on,
             "SIM_MOT1_EFF" | "SIM_MOT2_EFF" | "SIM_MOT3_EFF" | "SIM_MOT4_EFF" => {

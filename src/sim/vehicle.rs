@@ -214,7 +214,17 @@ pub struct Snapshot {
     pub mission: Arc<Vec<MissionItem>>,
     pub mission_seq: u16,
     pub mission_state: MissionState,
+    /// why the last flight ended in a crash (None: it did not)
+    pub crashed: Option<String>,
 }
+
+/// Tilt beyond which the vehicle counts as flipped [rad] (PX4's land
+/// detector and failure detector use 60 deg).
+pub const CRASH_TILT_RAD: f64 = std::f64::consts::FRAC_PI_3;
+/// How long a flip must last to count as a crash [s].
+pub const CRASH_TILT_S: f64 = 0.3;
+/// Touching the ground faster than this is an impact, not a landing [m/s].
+pub const CRASH_IMPACT_M_S: f64 = 2.0;
 
 /// Vehicle = plant + controllers + flight state machine.
 #[derive(Debug, Clone)]
@@ -243,6 +253,10 @@ pub struct Vehicle {
     rtl_phase: RtlPhase,
     /// the altitude limit stopped a climb (announced once)
     alt_limited: bool,
+    /// ticks the vehicle has been tilted past the crash angle
+    flipped_ticks: u64,
+    /// a crash ended the flight (cleared by arming)
+    crashed: Option<String>,
     tick: u64,
     touchdown_tick: Option<u64>,
     airborne: bool,
@@ -320,6 +334,8 @@ impl Vehicle {
             land_xy: None,
             rtl_phase: RtlPhase::Climb,
             alt_limited: false,
+            flipped_ticks: 0,
+            crashed: None,
             tick: 0,
             touchdown_tick: None,
             airborne: false,
@@ -418,6 +434,7 @@ impl Vehicle {
                     return Err(Reject::Denied("arming refused: not on the ground".into()));
                 }
                 self.armed = true;
+                self.crashed = None;
                 // armed on the ground without taking off: disarm after
                 // PREFLIGHT_DISARM_S (PX4's COM_DISARM_PRFLT)
                 let preflight = (PREFLIGHT_DISARM_S / self.plant.params.dt) as u64;
@@ -741,6 +758,13 @@ impl Vehicle {
                 } else {
                     format!("motor {motor}")
                 };
+                if self.armed && self.airborne && !self.flyable() && !self.landing_mode() {
+                    self.event(
+                        Severity::Critical,
+                        format!("Motor failure in flight ({name}): emergency landing"),
+                    );
+                    let _ = self.apply(Command::Land);
+                }
                 if effectiveness >= 1.0 {
                     self.event(Severity::Notice, format!("Fault cleared: {name} healthy"));
                 } else {
@@ -1252,8 +1276,59 @@ impl Vehicle {
         self.update_flight_state();
     }
 
+    /// Crash detection: a flip past [`CRASH_TILT_RAD`] for [`CRASH_TILT_S`],
+    /// or touching the ground faster than [`CRASH_IMPACT_M_S`]. The motors
+    /// stop, the flight is reported as a crash, never as a landing.
+    fn detect_crash(&mut self) -> bool {
+        if !self.armed || !self.airborne {
+            self.flipped_ticks = 0;
+            return false;
+        }
+        let bz = crate::model::body_z(&self.plant.state.att);
+        let tilt = bz[2].clamp(-1.0, 1.0).acos();
+        self.flipped_ticks = if tilt > CRASH_TILT_RAD {
+            self.flipped_ticks + 1
+        } else {
+            0
+        };
+        let why = if self.flipped_ticks as f64 * self.plant.params.dt >= CRASH_TILT_S {
+            Some(format!(
+                "Crash: flipped ({:.0} deg tilt)",
+                tilt.to_degrees()
+            ))
+        } else if self.plant.impact_speed > CRASH_IMPACT_M_S {
+            Some(format!(
+                "Crash: ground impact at {:.1} m/s",
+                self.plant.impact_speed
+            ))
+        } else {
+            None
+        };
+        let Some(why) = why else {
+            return false;
+        };
+        self.events.push(Event {
+            severity: Severity::Critical,
+            text: why.clone(),
+            reached: None,
+        });
+        self.crashed = Some(why);
+        self.armed = false;
+        self.launching = false;
+        self.airborne = !self.plant.on_ground;
+        self.mode = FlightMode::Hold;
+        self.climb_rate = None;
+        self.touchdown_tick = None;
+        self.land_xy = None;
+        self.flipped_ticks = 0;
+        true
+    }
+
     fn update_flight_state(&mut self) {
         let z = self.plant.state.pos[2];
+        if self.detect_crash() {
+            return;
+        }
         if !self.armed {
             self.airborne = !self.plant.on_ground && self.plant.ground && z > 0.0;
             if !self.plant.ground {
@@ -1352,6 +1427,7 @@ impl Vehicle {
             mission: self.mission.clone(),
             mission_seq: self.mission_seq as u16,
             mission_state: self.mission_state,
+            crashed: self.crashed.clone(),
         }
     }
 }
