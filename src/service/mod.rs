@@ -26,9 +26,6 @@ pub enum Request {
         lost: Option<f64>,
         reply: oneshot::Sender<Result<(), Reject>>,
     },
-    ParamList(oneshot::Sender<Vec<ParamValue>>),
-    ParamByName(String, oneshot::Sender<Option<ParamValue>>),
-    ParamByIndex(usize, oneshot::Sender<Option<ParamValue>>),
     ParamSet(String, f64, oneshot::Sender<Result<ParamValue, ParamError>>),
     Shutdown,
 }
@@ -38,6 +35,9 @@ pub enum Request {
 pub struct SimHandle {
     tx: SyncSender<Request>,
     pub snapshots: watch::Receiver<Arc<Snapshot>>,
+    /// every parameter's current value, republished after each request and
+    /// each batch of steps: reads never wait for the simulation thread
+    pub params: watch::Receiver<Arc<Vec<ParamValue>>>,
     pub events: broadcast::Sender<Event>,
     /// simulated seconds per wall second
     pub speed: f64,
@@ -78,27 +78,19 @@ impl SimHandle {
     }
 
     pub async fn param_list(&self) -> Vec<ParamValue> {
-        let (tx, rx) = oneshot::channel();
-        if !self.send(Request::ParamList(tx)) {
-            return Vec::new();
-        }
-        rx.await.unwrap_or_default()
+        self.params.borrow().as_ref().clone()
     }
 
     pub async fn param_by_name(&self, name: &str) -> Option<ParamValue> {
-        let (tx, rx) = oneshot::channel();
-        if !self.send(Request::ParamByName(name.to_string(), tx)) {
-            return None;
-        }
-        rx.await.ok().flatten()
+        self.params
+            .borrow()
+            .iter()
+            .find(|p| p.name == name)
+            .cloned()
     }
 
     pub async fn param_by_index(&self, i: usize) -> Option<ParamValue> {
-        let (tx, rx) = oneshot::channel();
-        if !self.send(Request::ParamByIndex(i, tx)) {
-            return None;
-        }
-        rx.await.ok().flatten()
+        self.params.borrow().get(i).cloned()
     }
 
     pub async fn param_set(&self, name: &str, v: f64) -> Result<ParamValue, ParamError> {
@@ -116,25 +108,20 @@ impl SimHandle {
 }
 
 const MAX_BATCH: u64 = 5_000;
+/// Within a batch, pending requests are served every this many ticks.
+const POLL_EVERY: u64 = 128;
 /// Shortest sleep of the simulation thread between batches [s].
 const WAKE_S: f64 = 0.004;
 
 /// Handles one request. A request that changes the vehicle publishes the
 /// new snapshot before it answers, so a client that acts on the answer
 /// (a MISSION_ACK, say) never reads the state from before it.
-fn handle_request(
-    v: &mut Vehicle,
-    p: &mut ParamState,
-    snap_tx: &watch::Sender<Arc<Snapshot>>,
-    r: Request,
-) -> bool {
-    let publish = |v: &Vehicle| {
-        snap_tx.send_replace(Arc::new(v.snapshot()));
-    };
+fn handle_request(v: &mut Vehicle, p: &mut ParamState, out: &Outputs, r: Request) -> bool {
+    let publish = |v: &Vehicle, p: &ParamState| out.publish(v, p);
     match r {
         Request::Command(c, reply) => {
             let r = v.apply(c);
-            publish(v);
+            publish(v, p);
             let _ = reply.send(r);
         }
         Request::Fault { motor, lost, reply } => {
@@ -149,26 +136,37 @@ fn handle_request(
                 motor,
                 effectiveness: 1.0 - lost,
             });
-            publish(v);
+            publish(v, p);
             let _ = reply.send(r);
-        }
-        Request::ParamList(reply) => {
-            let _ = reply.send(p.list(v));
-        }
-        Request::ParamByName(n, reply) => {
-            let _ = reply.send(p.get(v, &n));
-        }
-        Request::ParamByIndex(i, reply) => {
-            let _ = reply.send(p.get_index(v, i));
         }
         Request::ParamSet(n, val, reply) => {
             let r = p.set(v, &n, val);
-            publish(v);
+            publish(v, p);
             let _ = reply.send(r);
         }
         Request::Shutdown => return false,
     }
     true
+}
+
+/// Where the simulation thread publishes: snapshots and parameter values.
+struct Outputs {
+    snapshots: watch::Sender<Arc<Snapshot>>,
+    params: watch::Sender<Arc<Vec<ParamValue>>>,
+}
+
+impl Outputs {
+    fn publish(&self, v: &Vehicle, p: &ParamState) {
+        self.snapshots.send_replace(Arc::new(v.snapshot()));
+        let list = p.list(v);
+        self.params.send_if_modified(|cur| {
+            let changed = cur.as_slice() != list.as_slice();
+            if changed {
+                *cur = Arc::new(list);
+            }
+            changed
+        });
+    }
 }
 
 /// Publishes the vehicle's pending events; true if there were any.
@@ -187,7 +185,7 @@ fn sim_loop(
     mut v: Vehicle,
     mut params: ParamState,
     rx: mpsc::Receiver<Request>,
-    snap_tx: watch::Sender<Arc<Snapshot>>,
+    out: Outputs,
     ev_tx: broadcast::Sender<Event>,
     speed: f64,
 ) {
@@ -200,10 +198,23 @@ fn sim_loop(
         let due = base_ticks + (elapsed * speed / dt) as u64;
         let mut n = due.saturating_sub(done).min(MAX_BATCH);
         let stepped = n > 0;
+        let mut alive = true;
         while n > 0 {
             v.step();
             done += 1;
             n -= 1;
+            // a long catch-up batch still answers requests promptly
+            if n % POLL_EVERY == 0 && n > 0 {
+                while alive {
+                    match rx.try_recv() {
+                        Ok(r) => alive = handle_request(&mut v, &mut params, &out, r),
+                        Err(_) => break,
+                    }
+                }
+                if !alive {
+                    return;
+                }
+            }
         }
         // more than a second of simulated time behind: drop the backlog
         if due > done + (1.0 / dt) as u64 {
@@ -212,7 +223,7 @@ fn sim_loop(
         }
         let had_events = flush_events(&mut v, &ev_tx);
         if stepped || had_events {
-            snap_tx.send_replace(Arc::new(v.snapshot()));
+            out.publish(&v, &params);
         }
         let now = start.elapsed().as_secs_f64();
         let next = (done + 1 - base_ticks) as f64 * dt / speed;
@@ -233,15 +244,15 @@ fn sim_loop(
         };
         match got {
             Ok(r) => {
-                let mut alive = handle_request(&mut v, &mut params, &snap_tx, r);
+                let mut alive = handle_request(&mut v, &mut params, &out, r);
                 while alive {
                     match rx.try_recv() {
-                        Ok(r) => alive = handle_request(&mut v, &mut params, &snap_tx, r),
+                        Ok(r) => alive = handle_request(&mut v, &mut params, &out, r),
                         Err(_) => break,
                     }
                 }
                 flush_events(&mut v, &ev_tx);
-                snap_tx.send_replace(Arc::new(v.snapshot()));
+                out.publish(&v, &params);
                 if !alive {
                     break;
                 }
@@ -309,10 +320,12 @@ impl Service {
         let params = ParamState::new(&cfg, sysid);
         let (tx, rx) = mpsc::sync_channel(256);
         let (snap_tx, snap_rx) = watch::channel(Arc::new(v.snapshot()));
+        let (param_tx, param_rx) = watch::channel(Arc::new(params.list(&v)));
         let (ev_tx, _) = broadcast::channel(64);
         let sim = SimHandle {
             tx: tx.clone(),
             snapshots: snap_rx,
+            params: param_rx,
             events: ev_tx.clone(),
             speed: s.speed,
         };
@@ -360,7 +373,13 @@ impl Service {
         let speed = s.speed;
         let thread = std::thread::Builder::new()
             .name("sim".into())
-            .spawn(move || sim_loop(v, params, rx, snap_tx, ev_tx, speed))
+            .spawn(move || {
+                let out = Outputs {
+                    snapshots: snap_tx,
+                    params: param_tx,
+                };
+                sim_loop(v, params, rx, out, ev_tx, speed)
+            })
             .context("cannot start the simulation thread")?;
         Ok(Service {
             sim,
