@@ -3,8 +3,8 @@
 //! integral of angle error] with the motor lag of Eq. 19 in the model, the
 //! torque estimated by running the commanded torque through the nominal
 //! lag. The integral states absorb the torque imbalance of a single faulted
-//! motor. A slow horizontal position hold tilts the thrust (Eq. 17) to keep
-//! the vehicle over its hold point. The mixer inverts Eq. 18.
+//! motor. Roll and pitch setpoints come from the position cascade
+//! ([`super::position`]). The mixer inverts Eq. 18.
 
 use super::lqr::{care, LqrError};
 use crate::config::Config;
@@ -24,12 +24,7 @@ pub struct AttitudeController {
     w_motor: f64,
     l: f64,
     c: f64,
-    g: f64,
     dt: f64,
-    /// horizontal hold gains
-    kp_pos: f64,
-    kd_pos: f64,
-    max_tilt: f64,
     /// commanded torques of the last step [N m]
     pub torque_cmd: [f64; 3],
     /// attitude setpoint of the last step [rad]
@@ -84,11 +79,7 @@ impl AttitudeController {
             w_motor: p.motor_bandwidth_rad_s,
             l: p.arm_length_m,
             c: p.yaw_moment_coeff_m,
-            g: p.gravity_m_s2,
             dt: p.dt_s,
-            kp_pos: 0.6,
-            kd_pos: 1.2,
-            max_tilt: 0.2,
             torque_cmd: [0.0; 3],
             setpoint: [0.0; 3],
         })
@@ -99,26 +90,6 @@ impl AttitudeController {
         self.integral = [0.0; 3];
         self.torque_est = [0.0; 3];
         self.torque_cmd = [0.0; 3];
-    }
-
-    /// Roll and pitch setpoints that hold the horizontal position `hold`.
-    pub fn hold_setpoint(
-        &self,
-        pos: [f64; 3],
-        vel: [f64; 3],
-        hold: [f64; 2],
-        yaw: f64,
-    ) -> [f64; 2] {
-        let ax = -self.kp_pos * (pos[0] - hold[0]) - self.kd_pos * vel[0];
-        let ay = -self.kp_pos * (pos[1] - hold[1]) - self.kd_pos * vel[1];
-        // Eq. 17 near hover: x'' = g (cos psi theta + sin psi phi), y'' = g (sin psi theta - cos psi phi)
-        let (s, c) = yaw.sin_cos();
-        let theta = (c * ax + s * ay) / self.g;
-        let phi = (s * ax - c * ay) / self.g;
-        [
-            phi.clamp(-self.max_tilt, self.max_tilt),
-            theta.clamp(-self.max_tilt, self.max_tilt),
-        ]
     }
 
     /// Torque commands [N m] for attitude `att`, rates `rate`, setpoint `sp`.

@@ -38,8 +38,20 @@ pub struct ItemIn {
     pub target_system: u8,
     pub target_component: u8,
     pub frame: u8,
+    /// the item's `current` flag
+    pub current: bool,
     pub autocontinue: bool,
     pub mission_type: u8,
+}
+
+impl ItemIn {
+    /// ArduPilot's convention, kept by QGC WPL 110 files and MAVProxy's
+    /// `wp load`: item 0 is the home position, a NAV_WAYPOINT in the
+    /// absolute frame flagged current. It is stored (and downloaded) but not
+    /// flown: flying it would descend to home's altitude mid-mission.
+    pub fn is_home_marker(&self) -> bool {
+        self.seq == 0 && self.command == 16 && self.frame == 0 && self.current
+    }
 }
 
 /// Decodes MISSION_ITEM_INT (73) or MISSION_ITEM (39, lat/lon as float degrees).
@@ -72,6 +84,7 @@ pub fn decode_item(msgid: u32, payload: &[u8]) -> Option<ItemIn> {
         target_system: p[32],
         target_component: p[33],
         frame: p[34],
+        current: p[35] != 0,
         autocontinue: p[36] != 0,
         mission_type: p[37],
     })
@@ -322,7 +335,10 @@ impl Link {
                             it.autocontinue,
                             &g,
                         ) {
-                            Ok(item) => {
+                            Ok(mut item) => {
+                                if it.is_home_marker() {
+                                    item.step = crate::sim::mission::Step::Skip;
+                                }
                                 u.items.push(item);
                                 u.last_request = Instant::now();
                                 u.retries = 0;

@@ -256,3 +256,63 @@ def test_signing_on_the_ground_station_link():
             os.environ.pop("MAVLINK20", None)
         else:
             os.environ["MAVLINK20"] = old
+
+
+def test_qgc_wpl_file_uploaded_like_mavproxy_wp_load(service, tmp_path):
+    """A QGC WPL 110 file (line 0 is home, 488 m AMSL) loaded with pymavlink's
+    MAVWPLoader and uploaded item by item as MAVProxy's `wp load` does: it
+    flies as written and never descends toward line 0's altitude."""
+    from pymavlink import mavwp
+    wpl = "\n".join([
+        "QGC WPL 110",
+        "0\t1\t0\t16\t0\t0\t0\t0\t47.397742\t8.545594\t488.000000\t1",
+        "1\t0\t3\t22\t0\t0\t0\t0\t47.397742\t8.545594\t6.000000\t1",
+        "2\t0\t3\t16\t0\t0\t0\t0\t47.397842\t8.545594\t6.000000\t1",
+        "3\t0\t3\t16\t0\t0\t0\t0\t47.397842\t8.545694\t6.000000\t1",
+        "4\t0\t3\t21\t0\t0\t0\t0\t0\t0\t0\t1",
+    ]) + "\n"
+    f = tmp_path / "square.txt"
+    f.write_text(wpl)
+    m, _ = connect(service)
+    wp = mavwp.MAVWPLoader(target_system=1, target_component=1)
+    assert wp.load(str(f)) == 5
+    m.mav.mission_count_send(1, 1, wp.count())
+    t_end = time.time() + 10
+    while time.time() < t_end:
+        msg = m.recv_match(type=["MISSION_REQUEST_INT", "MISSION_REQUEST", "MISSION_ACK"], blocking=True, timeout=1)
+        if msg is None:
+            continue
+        if msg.get_type() == "MISSION_ACK":
+            assert msg.type == mavutil.mavlink.MAV_MISSION_ACCEPTED, msg
+            break
+        it = wp.wp(msg.seq)
+        m.mav.mission_item_int_send(1, 1, it.seq, it.frame, it.command, it.current, it.autocontinue,
+                                    it.param1, it.param2, it.param3, it.param4,
+                                    int(round(it.x * 1e7)), int(round(it.y * 1e7)), it.z)
+    else:
+        raise AssertionError("no MISSION_ACK")
+    # already flying at 6 m when the mission starts (the issue's case)
+    assert command(m, 400, 1) == 0
+    assert command(m, 22, NAN, NAN, NAN, NAN, NAN, NAN, 6.0) == 0
+    wait_altitude(m, 6.0, 0.1, 15, service)
+    m.set_mode("MISSION")
+    wait_mode(m, "MISSION")
+    climbed, lowest_after, far = False, 99.0, 0.0
+    t_end = time.time() + 60 / service.speed + 5
+    reached = set()
+    while time.time() < t_end and 3 not in reached:
+        msg = m.recv_match(type=["GLOBAL_POSITION_INT", "MISSION_ITEM_REACHED"], blocking=True, timeout=1)
+        if msg is None:
+            continue
+        if msg.get_type() == "MISSION_ITEM_REACHED":
+            reached.add(msg.seq)
+            continue
+        alt = msg.relative_alt / 1000.0
+        if alt > 5.5:
+            climbed = True
+        if climbed:
+            lowest_after = min(lowest_after, alt)
+            far = max(far, abs(msg.lat - 473977420) * 0.0111)
+    assert climbed and {2, 3} <= reached, reached
+    assert lowest_after > 5.0, "descended to %.2f m mid-mission" % lowest_after
+    assert far > 10.0, "never flew north: %.1f m" % far
