@@ -340,3 +340,56 @@ async fn a_motor_lost_at_10_m_is_announced_and_never_a_normal_landing() {
     );
     svc.shutdown().await;
 }
+
+fn param_set(name: &str, value: f32, ty: MavParamType) -> MavMessage {
+    let mut id = [0u8; 16];
+    id[..name.len()].copy_from_slice(name.as_bytes());
+    MavMessage::PARAM_SET(PARAM_SET_DATA {
+        param_value: value,
+        target_system: 1,
+        target_component: 1,
+        param_id: id.into(),
+        param_type: ty,
+    })
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn a_draining_battery_triggers_the_low_battery_action() {
+    let svc = start(&[]).await;
+    let mut c = Client::new(gcs(&svc), 255, 190).await;
+    // a 40 mAh pack lasts about 15 s of hover; COM_LOW_BAT_ACT 2: land at critical
+    c.send(&param_set(
+        "BAT1_CAPACITY",
+        40.0,
+        MavParamType::MAV_PARAM_TYPE_REAL32,
+    ))
+    .await;
+    assert!(c.wait(2.0, |f| f.id == 22).await.is_some());
+    c.send(&param_set(
+        "COM_LOW_BAT_ACT",
+        f32::from_bits(2),
+        MavParamType::MAV_PARAM_TYPE_INT32,
+    ))
+    .await;
+    assert!(c.wait(2.0, |f| f.id == 22).await.is_some());
+    take_off(&mut c, 5.0).await;
+    // BATTERY_STATUS reports the drain
+    let first = match c.wait(3.0, |f| f.id == 147).await.and_then(|f| f.msg) {
+        Some(MavMessage::BATTERY_STATUS(b)) => b,
+        other => panic!("{other:?}"),
+    };
+    assert!(
+        first.current_battery > 500,
+        "current {} cA",
+        first.current_battery
+    );
+    assert!(first.battery_remaining < 100);
+    c.statustext("Battery low", 20.0).await;
+    let t = c.statustext("Battery critical", 10.0).await;
+    assert!(t.contains("landing"), "{t}");
+    c.statustext("Landed", 15.0).await;
+    c.statustext("Disarmed after landing", 10.0).await;
+    // it will not arm again on an empty pack
+    assert_eq!(c.cmd(400, [1.0, 0., 0., 0., 0., 0., 0.]).await.0, DENIED);
+    svc.shutdown().await;
+}

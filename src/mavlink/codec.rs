@@ -888,9 +888,9 @@ pub fn telemetry(id: u32, s: &Snapshot, home: &Home, ident: &Identity) -> Vec<Ma
                 onboard_control_sensors_enabled: present,
                 onboard_control_sensors_health: health,
                 load: 100,
-                voltage_battery: 16_200,
-                current_battery: -1,
-                battery_remaining: 100,
+                voltage_battery: (s.battery.voltage * 1000.0).round().clamp(0.0, 65_534.0) as u16,
+                current_battery: (s.battery.current * 100.0).round().clamp(0.0, 32_767.0) as i16,
+                battery_remaining: (s.battery.remaining * 100.0).round() as i8,
                 ..Default::default()
             }))
         }
@@ -972,20 +972,34 @@ pub fn telemetry(id: u32, s: &Snapshot, home: &Home, ident: &Identity) -> Vec<Ma
             ..Default::default()
         })),
         BATTERY_STATUS_DATA::ID => {
+            let b = &s.battery;
             let mut v = [u16::MAX; 10];
-            for c in v.iter_mut().take(4) {
-                *c = 4050;
+            let cell = b.voltage / b.cells.max(1) as f64;
+            for c in v.iter_mut().take((b.cells as usize).min(10)) {
+                *c = (cell * 1000.0).round().clamp(0.0, 65_534.0) as u16;
             }
+            use crate::sim::battery::BatteryLevel;
             one(MavMessage::BATTERY_STATUS(BATTERY_STATUS_DATA {
-                current_consumed: -1,
-                energy_consumed: -1,
+                current_consumed: b.consumed_mah.round() as i32,
+                energy_consumed: (b.consumed_j / 100.0).round() as i32,
                 temperature: i16::MAX,
                 voltages: v,
-                current_battery: -1,
+                current_battery: (b.current * 100.0).round().clamp(0.0, 32_767.0) as i16,
                 id: 0,
                 battery_function: MavBatteryFunction::MAV_BATTERY_FUNCTION_ALL,
                 mavtype: MavBatteryType::MAV_BATTERY_TYPE_LIPO,
-                battery_remaining: 100,
+                battery_remaining: (b.remaining * 100.0).round() as i8,
+                time_remaining: b.time_remaining_s.map(|t| t.round() as i32).unwrap_or(0),
+                charge_state: match b.level {
+                    BatteryLevel::Ok => MavBatteryChargeState::MAV_BATTERY_CHARGE_STATE_OK,
+                    BatteryLevel::Low => MavBatteryChargeState::MAV_BATTERY_CHARGE_STATE_LOW,
+                    BatteryLevel::Critical => {
+                        MavBatteryChargeState::MAV_BATTERY_CHARGE_STATE_CRITICAL
+                    }
+                    BatteryLevel::Emergency => {
+                        MavBatteryChargeState::MAV_BATTERY_CHARGE_STATE_EMERGENCY
+                    }
+                },
                 ..Default::default()
             }))
         }

@@ -3,7 +3,7 @@
 
 use crate::config::{Config, ControllerMode};
 use crate::control::lqr::design_gains;
-use crate::sim::vehicle::{Command, Vehicle};
+use crate::sim::vehicle::{Command, LowBatteryAction, Vehicle};
 
 /// Integer or float parameter.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -168,6 +168,41 @@ pub const PARAMS: &[ParamDef] = &[
         doc: "altitude RTL climbs to before returning [m above home]",
     },
     ParamDef {
+        name: "BAT1_CAPACITY",
+        kind: ParamKind::Float,
+        min: 1.0,
+        max: 100_000.0,
+        doc: "battery capacity [mAh] (4S LiPo model)",
+    },
+    ParamDef {
+        name: "BAT_LOW_THR",
+        kind: ParamKind::Float,
+        min: 0.12,
+        max: 0.5,
+        doc: "low-battery warning at this remaining fraction",
+    },
+    ParamDef {
+        name: "BAT_CRIT_THR",
+        kind: ParamKind::Float,
+        min: 0.05,
+        max: 0.5,
+        doc: "critical level: COM_LOW_BAT_ACT acts",
+    },
+    ParamDef {
+        name: "BAT_EMERGEN_THR",
+        kind: ParamKind::Float,
+        min: 0.03,
+        max: 0.5,
+        doc: "emergency level: lands",
+    },
+    ParamDef {
+        name: "COM_LOW_BAT_ACT",
+        kind: ParamKind::Int,
+        min: 0.0,
+        max: 3.0,
+        doc: "0 warn, 2 land at critical, 3 return at critical and land at emergency (1 is taken as 3)",
+    },
+    ParamDef {
         name: "SIM_FAULT_FRAC",
         kind: ParamKind::Float,
         min: 0.01,
@@ -267,6 +302,15 @@ impl ParamState {
             "MPC_Z_VEL_MAX_DN" => v.alt.refm.v_down,
             "COM_DISARM_LAND" => v.disarm_delay(),
             "MPC_XY_CRUISE" => v.pos_ctl.limits.cruise_m_s,
+            "BAT1_CAPACITY" => v.battery.params.capacity_mah,
+            "BAT_LOW_THR" => v.battery.low_thr,
+            "BAT_CRIT_THR" => v.battery.crit_thr,
+            "BAT_EMERGEN_THR" => v.battery.emergency_thr,
+            "COM_LOW_BAT_ACT" => match v.low_battery_action {
+                LowBatteryAction::Warn => 0.0,
+                LowBatteryAction::Land => 2.0,
+                LowBatteryAction::ReturnThenLand => 3.0,
+            },
             "MPC_XY_VEL_MAX" => v.pos_ctl.limits.max_speed_m_s,
             "MPC_ACC_HOR" => v.pos_ctl.limits.accel_m_s2,
             "MPC_TILTMAX_AIR" => v.nav.max_tilt.to_degrees(),
@@ -428,6 +472,17 @@ impl ParamState {
                 v.pos_ctl.limits.max_speed_m_s = value
             }
             "MPC_ACC_HOR" => v.pos_ctl.limits.accel_m_s2 = value,
+            "BAT1_CAPACITY" => v.battery.params.capacity_mah = value,
+            "BAT_LOW_THR" => v.battery.low_thr = value,
+            "BAT_CRIT_THR" => v.battery.crit_thr = value,
+            "BAT_EMERGEN_THR" => v.battery.emergency_thr = value,
+            "COM_LOW_BAT_ACT" => {
+                v.low_battery_action = match value as i32 {
+                    0 => LowBatteryAction::Warn,
+                    2 => LowBatteryAction::Land,
+                    _ => LowBatteryAction::ReturnThenLand,
+                }
+            }
             "MPC_TILTMAX_AIR" => v.nav.max_tilt = value.to_radians(),
             "NAV_ACC_RAD" => v.nav.acceptance_radius_m = value,
             "RTL_RETURN_ALT" => v.nav.rtl_return_alt_m = value,

@@ -1,6 +1,7 @@
 //! The vehicle (plant + controllers + flight logic) and the paper's
 //! experiments with their metrics.
 
+pub mod battery;
 pub mod experiment;
 pub mod mission;
 pub mod vehicle;

@@ -9,6 +9,7 @@ use crate::control::fuzzy::N_PARAMS;
 use crate::control::lqr::{design_gains, GainSet, LqrError};
 use crate::control::position::{tilt_for_accel, Goal, PositionController, PositionLimits};
 use crate::model::{Plant, PlantParams};
+use crate::sim::battery::{Battery, BatteryLevel, BatteryParams};
 use crate::sim::mission::{MissionItem, MissionState, Step};
 use std::sync::Arc;
 
@@ -216,6 +217,33 @@ pub struct Snapshot {
     pub mission_state: MissionState,
     /// why the last flight ended in a crash (None: it did not)
     pub crashed: Option<String>,
+    pub battery: BatteryState,
+}
+
+/// The battery as telemetry reports it.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct BatteryState {
+    pub voltage: f64,
+    pub current: f64,
+    /// remaining fraction in [0, 1]
+    pub remaining: f64,
+    pub consumed_mah: f64,
+    pub consumed_j: f64,
+    pub time_remaining_s: Option<f64>,
+    pub cells: u32,
+    pub level: BatteryLevel,
+}
+
+/// What the vehicle does when the battery crosses a threshold
+/// (PX4's COM_LOW_BAT_ACT).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum LowBatteryAction {
+    /// 0: warnings only
+    Warn,
+    /// 2: land at the critical level
+    Land,
+    /// 3: return at the critical level, land at the emergency level
+    ReturnThenLand,
 }
 
 /// Tilt beyond which the vehicle counts as flipped [rad] (PX4's land
@@ -257,6 +285,10 @@ pub struct Vehicle {
     flipped_ticks: u64,
     /// a crash ended the flight (cleared by arming)
     crashed: Option<String>,
+    pub battery: Battery,
+    pub low_battery_action: LowBatteryAction,
+    /// the battery level last announced
+    battery_level: BatteryLevel,
     tick: u64,
     touchdown_tick: Option<u64>,
     airborne: bool,
@@ -336,6 +368,9 @@ impl Vehicle {
             alt_limited: false,
             flipped_ticks: 0,
             crashed: None,
+            battery: Battery::new(BatteryParams::default()),
+            low_battery_action: LowBatteryAction::ReturnThenLand,
+            battery_level: BatteryLevel::Ok,
             tick: 0,
             touchdown_tick: None,
             airborne: false,
@@ -432,6 +467,12 @@ impl Vehicle {
                 }
                 if !self.plant.on_ground && !force {
                     return Err(Reject::Denied("arming refused: not on the ground".into()));
+                }
+                if !force && self.battery.level() >= BatteryLevel::Critical {
+                    return Err(Reject::Denied(format!(
+                        "arming refused: battery at {:.0} %",
+                        self.battery.remaining() * 100.0
+                    )));
                 }
                 self.armed = true;
                 self.crashed = None;
@@ -1123,6 +1164,49 @@ impl Vehicle {
         }
     }
 
+    /// Announces each battery level once and acts on the critical and
+    /// emergency levels in flight (COM_LOW_BAT_ACT).
+    fn battery_failsafe(&mut self) {
+        let level = self.battery.level();
+        if level <= self.battery_level {
+            return;
+        }
+        self.battery_level = level;
+        let pct = self.battery.remaining() * 100.0;
+        let flying = self.armed && self.airborne;
+        let act = self.low_battery_action;
+        let (sev, what, then) = match level {
+            BatteryLevel::Ok => return,
+            BatteryLevel::Low => (Severity::Warning, "low", None),
+            BatteryLevel::Critical => (
+                Severity::Critical,
+                "critical",
+                match act {
+                    LowBatteryAction::Warn => None,
+                    LowBatteryAction::Land => Some(Command::Land),
+                    LowBatteryAction::ReturnThenLand => Some(Command::ReturnToLaunch),
+                },
+            ),
+            BatteryLevel::Emergency => (
+                Severity::Critical,
+                "emergency",
+                (act != LowBatteryAction::Warn).then_some(Command::Land),
+            ),
+        };
+        let then = then.filter(|_| flying);
+        let doing = match &then {
+            Some(Command::Land) => ": landing",
+            Some(Command::ReturnToLaunch) => ": returning to launch",
+            _ => "",
+        };
+        self.event(sev, format!("Battery {what}: {pct:.0} % remaining{doing}"));
+        if let Some(c) = then {
+            if !(c == Command::Land && self.landing_mode()) {
+                let _ = self.apply(c);
+            }
+        }
+    }
+
     /// RTL phases, landing at a position, and the landing descent rate
     /// (MPC_Z_VEL_MAX_DN above MPC_LAND_ALT1, MPC_LAND_SPEED below).
     fn run_return_and_land(&mut self) {
@@ -1272,8 +1356,11 @@ impl Vehicle {
         };
         self.plant.set_pwm(pwm);
         self.plant.step();
+        self.battery
+            .step(&self.plant.state.thrust, self.plant.params.dt);
         self.tick += 1;
         self.update_flight_state();
+        self.battery_failsafe();
     }
 
     /// Crash detection: a flip past [`CRASH_TILT_RAD`] for [`CRASH_TILT_S`],
@@ -1428,6 +1515,16 @@ impl Vehicle {
             mission_seq: self.mission_seq as u16,
             mission_state: self.mission_state,
             crashed: self.crashed.clone(),
+            battery: BatteryState {
+                voltage: self.battery.voltage,
+                current: self.battery.current,
+                remaining: self.battery.remaining(),
+                consumed_mah: self.battery.consumed_mah,
+                consumed_j: self.battery.consumed_j,
+                time_remaining_s: self.battery.time_remaining_s(),
+                cells: self.battery.params.cells,
+                level: self.battery.level(),
+            },
         }
     }
 }
