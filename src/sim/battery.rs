@@ -116,7 +116,13 @@ impl Battery {
     /// Discharges for `dt` [s] with rotor thrusts `thrust` [N] (motors off: 0).
     pub fn step(&mut self, thrust: &[f64; 4], dt: f64) {
         let p = &self.params;
-        let rotors: f64 = thrust.iter().map(|f| p.k_w * f.max(0.0).powf(1.5)).sum();
+        let rotors: f64 = thrust
+            .iter()
+            .map(|f| {
+                let f = f.max(0.0);
+                p.k_w * f * f.sqrt()
+            })
+            .sum();
         let power = rotors + p.avionics_w;
         let ocv = self.ocv();
         // P = V I with V = OCV - R I: the smaller root of R I^2 - OCV I + P = 0

@@ -246,6 +246,9 @@ pub enum LowBatteryAction {
     ReturnThenLand,
 }
 
+/// The battery is stepped every this many physics ticks.
+const BATTERY_EVERY: u64 = 10;
+
 /// Tilt beyond which the vehicle counts as flipped [rad] (PX4's land
 /// detector and failure detector use 60 deg).
 pub const CRASH_TILT_RAD: f64 = std::f64::consts::FRAC_PI_3;
@@ -1356,8 +1359,11 @@ impl Vehicle {
         };
         self.plant.set_pwm(pwm);
         self.plant.step();
-        self.battery
-            .step(&self.plant.state.thrust, self.plant.params.dt);
+        // the pack changes slowly: integrated at a tenth of the physics rate
+        if self.tick % BATTERY_EVERY == 0 {
+            let dt = self.plant.params.dt * BATTERY_EVERY as f64;
+            self.battery.step(&self.plant.state.thrust, dt);
+        }
         self.tick += 1;
         self.update_flight_state();
         self.battery_failsafe();
