@@ -341,6 +341,15 @@ async fn a_motor_lost_at_10_m_is_announced_and_never_a_normal_landing() {
     svc.shutdown().await;
 }
 
+/// Simulated time [ms] of an ATTITUDE sent after this call (queued ones dropped).
+async fn fresh_time_ms(c: &mut Client) -> u32 {
+    while c.sock.try_recv_from(&mut c.buf).is_ok() {}
+    match c.wait(2.0, |f| f.id == 30).await.and_then(|f| f.msg) {
+        Some(MavMessage::ATTITUDE(a)) => a.time_boot_ms,
+        other => panic!("no ATTITUDE: {other:?}"),
+    }
+}
+
 fn param_set(name: &str, value: f32, ty: MavParamType) -> MavMessage {
     let mut id = [0u8; 16];
     id[..name.len()].copy_from_slice(name.as_bytes());
@@ -391,5 +400,52 @@ async fn a_draining_battery_triggers_the_low_battery_action() {
     c.statustext("Disarmed after landing", 10.0).await;
     // it will not arm again on an empty pack
     assert_eq!(c.cmd(400, [1.0, 0., 0., 0., 0., 0., 0.]).await.0, DENIED);
+    svc.shutdown().await;
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn a_silent_ground_station_triggers_nav_dll_act_within_the_timeout() {
+    let svc = start(&["service.speed=4"]).await;
+    let mut c = Client::new(gcs(&svc), 255, 190).await;
+    let hb = MavMessage::HEARTBEAT(HEARTBEAT_DATA {
+        mavtype: MavType::MAV_TYPE_GCS,
+        autopilot: MavAutopilot::MAV_AUTOPILOT_INVALID,
+        ..Default::default()
+    });
+    for (name, v) in [("COM_DL_LOSS_T", 3i32), ("NAV_DLL_ACT", 3)] {
+        c.send(&param_set(
+            name,
+            f32::from_bits(v as u32),
+            MavParamType::MAV_PARAM_TYPE_INT32,
+        ))
+        .await;
+        assert!(c.wait(2.0, |f| f.id == 22).await.is_some());
+    }
+    assert_eq!(c.cmd(400, [1.0, 0., 0., 0., 0., 0., 0.]).await.0, ACCEPTED);
+    assert_eq!(
+        c.cmd(22, [NAN, NAN, NAN, NAN, NAN, NAN, 5.0]).await.0,
+        ACCEPTED
+    );
+    // heartbeat at 1 Hz of simulated time (250 ms wall at speed 4) while climbing
+    for _ in 0..16 {
+        c.send(&hb).await;
+        tokio::time::sleep(Duration::from_millis(250)).await;
+    }
+    c.send(&hb).await;
+    let last_ms = fresh_time_ms(&mut c).await;
+    assert!((c.fresh_altitude().await - 5.0).abs() < 0.2);
+    // silence: the vehicle lands within COM_DL_LOSS_T + 1 s of simulated time
+    let text = c.statustext("Ground station link lost", 5.0).await;
+    assert!(text.contains("landing"), "{text}");
+    let now_ms = fresh_time_ms(&mut c).await;
+    let silent = (now_ms - last_ms) as f64 / 1000.0;
+    assert!(
+        silent <= 3.0 + 1.0 + 0.5,
+        "acted after {silent:.2} s of silence"
+    );
+    assert!(silent >= 2.5, "acted after only {silent:.2} s");
+    // a heartbeat again: regained
+    c.send(&hb).await;
+    c.statustext("link regained", 3.0).await;
     svc.shutdown().await;
 }

@@ -80,6 +80,8 @@ pub struct Link {
     /// system ids obeyed for state-changing messages (empty: all)
     command_sysids: Vec<u8>,
     autopilot: MavAutopilot,
+    /// when a ground-station heartbeat was last passed to the simulation
+    last_gcs_forward: Mutex<Option<Instant>>,
     pub stats: LinkStats,
 }
 
@@ -133,6 +135,7 @@ impl Link {
                 crate::config::Autopilot::Px4 => MavAutopilot::MAV_AUTOPILOT_PX4,
                 crate::config::Autopilot::Generic => MavAutopilot::MAV_AUTOPILOT_GENERIC,
             },
+            last_gcs_forward: Mutex::new(None),
             stats: LinkStats::default(),
         })
     }
@@ -481,6 +484,28 @@ impl Link {
                 if self.for_us(it.target_system, it.target_component) {
                     self.mission_item(sim, it, from).await;
                 }
+            }
+            return;
+        }
+        if msgid == HEARTBEAT_DATA::ID && raw.payload().get(4) == Some(&6) {
+            // a ground station (MAV_TYPE_GCS) is alive: the data-link
+            // failsafe hears of it at most twice a second, however many send
+            let due = {
+                let mut last = match self.last_gcs_forward.lock() {
+                    Ok(g) => g,
+                    Err(p) => p.into_inner(),
+                };
+                let now = Instant::now();
+                let due = last.is_none_or(|t| now.duration_since(t) >= Duration::from_millis(500));
+                if due {
+                    *last = Some(now);
+                }
+                due
+            };
+            if due {
+                let _ = sim
+                    .command(crate::sim::vehicle::Command::GroundStationAlive)
+                    .await;
             }
             return;
         }

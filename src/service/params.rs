@@ -3,7 +3,7 @@
 
 use crate::config::{Config, ControllerMode};
 use crate::control::lqr::design_gains;
-use crate::sim::vehicle::{Command, LowBatteryAction, Vehicle};
+use crate::sim::vehicle::{Command, DataLinkLossAction, LowBatteryAction, Vehicle};
 
 /// Integer or float parameter.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -203,6 +203,20 @@ pub const PARAMS: &[ParamDef] = &[
         doc: "0 warn, 2 land at critical, 3 return at critical and land at emergency (1 is taken as 3)",
     },
     ParamDef {
+        name: "COM_DL_LOSS_T",
+        kind: ParamKind::Int,
+        min: 1.0,
+        max: 300.0,
+        doc: "ground-station silence that counts as a lost link [s]",
+    },
+    ParamDef {
+        name: "NAV_DLL_ACT",
+        kind: ParamKind::Int,
+        min: 0.0,
+        max: 3.0,
+        doc: "on a lost link: 0 nothing (default), 1 hold, 2 return, 3 land",
+    },
+    ParamDef {
         name: "SIM_FAULT_FRAC",
         kind: ParamKind::Float,
         min: 0.01,
@@ -303,6 +317,13 @@ impl ParamState {
             "COM_DISARM_LAND" => v.disarm_delay(),
             "MPC_XY_CRUISE" => v.pos_ctl.limits.cruise_m_s,
             "BAT1_CAPACITY" => v.battery.params.capacity_mah,
+            "COM_DL_LOSS_T" => v.dl_loss_s,
+            "NAV_DLL_ACT" => match v.dl_loss_action {
+                DataLinkLossAction::Disabled => 0.0,
+                DataLinkLossAction::Hold => 1.0,
+                DataLinkLossAction::ReturnToLaunch => 2.0,
+                DataLinkLossAction::Land => 3.0,
+            },
             "BAT_LOW_THR" => v.battery.low_thr,
             "BAT_CRIT_THR" => v.battery.crit_thr,
             "BAT_EMERGEN_THR" => v.battery.emergency_thr,
@@ -473,6 +494,15 @@ impl ParamState {
             }
             "MPC_ACC_HOR" => v.pos_ctl.limits.accel_m_s2 = value,
             "BAT1_CAPACITY" => v.battery.params.capacity_mah = value,
+            "COM_DL_LOSS_T" => v.dl_loss_s = value,
+            "NAV_DLL_ACT" => {
+                v.dl_loss_action = match value as i32 {
+                    1 => DataLinkLossAction::Hold,
+                    2 => DataLinkLossAction::ReturnToLaunch,
+                    3 => DataLinkLossAction::Land,
+                    _ => DataLinkLossAction::Disabled,
+                }
+            }
             "BAT_LOW_THR" => v.battery.low_thr = value,
             "BAT_CRIT_THR" => v.battery.crit_thr = value,
             "BAT_EMERGEN_THR" => v.battery.emergency_thr = value,

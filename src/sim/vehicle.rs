@@ -120,6 +120,8 @@ pub enum Command {
     ClearMission,
     /// make item `seq` the current one
     SetMissionCurrent(u16),
+    /// a ground station's heartbeat arrived (data-link failsafe)
+    GroundStationAlive,
 }
 
 /// A horizontal setpoint (world frame: x north, y west).
@@ -234,6 +236,16 @@ pub struct BatteryState {
     pub level: BatteryLevel,
 }
 
+/// What the vehicle does when the ground station falls silent for
+/// COM_DL_LOSS_T (PX4's NAV_DLL_ACT; off by default, as in PX4).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum DataLinkLossAction {
+    Disabled,
+    Hold,
+    ReturnToLaunch,
+    Land,
+}
+
 /// What the vehicle does when the battery crosses a threshold
 /// (PX4's COM_LOW_BAT_ACT).
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -292,6 +304,11 @@ pub struct Vehicle {
     pub low_battery_action: LowBatteryAction,
     /// the battery level last announced
     battery_level: BatteryLevel,
+    /// last ground-station heartbeat (tick), loss timeout [s], action
+    last_gcs_tick: Option<u64>,
+    pub dl_loss_s: f64,
+    pub dl_loss_action: DataLinkLossAction,
+    dl_lost: bool,
     tick: u64,
     touchdown_tick: Option<u64>,
     airborne: bool,
@@ -374,6 +391,10 @@ impl Vehicle {
             battery: Battery::new(BatteryParams::default()),
             low_battery_action: LowBatteryAction::ReturnThenLand,
             battery_level: BatteryLevel::Ok,
+            last_gcs_tick: None,
+            dl_loss_s: 10.0,
+            dl_loss_action: DataLinkLossAction::Disabled,
+            dl_lost: false,
             tick: 0,
             touchdown_tick: None,
             airborne: false,
@@ -762,6 +783,14 @@ impl Vehicle {
                     // hold the altitude until above the landing point
                     self.climb_rate = None;
                     self.setpoint_z = self.plant.state.pos[2].max(0.0);
+                }
+                Ok(())
+            }
+            Command::GroundStationAlive => {
+                self.last_gcs_tick = Some(self.tick);
+                if self.dl_lost {
+                    self.dl_lost = false;
+                    self.event(Severity::Info, "Ground station link regained");
                 }
                 Ok(())
             }
@@ -1167,6 +1196,30 @@ impl Vehicle {
         }
     }
 
+    /// Acts once when no ground-station heartbeat came for `dl_loss_s`
+    /// while flying (only after a ground station was heard at all).
+    fn data_link_failsafe(&mut self) {
+        if self.dl_lost || self.dl_loss_action == DataLinkLossAction::Disabled {
+            return;
+        }
+        let Some(t) = self.last_gcs_tick else { return };
+        let silent = self.tick.saturating_sub(t) as f64 * self.plant.params.dt;
+        if !(self.armed && self.airborne) || silent < self.dl_loss_s {
+            return;
+        }
+        self.dl_lost = true;
+        let (what, cmd) = match self.dl_loss_action {
+            DataLinkLossAction::Hold => ("holding", Command::SetMode(FlightMode::Hold)),
+            DataLinkLossAction::ReturnToLaunch => ("returning to launch", Command::ReturnToLaunch),
+            DataLinkLossAction::Land | DataLinkLossAction::Disabled => ("landing", Command::Land),
+        };
+        self.event(
+            Severity::Critical,
+            format!("Ground station link lost for {silent:.1} s: {what}"),
+        );
+        let _ = self.apply(cmd);
+    }
+
     /// Announces each battery level once and acts on the critical and
     /// emergency levels in flight (COM_LOW_BAT_ACT).
     fn battery_failsafe(&mut self) {
@@ -1367,6 +1420,7 @@ impl Vehicle {
         self.tick += 1;
         self.update_flight_state();
         self.battery_failsafe();
+        self.data_link_failsafe();
     }
 
     /// Crash detection: a flip past [`CRASH_TILT_RAD`] for [`CRASH_TILT_S`],
