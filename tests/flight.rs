@@ -449,3 +449,62 @@ async fn a_silent_ground_station_triggers_nav_dll_act_within_the_timeout() {
     c.statustext("link regained", 3.0).await;
     svc.shutdown().await;
 }
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn the_geofence_refuses_targets_outside_and_acts_on_a_breach() {
+    let svc = start(&["service.speed=8"]).await;
+    let mut c = Client::new(gcs(&svc), 255, 190).await;
+    c.send(&param_set(
+        "GF_MAX_HOR_DIST",
+        50.0,
+        MavParamType::MAV_PARAM_TYPE_REAL32,
+    ))
+    .await;
+    assert!(c.wait(2.0, |f| f.id == 22).await.is_some());
+    c.send(&param_set(
+        "GF_ACTION",
+        f32::from_bits(3),
+        MavParamType::MAV_PARAM_TYPE_INT32,
+    ))
+    .await;
+    assert!(c.wait(2.0, |f| f.id == 22).await.is_some());
+    take_off(&mut c, 5.0).await;
+    // a goto 80 m away is refused up front, one 40 m away flies
+    let (x, y) = latlon_e7(80.0, 0.0);
+    c.send_raw(&command_int(192, 6, [-1.0, 1.0, NAN, NAN], x, y, 5.0))
+        .await;
+    let ack = c.wait(3.0, |f| f.id == 77).await.expect("ACK");
+    assert_eq!(ack.payload[2], DENIED);
+    c.statustext("outside the geofence", 2.0).await;
+    let (x, y) = latlon_e7(40.0, 0.0);
+    c.send_raw(&command_int(192, 6, [-1.0, 1.0, NAN, NAN], x, y, 5.0))
+        .await;
+    watch(&mut c, 10.0, |p| {
+        (p[0] - 40.0).abs() < 1.0 && p[3].hypot(p[4]) < 0.2
+    })
+    .await;
+    // offboard north at 3 m/s: crossing 50 m breaches, and GF_ACTION 3 returns
+    let north = setpoint(
+        MavFrame::MAV_FRAME_LOCAL_NED,
+        0b0000_1101_1100_0111,
+        [3.0, 0.0, 0.0],
+        0.0,
+    );
+    c.send(&north).await;
+    assert_eq!(c.cmd(176, [1.0, 6.0, 0., 0., 0., 0., 0.]).await.0, ACCEPTED);
+    let until = Instant::now() + Duration::from_secs(5);
+    let mut breached = false;
+    while Instant::now() < until && !breached {
+        c.send(&north).await;
+        for f in c.recv(Instant::now() + Duration::from_millis(30)).await {
+            if let Some(MavMessage::STATUSTEXT(s)) = &f.msg {
+                breached |= String::from_utf8_lossy(&s.text[..]).contains("Geofence breached");
+            }
+        }
+    }
+    assert!(breached, "no breach announced");
+    c.heartbeat_where(|h| h.custom_mode == 0x0504_0000).await;
+    let p = local(&mut c).await;
+    assert!(p[0] < 60.0, "flew on to {:.1} m", p[0]);
+    svc.shutdown().await;
+}

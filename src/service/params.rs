@@ -3,7 +3,7 @@
 
 use crate::config::{Config, ControllerMode};
 use crate::control::lqr::design_gains;
-use crate::sim::vehicle::{Command, DataLinkLossAction, LowBatteryAction, Vehicle};
+use crate::sim::vehicle::{Command, DataLinkLossAction, FenceAction, LowBatteryAction, Vehicle};
 
 /// Integer or float parameter.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -217,6 +217,27 @@ pub const PARAMS: &[ParamDef] = &[
         doc: "on a lost link: 0 nothing (default), 1 hold, 2 return, 3 land",
     },
     ParamDef {
+        name: "GF_MAX_HOR_DIST",
+        kind: ParamKind::Float,
+        min: 0.0,
+        max: 100_000.0,
+        doc: "geofence radius around home [m] (0: off)",
+    },
+    ParamDef {
+        name: "GF_MAX_VER_DIST",
+        kind: ParamKind::Float,
+        min: 0.0,
+        max: 10_000.0,
+        doc: "geofence height above home [m] (0: off)",
+    },
+    ParamDef {
+        name: "GF_ACTION",
+        kind: ParamKind::Int,
+        min: 0.0,
+        max: 5.0,
+        doc: "on a breach: 0 none, 1 warn, 2 hold, 3 return, 4 terminate, 5 land",
+    },
+    ParamDef {
         name: "SIM_FAULT_FRAC",
         kind: ParamKind::Float,
         min: 0.01,
@@ -318,6 +339,16 @@ impl ParamState {
             "MPC_XY_CRUISE" => v.pos_ctl.limits.cruise_m_s,
             "BAT1_CAPACITY" => v.battery.params.capacity_mah,
             "COM_DL_LOSS_T" => v.dl_loss_s,
+            "GF_MAX_HOR_DIST" => v.fence.max_hor_m,
+            "GF_MAX_VER_DIST" => v.fence.max_ver_m,
+            "GF_ACTION" => match v.fence.action {
+                FenceAction::None => 0.0,
+                FenceAction::Warn => 1.0,
+                FenceAction::Hold => 2.0,
+                FenceAction::ReturnToLaunch => 3.0,
+                FenceAction::Terminate => 4.0,
+                FenceAction::Land => 5.0,
+            },
             "NAV_DLL_ACT" => match v.dl_loss_action {
                 DataLinkLossAction::Disabled => 0.0,
                 DataLinkLossAction::Hold => 1.0,
@@ -495,6 +526,18 @@ impl ParamState {
             "MPC_ACC_HOR" => v.pos_ctl.limits.accel_m_s2 = value,
             "BAT1_CAPACITY" => v.battery.params.capacity_mah = value,
             "COM_DL_LOSS_T" => v.dl_loss_s = value,
+            "GF_MAX_HOR_DIST" => v.fence.max_hor_m = value,
+            "GF_MAX_VER_DIST" => v.fence.max_ver_m = value,
+            "GF_ACTION" => {
+                v.fence.action = match value as i32 {
+                    0 => FenceAction::None,
+                    1 => FenceAction::Warn,
+                    3 => FenceAction::ReturnToLaunch,
+                    4 => FenceAction::Terminate,
+                    5 => FenceAction::Land,
+                    _ => FenceAction::Hold,
+                }
+            }
             "NAV_DLL_ACT" => {
                 v.dl_loss_action = match value as i32 {
                     1 => DataLinkLossAction::Hold,

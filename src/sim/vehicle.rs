@@ -236,6 +236,41 @@ pub struct BatteryState {
     pub level: BatteryLevel,
 }
 
+/// What the vehicle does on a geofence breach (PX4's GF_ACTION).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum FenceAction {
+    /// 0
+    None,
+    /// 1: announce only
+    Warn,
+    /// 2
+    Hold,
+    /// 3
+    ReturnToLaunch,
+    /// 4: stop the motors
+    Terminate,
+    /// 5
+    Land,
+}
+
+/// A cylinder around home (PX4's GF_MAX_HOR_DIST and GF_MAX_VER_DIST;
+/// 0 disables a limit).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Geofence {
+    pub max_hor_m: f64,
+    pub max_ver_m: f64,
+    pub action: FenceAction,
+}
+
+impl Geofence {
+    /// Whether a world point (x, y [m] from home; z above home, None: any) is inside.
+    pub fn contains(&self, xy: [f64; 2], z: Option<f64>) -> bool {
+        let hor = (xy[0] * xy[0] + xy[1] * xy[1]).sqrt();
+        (self.max_hor_m <= 0.0 || hor <= self.max_hor_m)
+            && (self.max_ver_m <= 0.0 || z.is_none_or(|z| z <= self.max_ver_m))
+    }
+}
+
 /// What the vehicle does when the ground station falls silent for
 /// COM_DL_LOSS_T (PX4's NAV_DLL_ACT; off by default, as in PX4).
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -309,6 +344,8 @@ pub struct Vehicle {
     pub dl_loss_s: f64,
     pub dl_loss_action: DataLinkLossAction,
     dl_lost: bool,
+    pub fence: Geofence,
+    fence_breached: bool,
     tick: u64,
     touchdown_tick: Option<u64>,
     airborne: bool,
@@ -395,6 +432,12 @@ impl Vehicle {
             dl_loss_s: 10.0,
             dl_loss_action: DataLinkLossAction::Disabled,
             dl_lost: false,
+            fence: Geofence {
+                max_hor_m: 0.0,
+                max_ver_m: 0.0,
+                action: FenceAction::Hold,
+            },
+            fence_breached: false,
             tick: 0,
             touchdown_tick: None,
             airborne: false,
@@ -723,6 +766,7 @@ impl Vehicle {
                 if !self.armed || !self.airborne {
                     return Err(Reject::Denied("goto refused: take off first".into()));
                 }
+                self.check_fence(xy, altitude_m)?;
                 if self.mode == FlightMode::Mission {
                     self.mission_state = MissionState::Paused;
                 }
@@ -776,6 +820,7 @@ impl Vehicle {
                 if !xy.iter().all(|v| v.is_finite()) {
                     return Err(Reject::Denied("land position is not finite".into()));
                 }
+                self.check_fence(Some(xy), None)?;
                 self.apply(Command::Land)?;
                 if self.airborne {
                     self.fly_to(xy);
@@ -882,6 +927,11 @@ impl Vehicle {
                 if yaw.is_some_and(|y| !y.is_finite()) || yaw_rate.is_some_and(|r| !r.is_finite()) {
                     return Err(Reject::Denied("setpoint yaw is not finite".into()));
                 }
+                if let Some(XySetpoint::Position(p)) = xy {
+                    self.check_fence(Some(p), altitude_m)?;
+                } else if altitude_m.is_some() {
+                    self.check_fence(None, altitude_m)?;
+                }
                 if let Some(v) = climb_rate {
                     if !v.is_finite() || v.abs() > 20.0 {
                         return Err(Reject::Denied(format!(
@@ -948,6 +998,20 @@ impl Vehicle {
                 Ok(())
             }
             Command::SetMission(items) => {
+                for it in items.iter() {
+                    let (xy, alt) = match it.step {
+                        Step::Waypoint { xy, alt, .. } | Step::LoiterUnlimited { xy, alt } => {
+                            (xy, alt)
+                        }
+                        Step::Land(xy) => (xy, None),
+                        Step::Takeoff(a) => (None, Some(a)),
+                        _ => (None, None),
+                    };
+                    self.check_fence(xy, alt).map_err(|e| match e {
+                        Reject::Denied(m) => Reject::Denied(format!("item {}: {m}", it.seq)),
+                        other => other,
+                    })?;
+                }
                 if self.mode == FlightMode::Mission {
                     self.mode = FlightMode::Hold;
                     self.climb_rate = None;
@@ -1196,6 +1260,46 @@ impl Vehicle {
         }
     }
 
+    /// Refuses a target outside the geofence.
+    fn check_fence(&self, xy: Option<[f64; 2]>, z: Option<f64>) -> Result<(), Reject> {
+        let p = self.plant.state.pos;
+        let xy = xy.unwrap_or([p[0], p[1]]);
+        if self.fence.contains(xy, z) {
+            Ok(())
+        } else {
+            Err(Reject::Denied(
+                "target outside the geofence (GF_MAX_HOR_DIST, GF_MAX_VER_DIST)".into(),
+            ))
+        }
+    }
+
+    /// Acts once on leaving the geofence (GF_ACTION); re-armed inside.
+    fn fence_failsafe(&mut self) {
+        let p = self.plant.state.pos;
+        let inside = self.fence.contains([p[0], p[1]], Some(p[2]));
+        if inside || !(self.armed && self.airborne) {
+            if inside {
+                self.fence_breached = false;
+            }
+            return;
+        }
+        if self.fence_breached || self.fence.action == FenceAction::None {
+            return;
+        }
+        self.fence_breached = true;
+        let (what, cmd) = match self.fence.action {
+            FenceAction::None | FenceAction::Warn => ("", None),
+            FenceAction::Hold => (": holding", Some(Command::SetMode(FlightMode::Hold))),
+            FenceAction::ReturnToLaunch => (": returning to launch", Some(Command::ReturnToLaunch)),
+            FenceAction::Land => (": landing", Some(Command::Land)),
+            FenceAction::Terminate => (": terminating", Some(Command::Disarm { force: true })),
+        };
+        self.event(Severity::Critical, format!("Geofence breached{what}"));
+        if let Some(c) = cmd {
+            let _ = self.apply(c);
+        }
+    }
+
     /// Acts once when no ground-station heartbeat came for `dl_loss_s`
     /// while flying (only after a ground station was heard at all).
     fn data_link_failsafe(&mut self) {
@@ -1421,6 +1525,7 @@ impl Vehicle {
         self.update_flight_state();
         self.battery_failsafe();
         self.data_link_failsafe();
+        self.fence_failsafe();
     }
 
     /// Crash detection: a flip past [`CRASH_TILT_RAD`] for [`CRASH_TILT_S`],
