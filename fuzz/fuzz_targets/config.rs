@@ -17,7 +17,11 @@ fuzz_target!(|data: &[u8]| {
     ] {
         match r {
             Ok(cfg) => assert!(cfg.validate().is_ok()),
-            Err(e) => assert!(e.to_string().len() < 2_000, "error of {} bytes", e.to_string().len()),
+            Err(e) => assert!(
+                e.to_string().len() < 2_000,
+                "error of {} bytes",
+                e.to_string().len()
+            ),
         }
     }
 });

@@ -33,7 +33,12 @@ fuzz_target!(|data: &[u8]| {
         };
         match m.step {
             Step::Takeoff(a) => assert!(a.is_finite() && (0.0..=100.0).contains(&a)),
-            Step::Waypoint { xy, alt, hold, radius } => {
+            Step::Waypoint {
+                xy,
+                alt,
+                hold,
+                radius,
+            } => {
                 assert!(xy_ok(xy));
                 assert!(alt.is_none_or(|a| a.is_finite() && (0.0..=100.0).contains(&a)));
                 assert!(hold.is_finite() && (0.0..=MAX_HOLD_S).contains(&hold));
