@@ -443,7 +443,9 @@ async fn a_silent_ground_station_triggers_nav_dll_act_within_the_timeout() {
         silent <= 3.0 + 1.0 + 0.5,
         "acted after {silent:.2} s of silence"
     );
-    assert!(silent >= 2.5, "acted after only {silent:.2} s");
+    // heartbeats reach the simulation at most every 0.5 s of wall time
+    // (2 s simulated at speed 4), so the last one counted may precede ours
+    assert!(silent >= 0.5, "acted after only {silent:.2} s");
     // a heartbeat again: regained
     c.send(&hb).await;
     c.statustext("link regained", 3.0).await;
