@@ -80,7 +80,7 @@ fn benches(c: &mut Criterion) {
     // each measured step runs plant + attitude + fuzzy-LQR + one EKF update.
     let v0 = {
         let mut v = Vehicle::new_airborne(&cfg, learning(), 1.0).unwrap();
-        v.setpoint_z = 1.0;
+        v.autopilot.setpoint_z = 1.0;
         for _ in 0..2000 {
             v.step();
         }
@@ -92,11 +92,11 @@ fn benches(c: &mut Criterion) {
         for _ in 0..20 {
             v.step();
         }
-        let before = v.alt.tuner.updates;
+        let before = v.autopilot.alt.tuner.updates;
         let mut probe = v.clone();
         probe.step();
         assert_eq!(
-            probe.alt.tuner.updates,
+            probe.autopilot.alt.tuner.updates,
             before + 1,
             "EKF must update in the benchmarked step"
         );
@@ -114,7 +114,7 @@ fn benches(c: &mut Criterion) {
                 k = 0;
             }
             v.step();
-            black_box(v.plant.state.pos[2])
+            black_box(v.world.plant().state.pos[2])
         })
     });
 
@@ -123,13 +123,13 @@ fn benches(c: &mut Criterion) {
     g.bench_function("fault_20s_1khz_learning", |b| {
         b.iter(|| {
             let (v, _) = run_episode(&cfg, Scenario::Fault, learning(), None, false).unwrap();
-            black_box(v.plant.state.pos[2])
+            black_box(v.world.plant().state.pos[2])
         })
     });
     g.bench_function("step_20s_1khz_learning", |b| {
         b.iter(|| {
             let (v, _) = run_episode(&cfg, Scenario::Step, learning(), None, false).unwrap();
-            black_box(v.plant.state.pos[2])
+            black_box(v.world.plant().state.pos[2])
         })
     });
     g.finish();

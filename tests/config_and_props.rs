@@ -185,7 +185,7 @@ proptest! {
 fn ekf_covariance_stays_symmetric_and_positive_during_a_fault_run() {
     let cfg = Config::default();
     let mut v = Vehicle::new_airborne(&cfg, options_from_config(&cfg), 1.0).unwrap();
-    v.setpoint_z = 1.0;
+    v.autopilot.setpoint_z = 1.0;
     for i in 0..20_000 {
         if i == 5_000 {
             v.apply(Command::SetEffectiveness {
@@ -196,13 +196,17 @@ fn ekf_covariance_stays_symmetric_and_positive_during_a_fault_run() {
         }
         v.step();
         if i % 1000 == 0 {
-            assert!(v.alt.tuner.ekf.asymmetry() < 1e-12);
-            assert!(v.alt.tuner.ekf.min_diag() > 0.0);
+            assert!(v.autopilot.alt.tuner.ekf.asymmetry() < 1e-12);
+            assert!(v.autopilot.alt.tuner.ekf.min_diag() > 0.0);
         }
     }
     // the EKF learns after the fault (at hover the sensitivity is zero)
-    assert!(v.alt.tuner.updates > 100, "{} updates", v.alt.tuner.updates);
-    assert_eq!(v.alt.tuner.resets, 0);
+    assert!(
+        v.autopilot.alt.tuner.updates > 100,
+        "{} updates",
+        v.autopilot.alt.tuner.updates
+    );
+    assert_eq!(v.autopilot.alt.tuner.resets, 0);
 }
 
 proptest! {
@@ -271,7 +275,7 @@ fn a_motor_lost_in_flight_ends_on_the_ground_with_finite_state() {
     for _ in 0..8000 {
         v.step();
     }
-    assert!((v.plant.state.pos[2] - 10.0).abs() < 0.2);
+    assert!((v.world.plant().state.pos[2] - 10.0).abs() < 0.2);
     v.apply(Command::SetEffectiveness {
         motor: 1,
         effectiveness: 0.0,

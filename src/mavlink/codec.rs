@@ -978,7 +978,7 @@ pub fn telemetry(id: u32, s: &Snapshot, home: &Home, ident: &Identity) -> Vec<Ma
             for c in v.iter_mut().take((b.cells as usize).min(10)) {
                 *c = (cell * 1000.0).round().clamp(0.0, 65_534.0) as u16;
             }
-            use crate::sim::battery::BatteryLevel;
+            use crate::autopilot::BatteryLevel;
             one(MavMessage::BATTERY_STATUS(BATTERY_STATUS_DATA {
                 current_consumed: b.consumed_mah.round() as i32,
                 energy_consumed: (b.consumed_j / 100.0).round() as i32,

@@ -314,8 +314,8 @@ impl Service {
         let mut v =
             Vehicle::new(&cfg, options_from_config(&cfg)).context("vehicle design failed")?;
         if let Some(th) = theta {
-            v.alt.fuzzy.theta = th;
-            v.alt.tuner.ekf.x = th;
+            v.autopilot.alt.fuzzy.theta = th;
+            v.autopilot.alt.tuner.ekf.x = th;
         }
         let params = ParamState::new(&cfg, sysid);
         let (tx, rx) = mpsc::sync_channel(256);

@@ -160,11 +160,11 @@ pub fn run_episode(
     };
     let mut v = Vehicle::new_airborne(cfg, opts, z0)?;
     if let Some(th) = theta {
-        v.alt.fuzzy.theta = *th;
-        v.alt.tuner.ekf.x = *th;
+        v.autopilot.alt.fuzzy.theta = *th;
+        v.autopilot.alt.tuner.ekf.x = *th;
     }
-    v.setpoint_z = r;
-    v.alt.prime(r, z0);
+    v.autopilot.setpoint_z = r;
+    v.autopilot.alt.prime(r, z0);
     let dt = v.dt();
     let n = (cfg.scenario.duration_s / dt).round() as usize;
     let fault_tick = (cfg.scenario.fault.time_s / dt).round() as usize;
@@ -173,13 +173,13 @@ pub fn run_episode(
         tr.t.reserve(n + 1);
     }
     let push = |v: &Vehicle, tr: &mut Trace| {
-        let s = &v.plant.state;
-        let a = &v.alt.last;
+        let s = &v.world.plant().state;
+        let a = &v.autopilot.alt.last;
         tr.t.push(v.time_s());
-        tr.setpoint.push(v.setpoint_z);
+        tr.setpoint.push(v.autopilot.setpoint_z);
         tr.z.push(s.pos[2]);
         tr.z_dot.push(s.vel[2]);
-        tr.pwm.push(v.plant.pwm);
+        tr.pwm.push(v.world.plant().pwm);
         tr.tt.push(a.t);
         tr.k.push(a.k);
         tr.eps.push(a.eps);
@@ -303,18 +303,18 @@ pub fn run_scenario(
             .copied()
             .unwrap_or_else(|| crate::control::fuzzy::FuzzySystem::from_config(&cfg.fuzzy).theta);
         let mut m = metrics(cfg, scenario, &tr);
-        let mut theta_final = v.alt.fuzzy.theta;
+        let mut theta_final = v.autopilot.alt.fuzzy.theta;
         if var.opts.mode == ControllerMode::FuzzyLqr && var.opts.learning {
             let tenth = (tr.eps.len() / 10).max(1);
             m.ekf_cost_first = Some(mean_cost(&tr.eps[..tenth]));
             m.ekf_cost_last = Some(mean_cost(&tr.eps[tr.eps.len() - tenth..]));
-            m.ekf_resets = Some(v.alt.tuner.resets);
+            m.ekf_resets = Some(v.autopilot.alt.tuner.resets);
             let mut by_ep = vec![mean_cost(&tr.eps)];
-            let mut theta = v.alt.fuzzy.theta;
+            let mut theta = v.autopilot.alt.fuzzy.theta;
             for _ in 1..cfg.scenario.episodes {
                 let (v2, tr2) = run_episode(cfg, scenario, var.opts, Some(&theta), true)?;
                 by_ep.push(mean_cost(&tr2.eps));
-                theta = v2.alt.fuzzy.theta;
+                theta = v2.autopilot.alt.fuzzy.theta;
             }
             theta_final = theta;
             m.ekf_cost_by_episode = Some(by_ep);

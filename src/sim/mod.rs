@@ -1,7 +1,6 @@
 //! The vehicle (plant + controllers + flight logic) and the paper's
 //! experiments with their metrics.
 
-pub mod battery;
 pub mod experiment;
 pub mod mission;
 pub mod vehicle;

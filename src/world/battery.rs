@@ -4,8 +4,8 @@
 //!
 //! Rotor power from momentum theory, P_i = F_i^1.5 / (FM sqrt(2 rho A)),
 //! folded into one coefficient `k_w` [W/N^1.5] per motor, plus a constant
-//! avionics load. Thresholds follow PX4 (BAT_LOW_THR, BAT_CRIT_THR,
-//! BAT_EMERGEN_THR as remaining fractions).
+//! avionics load. The warning levels are the autopilot's
+//! ([`crate::autopilot::BatteryThresholds`]).
 
 /// Pack and load parameters.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -35,15 +35,6 @@ impl Default for BatteryParams {
     }
 }
 
-/// Warning levels, as PX4 names them.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord)]
-pub enum BatteryLevel {
-    Ok,
-    Low,
-    Critical,
-    Emergency,
-}
-
 /// The pack's state.
 #[derive(Debug, Clone)]
 pub struct Battery {
@@ -56,10 +47,6 @@ pub struct Battery {
     pub voltage: f64,
     /// current [A]
     pub current: f64,
-    /// PX4's thresholds on the remaining fraction
-    pub low_thr: f64,
-    pub crit_thr: f64,
-    pub emergency_thr: f64,
 }
 
 /// Open-circuit cell voltage [V] at state of charge `soc` in [0, 1]: 4.2 V
@@ -77,9 +64,6 @@ impl Battery {
             consumed_j: 0.0,
             voltage: 0.0,
             current: 0.0,
-            low_thr: 0.15,
-            crit_thr: 0.07,
-            emergency_thr: 0.05,
         };
         b.voltage = b.ocv();
         b
@@ -98,19 +82,6 @@ impl Battery {
     pub fn time_remaining_s(&self) -> Option<f64> {
         (self.current > 0.1)
             .then(|| self.remaining() * self.params.capacity_mah * 3.6 / self.current)
-    }
-
-    pub fn level(&self) -> BatteryLevel {
-        let r = self.remaining();
-        if r <= self.emergency_thr {
-            BatteryLevel::Emergency
-        } else if r <= self.crit_thr {
-            BatteryLevel::Critical
-        } else if r <= self.low_thr {
-            BatteryLevel::Low
-        } else {
-            BatteryLevel::Ok
-        }
     }
 
     /// Discharges for `dt` [s] with rotor thrusts `thrust` [N] (motors off: 0).
@@ -143,6 +114,7 @@ impl Battery {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::autopilot::{BatteryLevel, BatteryThresholds};
 
     #[test]
     fn hover_draw_and_flight_time_are_plausible() {
@@ -168,14 +140,16 @@ mod tests {
             ..Default::default()
         });
         let hover = [3.4; 4];
-        let mut levels = vec![b.level()];
+        let thr = BatteryThresholds::default();
+        let mut levels = vec![thr.level(b.remaining())];
         let mut last_v = b.voltage + 1.0;
         for _ in 0..40_000 {
             b.step(&hover, 0.01);
             assert!(b.voltage <= last_v + 1e-9, "voltage rose");
             last_v = b.voltage;
-            if *levels.last().unwrap() != b.level() {
-                levels.push(b.level());
+            let level = thr.level(b.remaining());
+            if *levels.last().unwrap() != level {
+                levels.push(level);
             }
         }
         assert_eq!(

@@ -1,0 +1,498 @@
+//! The commander: typed commands in, arming, modes and targets out
+//! (PX4's `Commander` with the command handling of its navigator).
+
+use super::*;
+use crate::control::position::Goal;
+use crate::sim::mission::{MissionState, Step};
+
+impl Autopilot {
+    pub fn apply(&mut self, cmd: Command) -> Result<(), Reject> {
+        match cmd {
+            Command::Arm { force } => {
+                if self.armed {
+                    return Ok(());
+                }
+                if !force && !self.flyable() {
+                    return Err(Reject::Denied(
+                        "arming refused: a motor fault makes the vehicle unflyable".into(),
+                    ));
+                }
+                if !self.on_ground() && !force {
+                    return Err(Reject::Denied("arming refused: not on the ground".into()));
+                }
+                if !force && self.battery_level() >= BatteryLevel::Critical {
+                    return Err(Reject::Denied(format!(
+                        "arming refused: battery at {:.0} %",
+                        self.sens.battery.remaining * 100.0
+                    )));
+                }
+                self.armed = true;
+                self.crashed = None;
+                // armed on the ground without taking off: disarm after
+                // PREFLIGHT_DISARM_S (PX4's COM_DISARM_PRFLT)
+                let preflight = (PREFLIGHT_DISARM_S / self.dt) as u64;
+                self.touchdown_tick = Some(
+                    self.tick
+                        .saturating_add(preflight.saturating_sub(self.disarm_delay_ticks)),
+                );
+                self.mode = FlightMode::Hold;
+                self.setpoint_z = 0.0;
+                self.climb_rate = None;
+                self.yaw_sp = self.est.att[2];
+                self.clear_heading();
+                self.pos_ctl.reset([self.est.pos[0], self.est.pos[1]]);
+                self.event(Severity::Info, "Armed");
+                Ok(())
+            }
+            Command::Disarm { force } => {
+                if !self.armed {
+                    return Ok(());
+                }
+                if self.airborne && !force {
+                    return Err(Reject::Denied(
+                        "disarm refused: vehicle is in the air (force with 21196)".into(),
+                    ));
+                }
+                self.disarm(if force && self.airborne {
+                    "Disarmed in the air (forced)"
+                } else {
+                    "Disarmed"
+                });
+                Ok(())
+            }
+            Command::Takeoff { altitude_m } => {
+                let a = self.check_alt(altitude_m.unwrap_or(self.takeoff_alt))?;
+                if !self.armed {
+                    return Err(Reject::Denied("takeoff refused: not armed".into()));
+                }
+                if a < 0.5 {
+                    return Err(Reject::Denied(format!(
+                        "takeoff altitude {a:.2} m below 0.5 m"
+                    )));
+                }
+                if !self.flyable() {
+                    return Err(Reject::Denied(
+                        "takeoff refused: motor fault makes the vehicle unflyable".into(),
+                    ));
+                }
+                if !self.airborne {
+                    self.alt.reset(self.est.pos[2]);
+                    self.att.reset();
+                    self.launching = true;
+                }
+                // a takeoff climbs from where it is and never descends
+                let z = self.est.pos[2];
+                if self.airborne && a <= z {
+                    self.mode = FlightMode::Hold;
+                    self.climb_rate = None;
+                    self.setpoint_z = self.setpoint_z.max(z);
+                    self.event(
+                        Severity::Info,
+                        format!(
+                            "Already at {z:.1} m, above the takeoff altitude {a:.1} m: holding"
+                        ),
+                    );
+                    return Ok(());
+                }
+                self.mode = FlightMode::Takeoff;
+                self.setpoint_z = a;
+                self.climb_rate = None;
+                self.touchdown_tick = None;
+                self.event(Severity::Info, format!("Takeoff to {a:.1} m"));
+                Ok(())
+            }
+            Command::Land | Command::ReturnToLaunch => {
+                let rtl = cmd == Command::ReturnToLaunch;
+                if !self.armed {
+                    let what = if rtl { "return" } else { "land" };
+                    return Err(Reject::Denied(format!("{what} refused: not armed")));
+                }
+                if self.mode == FlightMode::Mission {
+                    self.mission_state = MissionState::Paused;
+                }
+                self.mode = if rtl {
+                    FlightMode::Rtl
+                } else {
+                    FlightMode::Land
+                };
+                self.land_xy = None;
+                self.speed = self.speed.filter(|_| rtl);
+                if rtl && self.airborne {
+                    let here = [self.est.pos[0], self.est.pos[1]];
+                    let far = (here[0] - self.home_xy[0]).hypot(here[1] - self.home_xy[1])
+                        > self.nav.acceptance_radius_m;
+                    self.rtl_phase = if far { RtlPhase::Climb } else { RtlPhase::Land };
+                    self.climb_rate = None;
+                    if far {
+                        self.pos_ctl.brake();
+                        let z = self.est.pos[2];
+                        self.setpoint_z = z.max(self.nav.rtl_return_alt_m.min(self.max_alt));
+                    } else {
+                        self.climb_rate = Some(-self.land_speed);
+                    }
+                } else {
+                    self.rtl_phase = RtlPhase::Land;
+                    self.pos_ctl.brake();
+                    self.climb_rate = Some(-self.land_speed);
+                }
+                if !self.airborne {
+                    // already down: the landed timer starts now
+                    self.launching = false;
+                    self.touchdown_tick = Some(self.tick);
+                }
+                self.event(
+                    Severity::Info,
+                    if rtl {
+                        "Returning to launch (home is below): landing"
+                    } else {
+                        "Landing"
+                    },
+                );
+                Ok(())
+            }
+            Command::SetMode(m) => {
+                match m {
+                    FlightMode::Takeoff => {
+                        return self.apply(Command::Takeoff { altitude_m: None })
+                    }
+                    FlightMode::Land => return self.apply(Command::Land),
+                    FlightMode::Rtl => return self.apply(Command::ReturnToLaunch),
+                    FlightMode::Offboard if !self.setpoint_fresh() => {
+                        return Err(Reject::Denied(
+                            "offboard refused: no setpoint received in the last second".into(),
+                        ))
+                    }
+                    FlightMode::Mission => {
+                        if self.mission.is_empty() {
+                            return Err(Reject::Denied(
+                                "mission refused: no mission uploaded".into(),
+                            ));
+                        }
+                        if !self.armed {
+                            return Err(Reject::Denied("mission refused: not armed".into()));
+                        }
+                        if !self.flyable() {
+                            return Err(Reject::Denied(
+                                "mission refused: motor fault makes the vehicle unflyable".into(),
+                            ));
+                        }
+                        if self.mission_state == MissionState::Complete {
+                            self.mission_seq = 0;
+                        }
+                        self.mode = FlightMode::Mission;
+                        self.mission_state = MissionState::Active;
+                        self.item_started = false;
+                        self.hold_until = None;
+                        self.event(
+                            Severity::Info,
+                            format!("Mission started at item {}", self.mission_seq),
+                        );
+                    }
+                    FlightMode::Hold
+                    | FlightMode::Altctl
+                    | FlightMode::Posctl
+                    | FlightMode::Offboard => {
+                        if self.mode == FlightMode::Mission {
+                            self.mission_state = MissionState::Paused;
+                        }
+                        if m != FlightMode::Offboard {
+                            // pause: brake and hold where the vehicle stops
+                            self.pos_ctl.brake();
+                            self.clear_heading();
+                            self.land_xy = None;
+                        }
+                        let moving = self.landing_mode()
+                            || self.climb_rate.is_some()
+                            || matches!(self.mode, FlightMode::Mission | FlightMode::Takeoff);
+                        if moving && m != FlightMode::Offboard {
+                            // brake vertically too: hold where the climb or descent stops
+                            self.setpoint_z = self.vertical_stop().clamp(0.0, self.max_alt);
+                        }
+                        self.climb_rate = None;
+                        self.mode = m;
+                    }
+                }
+                Ok(())
+            }
+            Command::SetAltitude(a) => {
+                let a = self.check_alt(a)?;
+                if !self.armed {
+                    return Err(Reject::Denied("not armed".into()));
+                }
+                if !self.airborne {
+                    return Err(Reject::Denied(
+                        "altitude change refused: take off first".into(),
+                    ));
+                }
+                if self.landing_mode() || self.mode == FlightMode::Takeoff {
+                    self.mode = FlightMode::Hold;
+                }
+                self.setpoint_z = a;
+                self.climb_rate = None;
+                Ok(())
+            }
+            Command::Goto {
+                xy,
+                altitude_m,
+                yaw,
+            } => {
+                if let Some(a) = altitude_m {
+                    self.check_alt(a)?;
+                }
+                if let Some(p) = xy {
+                    if !p.iter().all(|v| v.is_finite()) {
+                        return Err(Reject::Denied("goto target is not finite".into()));
+                    }
+                }
+                if yaw.is_some_and(|y| !y.is_finite()) {
+                    return Err(Reject::Denied("goto heading is not finite".into()));
+                }
+                if !self.armed || !self.airborne {
+                    return Err(Reject::Denied("goto refused: take off first".into()));
+                }
+                self.check_fence(xy, altitude_m)?;
+                if self.mode == FlightMode::Mission {
+                    self.mission_state = MissionState::Paused;
+                }
+                self.mode = FlightMode::Hold;
+                self.land_xy = None;
+                if let Some(a) = altitude_m {
+                    self.setpoint_z = a;
+                    self.climb_rate = None;
+                } else if self.climb_rate.is_some() {
+                    self.setpoint_z = self.vertical_stop().clamp(0.0, self.max_alt);
+                    self.climb_rate = None;
+                }
+                if let Some(p) = xy {
+                    self.fly_to(p);
+                }
+                if let Some(y) = yaw {
+                    self.yaw_goal = Some((crate::model::wrap_pi(y), self.nav.yaw_rate_max));
+                    self.yaw_to_goal = false;
+                }
+                Ok(())
+            }
+            Command::SetSpeed(v) => {
+                if !v.is_finite() || v <= 0.0 || v > self.pos_ctl.limits.max_speed_m_s {
+                    return Err(Reject::Denied(format!(
+                        "speed {v} m/s outside (0, {}] m/s",
+                        self.pos_ctl.limits.max_speed_m_s
+                    )));
+                }
+                self.speed = Some(v);
+                if let Goal::Position { xy, .. } = self.pos_ctl.goal() {
+                    self.pos_ctl.set_goal(Goal::Position { xy, speed: v });
+                }
+                Ok(())
+            }
+            Command::SetYaw { yaw, rate } => {
+                if !yaw.is_finite() || rate.is_some_and(|r| !r.is_finite() || r <= 0.0) {
+                    return Err(Reject::Denied("heading or yaw rate is not valid".into()));
+                }
+                if !self.armed || !self.airborne {
+                    return Err(Reject::Denied("yaw refused: not flying".into()));
+                }
+                let r = rate
+                    .unwrap_or(self.nav.yaw_rate_max)
+                    .min(self.nav.yaw_rate_max);
+                self.yaw_goal = Some((crate::model::wrap_pi(yaw), r));
+                self.yaw_to_goal = false;
+                self.yaw_rate_sp = None;
+                Ok(())
+            }
+            Command::LandAt(xy) => {
+                if !xy.iter().all(|v| v.is_finite()) {
+                    return Err(Reject::Denied("land position is not finite".into()));
+                }
+                self.check_fence(Some(xy), None)?;
+                self.apply(Command::Land)?;
+                if self.airborne {
+                    self.fly_to(xy);
+                    self.land_xy = Some(xy);
+                    // hold the altitude until above the landing point
+                    self.climb_rate = None;
+                    self.setpoint_z = self.est.pos[2].max(0.0);
+                }
+                Ok(())
+            }
+            Command::GroundStationAlive => {
+                self.last_gcs_tick = Some(self.tick);
+                if self.dl_lost {
+                    self.dl_lost = false;
+                    self.event(Severity::Info, "Ground station link regained");
+                }
+                Ok(())
+            }
+            Command::SetClimbRate(v) => {
+                if !v.is_finite() || v.abs() > 20.0 {
+                    return Err(Reject::Denied(format!(
+                        "climb rate {v} outside [-20, 20] m/s"
+                    )));
+                }
+                if !self.armed || !self.airborne {
+                    return Err(Reject::Denied("climb rate refused: not flying".into()));
+                }
+                self.climb_rate = Some(v);
+                Ok(())
+            }
+            Command::SetEffectiveness { .. } => Err(Reject::Failed(
+                "fault injection acts on the world, not the autopilot".into(),
+            )),
+            Command::SetController(m) => {
+                self.alt.opts.mode = m;
+                Ok(())
+            }
+            Command::SetLearning(on) => {
+                self.alt.opts.learning = on;
+                Ok(())
+            }
+            Command::Setpoint {
+                altitude_m,
+                climb_rate,
+                xy,
+                yaw,
+                yaw_rate,
+            } => {
+                if let Some(a) = altitude_m {
+                    self.check_alt(a)?;
+                }
+                let finite = |v: &[f64; 2]| v.iter().all(|x| x.is_finite());
+                match xy {
+                    Some(XySetpoint::Position(p)) if !finite(&p) => {
+                        return Err(Reject::Denied("setpoint position is not finite".into()))
+                    }
+                    Some(XySetpoint::Velocity(v)) if !finite(&v) => {
+                        return Err(Reject::Denied("setpoint velocity is not finite".into()))
+                    }
+                    _ => {}
+                }
+                if yaw.is_some_and(|y| !y.is_finite()) || yaw_rate.is_some_and(|r| !r.is_finite()) {
+                    return Err(Reject::Denied("setpoint yaw is not finite".into()));
+                }
+                if let Some(XySetpoint::Position(p)) = xy {
+                    self.check_fence(Some(p), altitude_m)?;
+                } else if altitude_m.is_some() {
+                    self.check_fence(None, altitude_m)?;
+                }
+                if let Some(v) = climb_rate {
+                    if !v.is_finite() || v.abs() > 20.0 {
+                        return Err(Reject::Denied(format!(
+                            "climb rate {v} outside [-20, 20] m/s"
+                        )));
+                    }
+                }
+                self.last_setpoint_tick = Some(self.tick);
+                let applies = self.armed
+                    && self.airborne
+                    && matches!(
+                        self.mode,
+                        FlightMode::Offboard
+                            | FlightMode::Hold
+                            | FlightMode::Altctl
+                            | FlightMode::Posctl
+                    );
+                let launch = self.armed
+                    && !self.airborne
+                    && self.mode == FlightMode::Offboard
+                    && (altitude_m.is_some_and(|a| a >= 0.5)
+                        || climb_rate.is_some_and(|v| v > 0.1));
+                if launch && !self.launching {
+                    if !self.flyable() {
+                        return Err(Reject::Denied(
+                            "offboard climb refused: motor fault makes the vehicle unflyable"
+                                .into(),
+                        ));
+                    }
+                    self.alt.reset(self.est.pos[2]);
+                    self.att.reset();
+                    self.launching = true;
+                }
+                if applies || launch {
+                    if let Some(v) = climb_rate {
+                        self.climb_rate = Some(v);
+                    } else if let Some(a) = altitude_m {
+                        self.climb_rate = None;
+                        self.setpoint_z = a;
+                    }
+                    if self.mode == FlightMode::Offboard {
+                        let max = self.pos_ctl.limits.max_speed_m_s;
+                        match xy {
+                            Some(XySetpoint::Position(p)) => {
+                                self.pos_ctl.set_goal(Goal::Position { xy: p, speed: max })
+                            }
+                            Some(XySetpoint::Velocity(v)) => {
+                                self.pos_ctl.set_goal(Goal::Velocity(v))
+                            }
+                            None => {}
+                        }
+                        if let Some(y) = yaw {
+                            self.yaw_goal = Some((crate::model::wrap_pi(y), self.nav.yaw_rate_max));
+                            self.yaw_rate_sp = None;
+                            self.yaw_to_goal = false;
+                        } else if let Some(r) = yaw_rate {
+                            self.yaw_goal = None;
+                            self.yaw_to_goal = false;
+                            self.yaw_rate_sp =
+                                Some(r.clamp(-self.nav.yaw_rate_max, self.nav.yaw_rate_max));
+                        }
+                    }
+                }
+                Ok(())
+            }
+            Command::SetMission(items) => {
+                for it in items.iter() {
+                    let (xy, alt) = match it.step {
+                        Step::Waypoint { xy, alt, .. } | Step::LoiterUnlimited { xy, alt } => {
+                            (xy, alt)
+                        }
+                        Step::Land(xy) => (xy, None),
+                        Step::Takeoff(a) => (None, Some(a)),
+                        _ => (None, None),
+                    };
+                    self.check_fence(xy, alt).map_err(|e| match e {
+                        Reject::Denied(m) => Reject::Denied(format!("item {}: {m}", it.seq)),
+                        other => other,
+                    })?;
+                }
+                if self.mode == FlightMode::Mission {
+                    self.mode = FlightMode::Hold;
+                    self.climb_rate = None;
+                    self.setpoint_z = self.est.pos[2].max(0.0);
+                }
+                let n = items.len();
+                self.mission = Arc::new(items);
+                self.mission_seq = 0;
+                self.mission_state = if n == 0 {
+                    MissionState::NoMission
+                } else {
+                    MissionState::NotStarted
+                };
+                self.event(Severity::Info, format!("Mission of {n} items accepted"));
+                Ok(())
+            }
+            Command::ClearMission => self.apply(Command::SetMission(Vec::new())),
+            Command::SetMissionCurrent(seq) => {
+                if seq as usize >= self.mission.len() {
+                    return Err(Reject::Denied(format!(
+                        "mission item {seq} does not exist ({} items)",
+                        self.mission.len()
+                    )));
+                }
+                self.mission_seq = seq as usize;
+                self.item_started = false;
+                self.hold_until = None;
+                if self.mission_state == MissionState::Complete {
+                    self.mission_state = MissionState::NotStarted;
+                }
+                Ok(())
+            }
+            Command::ResetLearning => {
+                self.alt.fuzzy.theta = self.initial_theta;
+                self.alt.tuner.ekf.x = self.initial_theta;
+                self.alt.tuner.ekf.reset_covariance();
+                self.event(Severity::Info, "Fuzzy membership functions reset");
+                Ok(())
+            }
+        }
+    }
+}

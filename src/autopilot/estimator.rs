@@ -1,0 +1,82 @@
+//! State estimation: sensors in, the state the controllers use out.
+//!
+//! PX4 runs EKF2 between sensors and controllers; here the estimator is a
+//! trait so a filter can replace [`TruthPassThrough`], which hands the ideal
+//! sensors' readings on unchanged (the controllers then see exactly the
+//! truth, and the paper's experiments are unchanged).
+
+use crate::world::SensorData;
+
+/// The estimated vehicle state (world frame x north, y west, z up).
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct Estimate {
+    pub pos: [f64; 3],
+    pub vel: [f64; 3],
+    /// roll, pitch, yaw [rad]
+    pub att: [f64; 3],
+    /// body rates [rad/s]
+    pub rate: [f64; 3],
+    /// specific force along body z [m/s^2]
+    pub specific_force_z: f64,
+    /// height above the ground (None: unknown, no ground in range)
+    pub height_agl: Option<f64>,
+}
+
+/// A state estimator.
+pub trait Estimator: std::fmt::Debug + Send + Sync {
+    /// Folds in one tick's sensor readings taken `dt` seconds after the last.
+    fn update(&mut self, s: &SensorData, dt: f64) -> Estimate;
+    /// A boxed copy (vehicles are cloned by the experiments).
+    fn box_clone(&self) -> Box<dyn Estimator>;
+    /// Short name for logs and telemetry.
+    fn name(&self) -> &'static str;
+}
+
+impl Clone for Box<dyn Estimator> {
+    fn clone(&self) -> Self {
+        self.box_clone()
+    }
+}
+
+/// Passes ideal sensor readings through as the estimate.
+#[derive(Debug, Clone, Copy, Default)]
+pub struct TruthPassThrough;
+
+impl Estimator for TruthPassThrough {
+    fn update(&mut self, s: &SensorData, _dt: f64) -> Estimate {
+        Estimate {
+            pos: s.position,
+            vel: s.velocity,
+            att: s.attitude,
+            rate: s.gyro,
+            specific_force_z: s.specific_force_z,
+            height_agl: s.range_m,
+        }
+    }
+    fn box_clone(&self) -> Box<dyn Estimator> {
+        Box::new(*self)
+    }
+    fn name(&self) -> &'static str {
+        "truth"
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::config::Config;
+    use crate::world::World;
+
+    #[test]
+    fn pass_through_copies_every_reading() {
+        let w = World::new(&Config::default());
+        let s = w.sensors();
+        let e = TruthPassThrough.update(&s, 0.001);
+        assert_eq!(e.pos, s.position);
+        assert_eq!(e.vel, s.velocity);
+        assert_eq!(e.att, s.attitude);
+        assert_eq!(e.rate, s.gyro);
+        assert_eq!(e.specific_force_z, s.specific_force_z);
+        assert_eq!(e.height_agl, Some(0.0));
+    }
+}

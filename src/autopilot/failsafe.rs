@@ -1,0 +1,255 @@
+//! Failsafes: battery levels, ground-station and offboard loss, a lost
+//! motor, the geofence (PX4's commander failsafe checks).
+
+use super::*;
+
+/// What the vehicle does when the ground station falls silent for
+/// COM_DL_LOSS_T (PX4's NAV_DLL_ACT; off by default, as in PX4).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum DataLinkLossAction {
+    Disabled,
+    Hold,
+    ReturnToLaunch,
+    Land,
+}
+
+/// What the vehicle does when the battery crosses a threshold
+/// (PX4's COM_LOW_BAT_ACT).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum LowBatteryAction {
+    /// 0: warnings only
+    Warn,
+    /// 2: land at the critical level
+    Land,
+    /// 3: return at the critical level, land at the emergency level
+    ReturnThenLand,
+}
+
+/// Battery warning levels, as PX4 names them.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord)]
+pub enum BatteryLevel {
+    Ok,
+    Low,
+    Critical,
+    Emergency,
+}
+
+/// PX4's thresholds on the remaining fraction (BAT_LOW_THR,
+/// BAT_CRIT_THR, BAT_EMERGEN_THR).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct BatteryThresholds {
+    pub low: f64,
+    pub critical: f64,
+    pub emergency: f64,
+}
+
+impl Default for BatteryThresholds {
+    fn default() -> Self {
+        BatteryThresholds {
+            low: 0.15,
+            critical: 0.07,
+            emergency: 0.05,
+        }
+    }
+}
+
+impl BatteryThresholds {
+    pub fn level(&self, remaining: f64) -> BatteryLevel {
+        if remaining <= self.emergency {
+            BatteryLevel::Emergency
+        } else if remaining <= self.critical {
+            BatteryLevel::Critical
+        } else if remaining <= self.low {
+            BatteryLevel::Low
+        } else {
+            BatteryLevel::Ok
+        }
+    }
+}
+
+/// What the vehicle does when offboard setpoints stop for COM_OF_LOSS_T
+/// (PX4's COM_OBL_RC_ACT numbers).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum OffboardLossAction {
+    /// 0
+    Position,
+    /// 1
+    Altitude,
+    /// 3
+    ReturnToLaunch,
+    /// 4
+    Land,
+    /// 5 (the default here: no RC to fall back to)
+    Hold,
+    /// 6: stop the motors
+    Terminate,
+}
+
+impl Autopilot {
+    /// A motor whose ESC reports it cannot carry its share is announced
+    /// once, and the vehicle lands while the remaining thrust allows.
+    pub(super) fn motor_failsafe(&mut self) {
+        if self.flyable() {
+            if self.motor_failed && self.sens.esc.iter().all(|e| e.thrust_ratio >= 1.0) {
+                self.motor_failed = false;
+            }
+            return;
+        }
+        if self.motor_failed || !(self.armed && self.airborne) {
+            return;
+        }
+        self.motor_failed = true;
+        let weak: Vec<String> = (0..4)
+            .filter(|&i| self.sens.esc[i].thrust_ratio < 1.0)
+            .map(|i| (i + 1).to_string())
+            .collect();
+        let name = match weak.len() {
+            4 => "all motors".to_string(),
+            1 => format!("motor {}", weak[0]),
+            _ => format!("motors {}", weak.join(", ")),
+        };
+        if self.landing_mode() {
+            self.event(
+                Severity::Critical,
+                format!("Motor failure in flight ({name}): landing"),
+            );
+            return;
+        }
+        self.event(
+            Severity::Critical,
+            format!("Motor failure in flight ({name}): emergency landing"),
+        );
+        let _ = self.apply(Command::Land);
+    }
+
+    /// Offboard setpoints older than COM_OF_LOSS_T: the configured action.
+    pub(super) fn offboard_failsafe(&mut self, z: f64) {
+        if self.mode != FlightMode::Offboard || !self.airborne || self.setpoint_fresh() {
+            return;
+        }
+        let t = self.offboard_loss_s;
+        let (what, cmd) = match self.offboard_loss_action {
+            OffboardLossAction::Hold => ("holding", Command::SetMode(FlightMode::Hold)),
+            OffboardLossAction::Position => ("position mode", Command::SetMode(FlightMode::Posctl)),
+            OffboardLossAction::Altitude => ("altitude mode", Command::SetMode(FlightMode::Altctl)),
+            OffboardLossAction::ReturnToLaunch => ("returning to launch", Command::ReturnToLaunch),
+            OffboardLossAction::Land => ("landing", Command::Land),
+            OffboardLossAction::Terminate => ("terminating", Command::Disarm { force: true }),
+        };
+        self.event(
+            Severity::Warning,
+            format!("Offboard setpoints lost for {t:.1} s: {what}"),
+        );
+        if self.apply(cmd).is_err() {
+            self.mode = FlightMode::Hold;
+            self.climb_rate = None;
+            self.setpoint_z = z.max(0.0);
+        }
+    }
+    /// Refuses a target outside the geofence.
+    pub(super) fn check_fence(&self, xy: Option<[f64; 2]>, z: Option<f64>) -> Result<(), Reject> {
+        let p = self.est.pos;
+        let xy = xy.unwrap_or([p[0], p[1]]);
+        if self.fence.contains(xy, z) {
+            Ok(())
+        } else {
+            Err(Reject::Denied(
+                "target outside the geofence (GF_MAX_HOR_DIST, GF_MAX_VER_DIST)".into(),
+            ))
+        }
+    }
+
+    /// Acts once on leaving the geofence (GF_ACTION); re-armed inside.
+    pub(super) fn fence_failsafe(&mut self) {
+        let p = self.est.pos;
+        let inside = self.fence.contains([p[0], p[1]], Some(p[2]));
+        if inside || !(self.armed && self.airborne) {
+            if inside {
+                self.fence_breached = false;
+            }
+            return;
+        }
+        if self.fence_breached || self.fence.action == FenceAction::None {
+            return;
+        }
+        self.fence_breached = true;
+        let (what, cmd) = match self.fence.action {
+            FenceAction::None | FenceAction::Warn => ("", None),
+            FenceAction::Hold => (": holding", Some(Command::SetMode(FlightMode::Hold))),
+            FenceAction::ReturnToLaunch => (": returning to launch", Some(Command::ReturnToLaunch)),
+            FenceAction::Land => (": landing", Some(Command::Land)),
+            FenceAction::Terminate => (": terminating", Some(Command::Disarm { force: true })),
+        };
+        self.event(Severity::Critical, format!("Geofence breached{what}"));
+        if let Some(c) = cmd {
+            let _ = self.apply(c);
+        }
+    }
+
+    /// Acts once when no ground-station heartbeat came for `dl_loss_s`
+    /// while flying (only after a ground station was heard at all).
+    pub(super) fn data_link_failsafe(&mut self) {
+        if self.dl_lost || self.dl_loss_action == DataLinkLossAction::Disabled {
+            return;
+        }
+        let Some(t) = self.last_gcs_tick else { return };
+        let silent = self.tick.saturating_sub(t) as f64 * self.dt;
+        if !(self.armed && self.airborne) || silent < self.dl_loss_s {
+            return;
+        }
+        self.dl_lost = true;
+        let (what, cmd) = match self.dl_loss_action {
+            DataLinkLossAction::Hold => ("holding", Command::SetMode(FlightMode::Hold)),
+            DataLinkLossAction::ReturnToLaunch => ("returning to launch", Command::ReturnToLaunch),
+            DataLinkLossAction::Land | DataLinkLossAction::Disabled => ("landing", Command::Land),
+        };
+        self.event(
+            Severity::Critical,
+            format!("Ground station link lost for {silent:.1} s: {what}"),
+        );
+        let _ = self.apply(cmd);
+    }
+
+    /// Announces each battery level once and acts on the critical and
+    /// emergency levels in flight (COM_LOW_BAT_ACT).
+    pub(super) fn battery_failsafe(&mut self) {
+        let level = self.battery_level();
+        if level <= self.battery_level {
+            return;
+        }
+        self.battery_level = level;
+        let pct = self.sens.battery.remaining * 100.0;
+        let flying = self.armed && self.airborne;
+        let act = self.low_battery_action;
+        let (sev, what, then) = match level {
+            BatteryLevel::Ok => return,
+            BatteryLevel::Low => (Severity::Warning, "low", None),
+            BatteryLevel::Critical => (
+                Severity::Critical,
+                "critical",
+                match act {
+                    LowBatteryAction::Warn => None,
+                    LowBatteryAction::Land => Some(Command::Land),
+                    LowBatteryAction::ReturnThenLand => Some(Command::ReturnToLaunch),
+                },
+            ),
+            BatteryLevel::Emergency => (
+                Severity::Critical,
+                "emergency",
+                (act != LowBatteryAction::Warn).then_some(Command::Land),
+            ),
+        };
+        let then = then.filter(|_| flying);
+        let doing = match &then {
+            Some(Command::Land) => ": landing",
+            Some(Command::ReturnToLaunch) => ": returning to launch",
+            _ => "",
+        };
+        self.event(sev, format!("Battery {what}: {pct:.0} % remaining{doing}"));
+        if let Some(c) = then {
+            if !(c == Command::Land && self.landing_mode()) {
+                let _ = self.apply(c);
+            }
+        }
+    }
+}

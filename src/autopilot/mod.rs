@@ -1,0 +1,661 @@
+//! The autopilot: everything that flies the vehicle, fed only by sensor
+//! readings and typed [`Command`]s, and answering only with motor PWM.
+//!
+//! Parts, as PX4 splits them:
+//! - [`estimator`]: sensors -> estimated state (truth pass-through here);
+//! - [`commander`]: commands, arming and modes ([`Autopilot::apply`]);
+//! - [`failsafe`]: battery, data-link, offboard-loss, motor and fence failsafes;
+//! - [`detector`]: land and crash detection;
+//! - [`navigator`]: takeoff, loiter, goto, missions, RTL and land;
+//! - [`geofence`]: the fence geometry;
+//! - the controllers: [`crate::control::position`] (trajectory and
+//!   cascade), [`crate::control::attitude`], [`crate::control::altitude`]
+//!   (the paper's fuzzy-LQR, Eq. 16) and [`mixer`].
+//!
+//! The autopilot never sees the plant: [`Autopilot::update`] takes a
+//! [`SensorData`], [`Autopilot::control`] returns the PWM the world applies.
+
+pub mod commander;
+pub mod detector;
+pub mod estimator;
+pub mod failsafe;
+pub mod geofence;
+pub mod mixer;
+pub mod navigator;
+
+use crate::config::{Config, ControllerMode};
+use crate::control::altitude::{AltInput, AltOptions, AltitudeController};
+use crate::control::attitude::AttitudeController;
+use crate::control::fuzzy::N_PARAMS;
+use crate::control::lqr::{design_gains, GainSet, LqrError};
+use crate::control::position::{tilt_for_accel, Goal, PositionController, PositionLimits};
+use crate::model::PlantParams;
+use crate::sim::mission::{MissionItem, MissionState};
+use crate::world::SensorData;
+use detector::LandDetector;
+use estimator::{Estimate, Estimator, TruthPassThrough};
+pub use failsafe::{
+    BatteryLevel, BatteryThresholds, DataLinkLossAction, LowBatteryAction, OffboardLossAction,
+};
+pub use geofence::{FenceAction, Geofence};
+pub use navigator::{NavSettings, RtlPhase};
+use std::sync::Arc;
+
+/// Seconds an armed vehicle may idle on the ground before it disarms.
+pub const PREFLIGHT_DISARM_S: f64 = 10.0;
+
+/// Flight modes (encoded on the wire as PX4 custom modes by the MAVLink layer).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum FlightMode {
+    /// hold altitude and position (AUTO.LOITER)
+    Hold,
+    /// climb to the takeoff altitude, then hold (AUTO.TAKEOFF)
+    Takeoff,
+    /// descend and disarm (AUTO.LAND)
+    Land,
+    /// external setpoints (OFFBOARD)
+    Offboard,
+    /// altitude control (ALTCTL): hold, setpoints by command
+    Altctl,
+    /// position control (POSCTL): as Altctl (position is always held)
+    Posctl,
+    /// return to launch (AUTO.RTL): home is straight below a vertical
+    /// flight, so it descends where it is and lands, reported as RTL
+    Rtl,
+    /// fly the uploaded vertical mission (AUTO.MISSION)
+    Mission,
+}
+
+/// Landed state as MAVLink's EXTENDED_SYS_STATE reports it.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum LandedState {
+    OnGround,
+    InAir,
+    Takeoff,
+    Landing,
+}
+
+/// Why a command was refused.
+#[derive(Debug, Clone, PartialEq)]
+pub enum Reject {
+    /// not allowed now or out of range (MAV_RESULT_DENIED)
+    Denied(String),
+    /// could not be carried out (MAV_RESULT_FAILED)
+    Failed(String),
+    /// try again later (MAV_RESULT_TEMPORARILY_REJECTED)
+    Temporarily(String),
+}
+
+/// Protocol-free commands.
+#[derive(Debug, Clone, PartialEq)]
+pub enum Command {
+    Arm {
+        force: bool,
+    },
+    Disarm {
+        force: bool,
+    },
+    /// climb to `altitude_m` above home (None: the configured default)
+    Takeoff {
+        altitude_m: Option<f64>,
+    },
+    Land,
+    /// return to launch and land (AUTO.RTL)
+    ReturnToLaunch,
+    SetMode(FlightMode),
+    /// altitude setpoint above home [m]
+    SetAltitude(f64),
+    /// climb-rate setpoint [m/s], up positive
+    SetClimbRate(f64),
+    /// motor 0 = all, 1..=4 one motor; effectiveness in [0, 1]
+    SetEffectiveness {
+        motor: u8,
+        effectiveness: f64,
+    },
+    SetController(ControllerMode),
+    SetLearning(bool),
+    /// restore the initial membership functions
+    ResetLearning,
+    /// external setpoint (offboard stream): altitude above home or climb
+    /// rate, a horizontal position or velocity, a heading or yaw rate
+    Setpoint {
+        altitude_m: Option<f64>,
+        climb_rate: Option<f64>,
+        xy: Option<XySetpoint>,
+        yaw: Option<f64>,
+        yaw_rate: Option<f64>,
+    },
+    /// fly to a horizontal position (world x north, y west [m]; None:
+    /// stay), an altitude above home (None: keep) and a heading [rad]
+    /// (None: face the direction of travel), then hold there (DO_REPOSITION)
+    Goto {
+        xy: Option<[f64; 2]>,
+        altitude_m: Option<f64>,
+        yaw: Option<f64>,
+    },
+    /// horizontal speed of goto, missions and RTL [m/s] (DO_CHANGE_SPEED)
+    SetSpeed(f64),
+    /// heading [rad, world: 0 north, positive toward west... see
+    /// `model`] to turn to at up to `rate` [rad/s] (CONDITION_YAW)
+    SetYaw {
+        yaw: f64,
+        rate: Option<f64>,
+    },
+    /// land at a horizontal position: fly there, then descend (NAV_LAND with lat/lon)
+    LandAt([f64; 2]),
+    /// replace the mission (validated items)
+    SetMission(Vec<MissionItem>),
+    ClearMission,
+    /// make item `seq` the current one
+    SetMissionCurrent(u16),
+    /// a ground station's heartbeat arrived (data-link failsafe)
+    GroundStationAlive,
+}
+
+/// A horizontal setpoint (world frame: x north, y west).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum XySetpoint {
+    Position([f64; 2]),
+    Velocity([f64; 2]),
+}
+
+/// A notable event for the ground station (STATUSTEXT).
+#[derive(Debug, Clone, PartialEq)]
+pub struct Event {
+    pub severity: Severity,
+    pub text: String,
+    /// a mission item reached (MISSION_ITEM_REACHED)
+    pub reached: Option<u16>,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Severity {
+    Critical,
+    Warning,
+    Notice,
+    Info,
+}
+
+/// The autopilot's state: controllers, flight state machine, failsafes.
+#[derive(Debug, Clone)]
+pub struct Autopilot {
+    /// the airframe as the autopilot knows it (from the config)
+    airframe: PlantParams,
+    dt: f64,
+    estimator: Box<dyn Estimator>,
+    /// the latest estimate and sensor readings
+    est: Estimate,
+    sens: SensorData,
+    detector: LandDetector,
+    pub alt: AltitudeController,
+    pub att: AttitudeController,
+    pub armed: bool,
+    pub mode: FlightMode,
+    pub setpoint_z: f64,
+    pub climb_rate: Option<f64>,
+    /// horizontal trajectory and position cascade
+    pub pos_ctl: PositionController,
+    pub nav: NavSettings,
+    /// speed for goto, missions, RTL [m/s] (DO_CHANGE_SPEED; None: cruise)
+    speed: Option<f64>,
+    yaw_sp: f64,
+    /// heading being turned to, and at what rate [rad], [rad/s]
+    yaw_goal: Option<(f64, f64)>,
+    /// offboard yaw rate [rad/s]
+    yaw_rate_sp: Option<f64>,
+    /// face the direction of travel toward a position goal
+    yaw_to_goal: bool,
+    /// a land-at-position target: descend once there
+    land_xy: Option<[f64; 2]>,
+    rtl_phase: RtlPhase,
+    /// the altitude limit stopped a climb (announced once)
+    alt_limited: bool,
+    /// a crash ended the flight (cleared by arming)
+    crashed: Option<String>,
+    pub battery_thr: BatteryThresholds,
+    pub low_battery_action: LowBatteryAction,
+    /// the battery level last announced
+    battery_level: BatteryLevel,
+    /// a motor failure was announced (cleared when the motors are healthy)
+    motor_failed: bool,
+    /// last ground-station heartbeat (tick), loss timeout [s], action
+    last_gcs_tick: Option<u64>,
+    pub dl_loss_s: f64,
+    pub dl_loss_action: DataLinkLossAction,
+    dl_lost: bool,
+    /// COM_OF_LOSS_T [s] and COM_OBL_RC_ACT
+    pub offboard_loss_s: f64,
+    pub offboard_loss_action: OffboardLossAction,
+    pub fence: Geofence,
+    fence_breached: bool,
+    /// home, horizontally (world x, y) [m]; RTL returns here (DO_SET_HOME)
+    home_xy: [f64; 2],
+    tick: u64,
+    touchdown_tick: Option<u64>,
+    airborne: bool,
+    takeoff_alt: f64,
+    max_alt: f64,
+    land_speed: f64,
+    disarm_delay_ticks: u64,
+    idle_pwm: f64,
+    initial_theta: [f64; N_PARAMS],
+    last_setpoint_tick: Option<u64>,
+    /// motors spun up to leave the ground (takeoff or offboard climb)
+    launching: bool,
+    mission: Arc<Vec<MissionItem>>,
+    mission_seq: usize,
+    mission_state: MissionState,
+    /// the current item's targets are set
+    item_started: bool,
+    /// tick until which a reached waypoint holds
+    hold_until: Option<u64>,
+    pub events: Vec<Event>,
+}
+
+pub fn options_from_config(cfg: &Config) -> AltOptions {
+    let c = &cfg.controller;
+    AltOptions {
+        mode: c.mode,
+        learning: c.learning,
+        prefilter: c.prefilter,
+        observer: c.effectiveness_observer,
+        anti_windup: c.anti_windup,
+    }
+}
+
+/// Solves the altitude design of the config.
+pub fn gains_from_config(cfg: &Config) -> Result<GainSet, LqrError> {
+    design_gains(
+        cfg.lqr.design_mass_kg,
+        cfg.plant.motor_bandwidth_rad_s,
+        cfg.lqr.q_diag,
+        cfg.lqr.r,
+        cfg.lqr.kmin_q_scale,
+        cfg.lqr.kmax_q_scale,
+    )
+}
+impl Autopilot {
+    /// An autopilot, disarmed, reading the world's first sensor readings.
+    pub fn new(cfg: &Config, opts: AltOptions, sens: &SensorData) -> Result<Self, LqrError> {
+        let gains = gains_from_config(cfg)?;
+        let alt = AltitudeController::new(cfg, gains, opts);
+        let att = AttitudeController::new(cfg)?;
+        let airframe = PlantParams::from_config(&cfg.plant);
+        let dt = cfg.plant.dt_s;
+        let initial_theta = alt.fuzzy.theta;
+        let mut estimator: Box<dyn Estimator> = Box::new(TruthPassThrough);
+        let est = estimator.update(sens, dt);
+        Ok(Autopilot {
+            idle_pwm: 0.3 * alt.pwm_hover(),
+            airframe,
+            dt,
+            estimator,
+            est,
+            sens: *sens,
+            detector: LandDetector::new(&est),
+            alt,
+            att,
+            armed: false,
+            mode: FlightMode::Hold,
+            setpoint_z: 0.0,
+            climb_rate: None,
+            pos_ctl: PositionController::new(PositionLimits::default(), [0.0; 2]),
+            nav: NavSettings::default(),
+            speed: None,
+            yaw_sp: 0.0,
+            yaw_goal: None,
+            yaw_rate_sp: None,
+            yaw_to_goal: false,
+            land_xy: None,
+            rtl_phase: RtlPhase::Climb,
+            alt_limited: false,
+            crashed: None,
+            battery_thr: BatteryThresholds::default(),
+            low_battery_action: LowBatteryAction::ReturnThenLand,
+            battery_level: BatteryLevel::Ok,
+            motor_failed: false,
+            last_gcs_tick: None,
+            dl_loss_s: 10.0,
+            dl_loss_action: DataLinkLossAction::Disabled,
+            dl_lost: false,
+            offboard_loss_s: 1.0,
+            offboard_loss_action: OffboardLossAction::Hold,
+            fence: Geofence::default(),
+            fence_breached: false,
+            home_xy: [0.0; 2],
+            tick: sens.tick,
+            touchdown_tick: None,
+            airborne: false,
+            takeoff_alt: cfg.service.takeoff_alt_m,
+            max_alt: cfg.service.max_alt_m,
+            land_speed: cfg.service.land_speed_m_s,
+            disarm_delay_ticks: (cfg.service.disarm_delay_s / dt).round() as u64,
+            initial_theta,
+            last_setpoint_tick: None,
+            launching: false,
+            mission: Arc::new(Vec::new()),
+            mission_seq: 0,
+            mission_state: MissionState::NoMission,
+            item_started: false,
+            hold_until: None,
+            events: Vec::new(),
+        })
+    }
+
+    /// Armed and holding at the estimated altitude, as the paper's
+    /// experiments start (the world has just been placed in hover).
+    pub fn start_airborne(&mut self, sens: &SensorData) {
+        self.est = self.estimator.update(sens, self.dt);
+        self.sens = *sens;
+        self.detector = LandDetector::new(&self.est);
+        let z = self.est.pos[2];
+        self.alt.reset(z);
+        self.armed = true;
+        self.airborne = true;
+        self.setpoint_z = z;
+        self.mode = FlightMode::Hold;
+    }
+
+    /// ESC telemetry arriving between ticks (a fault shows at once).
+    pub fn esc_telemetry(&mut self, esc: [crate::world::EscReading; 4]) {
+        self.sens.esc = esc;
+    }
+
+    /// Replaces the state estimator.
+    pub fn set_estimator(&mut self, e: Box<dyn Estimator>) {
+        self.estimator = e;
+    }
+
+    pub fn estimator_name(&self) -> &'static str {
+        self.estimator.name()
+    }
+
+    /// The latest estimate.
+    pub fn estimate(&self) -> &Estimate {
+        &self.est
+    }
+
+    pub fn dt(&self) -> f64 {
+        self.dt
+    }
+
+    pub fn tick(&self) -> u64 {
+        self.tick
+    }
+
+    /// Touching the ground, as the range finder shows it.
+    pub fn on_ground(&self) -> bool {
+        self.est
+            .height_agl
+            .is_some_and(|h| h <= detector::CONTACT_M)
+    }
+
+    /// True if the vehicle is off the ground (or flying an airborne run).
+    pub fn in_air(&self) -> bool {
+        self.airborne
+    }
+
+    /// Home, horizontally (world x, y) [m].
+    pub fn home_xy(&self) -> [f64; 2] {
+        self.home_xy
+    }
+
+    pub fn crashed(&self) -> Option<&String> {
+        self.crashed.as_ref()
+    }
+
+    pub fn yaw_setpoint(&self) -> f64 {
+        self.yaw_sp
+    }
+
+    pub fn mission(&self) -> &Arc<Vec<MissionItem>> {
+        &self.mission
+    }
+
+    pub fn mission_seq(&self) -> u16 {
+        self.mission_seq as u16
+    }
+
+    pub fn mission_state(&self) -> MissionState {
+        self.mission_state
+    }
+
+    /// The battery as the monitor reads it.
+    pub fn battery(&self) -> &crate::world::BatteryReading {
+        &self.sens.battery
+    }
+
+    pub fn battery_level(&self) -> BatteryLevel {
+        self.battery_thr.level(self.sens.battery.remaining)
+    }
+
+    /// A motor set is flyable if the healthy thrust within the input limit
+    /// can carry the weight and no motor is fully lost (ESC telemetry).
+    pub fn flyable(&self) -> bool {
+        let (_, hi) = self.alt.pwm_bounds();
+        let k = self.airframe.k_motor;
+        let weight = self.airframe.mass * self.airframe.g;
+        let ratio = self.sens.esc.map(|e| e.thrust_ratio);
+        let min_eff = ratio.iter().cloned().fold(1.0, f64::min);
+        let thrust: f64 = ratio.iter().map(|e| e * k * hi).sum();
+        min_eff > 0.05 && thrust > 1.2 * weight
+    }
+
+    fn event(&mut self, severity: Severity, text: impl Into<String>) {
+        self.events.push(Event {
+            severity,
+            text: text.into(),
+            reached: None,
+        });
+    }
+
+    fn check_alt(&self, a: f64) -> Result<f64, Reject> {
+        if !a.is_finite() {
+            return Err(Reject::Denied("altitude is not a finite number".into()));
+        }
+        if a < 0.0 || a > self.max_alt {
+            return Err(Reject::Denied(format!(
+                "altitude {a:.2} m outside [0, {}] m",
+                self.max_alt
+            )));
+        }
+        Ok(a)
+    }
+
+    /// Sets the takeoff altitude used when a takeoff names none [m].
+    pub fn set_takeoff_alt(&mut self, a: f64) {
+        self.takeoff_alt = a;
+    }
+    pub fn takeoff_alt(&self) -> f64 {
+        self.takeoff_alt
+    }
+    pub fn set_land_speed(&mut self, v: f64) {
+        self.land_speed = v;
+        if self.landing_mode() {
+            self.climb_rate = Some(-v);
+        }
+    }
+    pub fn land_speed(&self) -> f64 {
+        self.land_speed
+    }
+    pub fn set_disarm_delay(&mut self, s: f64) {
+        self.disarm_delay_ticks = (s / self.dt).round() as u64;
+    }
+    pub fn disarm_delay(&self) -> f64 {
+        self.disarm_delay_ticks as f64 * self.dt
+    }
+    pub fn max_alt(&self) -> f64 {
+        self.max_alt
+    }
+
+    fn disarm(&mut self, why: &str) {
+        self.armed = false;
+        self.launching = false;
+        self.mode = FlightMode::Hold;
+        self.climb_rate = None;
+        self.touchdown_tick = None;
+        self.event(Severity::Info, why);
+    }
+
+    /// Landed state for EXTENDED_SYS_STATE.
+    pub fn landed_state(&self) -> LandedState {
+        if !self.airborne {
+            LandedState::OnGround
+        } else if self.mode == FlightMode::Takeoff {
+            LandedState::Takeoff
+        } else if self.is_landing() {
+            LandedState::Landing
+        } else {
+            LandedState::InAir
+        }
+    }
+
+    /// The horizontal point being held or flown to (world x, y) [m].
+    pub fn hold_xy(&self) -> [f64; 2] {
+        match self.pos_ctl.goal() {
+            Goal::Position { xy, .. } => xy,
+            Goal::Velocity(_) => self.pos_ctl.reference().pos,
+        }
+    }
+
+    /// The controllers for this tick, from the latest estimate: the
+    /// position cascade gives the tilt, the altitude loop (Eq. 16) the
+    /// collective, the attitude loop the torques; the mixer makes PWM.
+    pub fn control(&mut self) -> [f64; 4] {
+        let s = self.est;
+        if !self.armed {
+            return [0.0; 4];
+        }
+        if !self.airborne && !self.launching {
+            // armed on the ground: idle
+            self.alt.reset(s.pos[2]);
+            self.att.reset();
+            if self.pos_ctl.reference().pos != [s.pos[0], s.pos[1]] {
+                self.pos_ctl.reset([s.pos[0], s.pos[1]]);
+            }
+            self.yaw_sp = s.att[2];
+            return [self.idle_pwm; 4];
+        }
+        self.limit_climb();
+        let (rate, r) = (self.climb_rate, self.setpoint_z);
+        let bz = crate::model::body_z(&s.att);
+        let inp = AltInput {
+            r,
+            rate,
+            z: s.pos[2],
+            z_dot: s.vel[2],
+            specific_force: s.specific_force_z,
+            tilt: bz[2],
+            pwm_applied: self.sens.esc.map(|e| e.pwm),
+        };
+        let out = self.alt.step(&inp);
+        if rate.is_some() {
+            // a rate setpoint moves the altitude setpoint with the model
+            self.setpoint_z = self.alt.refm.z;
+        }
+        let dt = self.dt;
+        let a_sp = self
+            .pos_ctl
+            .update([s.pos[0], s.pos[1]], [s.vel[0], s.vel[1]], dt);
+        self.update_yaw(dt);
+        let tilt_sp = tilt_for_accel(a_sp, s.att[2], self.airframe.g, self.nav.max_tilt);
+        let sp = [tilt_sp[0], tilt_sp[1], self.yaw_sp];
+        let tau = self.att.step(s.att, s.rate, sp, self.airborne);
+        let df = self.att.mix(tau);
+        let k = self.airframe.k_motor * out.eff_hat;
+        mixer::to_pwm(out.pwm, df, k, self.alt.pwm_bounds())
+    }
+
+    /// Takes the sensor readings after a physics step: estimate, then the
+    /// land and crash detector, the flight state machine and failsafes.
+    pub fn update(&mut self, sens: &SensorData) {
+        self.est = self.estimator.update(sens, self.dt);
+        self.sens = *sens;
+        self.tick = sens.tick;
+        self.update_flight_state();
+        self.motor_failsafe();
+        self.battery_failsafe();
+        self.data_link_failsafe();
+        self.fence_failsafe();
+    }
+
+    /// A crash ends the flight: the motors stop, the flight is reported as
+    /// a crash, never as a landing.
+    fn crash(&mut self, why: String, contact: bool) {
+        self.event(Severity::Critical, why.clone());
+        self.crashed = Some(why);
+        self.armed = false;
+        self.launching = false;
+        self.airborne = !contact;
+        self.mode = FlightMode::Hold;
+        self.climb_rate = None;
+        self.touchdown_tick = None;
+        self.land_xy = None;
+    }
+
+    /// The land detector's verdict drives the flight state: takeoff,
+    /// touchdown, the disarm timer, crashes; then the navigator runs.
+    fn update_flight_state(&mut self) {
+        let z = self.est.pos[2];
+        let flying = self.armed && self.airborne;
+        let d = self.detector.update(&self.est, flying, self.dt);
+        if flying {
+            if let Some(why) = d.crash() {
+                self.crash(why, d.contact);
+                return;
+            }
+        }
+        if !self.armed {
+            self.airborne = d.clear && !d.contact;
+            return;
+        }
+        if self.est.height_agl.is_some() {
+            if self.airborne {
+                let landing = self.is_landing();
+                let touching = d.contact || (d.settled && landing);
+                if touching {
+                    if self.mode == FlightMode::Mission && landing {
+                        self.mission_reached();
+                    }
+                    self.airborne = false;
+                    self.launching = false;
+                    self.touchdown_tick = Some(self.tick);
+                    self.event(Severity::Info, "Landed");
+                    let p = self.est.pos;
+                    self.pos_ctl.reset([p[0], p[1]]);
+                    self.land_xy = None;
+                    self.mode = FlightMode::Hold;
+                    self.climb_rate = None;
+                    self.setpoint_z = 0.0;
+                }
+            } else if d.clear {
+                self.airborne = true;
+                self.launching = false;
+                self.touchdown_tick = None;
+            }
+            if !self.airborne {
+                if let Some(t0) = self.touchdown_tick {
+                    if !self.launching
+                        && self.tick.saturating_sub(t0) >= self.disarm_delay_ticks.max(1)
+                    {
+                        self.disarm("Disarmed after landing");
+                    }
+                }
+            }
+        }
+        if self.mode == FlightMode::Mission && self.armed {
+            self.run_mission();
+        }
+        if self.armed && self.airborne {
+            self.run_return_and_land();
+        }
+        self.offboard_failsafe(z);
+        if self.mode == FlightMode::Takeoff
+            && self.airborne
+            && (z - self.setpoint_z).abs() < 0.1 * self.setpoint_z.max(1.0)
+        {
+            self.mode = FlightMode::Hold;
+            self.event(Severity::Info, "Takeoff complete");
+        }
+    }
+}
