@@ -1,7 +1,8 @@
 //! MISSION_ITEM_INT / MISSION_ITEM payloads -> validated mission items.
 #![no_main]
 use fuzzy_lqr_sitl::mavlink::mission;
-use fuzzy_lqr_sitl::sim::mission::{Geometry, MissionItem, Step, MAX_DISTANCE_M, MAX_HOLD_S};
+use fuzzy_lqr_sitl::mavlink::items::{Geometry, MAX_DISTANCE_M, MAX_HOLD_S};
+use fuzzy_lqr_sitl::sim::mission::{Heading, MissionItem, Step};
 use libfuzzer_sys::fuzz_target;
 
 fuzz_target!(|data: &[u8]| {
@@ -38,8 +39,10 @@ fuzz_target!(|data: &[u8]| {
                 alt,
                 hold,
                 radius,
+                yaw,
             } => {
                 assert!(xy_ok(xy));
+                assert!(yaw.is_none_or(|y| y.is_finite()));
                 assert!(alt.is_none_or(|a| a.is_finite() && (0.0..=100.0).contains(&a)));
                 assert!(hold.is_finite() && (0.0..=MAX_HOLD_S).contains(&hold));
                 assert!(radius.is_none_or(|r| r.is_finite() && r > 0.0));
@@ -50,6 +53,25 @@ fuzz_target!(|data: &[u8]| {
             }
             Step::Land(xy) => assert!(xy_ok(xy)),
             Step::Speed(v) => assert!(v.is_finite() && v > 0.0),
+            Step::LoiterTurns {
+                xy,
+                alt,
+                turns,
+                radius,
+            } => {
+                assert!(xy_ok(xy));
+                assert!(alt.is_none_or(|a| a.is_finite()));
+                assert!(turns.is_finite() && turns > 0.0 && turns <= 1000.0);
+                assert!(radius.is_finite() && (1.0..=1000.0).contains(&radius.abs()));
+            }
+            Step::Yaw { heading, rate } => {
+                match heading {
+                    Heading::Absolute(y) | Heading::Relative(y) => assert!(y.is_finite()),
+                }
+                assert!(rate.is_none_or(|r| r.is_finite() && r > 0.0));
+            }
+            Step::SetHome(xy) => assert!(xy_ok(xy)),
+            Step::Jump { repeat, .. } => assert!(repeat <= 10_000),
             Step::ReturnToLaunch | Step::Skip => {}
         }
     }

@@ -119,8 +119,16 @@ impl Autopilot {
                 self.speed = self.speed.filter(|_| rtl);
                 if rtl && self.airborne {
                     let here = [self.est.pos[0], self.est.pos[1]];
-                    let far = (here[0] - self.home_xy[0]).hypot(here[1] - self.home_xy[1])
-                        > self.nav.acceptance_radius_m;
+                    // the nearest of home and the rally points (PX4's RTL_TYPE 0)
+                    let dist = |p: &[f64; 2]| (here[0] - p[0]).hypot(here[1] - p[1]);
+                    self.rtl_xy = self.rally.iter().copied().fold(self.home_xy, |best, p| {
+                        if dist(&p) < dist(&best) {
+                            p
+                        } else {
+                            best
+                        }
+                    });
+                    let far = dist(&self.rtl_xy) > self.nav.acceptance_radius_m;
                     self.rtl_phase = if far { RtlPhase::Climb } else { RtlPhase::Land };
                     self.climb_rate = None;
                     if far {
@@ -143,7 +151,7 @@ impl Autopilot {
                 self.event(
                     Severity::Info,
                     if rtl {
-                        "Returning to launch (home is below): landing"
+                        "Returning to launch"
                     } else {
                         "Landing"
                     },
@@ -157,6 +165,17 @@ impl Autopilot {
                     }
                     FlightMode::Land => return self.apply(Command::Land),
                     FlightMode::Rtl => return self.apply(Command::ReturnToLaunch),
+                    FlightMode::Orbit => {
+                        // a mode switch without DO_ORBIT's parameters circles
+                        // where the vehicle is at 10 m
+                        return self.apply(Command::Orbit {
+                            center: None,
+                            radius: 10.0,
+                            speed: None,
+                            turns: None,
+                            altitude_m: None,
+                        });
+                    }
                     FlightMode::Offboard if !self.setpoint_fresh() => {
                         return Err(Reject::Denied(
                             "offboard refused: no setpoint received in the last second".into(),
@@ -178,6 +197,7 @@ impl Autopilot {
                         }
                         if self.mission_state == MissionState::Complete {
                             self.mission_seq = 0;
+                            self.jump_counts = vec![0; self.mission.len()];
                         }
                         self.mode = FlightMode::Mission;
                         self.mission_state = MissionState::Active;
@@ -315,6 +335,105 @@ impl Autopilot {
                 }
                 Ok(())
             }
+            Command::Orbit {
+                center,
+                radius,
+                speed,
+                turns,
+                altitude_m,
+            } => {
+                if !radius.is_finite() || !(1.0..=1000.0).contains(&radius.abs()) {
+                    return Err(Reject::Denied(format!(
+                        "orbit radius {radius} m outside [1, 1000] m"
+                    )));
+                }
+                if speed.is_some_and(|v| !v.is_finite() || v <= 0.0) {
+                    return Err(Reject::Denied("orbit speed is not valid".into()));
+                }
+                if turns.is_some_and(|n| !n.is_finite() || n <= 0.0) {
+                    return Err(Reject::Denied("orbit turns are not valid".into()));
+                }
+                if center.is_some_and(|c| !c.iter().all(|v| v.is_finite())) {
+                    return Err(Reject::Denied("orbit centre is not finite".into()));
+                }
+                if let Some(a) = altitude_m {
+                    self.check_alt(a)?;
+                }
+                if !self.armed || !self.airborne {
+                    return Err(Reject::Denied("orbit refused: take off first".into()));
+                }
+                let here = [self.est.pos[0], self.est.pos[1]];
+                let c = center.unwrap_or(here);
+                // the whole circle must be inside the fence
+                let on_circle = (0..16).all(|k| {
+                    let a = k as f64 * std::f64::consts::TAU / 16.0;
+                    let p = [c[0] + radius.abs() * a.cos(), c[1] + radius.abs() * a.sin()];
+                    self.fence.contains(p, altitude_m)
+                });
+                if !on_circle {
+                    return Err(Reject::Denied(
+                        "orbit refused: the circle leaves the geofence".into(),
+                    ));
+                }
+                if self.mode == FlightMode::Mission {
+                    self.mission_state = MissionState::Paused;
+                }
+                if let Some(a) = altitude_m {
+                    self.setpoint_z = a;
+                    self.climb_rate = None;
+                }
+                self.land_xy = None;
+                let v = self.orbit_speed(speed, radius);
+                self.orbit = Some(Orbit::new(c, radius, v, turns));
+                self.mode = FlightMode::Orbit;
+                self.event(
+                    Severity::Info,
+                    format!("Orbit: radius {:.1} m at {v:.1} m/s", radius.abs()),
+                );
+                Ok(())
+            }
+            Command::SetHome(xy) => {
+                if xy.is_some_and(|p| !p.iter().all(|v| v.is_finite())) {
+                    return Err(Reject::Denied("home position is not finite".into()));
+                }
+                self.home_xy = xy.unwrap_or([self.est.pos[0], self.est.pos[1]]);
+                self.event(Severity::Info, "Home set");
+                Ok(())
+            }
+            Command::Sticks(s) => {
+                let ok = |v: f64, lo: f64| v.is_finite() && (lo..=1.0).contains(&v);
+                if !(ok(s.forward, -1.0)
+                    && ok(s.right, -1.0)
+                    && ok(s.yaw, -1.0)
+                    && ok(s.throttle, 0.0))
+                {
+                    return Err(Reject::Denied("stick input out of range".into()));
+                }
+                self.sticks = Some((s, self.tick));
+                Ok(())
+            }
+            Command::SetFence { zones, items } => {
+                let fence = Geofence {
+                    zones: Arc::new(zones),
+                    ..self.fence.clone()
+                };
+                let n = fence.zones.len();
+                self.fence = fence;
+                self.fence_items = Arc::new(items);
+                self.fence_breached = false;
+                self.event(Severity::Info, format!("Geofence of {n} zones accepted"));
+                Ok(())
+            }
+            Command::SetRally { points, items } => {
+                if !points.iter().flatten().all(|v| v.is_finite()) {
+                    return Err(Reject::Denied("rally point is not finite".into()));
+                }
+                let n = points.len();
+                self.rally = Arc::new(points);
+                self.rally_items = Arc::new(items);
+                self.event(Severity::Info, format!("{n} rally points accepted"));
+                Ok(())
+            }
             Command::GroundStationAlive => {
                 self.last_gcs_tick = Some(self.tick);
                 if self.dl_lost {
@@ -442,8 +561,16 @@ impl Autopilot {
             Command::SetMission(items) => {
                 for it in items.iter() {
                     let (xy, alt) = match it.step {
-                        Step::Waypoint { xy, alt, .. } | Step::LoiterUnlimited { xy, alt } => {
-                            (xy, alt)
+                        Step::Waypoint { xy, alt, .. }
+                        | Step::LoiterUnlimited { xy, alt }
+                        | Step::LoiterTurns { xy, alt, .. } => (xy, alt),
+                        Step::SetHome(xy) => (xy, None),
+                        Step::Jump { target, .. } if target as usize >= items.len() => {
+                            return Err(Reject::Denied(format!(
+                                "item {}: jump to item {target} of {}",
+                                it.seq,
+                                items.len()
+                            )))
                         }
                         Step::Land(xy) => (xy, None),
                         Step::Takeoff(a) => (None, Some(a)),
@@ -461,6 +588,7 @@ impl Autopilot {
                 }
                 let n = items.len();
                 self.mission = Arc::new(items);
+                self.jump_counts = vec![0; n];
                 self.mission_seq = 0;
                 self.mission_state = if n == 0 {
                     MissionState::NoMission

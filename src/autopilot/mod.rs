@@ -20,6 +20,7 @@ pub mod detector;
 pub mod estimator;
 pub mod failsafe;
 pub mod geofence;
+pub mod mission;
 pub mod mixer;
 pub mod navigator;
 
@@ -37,8 +38,8 @@ use estimator::{Estimate, Estimator, TruthPassThrough};
 pub use failsafe::{
     BatteryLevel, BatteryThresholds, DataLinkLossAction, LowBatteryAction, OffboardLossAction,
 };
-pub use geofence::{FenceAction, Geofence};
-pub use navigator::{NavSettings, RtlPhase};
+pub use geofence::{FenceAction, Geofence, Zone};
+pub use navigator::{NavSettings, Orbit, RtlPhase};
 use std::sync::Arc;
 
 /// Seconds an armed vehicle may idle on the ground before it disarms.
@@ -55,6 +56,8 @@ pub enum FlightMode {
     Land,
     /// external setpoints (OFFBOARD)
     Offboard,
+    /// circling a point (PX4's orbit, POSCTL sub mode)
+    Orbit,
     /// altitude control (ALTCTL): hold, setpoints by command
     Altctl,
     /// position control (POSCTL): as Altctl (position is always held)
@@ -150,6 +153,45 @@ pub enum Command {
     SetMissionCurrent(u16),
     /// a ground station's heartbeat arrived (data-link failsafe)
     GroundStationAlive,
+    /// circle a point (None: where the vehicle is) at `radius` [m]
+    /// (positive clockwise from above), `speed` [m/s] (None: cruise within
+    /// the acceleration limit), for `turns` (None: until told otherwise),
+    /// at an altitude above home (None: keep) (DO_ORBIT)
+    Orbit {
+        center: Option<[f64; 2]>,
+        radius: f64,
+        speed: Option<f64>,
+        turns: Option<f64>,
+        altitude_m: Option<f64>,
+    },
+    /// set home to a position (None: where the vehicle is) (DO_SET_HOME)
+    SetHome(Option<[f64; 2]>),
+    /// pilot sticks (MANUAL_CONTROL): forward, right, yaw in [-1, 1],
+    /// throttle in [0, 1] with 0.5 holding the altitude
+    Sticks(Sticks),
+    /// replace the fence zones (validated), keeping the wire items for download
+    SetFence {
+        zones: Vec<Zone>,
+        items: Vec<MissionItem>,
+    },
+    /// replace the rally points (world x, y [m]), keeping the wire items
+    SetRally {
+        points: Vec<[f64; 2]>,
+        items: Vec<MissionItem>,
+    },
+}
+
+/// Pilot stick deflections (MANUAL_CONTROL normalised).
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct Sticks {
+    /// pitch: forward positive, [-1, 1]
+    pub forward: f64,
+    /// roll: right positive, [-1, 1]
+    pub right: f64,
+    /// throttle [0, 1], 0.5 centre
+    pub throttle: f64,
+    /// yaw: clockwise positive, [-1, 1]
+    pub yaw: f64,
 }
 
 /// A horizontal setpoint (world frame: x north, y west).
@@ -230,6 +272,21 @@ pub struct Autopilot {
     fence_breached: bool,
     /// home, horizontally (world x, y) [m]; RTL returns here (DO_SET_HOME)
     home_xy: [f64; 2],
+    /// rally points (world x, y) [m]: RTL goes to the nearest of these and home
+    rally: Arc<Vec<[f64; 2]>>,
+    /// the fence and rally lists as uploaded (for download)
+    fence_items: Arc<Vec<MissionItem>>,
+    rally_items: Arc<Vec<MissionItem>>,
+    /// the RTL destination
+    rtl_xy: [f64; 2],
+    /// the orbit being flown (DO_ORBIT, NAV_LOITER_TURNS)
+    orbit: Option<Orbit>,
+    /// DO_JUMP counters by item
+    jump_counts: Vec<u32>,
+    /// latest sticks and when they came (tick); sticks steering now
+    sticks: Option<(Sticks, u64)>,
+    sticks_xy: bool,
+    sticks_z: bool,
     tick: u64,
     touchdown_tick: Option<u64>,
     airborne: bool,
@@ -323,6 +380,15 @@ impl Autopilot {
             fence: Geofence::default(),
             fence_breached: false,
             home_xy: [0.0; 2],
+            rally: Arc::new(Vec::new()),
+            fence_items: Arc::new(Vec::new()),
+            rally_items: Arc::new(Vec::new()),
+            rtl_xy: [0.0; 2],
+            orbit: None,
+            jump_counts: Vec::new(),
+            sticks: None,
+            sticks_xy: false,
+            sticks_z: false,
             tick: sens.tick,
             touchdown_tick: None,
             airborne: false,
@@ -398,6 +464,20 @@ impl Autopilot {
     /// Home, horizontally (world x, y) [m].
     pub fn home_xy(&self) -> [f64; 2] {
         self.home_xy
+    }
+
+    /// The fence and rally lists as uploaded.
+    pub fn fence_items(&self) -> &Arc<Vec<MissionItem>> {
+        &self.fence_items
+    }
+
+    pub fn rally_items(&self) -> &Arc<Vec<MissionItem>> {
+        &self.rally_items
+    }
+
+    /// The orbit being flown, if any.
+    pub fn orbit(&self) -> Option<&Orbit> {
+        self.orbit.as_ref()
     }
 
     pub fn crashed(&self) -> Option<&String> {
@@ -645,6 +725,16 @@ impl Autopilot {
         }
         if self.mode == FlightMode::Mission && self.armed {
             self.run_mission();
+        }
+        if self.armed && self.airborne {
+            self.run_sticks();
+            if self.mode == FlightMode::Orbit && self.orbit.is_none_or(|o| o.done()) {
+                self.orbit = None;
+                self.pos_ctl.brake();
+                self.mode = FlightMode::Hold;
+                self.event(Severity::Info, "Orbit complete: holding");
+            }
+            self.run_orbit();
         }
         if self.armed && self.airborne {
             self.run_return_and_land();

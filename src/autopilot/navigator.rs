@@ -3,8 +3,8 @@
 //! `navigator` and flight tasks).
 
 use super::*;
+use crate::autopilot::mission::{Heading, MissionState, Step};
 use crate::control::position::Goal;
-use crate::sim::mission::{MissionState, Step};
 
 /// Phases of a return to launch (PX4's RTL).
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -37,6 +37,94 @@ pub struct NavSettings {
     /// MPC_YAW_MODE
     pub yaw_mode: YawMode,
 }
+
+/// Circling a point (DO_ORBIT, NAV_LOITER_TURNS), PX4's orbit flight task:
+/// a velocity field along the circle with a radial correction onto it,
+/// facing the centre.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Orbit {
+    pub center: [f64; 2],
+    /// [m], positive clockwise seen from above
+    pub radius: f64,
+    /// tangential speed [m/s]
+    pub speed: f64,
+    /// angle still to fly [rad] (None: circle until told otherwise)
+    pub remaining: Option<f64>,
+    /// the bearing from the centre last tick, once on the circle
+    last_angle: Option<f64>,
+}
+
+impl Orbit {
+    pub fn new(center: [f64; 2], radius: f64, speed: f64, turns: Option<f64>) -> Orbit {
+        Orbit {
+            center,
+            radius,
+            speed,
+            remaining: turns.map(|n| n * std::f64::consts::TAU),
+            last_angle: None,
+        }
+    }
+
+    /// The velocity setpoint [m/s] at `pos`, capped at `max` [m/s]; counts
+    /// the angle flown once within 20 % of the radius (plus a metre).
+    pub fn velocity(&mut self, pos: [f64; 2], max: f64) -> [f64; 2] {
+        let rel = [pos[0] - self.center[0], pos[1] - self.center[1]];
+        let d = rel[0].hypot(rel[1]);
+        let r = self.radius.abs();
+        if d < 1e-6 {
+            // at the centre: head out north
+            return [self.speed.min(max), 0.0];
+        }
+        let u = [rel[0] / d, rel[1] / d];
+        // clockwise from above in x north, y west
+        let dir = self.radius.signum();
+        let t = [dir * u[1], -dir * u[0]];
+        let k = 0.5; // [1/s] radial convergence
+        let radial = (k * (r - d)).clamp(-max, max);
+        // near the circle fly along it; far away mostly close in
+        let along = if (d - r).abs() < 0.2 * r + 1.0 {
+            self.speed
+        } else {
+            0.3 * self.speed
+        };
+        let v = [along * t[0] + radial * u[0], along * t[1] + radial * u[1]];
+        let n = v[0].hypot(v[1]);
+        let v = if n > max {
+            [v[0] * max / n, v[1] * max / n]
+        } else {
+            v
+        };
+        if (d - r).abs() < 0.2 * r + 1.0 {
+            let a = rel[1].atan2(rel[0]);
+            if let (Some(last), Some(rem)) = (self.last_angle, self.remaining.as_mut()) {
+                *rem -= crate::model::wrap_pi(a - last).abs();
+            }
+            self.last_angle = Some(a);
+        } else {
+            self.last_angle = None;
+        }
+        v
+    }
+
+    /// All turns flown.
+    pub fn done(&self) -> bool {
+        self.remaining.is_some_and(|r| r <= 0.0)
+    }
+
+    /// Heading that faces the centre from `pos` [rad].
+    pub fn facing(&self, pos: [f64; 2]) -> f64 {
+        (self.center[1] - pos[1]).atan2(self.center[0] - pos[0])
+    }
+}
+
+/// Sticks older than this count as centred [s].
+pub const STICKS_TIMEOUT_S: f64 = 0.5;
+/// Stick deadzone (PX4's MAN_DEADZONE is 0.1 on the throttle).
+pub const STICK_DEADZONE: f64 = 0.05;
+/// Largest stick velocity [m/s] (PX4's MPC_VEL_MANUAL).
+pub const MPC_VEL_MANUAL: f64 = 10.0;
+/// Largest stick yaw rate [deg/s] (PX4's MPC_MAN_Y_MAX).
+pub const MPC_MAN_Y_MAX: f64 = 150.0;
 
 /// Heading in auto modes (PX4's MPC_YAW_MODE).
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -223,11 +311,74 @@ impl Autopilot {
                 Step::Speed(v) => {
                     let _ = self.apply(Command::SetSpeed(v.min(self.pos_ctl.limits.max_speed_m_s)));
                 }
+                Step::LoiterTurns {
+                    xy,
+                    alt,
+                    turns,
+                    radius,
+                } => {
+                    let a = alt.unwrap_or(self.setpoint_z);
+                    launch_to(self, a);
+                    let here = [self.est.pos[0], self.est.pos[1]];
+                    let speed = self.orbit_speed(None, radius);
+                    self.orbit = Some(Orbit::new(xy.unwrap_or(here), radius, speed, Some(turns)));
+                }
+                Step::Yaw { heading, rate } => {
+                    let target = match heading {
+                        Heading::Absolute(y) => y,
+                        Heading::Relative(d) => self.yaw_sp + d,
+                    };
+                    let r = rate
+                        .unwrap_or(self.nav.yaw_rate_max)
+                        .min(self.nav.yaw_rate_max);
+                    self.yaw_goal = Some((crate::model::wrap_pi(target), r));
+                    self.yaw_to_goal = false;
+                    self.yaw_rate_sp = None;
+                }
+                Step::SetHome(xy) => {
+                    let p = xy.unwrap_or([self.est.pos[0], self.est.pos[1]]);
+                    self.home_xy = p;
+                    self.event(Severity::Info, "Home set");
+                }
+                Step::Jump { target, repeat } => {
+                    let seq = self.mission_seq;
+                    if self.jump_counts.len() < self.mission.len() {
+                        self.jump_counts.resize(self.mission.len(), 0);
+                    }
+                    let done = self.jump_counts[seq];
+                    if done < repeat && (target as usize) < self.mission.len() {
+                        self.jump_counts[seq] = done + 1;
+                        self.mission_seq = target as usize;
+                        self.item_started = false;
+                        self.hold_until = None;
+                        self.event(
+                            Severity::Info,
+                            format!("Mission: jump to item {target} ({}/{repeat})", done + 1),
+                        );
+                        return;
+                    }
+                }
                 Step::Skip => {}
             }
         }
         match item.step {
-            Step::Skip | Step::Speed(_) => self.mission_reached(),
+            Step::Skip | Step::Speed(_) | Step::SetHome(_) | Step::Jump { .. } => {
+                self.mission_reached()
+            }
+            Step::Yaw { .. } => {
+                let target = self.yaw_goal.map(|g| g.0).unwrap_or(self.yaw_sp);
+                if crate::model::wrap_pi(self.est.att[2] - target).abs() < 3f64.to_radians() {
+                    self.yaw_goal = None;
+                    self.mission_reached();
+                }
+            }
+            Step::LoiterTurns { .. } => {
+                if self.orbit.is_none_or(|o| o.done()) {
+                    self.orbit = None;
+                    self.pos_ctl.brake();
+                    self.mission_reached();
+                }
+            }
             Step::Takeoff(a) | Step::Waypoint { alt: Some(a), .. } if !self.airborne && a < 0.5 => {
                 self.mission_reached()
             }
@@ -236,17 +387,29 @@ impl Autopilot {
                 self.mission_reached()
             }
             Step::Takeoff(_) | Step::Waypoint { .. } => {
-                let (hold, xy, radius) = match item.step {
+                let (hold, xy, radius, yaw) = match item.step {
                     Step::Waypoint {
-                        hold, xy, radius, ..
-                    } => (hold, xy, radius),
-                    _ => (0.0, None, None),
+                        hold,
+                        xy,
+                        radius,
+                        yaw,
+                        ..
+                    } => (hold, xy, radius, yaw),
+                    _ => (0.0, None, None, None),
                 };
                 let radius = radius.unwrap_or(self.nav.acceptance_radius_m);
                 let vertical = (z - self.setpoint_z).abs() < if xy.is_some() { 0.5 } else { 0.15 }
                     && vz.abs() < 0.3;
                 let horizontal = xy.is_none_or(|p| self.distance_to(p) < radius);
-                let there = self.airborne && vertical && horizontal;
+                let mut there = self.airborne && vertical && horizontal;
+                if let (true, Some(y)) = (there, yaw) {
+                    // the item's heading is turned to at the waypoint
+                    if self.yaw_goal.is_none_or(|g| g.0 != y) {
+                        self.yaw_goal = Some((y, self.nav.yaw_rate_max));
+                        self.yaw_to_goal = false;
+                    }
+                    there = crate::model::wrap_pi(self.est.att[2] - y).abs() < 5f64.to_radians();
+                }
                 if there && self.hold_until.is_none() {
                     self.hold_until = Some(self.tick.saturating_add((hold / self.dt) as u64));
                 }
@@ -266,7 +429,95 @@ impl Autopilot {
         }
     }
 
-    /// Refuses a target outside the geofence.
+    /// Pilot sticks in Position and Altitude modes (PX4's manual flight
+    /// tasks): forward/right command a body-frame velocity up to
+    /// MPC_VEL_MANUAL, throttle a climb rate up to MPC_Z_VEL_MAX_UP/DN,
+    /// yaw a rate up to MPC_MAN_Y_MAX. Centred sticks hold: Position mode
+    /// brakes and locks the position, Altitude mode holds zero velocity.
+    /// Sticks older than [`STICKS_TIMEOUT_S`] count as centred.
+    pub(super) fn run_sticks(&mut self) {
+        let manual = matches!(self.mode, FlightMode::Posctl | FlightMode::Altctl);
+        let fresh = self
+            .sticks
+            .filter(|(_, t)| (self.tick.saturating_sub(*t) as f64) * self.dt <= STICKS_TIMEOUT_S)
+            .map(|(s, _)| s);
+        if !manual || fresh.is_none() && !self.sticks_xy && !self.sticks_z {
+            if !manual {
+                self.sticks_xy = false;
+                self.sticks_z = false;
+            }
+            return;
+        }
+        let s = fresh.unwrap_or(Sticks {
+            throttle: 0.5,
+            ..Default::default()
+        });
+        let dead = |v: f64| {
+            if v.abs() < STICK_DEADZONE {
+                0.0
+            } else {
+                (v - STICK_DEADZONE * v.signum()) / (1.0 - STICK_DEADZONE)
+            }
+        };
+        let (f, r) = (dead(s.forward), dead(s.right));
+        if f != 0.0 || r != 0.0 {
+            let vmax = MPC_VEL_MANUAL.min(self.pos_ctl.limits.max_speed_m_s);
+            let psi = self.est.att[2];
+            let (sn, cs) = psi.sin_cos();
+            // forward (cos, sin) and right (sin, -cos) in x north, y west
+            let v = [vmax * (f * cs + r * sn), vmax * (f * sn - r * cs)];
+            self.pos_ctl.set_goal(Goal::Velocity(v));
+            self.clear_heading();
+            self.sticks_xy = true;
+        } else if self.sticks_xy {
+            self.sticks_xy = false;
+            if self.mode == FlightMode::Posctl {
+                self.pos_ctl.brake();
+            } else {
+                self.pos_ctl.set_goal(Goal::Velocity([0.0; 2]));
+            }
+        }
+        let climb = dead(2.0 * (s.throttle - 0.5));
+        if climb != 0.0 {
+            let v = if climb > 0.0 {
+                climb * self.alt.refm.v_up
+            } else {
+                climb * self.alt.refm.v_down
+            };
+            self.climb_rate = Some(v);
+            self.sticks_z = true;
+        } else if self.sticks_z {
+            self.sticks_z = false;
+            self.setpoint_z = self.vertical_stop().clamp(0.0, self.max_alt);
+            self.climb_rate = None;
+        }
+        let yaw = dead(s.yaw);
+        // stick yaw is clockwise (NED) positive; plant yaw counter-clockwise
+        self.yaw_rate_sp = (yaw != 0.0).then(|| -yaw * MPC_MAN_Y_MAX.to_radians());
+    }
+
+    /// Tangential speed of an orbit of `radius` [m]: the asked speed (None:
+    /// MPC_XY_CRUISE) within what MPC_ACC_HOR allows on the circle.
+    pub(super) fn orbit_speed(&self, asked: Option<f64>, radius: f64) -> f64 {
+        let l = self.pos_ctl.limits;
+        let v = asked.unwrap_or(l.cruise_m_s).min(l.max_speed_m_s);
+        v.min((0.5 * l.accel_m_s2 * radius.abs()).sqrt()).max(0.1)
+    }
+
+    /// Flies the orbit, if one is active: a velocity goal along the circle
+    /// and the heading toward its centre.
+    pub(super) fn run_orbit(&mut self) {
+        let Some(mut o) = self.orbit else { return };
+        let pos = [self.est.pos[0], self.est.pos[1]];
+        let v = o.velocity(pos, self.pos_ctl.limits.max_speed_m_s);
+        self.pos_ctl.set_goal(Goal::Velocity(v));
+        self.yaw_goal = Some((o.facing(pos), self.nav.yaw_rate_max));
+        self.yaw_to_goal = false;
+        self.yaw_rate_sp = None;
+        self.orbit = Some(o);
+    }
+
+    /// RTL phases, landing at a position, and the landing descent rate
     /// (MPC_Z_VEL_MAX_DN above MPC_LAND_ALT1, MPC_LAND_SPEED below).
     pub(super) fn run_return_and_land(&mut self) {
         let z = self.est.pos[2];
@@ -275,12 +526,19 @@ impl Autopilot {
                 RtlPhase::Climb => {
                     if z >= self.setpoint_z - 0.5 {
                         self.rtl_phase = RtlPhase::Return;
-                        self.fly_to(self.home_xy);
-                        self.event(Severity::Info, "RTL: returning home");
+                        self.fly_to(self.rtl_xy);
+                        self.event(
+                            Severity::Info,
+                            if self.rtl_xy == self.home_xy {
+                                "RTL: returning home"
+                            } else {
+                                "RTL: returning to a rally point"
+                            },
+                        );
                     }
                 }
                 RtlPhase::Return => {
-                    if self.distance_to(self.home_xy) < 0.5 && self.pos_ctl.remaining() < 0.05 {
+                    if self.distance_to(self.rtl_xy) < 0.5 && self.pos_ctl.remaining() < 0.05 {
                         if z > self.nav.rtl_descend_alt_m + 0.5 {
                             self.rtl_phase = RtlPhase::Descend;
                             self.climb_rate = None;
@@ -289,7 +547,7 @@ impl Autopilot {
                         } else {
                             self.rtl_phase = RtlPhase::Land;
                             self.climb_rate = Some(-self.land_speed);
-                            self.event(Severity::Info, "RTL: landing at home");
+                            self.event(Severity::Info, "RTL: landing");
                         }
                     }
                 }
@@ -297,7 +555,7 @@ impl Autopilot {
                     if z < self.nav.rtl_descend_alt_m + 0.3 {
                         self.rtl_phase = RtlPhase::Land;
                         self.climb_rate = Some(-self.land_speed);
-                        self.event(Severity::Info, "RTL: landing at home");
+                        self.event(Severity::Info, "RTL: landing");
                     }
                 }
                 RtlPhase::Land => {}

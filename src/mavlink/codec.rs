@@ -2,7 +2,9 @@
 #![allow(deprecated)] // SET_MODE and PING are deprecated but clients still send them
 //! commands -> actions, snapshots -> telemetry. No sockets here.
 
-use crate::sim::vehicle::{Command, FlightMode, LandedState, Severity, Snapshot, XySetpoint};
+use crate::sim::vehicle::{
+    Command, FlightMode, LandedState, Severity, Snapshot, Sticks, XySetpoint,
+};
 use mavlink::dialects::common::*;
 use mavlink::{MavHeader, MessageData};
 
@@ -171,6 +173,7 @@ pub fn custom_mode(m: FlightMode) -> u32 {
         FlightMode::Offboard => (6, 0),
         FlightMode::Altctl => (2, 0),
         FlightMode::Posctl => (3, 0),
+        FlightMode::Orbit => (3, 1),
         FlightMode::Mission => (4, 4),
         FlightMode::Rtl => (4, 5),
     };
@@ -181,6 +184,7 @@ pub fn custom_mode(m: FlightMode) -> u32 {
 pub fn mode_from_px4(main: u32, sub: u32) -> Option<FlightMode> {
     match (main, sub) {
         (2, _) => Some(FlightMode::Altctl),
+        (3, 1) => Some(FlightMode::Orbit),
         (3, _) => Some(FlightMode::Posctl),
         (4, 3) => Some(FlightMode::Hold),
         (4, 4) => Some(FlightMode::Mission),
@@ -244,14 +248,14 @@ pub enum Action {
 }
 
 /// A latitude/longitude [deg] as a world position, if it is valid and
-/// within [`crate::sim::mission::MAX_DISTANCE_M`] of home.
+/// within [`crate::mavlink::items::MAX_DISTANCE_M`] of home.
 fn world_target(home: &Home, lat: f64, lon: f64) -> Result<[f64; 2], String> {
     if !lat.is_finite() || !lon.is_finite() || lat.abs() > 90.0 || lon.abs() > 180.0 {
         return Err(format!("invalid latitude/longitude {lat}, {lon}"));
     }
     let p = home.to_world(lat, lon);
     let d = (p[0] * p[0] + p[1] * p[1]).sqrt();
-    let max = crate::sim::mission::MAX_DISTANCE_M;
+    let max = crate::mavlink::items::MAX_DISTANCE_M;
     if !d.is_finite() || d > max {
         return Err(format!(
             "target {:.1} km from home (limit {} km)",
@@ -483,6 +487,63 @@ pub fn command_action(c: &CommandIn, snap: &Snapshot, home: &Home) -> Action {
                 Action::Vehicle(goto)
             }
         }
+        // DO_ORBIT: p1 radius [m] (NaN: 10, negative counter-clockwise),
+        // p2 tangential speed [m/s] (NaN: default), p3 yaw behaviour (the
+        // vehicle always faces the centre), p4 orbits (NaN or 0: forever),
+        // x/y centre (NaN/0/INT32_MAX: here), z altitude (NaN: keep)
+        34 => {
+            let xy = match target_xy() {
+                Ok(xy) => xy,
+                Err(e) => return deny(e),
+            };
+            let radius = if p[0].is_nan() { 10.0 } else { p[0] as f64 };
+            let speed = p[1];
+            let speed = if speed.is_nan() {
+                None
+            } else if speed.is_finite() && speed > 0.0 {
+                Some(speed as f64)
+            } else {
+                return deny(format!("orbit speed {speed} is not valid"));
+            };
+            let turns = p[3];
+            let turns = if turns.is_nan() || turns == 0.0 {
+                None
+            } else if turns.is_finite() && turns > 0.0 {
+                Some(turns as f64)
+            } else {
+                return deny(format!("orbit count {turns} is not valid"));
+            };
+            let alt = p[6];
+            let altitude_m = if alt.is_nan() {
+                None
+            } else if !alt.is_finite() {
+                return deny("altitude is not finite".into());
+            } else {
+                match rel_alt(home, alt as f64, if c.int.is_some() { frame } else { 0 }) {
+                    Ok(a) => Some(a),
+                    Err(e) => return deny(e),
+                }
+            };
+            Action::Vehicle(Command::Orbit {
+                center: xy,
+                radius,
+                speed,
+                turns,
+                altitude_m,
+            })
+        }
+        // DO_SET_HOME: p1 1 = where the vehicle is, else x/y lat/lon
+        // (the altitude reference stays the launch point's)
+        179 => {
+            if p[0] == 1.0 {
+                return Action::Vehicle(Command::SetHome(None));
+            }
+            match target_xy() {
+                Ok(Some(xy)) => Action::Vehicle(Command::SetHome(Some(xy))),
+                Ok(None) => deny("set home: no position given (param1 0 needs lat/lon)".into()),
+                Err(e) => deny(e),
+            }
+        }
         // INJECT_FAILURE
         420 => {
             let (unit, kind, inst, frac) = (p[0], p[1], p[2], p[3]);
@@ -580,6 +641,26 @@ pub fn command_action(c: &CommandIn, snap: &Snapshot, home: &Home) -> Action {
             }
         }
         _ => Action::Ack(Unsupported, None),
+    }
+}
+
+/// MANUAL_CONTROL as stick deflections: x pitch (forward), y roll
+/// (right), r yaw in [-1000, 1000]; z throttle in [0, 1000] with 500 the
+/// centre (PX4's convention, MAVSDK's and QGroundControl's virtual joystick).
+/// The int16 value -32768 marks an axis as unused (centred).
+pub fn sticks(m: &MANUAL_CONTROL_DATA) -> Sticks {
+    let axis = |v: i16, centre: f64| {
+        if v == i16::MIN {
+            centre
+        } else {
+            (v as f64 / 1000.0).clamp(-1.0, 1.0)
+        }
+    };
+    Sticks {
+        forward: axis(m.x, 0.0),
+        right: axis(m.y, 0.0),
+        throttle: axis(m.z, 0.5).clamp(0.0, 1.0),
+        yaw: axis(m.r, 0.0),
     }
 }
 
@@ -1014,14 +1095,21 @@ pub fn telemetry(id: u32, s: &Snapshot, home: &Home, ident: &Identity) -> Vec<Ma
                 ..Default::default()
             }))
         }
-        HOME_POSITION_DATA::ID => one(MavMessage::HOME_POSITION(HOME_POSITION_DATA {
-            latitude: (home.lat_deg * 1e7).round() as i32,
-            longitude: (home.lon_deg * 1e7).round() as i32,
-            altitude: (home.alt_m * 1000.0).round() as i32,
-            q: [1.0, 0.0, 0.0, 0.0],
-            time_usec: us(s),
-            ..Default::default()
-        })),
+        HOME_POSITION_DATA::ID => {
+            let (lat, lon, alt) = home.to_global([s.home_xy[0], s.home_xy[1], 0.0]);
+            let ned = [s.home_xy[0] as f32, -s.home_xy[1] as f32, 0.0];
+            one(MavMessage::HOME_POSITION(HOME_POSITION_DATA {
+                latitude: (lat * 1e7).round() as i32,
+                longitude: (lon * 1e7).round() as i32,
+                altitude: (alt * 1000.0).round() as i32,
+                x: ned[0],
+                y: ned[1],
+                z: ned[2],
+                q: [1.0, 0.0, 0.0, 0.0],
+                time_usec: us(s),
+                ..Default::default()
+            }))
+        }
         NAMED_VALUE_FLOAT_DATA::ID => {
             let a = &s.alt;
             let vals: [(&str, f64); 10] = [

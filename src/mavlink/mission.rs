@@ -1,12 +1,14 @@
-//! The mission protocol on one link: upload (MISSION_COUNT ->
-//! MISSION_REQUEST_INT per item -> MISSION_ITEM_INT -> MISSION_ACK),
-//! download, clear, set current, and progress (MISSION_CURRENT,
-//! MISSION_ITEM_REACHED). Items are validated by [`crate::sim::mission`].
+//! The mission protocol on one link, for missions, fences and rally points
+//! (MAV_MISSION_TYPE 0, 1, 2): upload (MISSION_COUNT -> MISSION_REQUEST_INT
+//! per item -> MISSION_ITEM_INT -> MISSION_ACK), download, clear, set
+//! current, and progress (MISSION_CURRENT, MISSION_ITEM_REACHED). Items are
+//! read and validated by [`super::items`].
 
 use super::codec::{f32_at, i32_at, raw_v2_frame_flags};
+use super::items::{fence_zones, list_item, rally_points, Geometry, ItemError, ListKind};
 use super::Link;
 use crate::service::SimHandle;
-use crate::sim::mission::{Geometry, ItemError, MissionItem};
+use crate::sim::mission::MissionItem;
 use crate::sim::vehicle::{Command, Severity};
 use mavlink::dialects::common::*;
 use mavlink::MessageData;
@@ -16,6 +18,7 @@ use std::time::{Duration, Instant};
 /// An upload in progress.
 #[derive(Debug)]
 pub struct Upload {
+    pub kind: ListKind,
     pub peer: SocketAddr,
     pub sys: u8,
     pub comp: u8,
@@ -100,6 +103,7 @@ pub fn item_frame(
     current: bool,
     ts: u8,
     tc: u8,
+    mission_type: u8,
     signed: bool,
 ) -> Vec<u8> {
     let mut p = Vec::with_capacity(38);
@@ -117,7 +121,7 @@ pub fn item_frame(
         it.frame,
         u8::from(current),
         u8::from(it.autocontinue),
-        0,
+        mission_type,
     ]);
     raw_v2_frame_flags(
         seq_no,
@@ -214,14 +218,56 @@ impl Link {
         self.reply(&m, to).await;
     }
 
-    async fn request_item(&self, seq: u16, ts: u8, tc: u8, to: SocketAddr) {
+    async fn request_item(&self, kind: ListKind, seq: u16, ts: u8, tc: u8, to: SocketAddr) {
         let m = MavMessage::MISSION_REQUEST_INT(MISSION_REQUEST_INT_DATA {
             seq,
             target_system: ts,
             target_component: tc,
-            mission_type: MavMissionType::MAV_MISSION_TYPE_MISSION,
+            mission_type: mission_type(kind.wire()),
         });
         self.reply(&m, to).await;
+    }
+
+    /// Replaces a stored list with `items` (empty: clears it).
+    async fn store_list(
+        &self,
+        sim: &SimHandle,
+        kind: ListKind,
+        items: Vec<MissionItem>,
+    ) -> Result<(), String> {
+        let home = self.home;
+        let to_world = move |lat: f64, lon: f64| home.to_world(lat, lon);
+        let g = Geometry {
+            home_alt_m: self.home.alt_m,
+            max_alt_m: self.max_alt,
+            to_world: &to_world,
+        };
+        let cmd = match kind {
+            ListKind::Mission => Command::SetMission(items),
+            ListKind::Fence => match fence_zones(&items, &g) {
+                Ok(zones) => Command::SetFence { zones, items },
+                Err(e) => return Err(item_result(&e).1.to_string()),
+            },
+            ListKind::Rally => match rally_points(&items, &g) {
+                Ok(points) => Command::SetRally { points, items },
+                Err(e) => return Err(item_result(&e).1.to_string()),
+            },
+        };
+        sim.command(cmd).await.map_err(|e| super::reject_text(&e))
+    }
+
+    /// MISSION_CLEAR_ALL: clears the named list (or all three).
+    pub(super) async fn mission_clear(&self, sim: &SimHandle, t: u8) -> MavMissionResult {
+        let kinds: Vec<ListKind> = match ListKind::from_wire(t) {
+            Some(k) => vec![k],
+            None => vec![ListKind::Mission, ListKind::Fence, ListKind::Rally],
+        };
+        for k in kinds {
+            if self.store_list(sim, k, Vec::new()).await.is_err() {
+                return MavMissionResult::MAV_MISSION_ERROR;
+            }
+        }
+        MavMissionResult::MAV_MISSION_ACCEPTED
     }
 
     /// MISSION_COUNT: starts an upload (or clears with count 0).
@@ -233,20 +279,19 @@ impl Link {
         sc: u8,
         from: SocketAddr,
     ) {
-        if m.mission_type != MavMissionType::MAV_MISSION_TYPE_MISSION {
-            let r = if m.count == 0 {
-                MavMissionResult::MAV_MISSION_ACCEPTED
-            } else {
-                MavMissionResult::MAV_MISSION_UNSUPPORTED
-            };
-            self.mission_ack(r, m.mission_type, ss, sc, from).await;
+        let Some(kind) = ListKind::from_wire(m.mission_type as u8) else {
+            self.mission_ack(
+                MavMissionResult::MAV_MISSION_UNSUPPORTED,
+                m.mission_type,
+                ss,
+                sc,
+                from,
+            )
+            .await;
             return;
-        }
+        };
         if m.count == 0 {
-            let r = match sim.command(Command::ClearMission).await {
-                Ok(()) => MavMissionResult::MAV_MISSION_ACCEPTED,
-                Err(_) => MavMissionResult::MAV_MISSION_ERROR,
-            };
+            let r = self.mission_clear(sim, kind.wire()).await;
             self.mission_ack(r, m.mission_type, ss, sc, from).await;
             return;
         }
@@ -270,6 +315,7 @@ impl Link {
                 .is_some_and(|u| (u.peer, u.sys, u.comp) != (from, ss, sc));
             if !busy {
                 *up = Some(Upload {
+                    kind,
                     peer: from,
                     sys: ss,
                     comp: sc,
@@ -298,7 +344,7 @@ impl Link {
             .await;
             return;
         }
-        self.request_item(0, ss, sc, from).await;
+        self.request_item(kind, 0, ss, sc, from).await;
     }
 
     /// MISSION_ITEM_INT / MISSION_ITEM during an upload.
@@ -309,10 +355,12 @@ impl Link {
             Fail(MavMissionResult, String, u8, u8),
             Ignore,
         }
+        let mut kind = ListKind::Mission;
         let next = {
             let mut up = self.lock_upload();
             match up.as_mut() {
-                Some(u) if u.peer == from && it.mission_type == 0 => {
+                Some(u) if u.peer == from && it.mission_type == u.kind.wire() => {
+                    kind = u.kind;
                     let want = u.items.len() as u16;
                     if it.seq != want {
                         Next::Request(want, u.sys, u.comp)
@@ -324,19 +372,25 @@ impl Link {
                             max_alt_m: self.max_alt,
                             to_world: &to_world,
                         };
-                        match MissionItem::new(
-                            it.seq,
-                            it.command,
-                            it.frame,
-                            it.params,
-                            it.x,
-                            it.y,
-                            it.z,
-                            it.autocontinue,
-                            &g,
-                        ) {
+                        let read = match kind {
+                            ListKind::Mission => MissionItem::new(
+                                it.seq,
+                                it.command,
+                                it.frame,
+                                it.params,
+                                it.x,
+                                it.y,
+                                it.z,
+                                it.autocontinue,
+                                &g,
+                            ),
+                            _ => list_item(
+                                kind, it.seq, it.command, it.frame, it.params, it.x, it.y, it.z, &g,
+                            ),
+                        };
+                        match read {
                             Ok(mut item) => {
-                                if it.is_home_marker() {
+                                if kind == ListKind::Mission && it.is_home_marker() {
                                     item.step = crate::sim::mission::Step::Skip;
                                 }
                                 u.items.push(item);
@@ -364,13 +418,21 @@ impl Link {
                 _ => Next::Ignore,
             }
         };
-        let t = MavMissionType::MAV_MISSION_TYPE_MISSION;
+        let t = mission_type(kind.wire());
         match next {
-            Next::Request(seq, s, c) => self.request_item(seq, s, c, from).await,
+            Next::Request(seq, s, c) => self.request_item(kind, seq, s, c, from).await,
             Next::Done(items, s, c) => {
-                let r = match sim.command(Command::SetMission(items)).await {
+                let r = match self.store_list(sim, kind, items).await {
                     Ok(()) => MavMissionResult::MAV_MISSION_ACCEPTED,
-                    Err(_) => MavMissionResult::MAV_MISSION_ERROR,
+                    Err(why) => {
+                        self.text(Severity::Warning, &format!("{kind:?} refused: {why}"), from)
+                            .await;
+                        if kind == ListKind::Mission {
+                            MavMissionResult::MAV_MISSION_DENIED
+                        } else {
+                            MavMissionResult::MAV_MISSION_INVALID
+                        }
+                    }
                 };
                 self.mission_ack(r, t, s, c, from).await;
             }
@@ -392,22 +454,22 @@ impl Link {
                     u.retries += 1;
                     u.last_request = Instant::now();
                     if u.retries > 5 {
-                        let r = (u.sys, u.comp, u.peer);
+                        let r = (u.kind, u.sys, u.comp, u.peer);
                         *up = None;
                         Some(Err(r))
                     } else {
-                        Some(Ok((u.items.len() as u16, u.sys, u.comp, u.peer)))
+                        Some(Ok((u.kind, u.items.len() as u16, u.sys, u.comp, u.peer)))
                     }
                 }
                 _ => None,
             }
         };
         match action {
-            Some(Ok((seq, s, c, to))) => self.request_item(seq, s, c, to).await,
-            Some(Err((s, c, to))) => {
+            Some(Ok((k, seq, s, c, to))) => self.request_item(k, seq, s, c, to).await,
+            Some(Err((k, s, c, to))) => {
                 self.mission_ack(
                     MavMissionResult::MAV_MISSION_OPERATION_CANCELLED,
-                    MavMissionType::MAV_MISSION_TYPE_MISSION,
+                    mission_type(k.wire()),
                     s,
                     c,
                     to,
@@ -418,7 +480,7 @@ impl Link {
         }
     }
 
-    /// MISSION_REQUEST_LIST: the count of the stored mission (0 for fence and rally).
+    /// MISSION_REQUEST_LIST: the count of the stored list of that type.
     pub(super) async fn mission_list(
         &self,
         sim: &SimHandle,
@@ -427,11 +489,13 @@ impl Link {
         sc: u8,
         from: SocketAddr,
     ) {
-        let n = if t == MavMissionType::MAV_MISSION_TYPE_MISSION {
-            sim.snapshot().mission.len() as u16
-        } else {
-            0
-        };
+        let snap = sim.snapshot();
+        let n = match ListKind::from_wire(t as u8) {
+            Some(ListKind::Mission) => snap.mission.len(),
+            Some(ListKind::Fence) => snap.fence_items.len(),
+            Some(ListKind::Rally) => snap.rally_items.len(),
+            None => 0,
+        } as u16;
         let m = MavMessage::MISSION_COUNT(MISSION_COUNT_DATA {
             count: n,
             target_system: ss,
@@ -453,21 +517,28 @@ impl Link {
         from: SocketAddr,
     ) {
         let snap = sim.snapshot();
-        match (t, snap.mission.get(seq as usize)) {
-            (0, Some(it)) => {
+        let list = match ListKind::from_wire(t) {
+            Some(ListKind::Mission) => Some(&snap.mission),
+            Some(ListKind::Fence) => Some(&snap.fence_items),
+            Some(ListKind::Rally) => Some(&snap.rally_items),
+            None => None,
+        };
+        match list.and_then(|l| l.get(seq as usize)) {
+            Some(it) => {
                 let f = item_frame(
                     self.next_seq(),
                     self.sysid,
                     self.compid,
                     it,
-                    seq == snap.mission_seq,
+                    t == 0 && seq == snap.mission_seq,
                     ss,
                     sc,
+                    t,
                     self.signing.is_some(),
                 );
                 self.send_to(&self.finish(f), from).await;
             }
-            _ => {
+            None => {
                 self.mission_ack(
                     MavMissionResult::MAV_MISSION_INVALID_SEQUENCE,
                     mission_type(t),

@@ -4,6 +4,7 @@
 //! several at once), inbound handling and outbound telemetry streams.
 
 pub mod codec;
+pub mod items;
 pub mod mission;
 pub mod peers;
 pub mod signing;
@@ -587,6 +588,15 @@ impl Link {
                 let r = codec::setpoint_global(&m, &snap, &self.home);
                 self.apply_setpoint(sim, r, from).await;
             }
+            MavMessage::MANUAL_CONTROL(m) => {
+                if m.target != self.sysid {
+                    return;
+                }
+                let s = codec::sticks(&m);
+                if let Err(e) = sim.command(crate::sim::vehicle::Command::Sticks(s)).await {
+                    tracing::debug!(link = self.name, ?e, "sticks refused");
+                }
+            }
             MavMessage::PING(m) if m.target_system == 0 && m.target_component == 0 => {
                 let r = MavMessage::PING(PING_DATA {
                     time_usec: m.time_usec,
@@ -633,20 +643,7 @@ impl Link {
             MavMessage::MISSION_CLEAR_ALL(m)
                 if self.for_us(m.target_system, m.target_component) =>
             {
-                let r = if matches!(
-                    m.mission_type,
-                    MavMissionType::MAV_MISSION_TYPE_MISSION | MavMissionType::MAV_MISSION_TYPE_ALL
-                ) {
-                    match sim
-                        .command(crate::sim::vehicle::Command::ClearMission)
-                        .await
-                    {
-                        Ok(()) => MavMissionResult::MAV_MISSION_ACCEPTED,
-                        Err(_) => MavMissionResult::MAV_MISSION_ERROR,
-                    }
-                } else {
-                    MavMissionResult::MAV_MISSION_ACCEPTED
-                };
+                let r = self.mission_clear(sim, m.mission_type as u8).await;
                 self.mission_ack(r, m.mission_type, src_sys, src_comp, from)
                     .await;
             }

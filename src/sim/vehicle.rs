@@ -16,7 +16,7 @@ pub use crate::autopilot::detector::{CRASH_IMPACT_M_S, CRASH_TILT_RAD, CRASH_TIL
 pub use crate::autopilot::{
     gains_from_config, options_from_config, BatteryLevel, Command, DataLinkLossAction, Event,
     FenceAction, FlightMode, Geofence, LandedState, LowBatteryAction, NavSettings,
-    OffboardLossAction, Reject, RtlPhase, Severity, XySetpoint, PREFLIGHT_DISARM_S,
+    OffboardLossAction, Reject, RtlPhase, Severity, Sticks, XySetpoint, Zone, PREFLIGHT_DISARM_S,
 };
 
 /// Everything a client may want to see, copied out each tick. Position,
@@ -58,6 +58,11 @@ pub struct Snapshot {
     pub battery: BatteryState,
     pub estimate: Estimate,
     pub truth: Truth,
+    /// home, horizontally (world x, y) [m] (DO_SET_HOME moves it)
+    pub home_xy: [f64; 2],
+    /// fence and rally lists as uploaded
+    pub fence_items: Arc<Vec<MissionItem>>,
+    pub rally_items: Arc<Vec<MissionItem>>,
 }
 
 /// The battery as telemetry reports it.
@@ -236,6 +241,9 @@ impl Vehicle {
             },
             estimate: e,
             truth: t,
+            home_xy: ap.home_xy(),
+            fence_items: ap.fence_items().clone(),
+            rally_items: ap.rally_items().clone(),
         }
     }
 }
