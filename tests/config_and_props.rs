@@ -3,7 +3,9 @@
 use fuzzy_lqr_sitl::config::{self, Config, ConfigError};
 use fuzzy_lqr_sitl::control::fuzzy::{FuzzySystem, N_PARAMS};
 use fuzzy_lqr_sitl::control::tuner::Tuner;
-use fuzzy_lqr_sitl::sim::vehicle::{options_from_config, Command, FlightMode, Vehicle, XySetpoint};
+use fuzzy_lqr_sitl::sim::vehicle::{
+    options_from_config, Command, FlightMode, Sticks, Vehicle, XySetpoint,
+};
 use proptest::prelude::*;
 
 fn err(sets: &[&str]) -> String {
@@ -139,7 +141,7 @@ proptest! {
 
     #[test]
     fn no_command_sequence_puts_nan_into_the_motors(
-        cmds in prop::collection::vec((0u8..15, -1e3f64..1e3, any::<bool>()), 1..25)
+        cmds in prop::collection::vec((0u8..18, -1e3f64..1e3, any::<bool>()), 1..25)
     ) {
         let cfg = Config::default();
         let mut v = Vehicle::new(&cfg, options_from_config(&cfg)).unwrap();
@@ -167,6 +169,20 @@ proptest! {
                 11 => Command::SetYaw { yaw: x, rate: Some(x) },
                 12 => Command::LandAt([x, x]),
                 13 => Command::ReturnToLaunch,
+                14 => Command::Orbit {
+                    center: Some([x, x]),
+                    radius: x,
+                    speed: Some(x),
+                    turns: Some(x),
+                    altitude_m: Some(x.abs().min(50.0)),
+                },
+                15 => Command::Sticks(Sticks {
+                    forward: x / 1e3,
+                    right: -x / 1e3,
+                    throttle: 0.5 + x / 2e3,
+                    yaw: x,
+                }),
+                16 => Command::SetHome(Some([x, 2.0 * x])),
                 _ => Command::Disarm { force: special },
             };
             let _ = v.apply(c);

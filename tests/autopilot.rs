@@ -1,0 +1,474 @@
+//! The autopilot flown in-process on simulated time: navigator, commander
+//! and failsafe behaviour, asserted on the vehicle's own clock (no
+//! network, no wall clock), in the style of PX4's `TakeoffTest`.
+
+use fuzzy_lqr_sitl::autopilot::geofence::Zone;
+use fuzzy_lqr_sitl::config::{self, Config};
+use fuzzy_lqr_sitl::sim::mission::{MissionItem, Step};
+use fuzzy_lqr_sitl::sim::vehicle::{
+    options_from_config, Command, FenceAction, FlightMode, OffboardLossAction, Sticks, Vehicle,
+    XySetpoint,
+};
+use std::f64::consts::{FRAC_PI_2, TAU};
+
+fn vehicle() -> Vehicle {
+    let cfg = Config::default();
+    Vehicle::new(&cfg, options_from_config(&cfg)).unwrap()
+}
+
+fn run(v: &mut Vehicle, secs: f64) -> Vec<String> {
+    let n = (secs / v.dt()).round() as usize;
+    let mut texts = Vec::new();
+    for _ in 0..n {
+        v.step();
+        texts.extend(v.events.drain(..).map(|e| e.text));
+    }
+    texts
+}
+
+/// Steps until `done` holds or `secs` of simulated time pass; returns the time taken.
+fn run_until(v: &mut Vehicle, secs: f64, mut done: impl FnMut(&Vehicle) -> bool) -> Option<f64> {
+    let t0 = v.time_s();
+    let n = (secs / v.dt()).round() as usize;
+    for _ in 0..n {
+        v.step();
+        v.events.clear();
+        if done(v) {
+            return Some(v.time_s() - t0);
+        }
+    }
+    None
+}
+
+fn airborne_at(alt: f64) -> Vehicle {
+    let mut v = vehicle();
+    v.apply(Command::Arm { force: false }).unwrap();
+    v.apply(Command::Takeoff {
+        altitude_m: Some(alt),
+    })
+    .unwrap();
+    run_until(&mut v, 30.0, |v| v.snapshot().mode == FlightMode::Hold).expect("takeoff completes");
+    run(&mut v, 2.0);
+    v
+}
+
+fn xy(v: &Vehicle) -> [f64; 2] {
+    let p = v.snapshot().pos;
+    [p[0], p[1]]
+}
+
+fn item(seq: u16, step: Step) -> MissionItem {
+    MissionItem {
+        seq,
+        command: 0,
+        frame: 3,
+        params: [0.0; 4],
+        x: 0,
+        y: 0,
+        z: 0.0,
+        autocontinue: true,
+        step,
+    }
+}
+
+fn wp(seq: u16, x: f64, y: f64, alt: f64) -> MissionItem {
+    item(
+        seq,
+        Step::Waypoint {
+            xy: Some([x, y]),
+            alt: Some(alt),
+            hold: 0.0,
+            radius: None,
+            yaw: None,
+        },
+    )
+}
+
+#[test]
+fn takeoff_climbs_to_the_altitude_and_never_descends_when_higher() {
+    let mut v = vehicle();
+    v.apply(Command::Arm { force: false }).unwrap();
+    v.apply(Command::Takeoff {
+        altitude_m: Some(6.0),
+    })
+    .unwrap();
+    let mut max_z: f64 = 0.0;
+    let t = run_until(&mut v, 30.0, |v| {
+        max_z = max_z.max(v.snapshot().pos[2]);
+        v.snapshot().mode == FlightMode::Hold
+    })
+    .expect("takeoff completes");
+    assert!(t < 15.0, "takeoff took {t:.1} s");
+    assert!(max_z < 6.0 * 1.1, "overshoot to {max_z:.2} m");
+    run(&mut v, 4.0);
+    let z = v.snapshot().pos[2];
+    assert!((z - 6.0).abs() < 0.1, "settled at {z:.2} m");
+    // a second takeoff to a lower altitude holds instead of descending
+    v.apply(Command::Takeoff {
+        altitude_m: Some(3.0),
+    })
+    .unwrap();
+    run(&mut v, 5.0);
+    assert!((v.snapshot().pos[2] - z).abs() < 0.2);
+}
+
+#[test]
+fn an_orbit_flies_its_turns_on_the_circle_then_holds() {
+    let mut v = airborne_at(10.0);
+    let center = [20.0, 0.0];
+    v.apply(Command::Orbit {
+        center: Some(center),
+        radius: 15.0,
+        speed: Some(3.0),
+        turns: Some(2.0),
+        altitude_m: None,
+    })
+    .unwrap();
+    assert_eq!(v.snapshot().mode, FlightMode::Orbit);
+    // reach the circle, then stay on it
+    run_until(&mut v, 60.0, |v| {
+        let p = xy(v);
+        ((p[0] - center[0]).hypot(p[1] - center[1]) - 15.0).abs() < 1.0
+    })
+    .expect("reaches the circle");
+    let mut worst: f64 = 0.0;
+    let mut angle = 0.0;
+    let mut last = None::<f64>;
+    let t = run_until(&mut v, 120.0, |v| {
+        let p = xy(v);
+        let d = (p[0] - center[0]).hypot(p[1] - center[1]);
+        worst = worst.max((d - 15.0).abs());
+        let a = (p[1] - center[1]).atan2(p[0] - center[0]);
+        if let Some(l) = last {
+            angle += fuzzy_lqr_sitl::model::wrap_pi(a - l);
+        }
+        last = Some(a);
+        v.snapshot().mode == FlightMode::Hold
+    })
+    .expect("the orbit ends");
+    assert!(worst < 1.5, "left the circle by {worst:.2} m");
+    // two turns (clockwise from above is negative yaw-sense angle here)
+    assert!(angle < 0.0, "turned counter-clockwise: {angle}");
+    assert!(
+        angle.abs() > 1.8 * TAU,
+        "turned {:.2} turns",
+        angle.abs() / TAU
+    );
+    // 2 turns of 94 m at 3 m/s take about 63 s
+    assert!((50.0..90.0).contains(&t), "orbit took {t:.1} s");
+}
+
+#[test]
+fn a_jump_repeats_its_leg_the_asked_number_of_times() {
+    let mut v = airborne_at(5.0);
+    let items = vec![
+        wp(0, 10.0, 0.0, 5.0),
+        wp(1, 0.0, 0.0, 5.0),
+        item(
+            2,
+            Step::Jump {
+                target: 0,
+                repeat: 2,
+            },
+        ),
+        wp(3, 0.0, 10.0, 5.0),
+    ];
+    v.apply(Command::SetMission(items)).unwrap();
+    v.apply(Command::SetMode(FlightMode::Mission)).unwrap();
+    let mut reached = Vec::new();
+    let n = (200.0 / v.dt()) as usize;
+    for _ in 0..n {
+        v.step();
+        for e in v.events.drain(..) {
+            if let Some(r) = e.reached {
+                reached.push(r);
+            }
+        }
+        if v.snapshot().mode == FlightMode::Hold {
+            break;
+        }
+    }
+    // the out-and-back leg three times (once plus two repeats), then the last item
+    assert_eq!(reached, vec![0, 1, 0, 1, 0, 1, 2, 3], "{reached:?}");
+    let p = xy(&v);
+    assert!(
+        p[0].abs() < 2.5 && (p[1] - 10.0).abs() < 2.5,
+        "ended at {p:?}"
+    );
+}
+
+#[test]
+fn a_jump_outside_the_mission_is_refused() {
+    let mut v = vehicle();
+    let r = v.apply(Command::SetMission(vec![
+        wp(0, 10.0, 0.0, 5.0),
+        item(
+            1,
+            Step::Jump {
+                target: 7,
+                repeat: 1,
+            },
+        ),
+    ]));
+    assert!(r.is_err());
+    assert!(v.snapshot().mission.is_empty());
+}
+
+#[test]
+fn forward_stick_in_position_mode_flies_forward_and_centred_holds() {
+    let mut v = airborne_at(10.0);
+    v.apply(Command::SetMode(FlightMode::Posctl)).unwrap();
+    let yaw = v.snapshot().att[2];
+    let start = xy(&v);
+    let stick = Sticks {
+        forward: 0.5,
+        right: 0.0,
+        throttle: 0.5,
+        yaw: 0.0,
+    };
+    // sticks arrive at 50 Hz, as QGroundControl sends them
+    for _ in 0..(6.0 / 0.02) as usize {
+        v.apply(Command::Sticks(stick)).unwrap();
+        run(&mut v, 0.02);
+    }
+    let s = v.snapshot();
+    let speed = s.vel[0].hypot(s.vel[1]);
+    // half stick: about half of MPC_VEL_MANUAL (10 m/s) after the deadzone
+    assert!((4.0..5.5).contains(&speed), "speed {speed:.2}");
+    let p = xy(&v);
+    let along = (p[0] - start[0]) * yaw.cos() + (p[1] - start[1]) * yaw.sin();
+    assert!(along > 15.0, "moved {along:.1} m forward");
+    assert!((s.pos[2] - 10.0).abs() < 0.5, "altitude {:.2}", s.pos[2]);
+    // centred: brakes and holds where it stops
+    for _ in 0..(8.0 / 0.02) as usize {
+        v.apply(Command::Sticks(Sticks {
+            throttle: 0.5,
+            ..Default::default()
+        }))
+        .unwrap();
+        run(&mut v, 0.02);
+    }
+    let held = xy(&v);
+    run(&mut v, 5.0);
+    let p = xy(&v);
+    assert!(
+        (p[0] - held[0]).hypot(p[1] - held[1]) < 0.3,
+        "drifted while held"
+    );
+    assert!(v.snapshot().vel[0].hypot(v.snapshot().vel[1]) < 0.1);
+}
+
+#[test]
+fn throttle_stick_climbs_and_stops_at_the_altitude_limit() {
+    let mut v = airborne_at(10.0);
+    v.apply(Command::SetMode(FlightMode::Altctl)).unwrap();
+    let full_up = Sticks {
+        throttle: 1.0,
+        ..Default::default()
+    };
+    let limit = v.autopilot.max_alt();
+    let mut top: f64 = 0.0;
+    for _ in 0..(60.0 / 0.02) as usize {
+        v.apply(Command::Sticks(full_up)).unwrap();
+        run(&mut v, 0.02);
+        top = top.max(v.snapshot().pos[2]);
+    }
+    assert!(top <= limit + 0.5, "climbed to {top:.1} m over {limit} m");
+    assert!(top > limit - 2.0, "stopped at {top:.1} m");
+    // out-of-range sticks are refused and change nothing
+    assert!(v
+        .apply(Command::Sticks(Sticks {
+            forward: f64::NAN,
+            ..Default::default()
+        }))
+        .is_err());
+}
+
+#[test]
+fn stale_sticks_count_as_centred() {
+    let mut v = airborne_at(10.0);
+    v.apply(Command::SetMode(FlightMode::Posctl)).unwrap();
+    v.apply(Command::Sticks(Sticks {
+        forward: 1.0,
+        throttle: 0.5,
+        ..Default::default()
+    }))
+    .unwrap();
+    // one packet, then silence: the vehicle stops within a few seconds
+    run(&mut v, 8.0);
+    let s = v.snapshot();
+    assert!(s.vel[0].hypot(s.vel[1]) < 0.2, "still moving: {:?}", s.vel);
+}
+
+#[test]
+fn an_inclusion_polygon_breach_triggers_the_fence_action() {
+    let mut v = airborne_at(5.0);
+    v.autopilot.fence.action = FenceAction::ReturnToLaunch;
+    let square = vec![[-30.0, -30.0], [30.0, -30.0], [30.0, 30.0], [-30.0, 30.0]];
+    v.apply(Command::SetFence {
+        zones: vec![Zone::InclusionPolygon(square)],
+        items: Vec::new(),
+    })
+    .unwrap();
+    // a target outside is refused up front
+    assert!(v
+        .apply(Command::Goto {
+            xy: Some([50.0, 0.0]),
+            altitude_m: None,
+            yaw: None
+        })
+        .is_err());
+    // an offboard velocity pushes it out: the breach returns it
+    v.apply(Command::Setpoint {
+        altitude_m: None,
+        climb_rate: None,
+        xy: Some(XySetpoint::Velocity([4.0, 0.0])),
+        yaw: None,
+        yaw_rate: None,
+    })
+    .unwrap();
+    v.apply(Command::SetMode(FlightMode::Offboard)).unwrap();
+    let mut texts = Vec::new();
+    for _ in 0..(30.0 / 0.05) as usize {
+        if v.snapshot().mode == FlightMode::Offboard {
+            v.apply(Command::Setpoint {
+                altitude_m: None,
+                climb_rate: None,
+                xy: Some(XySetpoint::Velocity([4.0, 0.0])),
+                yaw: None,
+                yaw_rate: None,
+            })
+            .unwrap();
+        }
+        texts.extend(run(&mut v, 0.05));
+    }
+    assert!(
+        texts
+            .iter()
+            .any(|t| t.starts_with("Geofence breached: returning")),
+        "{texts:?}"
+    );
+    assert_eq!(v.snapshot().mode, FlightMode::Rtl);
+    assert!(xy(&v)[0] < 34.0, "flew on to {:?}", xy(&v));
+}
+
+#[test]
+fn rtl_goes_to_the_nearest_rally_point() {
+    let mut v = airborne_at(5.0);
+    v.autopilot.nav.rtl_return_alt_m = 8.0;
+    v.apply(Command::SetRally {
+        points: vec![[60.0, 0.0], [-200.0, 0.0]],
+        items: Vec::new(),
+    })
+    .unwrap();
+    v.apply(Command::Goto {
+        xy: Some([70.0, 0.0]),
+        altitude_m: None,
+        yaw: None,
+    })
+    .unwrap();
+    run_until(&mut v, 60.0, |v| (xy(v)[0] - 70.0).abs() < 0.5).expect("arrives");
+    v.apply(Command::ReturnToLaunch).unwrap();
+    run_until(&mut v, 120.0, |v| !v.snapshot().armed).expect("lands and disarms");
+    let p = xy(&v);
+    assert!((p[0] - 60.0).hypot(p[1]) < 1.0, "landed at {p:?}");
+    assert!(v.snapshot().crashed.is_none());
+}
+
+#[test]
+fn a_moved_home_is_where_rtl_lands() {
+    let mut v = airborne_at(5.0);
+    v.apply(Command::SetHome(Some([-25.0, 15.0]))).unwrap();
+    v.apply(Command::ReturnToLaunch).unwrap();
+    run_until(&mut v, 120.0, |v| !v.snapshot().armed).expect("lands and disarms");
+    let p = xy(&v);
+    assert!((p[0] + 25.0).hypot(p[1] - 15.0) < 1.0, "landed at {p:?}");
+}
+
+#[test]
+fn rtl_descends_to_rtl_descend_alt_before_landing() {
+    let mut v = airborne_at(5.0);
+    v.autopilot.nav.rtl_return_alt_m = 25.0;
+    v.autopilot.nav.rtl_descend_alt_m = 12.0;
+    v.apply(Command::Goto {
+        xy: Some([40.0, 0.0]),
+        altitude_m: None,
+        yaw: None,
+    })
+    .unwrap();
+    run_until(&mut v, 60.0, |v| (xy(v)[0] - 40.0).abs() < 0.5).expect("arrives");
+    v.apply(Command::ReturnToLaunch).unwrap();
+    let mut texts = Vec::new();
+    let mut top: f64 = 0.0;
+    let mut z_at_land = None;
+    for _ in 0..(150.0 / 0.1) as usize {
+        let t = run(&mut v, 0.1);
+        top = top.max(v.snapshot().pos[2]);
+        if z_at_land.is_none() && t.iter().any(|s| s == "RTL: landing") {
+            z_at_land = Some(v.snapshot().pos[2]);
+        }
+        texts.extend(t);
+        if !v.snapshot().armed {
+            break;
+        }
+    }
+    assert!(top > 24.0, "climbed only to {top:.1} m");
+    let z = z_at_land.expect("landing phase");
+    assert!((z - 12.0).abs() < 0.6, "landing began at {z:.1} m");
+    assert!(texts.iter().any(|t| t == "RTL: descending"), "{texts:?}");
+    assert!(xy(&v)[0].hypot(xy(&v)[1]) < 1.0);
+}
+
+#[test]
+fn offboard_loss_takes_the_configured_action_after_com_of_loss_t() {
+    let mut v = airborne_at(5.0);
+    v.autopilot.offboard_loss_s = 2.0;
+    v.autopilot.offboard_loss_action = OffboardLossAction::Land;
+    let sp = Command::Setpoint {
+        altitude_m: Some(5.0),
+        climb_rate: None,
+        xy: None,
+        yaw: None,
+        yaw_rate: None,
+    };
+    v.apply(sp.clone()).unwrap();
+    v.apply(Command::SetMode(FlightMode::Offboard)).unwrap();
+    let t0 = v.time_s();
+    let t = run_until(&mut v, 10.0, |v| v.snapshot().mode != FlightMode::Offboard)
+        .expect("offboard loss acts");
+    assert!((t - 2.0).abs() < 0.05, "acted after {t:.3} s");
+    assert_eq!(v.snapshot().mode, FlightMode::Land);
+    assert!(v.time_s() > t0);
+}
+
+#[test]
+fn a_waypoint_heading_is_turned_to_before_the_item_counts() {
+    let mut v = airborne_at(5.0);
+    let mut it = wp(0, 15.0, 0.0, 5.0);
+    if let Step::Waypoint { ref mut yaw, .. } = it.step {
+        *yaw = Some(FRAC_PI_2);
+    }
+    v.apply(Command::SetMission(vec![it, wp(1, 15.0, 0.0, 5.0)]))
+        .unwrap();
+    v.apply(Command::SetMode(FlightMode::Mission)).unwrap();
+    let mut yaw_when_reached = None;
+    for _ in 0..(60.0 / v.dt()) as usize {
+        v.step();
+        let reached = v.events.drain(..).any(|e| e.reached == Some(0));
+        if reached {
+            yaw_when_reached = Some(v.snapshot().att[2]);
+        }
+        if yaw_when_reached.is_some() {
+            break;
+        }
+    }
+    let y = yaw_when_reached.expect("item 0 reached");
+    assert!((y - FRAC_PI_2).abs() < 6f64.to_radians(), "yaw {y:.2}");
+}
+
+#[test]
+fn the_default_config_gives_the_same_vehicle_as_the_embedded_one() {
+    // guard for the tests above: they fly the embedded default
+    let c = config::load(None, &[]).unwrap();
+    assert_eq!(c, Config::default());
+}
