@@ -510,3 +510,220 @@ async fn the_geofence_refuses_targets_outside_and_acts_on_a_breach() {
     assert!(p[0] < 60.0, "flew on to {:.1} m", p[0]);
     svc.shutdown().await;
 }
+
+async fn list_count(c: &mut Client, t: MavMissionType) -> u16 {
+    c.send(&MavMessage::MISSION_REQUEST_LIST(
+        MISSION_REQUEST_LIST_DATA {
+            target_system: 1,
+            target_component: 1,
+            mission_type: t,
+        },
+    ))
+    .await;
+    match c.wait(3.0, |f| f.id == 44).await.and_then(|f| f.msg) {
+        Some(MavMessage::MISSION_COUNT(m)) => {
+            assert_eq!(m.mission_type, t);
+            m.count
+        }
+        other => panic!("no MISSION_COUNT: {other:?}"),
+    }
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn an_uploaded_fence_polygon_binds_targets_and_downloads_as_sent() {
+    let svc = start(&[]).await;
+    let mut c = Client::new(gcs(&svc), 255, 190).await;
+    let fence = MavMissionType::MAV_MISSION_TYPE_FENCE;
+    let corners = [(-40.0, -40.0), (40.0, -40.0), (40.0, 40.0), (-40.0, 40.0)];
+    let mut items: Vec<Vec<u8>> = corners
+        .iter()
+        .enumerate()
+        .map(|(i, (n, e))| {
+            let (x, y) = latlon_e7(*n, *e);
+            list_item(i as u16, 5001, 4.0, x, y, 1)
+        })
+        .collect();
+    let (x, y) = latlon_e7(20.0, 20.0);
+    items.push(list_item(4, 5004, 5.0, x, y, 1));
+    assert_eq!(
+        upload_typed(&mut c, &items, fence).await,
+        MavMissionResult::MAV_MISSION_ACCEPTED
+    );
+    assert_eq!(list_count(&mut c, fence).await, 5);
+    assert_eq!(
+        list_count(&mut c, MavMissionType::MAV_MISSION_TYPE_MISSION).await,
+        0
+    );
+    // item 2 comes back as uploaded
+    c.send(&MavMessage::MISSION_REQUEST_INT(MISSION_REQUEST_INT_DATA {
+        seq: 2,
+        target_system: 1,
+        target_component: 1,
+        mission_type: fence,
+    }))
+    .await;
+    match c.wait(3.0, |f| f.id == 73).await.and_then(|f| f.msg) {
+        Some(MavMessage::MISSION_ITEM_INT(it)) => {
+            let (x, y) = latlon_e7(40.0, 40.0);
+            assert_eq!(
+                (it.x, it.y, it.command as u16, it.mission_type),
+                (x, y, 5001, fence)
+            );
+        }
+        other => panic!("{other:?}"),
+    }
+    take_off(&mut c, 5.0).await;
+    // outside the polygon, and inside the exclusion circle: refused
+    for (n, e) in [(60.0, 0.0), (20.0, 21.0)] {
+        let (x, y) = latlon_e7(n, e);
+        c.send_raw(&command_int(192, 6, [-1.0, 1.0, NAN, NAN], x, y, 5.0))
+            .await;
+        let ack = c.wait(3.0, |f| f.id == 77).await.expect("ACK");
+        assert_eq!(ack.payload[2], DENIED, "goto {n} N {e} E accepted");
+    }
+    let (x, y) = latlon_e7(30.0, -10.0);
+    c.send_raw(&command_int(192, 6, [-1.0, 1.0, NAN, NAN], x, y, 5.0))
+        .await;
+    let ack = c.wait(3.0, |f| f.id == 77).await.expect("ACK");
+    assert_eq!(ack.payload[2], ACCEPTED);
+    // a polygon with a missing vertex is refused and the stored fence kept
+    assert_eq!(
+        upload_typed(&mut c, &items[..3], fence).await,
+        MavMissionResult::MAV_MISSION_INVALID
+    );
+    assert_eq!(list_count(&mut c, fence).await, 5);
+    // clearing the fence list
+    c.send(&MavMessage::MISSION_CLEAR_ALL(MISSION_CLEAR_ALL_DATA {
+        target_system: 1,
+        target_component: 1,
+        mission_type: fence,
+    }))
+    .await;
+    assert!(c.wait(3.0, |f| f.id == 47).await.is_some());
+    assert_eq!(list_count(&mut c, fence).await, 0);
+    svc.shutdown().await;
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn do_orbit_circles_the_point_in_the_orbit_mode() {
+    let svc = start(&[]).await;
+    let mut c = Client::new(gcs(&svc), 255, 190).await;
+    take_off(&mut c, 8.0).await;
+    let (x, y) = latlon_e7(0.0, 0.0);
+    c.send_raw(&command_int(34, 6, [12.0, 2.0, 0.0, NAN], x, y, NAN))
+        .await;
+    let ack = c.wait(3.0, |f| f.id == 77).await.expect("ACK");
+    assert_eq!(ack.payload[2], ACCEPTED);
+    // PX4's POSCTL main mode with the ORBIT sub mode
+    c.heartbeat_where(|h| h.custom_mode == 0x0103_0000).await;
+    let (p, _) = watch(&mut c, 20.0, |p| (p[0].hypot(p[1]) - 12.0).abs() < 0.5).await;
+    assert!((-p[2] - 8.0).abs() < 0.5);
+    // on the circle, moving along it at about the asked speed
+    let mut worst: f64 = 0.0;
+    let mut speed: f64 = 0.0;
+    for _ in 0..20 {
+        let p = local(&mut c).await;
+        worst = worst.max((p[0].hypot(p[1]) - 12.0).abs());
+        speed = p[3].hypot(p[4]);
+    }
+    assert!(worst < 1.0, "off the circle by {worst:.2} m");
+    assert!((speed - 2.0).abs() < 0.5, "speed {speed:.2}");
+    // a radius below 1 m is refused
+    c.send_raw(&command_int(34, 6, [0.5, 2.0, 0.0, NAN], x, y, NAN))
+        .await;
+    let ack = c.wait(3.0, |f| f.id == 77).await.expect("ACK");
+    assert_eq!(ack.payload[2], DENIED);
+    svc.shutdown().await;
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn do_set_home_moves_home_position() {
+    let svc = start(&[]).await;
+    let mut c = Client::new(gcs(&svc), 255, 190).await;
+    let (x, y) = latlon_e7(30.0, -20.0);
+    c.send_raw(&command_int(179, 0, [0.0, NAN, NAN, NAN], x, y, 488.0))
+        .await;
+    let ack = c.wait(3.0, |f| f.id == 77).await.expect("ACK");
+    assert_eq!(ack.payload[2], ACCEPTED);
+    assert_eq!(
+        c.cmd(512, [242.0, 0., 0., 0., 0., 0., 0.]).await.0,
+        ACCEPTED
+    );
+    match c.wait(3.0, |f| f.id == 242).await.and_then(|f| f.msg) {
+        Some(MavMessage::HOME_POSITION(h)) => {
+            assert!((h.latitude - x).abs() <= 1 && (h.longitude - y).abs() <= 1);
+            assert!((h.x - 30.0).abs() < 0.01 && (h.y + 20.0).abs() < 0.01);
+        }
+        other => panic!("{other:?}"),
+    }
+    // param1 0 without a position is refused
+    c.send_raw(&command_int(179, 0, [0.0, NAN, NAN, NAN], 0, 0, 0.0))
+        .await;
+    let ack = c.wait(3.0, |f| f.id == 77).await.expect("ACK");
+    assert_eq!(ack.payload[2], DENIED);
+    svc.shutdown().await;
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn manual_control_sticks_fly_the_vehicle_in_position_mode() {
+    let svc = start(&[]).await;
+    let mut c = Client::new(gcs(&svc), 255, 190).await;
+    take_off(&mut c, 6.0).await;
+    assert_eq!(c.cmd(176, [1.0, 3.0, 0., 0., 0., 0., 0.]).await.0, ACCEPTED);
+    c.heartbeat_where(|h| h.custom_mode == 0x0003_0000).await;
+    let stick = |x: i16| {
+        MavMessage::MANUAL_CONTROL(MANUAL_CONTROL_DATA {
+            x,
+            y: 0,
+            z: 500,
+            r: 0,
+            buttons: 0,
+            target: 1,
+            ..Default::default()
+        })
+    };
+    let start = local(&mut c).await;
+    // full forward at 50 Hz: north (the vehicle faces north)
+    let until = Instant::now() + Duration::from_millis(800);
+    let mut last = start;
+    while Instant::now() < until {
+        c.send(&stick(1000)).await;
+        for f in c.recv(Instant::now() + Duration::from_millis(20)).await {
+            if let Some(MavMessage::LOCAL_POSITION_NED(p)) = f.msg {
+                last = [p.x, p.y, p.z, p.vx, p.vy, p.vz].map(|v| v as f64);
+            }
+        }
+    }
+    assert!(
+        last[0] - start[0] > 3.0,
+        "moved {:.1} m north",
+        last[0] - start[0]
+    );
+    assert!((-last[2] - 6.0).abs() < 0.5, "altitude {:.2}", -last[2]);
+    // centred sticks: it brakes to a stop (from 10 m/s at 1.2 m/s^2, about
+    // 10 s simulated) and then holds the position
+    let until = Instant::now() + Duration::from_secs(20);
+    let mut stopped = None;
+    while Instant::now() < until && stopped.is_none() {
+        c.send(&stick(0)).await;
+        for f in c.recv(Instant::now() + Duration::from_millis(20)).await {
+            if let Some(MavMessage::LOCAL_POSITION_NED(p)) = f.msg {
+                if (p.vx as f64).hypot(p.vy as f64) < 0.05 {
+                    stopped = Some([p.x as f64, p.y as f64]);
+                }
+            }
+        }
+    }
+    let at = stopped.expect("the vehicle stopped");
+    let until = Instant::now() + Duration::from_millis(500);
+    while Instant::now() < until {
+        c.send(&stick(0)).await;
+        c.recv(Instant::now() + Duration::from_millis(20)).await;
+    }
+    let p = local(&mut c).await;
+    assert!(
+        (p[0] - at[0]).hypot(p[1] - at[1]) < 0.5,
+        "drifted from the stop point"
+    );
+    svc.shutdown().await;
+}

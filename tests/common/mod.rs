@@ -290,3 +290,66 @@ pub async fn upload(c: &mut Client, items: &[Vec<u8>]) -> MavMissionResult {
         }
     }
 }
+
+/// A MISSION_ITEM_INT of list `mission_type` (0 mission, 1 fence, 2 rally).
+pub fn list_item(
+    seq: u16,
+    cmd: u16,
+    p1: f32,
+    lat_e7: i32,
+    lon_e7: i32,
+    mission_type: u8,
+) -> Vec<u8> {
+    let mut p = Vec::new();
+    for v in [p1, 0.0, 0.0, 0.0] {
+        p.extend_from_slice(&v.to_le_bytes());
+    }
+    p.extend_from_slice(&lat_e7.to_le_bytes());
+    p.extend_from_slice(&lon_e7.to_le_bytes());
+    p.extend_from_slice(&0f32.to_le_bytes());
+    p.extend_from_slice(&seq.to_le_bytes());
+    p.extend_from_slice(&cmd.to_le_bytes());
+    p.extend_from_slice(&[1, 1, 0, 0, 1, mission_type]);
+    raw_v2_frame(
+        seq as u8,
+        255,
+        190,
+        MISSION_ITEM_INT_DATA::ID,
+        &p,
+        MISSION_ITEM_INT_DATA::EXTRA_CRC,
+    )
+}
+
+/// Uploads a list of `t`; every MISSION_REQUEST_INT must name `t`.
+pub async fn upload_typed(
+    c: &mut Client,
+    items: &[Vec<u8>],
+    t: MavMissionType,
+) -> MavMissionResult {
+    c.send(&MavMessage::MISSION_COUNT(MISSION_COUNT_DATA {
+        count: items.len() as u16,
+        target_system: 1,
+        target_component: 1,
+        mission_type: t,
+        opaque_id: 0,
+    }))
+    .await;
+    loop {
+        let f = c
+            .wait(3.0, |f| f.id == 51 || f.id == 47)
+            .await
+            .expect("mission request or ack");
+        match f.msg {
+            Some(MavMessage::MISSION_REQUEST_INT(r)) => {
+                assert_eq!(r.mission_type, t, "request for the wrong list");
+                let it = items[r.seq as usize].clone();
+                c.send_raw(&it).await;
+            }
+            Some(MavMessage::MISSION_ACK(a)) => {
+                assert_eq!(a.mission_type, t, "ack for the wrong list");
+                return a.mavtype;
+            }
+            _ => unreachable!(),
+        }
+    }
+}
