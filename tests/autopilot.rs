@@ -6,8 +6,8 @@ use fuzzy_lqr_sitl::autopilot::geofence::Zone;
 use fuzzy_lqr_sitl::config::{self, Config};
 use fuzzy_lqr_sitl::sim::mission::{MissionItem, Step};
 use fuzzy_lqr_sitl::sim::vehicle::{
-    options_from_config, Command, FenceAction, FlightMode, OffboardLossAction, Sticks, Vehicle,
-    XySetpoint,
+    options_from_config, Command, FenceAction, FlightMode, OffboardLossAction, OrbitYaw, Sticks,
+    Vehicle, XySetpoint,
 };
 use std::f64::consts::{FRAC_PI_2, TAU};
 
@@ -122,6 +122,7 @@ fn an_orbit_flies_its_turns_on_the_circle_then_holds() {
         speed: Some(3.0),
         turns: Some(2.0),
         altitude_m: None,
+        yaw: OrbitYaw::FaceCenter,
     })
     .unwrap();
     assert_eq!(v.snapshot().mode, FlightMode::Orbit);
@@ -471,4 +472,48 @@ fn the_default_config_gives_the_same_vehicle_as_the_embedded_one() {
     // guard for the tests above: they fly the embedded default
     let c = config::load(None, &[]).unwrap();
     assert_eq!(c, Config::default());
+}
+
+#[test]
+fn rtl_after_an_orbit_and_sticks_returns_and_lands_at_home() {
+    let mut v = airborne_at(5.0);
+    v.autopilot.nav.rtl_return_alt_m = 8.0;
+    v.apply(Command::Orbit {
+        center: Some([24.0, 0.0]),
+        radius: 10.0,
+        speed: Some(2.0),
+        turns: None,
+        altitude_m: None,
+        yaw: OrbitYaw::FaceCenter,
+    })
+    .unwrap();
+    run(&mut v, 20.0);
+    assert!(v.autopilot.orbit().is_some());
+    // a refused command leaves the orbit flying
+    assert!(v
+        .apply(Command::Goto {
+            xy: Some([f64::NAN, 0.0]),
+            altitude_m: None,
+            yaw: None
+        })
+        .is_err());
+    assert!(v.autopilot.orbit().is_some());
+    v.apply(Command::SetMode(FlightMode::Posctl)).unwrap();
+    assert!(
+        v.autopilot.orbit().is_none(),
+        "a mode change ends the orbit"
+    );
+    for _ in 0..100 {
+        v.apply(Command::Sticks(Sticks {
+            forward: 0.6,
+            throttle: 0.5,
+            ..Default::default()
+        }))
+        .unwrap();
+        run(&mut v, 0.08);
+    }
+    v.apply(Command::ReturnToLaunch).unwrap();
+    run_until(&mut v, 150.0, |v| !v.snapshot().armed).expect("lands and disarms");
+    let p = xy(&v);
+    assert!(p[0].hypot(p[1]) < 1.0, "landed at {p:?}");
 }

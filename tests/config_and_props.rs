@@ -4,7 +4,7 @@ use fuzzy_lqr_sitl::config::{self, Config, ConfigError};
 use fuzzy_lqr_sitl::control::fuzzy::{FuzzySystem, N_PARAMS};
 use fuzzy_lqr_sitl::control::tuner::Tuner;
 use fuzzy_lqr_sitl::sim::vehicle::{
-    options_from_config, Command, FlightMode, Sticks, Vehicle, XySetpoint,
+    options_from_config, Command, FlightMode, OrbitYaw, Sticks, Vehicle, XySetpoint,
 };
 use proptest::prelude::*;
 
@@ -175,6 +175,7 @@ proptest! {
                     speed: Some(x),
                     turns: Some(x),
                     altitude_m: Some(x.abs().min(50.0)),
+                    yaw: if special { OrbitYaw::Tangent } else { OrbitYaw::Initial },
                 },
                 15 => Command::Sticks(Sticks {
                     forward: x / 1e3,

@@ -6,7 +6,36 @@ use crate::control::position::Goal;
 use crate::sim::mission::{MissionState, Step};
 
 impl Autopilot {
+    /// Applies a command; on refusal nothing changes. A command that sends
+    /// the vehicle elsewhere ends an orbit.
     pub fn apply(&mut self, cmd: Command) -> Result<(), Reject> {
+        let ends_orbit = matches!(
+            cmd,
+            Command::Arm { .. }
+                | Command::Disarm { .. }
+                | Command::Takeoff { .. }
+                | Command::Land
+                | Command::ReturnToLaunch
+                | Command::SetMode(_)
+                | Command::Goto { .. }
+                | Command::LandAt(_)
+                | Command::SetMission(_)
+                | Command::ClearMission
+                | Command::SetMissionCurrent(_)
+                | Command::Orbit { .. }
+        );
+        let saved = self.orbit;
+        if ends_orbit {
+            self.orbit = None;
+        }
+        let r = self.apply_inner(cmd);
+        if r.is_err() {
+            self.orbit = saved;
+        }
+        r
+    }
+
+    fn apply_inner(&mut self, cmd: Command) -> Result<(), Reject> {
         match cmd {
             Command::Arm { force } => {
                 if self.armed {
@@ -174,6 +203,7 @@ impl Autopilot {
                             speed: None,
                             turns: None,
                             altitude_m: None,
+                            yaw: OrbitYaw::FaceCenter,
                         });
                     }
                     FlightMode::Offboard if !self.setpoint_fresh() => {
@@ -341,6 +371,7 @@ impl Autopilot {
                 speed,
                 turns,
                 altitude_m,
+                yaw,
             } => {
                 if !radius.is_finite() || !(1.0..=1000.0).contains(&radius.abs()) {
                     return Err(Reject::Denied(format!(
@@ -384,7 +415,13 @@ impl Autopilot {
                 }
                 self.land_xy = None;
                 let v = self.orbit_speed(speed, radius);
-                self.orbit = Some(Orbit::new(c, radius, v, turns));
+                let mut o = Orbit::new(c, radius, v, turns);
+                o.yaw = yaw;
+                if yaw == OrbitYaw::Initial {
+                    self.yaw_goal = None;
+                    self.yaw_to_goal = false;
+                }
+                self.orbit = Some(o);
                 self.mode = FlightMode::Orbit;
                 self.event(
                     Severity::Info,

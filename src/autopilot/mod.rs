@@ -39,7 +39,7 @@ pub use failsafe::{
     BatteryLevel, BatteryThresholds, DataLinkLossAction, LowBatteryAction, OffboardLossAction,
 };
 pub use geofence::{FenceAction, Geofence, Zone};
-pub use navigator::{NavSettings, Orbit, RtlPhase};
+pub use navigator::{NavSettings, Orbit, OrbitYaw, RtlPhase};
 use std::sync::Arc;
 
 /// Seconds an armed vehicle may idle on the ground before it disarms.
@@ -163,6 +163,7 @@ pub enum Command {
         speed: Option<f64>,
         turns: Option<f64>,
         altitude_m: Option<f64>,
+        yaw: OrbitYaw,
     },
     /// set home to a position (None: where the vehicle is) (DO_SET_HOME)
     SetHome(Option<[f64; 2]>),

@@ -52,6 +52,18 @@ pub struct Orbit {
     pub remaining: Option<f64>,
     /// the bearing from the centre last tick, once on the circle
     last_angle: Option<f64>,
+    pub yaw: OrbitYaw,
+}
+
+/// Heading while circling (MAV_CMD_DO_ORBIT param3, ORBIT_YAW_BEHAVIOUR).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum OrbitYaw {
+    /// 0: front to the centre (the default)
+    FaceCenter,
+    /// 1 (also 2 and 4 here): keep the heading the orbit began with
+    Initial,
+    /// 3: front along the circle
+    Tangent,
 }
 
 impl Orbit {
@@ -62,6 +74,7 @@ impl Orbit {
             speed,
             remaining: turns.map(|n| n * std::f64::consts::TAU),
             last_angle: None,
+            yaw: OrbitYaw::FaceCenter,
         }
     }
 
@@ -511,7 +524,15 @@ impl Autopilot {
         let pos = [self.est.pos[0], self.est.pos[1]];
         let v = o.velocity(pos, self.pos_ctl.limits.max_speed_m_s);
         self.pos_ctl.set_goal(Goal::Velocity(v));
-        self.yaw_goal = Some((o.facing(pos), self.nav.yaw_rate_max));
+        match o.yaw {
+            OrbitYaw::FaceCenter => {
+                self.yaw_goal = Some((o.facing(pos), self.nav.yaw_rate_max));
+            }
+            OrbitYaw::Tangent if v[0].hypot(v[1]) > 0.3 => {
+                self.yaw_goal = Some((v[1].atan2(v[0]), self.nav.yaw_rate_max));
+            }
+            OrbitYaw::Tangent | OrbitYaw::Initial => {}
+        }
         self.yaw_to_goal = false;
         self.yaw_rate_sp = None;
         self.orbit = Some(o);

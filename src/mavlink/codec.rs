@@ -3,7 +3,7 @@
 //! commands -> actions, snapshots -> telemetry. No sockets here.
 
 use crate::sim::vehicle::{
-    Command, FlightMode, LandedState, Severity, Snapshot, Sticks, XySetpoint,
+    Command, FlightMode, LandedState, OrbitYaw, Severity, Snapshot, Sticks, XySetpoint,
 };
 use mavlink::dialects::common::*;
 use mavlink::{MavHeader, MessageData};
@@ -488,8 +488,9 @@ pub fn command_action(c: &CommandIn, snap: &Snapshot, home: &Home) -> Action {
             }
         }
         // DO_ORBIT: p1 radius [m] (NaN: 10, negative counter-clockwise),
-        // p2 tangential speed [m/s] (NaN: default), p3 yaw behaviour (the
-        // vehicle always faces the centre), p4 orbits (NaN or 0: forever),
+        // p2 tangential speed [m/s] (NaN: default), p3 yaw behaviour (0 or
+        // NaN face the centre, 1 keep the heading (2 and 4 too), 3 along the
+        // circle), p4 orbits (NaN or 0: forever),
         // x/y centre (NaN/0/INT32_MAX: here), z altitude (NaN: keep)
         34 => {
             let xy = match target_xy() {
@@ -524,12 +525,18 @@ pub fn command_action(c: &CommandIn, snap: &Snapshot, home: &Home) -> Action {
                     Err(e) => return deny(e),
                 }
             };
+            let yaw = match p[2] {
+                y if y == 3.0 => OrbitYaw::Tangent,
+                y if y == 1.0 || y == 2.0 || y == 4.0 => OrbitYaw::Initial,
+                _ => OrbitYaw::FaceCenter,
+            };
             Action::Vehicle(Command::Orbit {
                 center: xy,
                 radius,
                 speed,
                 turns,
                 altitude_m,
+                yaw,
             })
         }
         // DO_SET_HOME: p1 1 = where the vehicle is, else x/y lat/lon

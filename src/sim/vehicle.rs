@@ -16,7 +16,8 @@ pub use crate::autopilot::detector::{CRASH_IMPACT_M_S, CRASH_TILT_RAD, CRASH_TIL
 pub use crate::autopilot::{
     gains_from_config, options_from_config, BatteryLevel, Command, DataLinkLossAction, Event,
     FenceAction, FlightMode, Geofence, LandedState, LowBatteryAction, NavSettings,
-    OffboardLossAction, Reject, RtlPhase, Severity, Sticks, XySetpoint, Zone, PREFLIGHT_DISARM_S,
+    OffboardLossAction, OrbitYaw, Reject, RtlPhase, Severity, Sticks, XySetpoint, Zone,
+    PREFLIGHT_DISARM_S,
 };
 
 /// Everything a client may want to see, copied out each tick. Position,

@@ -184,3 +184,122 @@ async def fly_mission(url, speed):
 
 def test_mavsdk_horizontal_mission(service):
     asyncio.run(asyncio.wait_for(fly_mission("udpout://127.0.0.1:%d" % service.api_port, service.speed), 120))
+
+
+async def fly_anywhere(url, speed):
+    """Geofence upload, offboard with yaw, orbit, sticks and RTL, as MAVSDK's examples use them."""
+    from mavsdk.asyncio.plugins.geofence import Circle, FenceType, GeofenceAsync, GeofenceData, Point, Polygon
+    from mavsdk.asyncio.plugins.manual_control import ManualControlAsync
+    from mavsdk.plugins.action import OrbitYawBehavior
+
+    cfg = Configuration.create_with_component_type(ComponentType.GROUND_STATION)
+    async with Mavsdk(cfg) as mav:
+        await mav.add_any_connection(url)
+        system = await mav.first_autopilot(timeout_s=10.0)
+        assert system is not None
+        action, tel = ActionAsync(system), TelemetryAsync(system)
+        geofence, offboard = GeofenceAsync(system), OffboardAsync(system)
+        manual = ManualControlAsync(system)
+
+        async def home_ok():
+            return (await tel.health()).is_home_position_ok
+        assert await wait_for(home_ok, 10)
+        home = await tel.home()
+        lat, lon = home.latitude_deg, home.longitude_deg
+        k = 111195.0 * math.cos(math.radians(lat))
+
+        def pt(n, e):
+            return Point(lat + n / 111195.0, lon + e / k)
+
+        def ne(p):
+            return (p.latitude_deg - lat) * 111195.0, (p.longitude_deg - lon) * k
+
+        # an inclusion square of 120 m and an exclusion circle, as geofence.py does
+        square = Polygon([pt(-60, -60), pt(60, -60), pt(60, 60), pt(-60, 60)], FenceType.INCLUSION)
+        hole = Circle(pt(-30.0, 30.0), 8.0, FenceType.EXCLUSION)
+        await geofence.upload_geofence(GeofenceData([square], [hole]))
+        got = await geofence.download_geofence()
+        assert len(got.polygons) == 1 and len(got.polygons[0].points) == 4
+        assert len(got.circles) == 1 and math.isclose(got.circles[0].radius, 8.0, abs_tol=1e-3)
+
+        await action.set_takeoff_altitude(5.0)
+        await action.set_return_to_launch_altitude(8.0)
+        await action.arm()
+        await action.takeoff()
+
+        async def at_alt(alt, tol):
+            async def check():
+                return abs((await tel.position()).relative_altitude_m - alt) < tol
+            return check
+        assert await wait_for(await at_alt(5.0, 0.15), 20 / speed + 3)
+        # targets outside the fence, or inside the exclusion circle, are refused
+        amsl = home.absolute_altitude_m + 5.0
+        for n, e in ((90.0, 0.0), (-30.0, 30.0)):
+            p = pt(n, e)
+            with pytest.raises(Exception):
+                await action.goto_location(p.latitude_deg, p.longitude_deg, amsl, 0.0)
+
+        # offboard position with a heading: 12 m north, facing east
+        await offboard.set_position_ned(PositionNedYaw(12.0, 0.0, -5.0, 90.0))
+        await offboard.start()
+
+        async def there_facing_east():
+            n, e = ne(await tel.position())
+            hdg = (await tel.heading()).heading_deg
+            return math.hypot(n - 12.0, e) < 0.5 and abs(hdg - 90.0) < 3.0
+        assert await wait_for(there_facing_east, 30 / speed + 5)
+        await offboard.stop()
+
+        # orbit 10 m around a point 12 m north of home, facing its centre
+        c = pt(24.0, 0.0)
+        await action.do_orbit(10.0, 2.0, OrbitYawBehavior.HOLD_FRONT_TO_CIRCLE_CENTER,
+                              c.latitude_deg, c.longitude_deg, float("nan"))
+
+        async def on_circle():
+            n, e = ne(await tel.position())
+            v = await tel.velocity_ned()
+            return abs(math.hypot(n - 24.0, e) - 10.0) < 0.7 and math.hypot(v.north_m_s, v.east_m_s) > 1.5
+        assert await wait_for(on_circle, 30 / speed + 5)
+
+        # sticks in position mode, as manual_control.py does: centred first, then forward
+        for _ in range(10):
+            await manual.set_manual_control_input(0.0, 0.0, 0.5, 0.0)
+            await asyncio.sleep(0.02)
+        await manual.start_position_control()
+
+        async def posctl():
+            return await tel.flight_mode() == FlightMode.POSCTL
+        assert await wait_for(posctl, 3)
+        start = ne(await tel.position())
+        heading = math.radians((await tel.heading()).heading_deg)
+        loop = asyncio.get_running_loop()
+        end = loop.time() + 2.0
+        while loop.time() < end:
+            await manual.set_manual_control_input(0.6, 0.0, 0.5, 0.0)
+            await asyncio.sleep(0.02)
+        n, e = ne(await tel.position())
+        fwd = (n - start[0]) * math.cos(heading) + (e - start[1]) * math.sin(heading)
+        assert fwd > 3.0, fwd
+        assert abs((await tel.position()).relative_altitude_m - 5.0) < 0.6
+
+        # return to launch: climbs to 8 m, returns and lands at home
+        await action.return_to_launch()
+
+        async def rtl_mode():
+            return await tel.flight_mode() == FlightMode.RETURN_TO_LAUNCH
+        assert await wait_for(rtl_mode, 3)
+        top = 0.0
+        end = loop.time() + 90 / speed + 10
+        while loop.time() < end and await tel.armed():
+            top = max(top, (await tel.position()).relative_altitude_m)
+            await asyncio.sleep(0.05)
+        assert not await tel.armed()
+        assert top > 7.5, top
+        n, e = ne(await tel.position())
+        assert math.hypot(n, e) < 1.5, (n, e)
+        await geofence.clear_geofence()
+        assert len((await geofence.download_geofence()).polygons) == 0
+
+
+def test_mavsdk_fence_offboard_yaw_orbit_sticks_rtl(service):
+    asyncio.run(asyncio.wait_for(fly_anywhere("udpout://127.0.0.1:%d" % service.api_port, service.speed), 150))
