@@ -187,6 +187,18 @@ pub struct ScenarioConfig {
     pub fault: FaultConfig,
 }
 
+/// Airframe presets (config/airframes/).
+#[derive(Debug, Clone, Copy, Serialize, Deserialize, PartialEq, Eq)]
+#[serde(rename_all = "snake_case")]
+pub enum Airframe {
+    /// the paper's Table I quadrotor (thrust-to-weight about 35): the
+    /// default of `experiment` and every other command but `serve`
+    Paper,
+    /// a PX4 x500-class quadrotor: 2 kg, thrust-to-weight 2, hover at half
+    /// throttle; the default of `serve`
+    X500,
+}
+
 /// The HEARTBEAT's autopilot identity.
 #[derive(Debug, Clone, Copy, Serialize, Deserialize, PartialEq, Eq)]
 #[serde(rename_all = "snake_case")]
@@ -302,6 +314,8 @@ pub fn parse_key(hex: &str) -> Option<[u8; 32]> {
 #[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
 #[serde(deny_unknown_fields)]
 pub struct Config {
+    /// which airframe preset sits under the user's values
+    pub airframe: Airframe,
     pub plant: PlantConfig,
     pub lqr: LqrConfig,
     pub fuzzy: FuzzyConfig,
@@ -314,28 +328,83 @@ pub struct Config {
 /// Builds a configuration from the embedded default, an optional file and
 /// `dotted.path=value` overrides, then validates it.
 pub fn load(file: Option<&str>, sets: &[String]) -> Result<Config, ConfigError> {
+    load_for(Airframe::Paper, file, sets)
+}
+
+/// As [`load`], with `airframe` as the airframe unless the file or a
+/// `--set airframe=...` names one (`serve` passes [`Airframe::X500`]).
+pub fn load_for(
+    airframe: Airframe,
+    file: Option<&str>,
+    sets: &[String],
+) -> Result<Config, ConfigError> {
     match file {
         Some(path) => {
             let text = std::fs::read_to_string(path)
                 .map_err(|e| parse_error(format!("cannot read {path}: {e}")))?;
-            load_str(Some((path, &text)), sets)
+            load_str_for(airframe, Some((path, &text)), sets)
         }
-        None => load_str(None, sets),
+        None => load_str_for(airframe, None, sets),
     }
 }
 
 /// As [`load`], with the file's (name, text) already read.
 pub fn load_str(file: Option<(&str, &str)>, sets: &[String]) -> Result<Config, ConfigError> {
-    let mut root: Value = serde_json::from_str(DEFAULT_JSON)
+    load_str_for(Airframe::Paper, file, sets)
+}
+
+/// The airframe presets: values merged over the embedded default (the
+/// paper's Table I) before the user's file and overrides.
+pub const X500_JSON: &str = include_str!("../config/airframes/x500.json");
+
+/// As [`load_for`], with the file's (name, text) already read. Layers, each
+/// over the one before: the embedded default, the airframe's preset, the
+/// file, the overrides; so a user's own value always wins.
+pub fn load_str_for(
+    airframe: Airframe,
+    file: Option<(&str, &str)>,
+    sets: &[String],
+) -> Result<Config, ConfigError> {
+    let base: Value = serde_json::from_str(DEFAULT_JSON)
         .map_err(|e| parse_error(format!("embedded default: {e}")))?;
-    if let Some((name, text)) = file {
-        let over: Value =
-            serde_json::from_str(text).map_err(|e| parse_error(format!("{name}: {e}")))?;
-        merge(&mut root, over, "")?;
+    let over = match file {
+        Some((name, text)) => Some(
+            serde_json::from_str::<Value>(text).map_err(|e| parse_error(format!("{name}: {e}")))?,
+        ),
+        None => None,
+    };
+    // first pass: which airframe the user asked for, if any
+    let mut probe = base.clone();
+    if let Some(o) = &over {
+        merge(&mut probe, o.clone(), "")?;
+    }
+    for s in sets {
+        apply_set(&mut probe, s)?;
+    }
+    let asked = probe.get("airframe").cloned().unwrap_or(Value::Null);
+    let named = over.as_ref().is_some_and(|o| o.get("airframe").is_some())
+        || sets
+            .iter()
+            .any(|s| s.split_once('=').is_some_and(|(k, _)| k.trim() == "airframe"));
+    let chosen = if named {
+        serde_json::from_value::<Airframe>(asked.clone())
+            .map_err(|_| invalid("airframe", asked, "one of \"paper\", \"x500\""))?
+    } else {
+        airframe
+    };
+    let mut root = base;
+    if chosen == Airframe::X500 {
+        let preset: Value = serde_json::from_str(X500_JSON)
+            .map_err(|e| parse_error(format!("x500 preset: {e}")))?;
+        merge(&mut root, preset, "")?;
+    }
+    if let Some(o) = over {
+        merge(&mut root, o, "")?;
     }
     for s in sets {
         apply_set(&mut root, s)?;
     }
+    root["airframe"] = serde_json::to_value(chosen).map_err(|e| parse_error(e.to_string()))?;
     from_value(root)
 }
 

@@ -328,3 +328,27 @@ fn a_motor_lost_in_flight_ends_on_the_ground_with_finite_state() {
     assert!(!s.armed, "disarmed after the touchdown");
     assert!(v.apply(Command::Arm { force: false }).is_err());
 }
+
+#[test]
+fn the_airframe_preset_sits_under_the_users_values() {
+    use fuzzy_lqr_sitl::config::Airframe;
+    let paper = config::load(None, &[]).unwrap();
+    assert_eq!(paper.airframe, Airframe::Paper);
+    assert_eq!(paper.plant.mass_kg, 1.4);
+    // serve's default, and the same asked for by name from any command
+    let x500 = config::load_for(Airframe::X500, None, &[]).unwrap();
+    let asked = config::load(None, &["airframe=x500".into()]).unwrap();
+    assert_eq!(x500, asked);
+    assert_eq!(x500.plant.mass_kg, 2.0);
+    assert_eq!(x500.lqr.design_mass_kg, 2.0);
+    let hover = x500.plant.mass_kg * x500.plant.gravity_m_s2 / (4.0 * x500.plant.motor_gain_n);
+    assert!((hover - 0.5).abs() < 1e-9, "hover PWM {hover}");
+    // a user's value wins over the preset, and paper can be asked for under serve
+    let heavier = config::load_for(Airframe::X500, None, &["plant.mass_kg=2.2".into()]).unwrap();
+    assert_eq!(heavier.plant.mass_kg, 2.2);
+    assert_eq!(heavier.plant.motor_gain_n, 9.81);
+    let back = config::load_for(Airframe::X500, None, &["airframe=paper".into()]).unwrap();
+    assert_eq!(back, paper);
+    let e = err(&["airframe=banana"]);
+    assert!(e.contains("airframe") && e.contains("banana") && e.contains("x500"), "{e}");
+}

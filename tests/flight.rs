@@ -727,3 +727,35 @@ async fn manual_control_sticks_fly_the_vehicle_in_position_mode() {
     );
     svc.shutdown().await;
 }
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn the_x500_airframe_hovers_at_half_throttle_and_flies_a_goto() {
+    let svc = start(&["airframe=x500"]).await;
+    let mut c = Client::new(gcs(&svc), 255, 190).await;
+    take_off(&mut c, 5.0).await;
+    // settle, then read the motors: near 1500 us and 50 % throttle
+    c.reach(5.0, 0.05, 10.0).await;
+    assert_eq!(c.cmd(512, [36.0, 0., 0., 0., 0., 0., 0.]).await.0, ACCEPTED);
+    match c.wait(3.0, |f| f.id == 36).await.and_then(|f| f.msg) {
+        Some(MavMessage::SERVO_OUTPUT_RAW(s)) => {
+            for us in [s.servo1_raw, s.servo2_raw, s.servo3_raw, s.servo4_raw] {
+                assert!((1450..=1560).contains(&us), "hover at {us} us");
+            }
+        }
+        other => panic!("{other:?}"),
+    }
+    match c.wait(3.0, |f| f.id == 74).await.and_then(|f| f.msg) {
+        Some(MavMessage::VFR_HUD(h)) => assert!((45..=56).contains(&h.throttle), "{}", h.throttle),
+        other => panic!("{other:?}"),
+    }
+    let (x, y) = latlon_e7(50.0, 0.0);
+    c.send_raw(&command_int(192, 6, [-1.0, 1.0, NAN, NAN], x, y, 5.0))
+        .await;
+    let (p, vmax) = watch(&mut c, 20.0, |p| {
+        (p[0] - 50.0).hypot(p[1]) < 2.0 && p[3].hypot(p[4]) < 0.2
+    })
+    .await;
+    assert!(vmax <= CRUISE * 1.1, "{vmax:.2} m/s");
+    assert!((-p[2] - 5.0).abs() < 0.3, "altitude {:.2}", -p[2]);
+    svc.shutdown().await;
+}
