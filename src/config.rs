@@ -383,9 +383,10 @@ pub fn load_str_for(
     }
     let asked = probe.get("airframe").cloned().unwrap_or(Value::Null);
     let named = over.as_ref().is_some_and(|o| o.get("airframe").is_some())
-        || sets
-            .iter()
-            .any(|s| s.split_once('=').is_some_and(|(k, _)| k.trim() == "airframe"));
+        || sets.iter().any(|s| {
+            s.split_once('=')
+                .is_some_and(|(k, _)| k.trim() == "airframe")
+        });
     let chosen = if named {
         serde_json::from_value::<Airframe>(asked.clone())
             .map_err(|_| invalid("airframe", asked, "one of \"paper\", \"x500\""))?

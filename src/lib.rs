@@ -22,6 +22,7 @@
 // deliberately treats NaN as failing the check.
 #![allow(clippy::needless_range_loop, clippy::neg_cmp_op_on_partial_ord)]
 
+pub mod app;
 pub mod autopilot;
 pub mod config;
 pub mod control;

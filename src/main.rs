@@ -175,7 +175,7 @@ fn run(common: Common, cmd: Cmd) -> Result<()> {
     match cmd {
         Cmd::Serve { .. } => {
             let theta = load_theta(&cfg)?;
-            fuzzy_lqr_sitl::service::run_blocking(cfg, theta)
+            fuzzy_lqr_sitl::app::run_blocking(cfg, theta)
         }
         Cmd::CheckConfig { .. } => {
             let mut shown = cfg.clone();

@@ -350,5 +350,8 @@ fn the_airframe_preset_sits_under_the_users_values() {
     let back = config::load_for(Airframe::X500, None, &["airframe=paper".into()]).unwrap();
     assert_eq!(back, paper);
     let e = err(&["airframe=banana"]);
-    assert!(e.contains("airframe") && e.contains("banana") && e.contains("x500"), "{e}");
+    assert!(
+        e.contains("airframe") && e.contains("banana") && e.contains("x500"),
+        "{e}"
+    );
 }

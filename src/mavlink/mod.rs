@@ -4,10 +4,17 @@
 //! several at once), inbound handling and outbound telemetry streams.
 
 pub mod codec;
+pub mod command;
+pub mod frame;
+pub mod geo;
 pub mod items;
 pub mod mission;
+pub mod modes;
+pub mod params;
 pub mod peers;
+pub mod setpoint;
 pub mod signing;
+pub mod telemetry;
 
 use crate::service::params::{ParamError, PARAMS};
 use crate::service::SimHandle;

@@ -3,9 +3,9 @@
 //! mavlink crate.
 #![allow(deprecated, dead_code)]
 
+use fuzzy_lqr_sitl::app::Service;
 use fuzzy_lqr_sitl::config;
 use fuzzy_lqr_sitl::mavlink::codec::raw_v2_frame;
-use fuzzy_lqr_sitl::service::Service;
 use mavlink::dialects::common::*;
 use mavlink::{MavHeader, MavlinkVersion, Message, MessageData};
 use std::net::SocketAddr;

@@ -1,0 +1,211 @@
+//! The application: wires the simulation thread ([`crate::service`]) to
+//! the MAVLink links ([`crate::mavlink`]), one UDP socket and thread each,
+//! and runs until a signal. The only module that knows both.
+
+use crate::config::Config;
+use crate::control::fuzzy::N_PARAMS;
+use crate::service::{spawn_sim, Sim, SimHandle};
+use anyhow::{Context, Result};
+use std::net::SocketAddr;
+use tokio::sync::watch;
+
+/// Receive buffer asked for on each link [bytes]; the kernel caps it at
+/// `net.core.rmem_max`. A deep queue absorbs floods and bursts that the
+/// default (about 200 kB, a few hundred datagrams) would drop.
+pub const RECV_BUFFER_BYTES: usize = 4 << 20;
+
+/// Binds a link's UDP socket (non-blocking) with a deep receive buffer.
+fn bind_udp(addr: SocketAddr) -> Result<std::net::UdpSocket> {
+    use socket2::{Domain, Protocol, Socket, Type};
+    let s = Socket::new(Domain::for_address(addr), Type::DGRAM, Some(Protocol::UDP))?;
+    if let Err(e) = s.set_recv_buffer_size(RECV_BUFFER_BYTES) {
+        tracing::warn!(error = %e, "cannot enlarge the receive buffer");
+    }
+    s.set_nonblocking(true)?;
+    s.bind(&addr.into())?;
+    Ok(s.into())
+}
+
+/// A running service: the simulation and its links.
+pub struct Service {
+    pub sim: SimHandle,
+    /// bound local address of each link (ground station, API)
+    pub links: Vec<(String, SocketAddr)>,
+    link_threads: Vec<std::thread::JoinHandle<()>>,
+    stop: watch::Sender<bool>,
+    core: Sim,
+}
+fn shift_port(addr: &str, by: u8) -> Result<Option<SocketAddr>> {
+    if addr.is_empty() {
+        return Ok(None);
+    }
+    let mut a: SocketAddr = addr
+        .parse()
+        .with_context(|| format!("bad address {addr}"))?;
+    if a.port() != 0 {
+        a.set_port(a.port().saturating_add(by as u16));
+    }
+    Ok(Some(a))
+}
+
+impl Service {
+    /// Binds the links and starts the simulation thread and link tasks.
+    pub async fn start(cfg: Config, theta: Option<[f64; N_PARAMS]>) -> Result<Service> {
+        let s = &cfg.service;
+        let inst = s.instance;
+        // validated: system_id + instance <= 255
+        let sysid = s.system_id.saturating_add(inst);
+        let core = spawn_sim(&cfg, theta, sysid)?;
+        let sim = core.handle.clone();
+        let mut links = Vec::new();
+        let mut link_threads = Vec::new();
+        let (stop, stop_rx) = watch::channel(false);
+        for (link_id, (name, bind, target, key)) in [
+            ("gcs", &s.gcs_bind, &s.gcs_target, &s.signing.gcs_key_hex),
+            ("api", &s.api_bind, &s.api_target, &s.signing.api_key_hex),
+        ]
+        .into_iter()
+        .enumerate()
+        {
+            let signing = key.as_deref().and_then(crate::config::parse_key).map(|k| {
+                crate::mavlink::signing::Signer::new(k, link_id as u8, s.signing.allow_unsigned)
+            });
+            let Some(bind) = shift_port(bind, inst)? else {
+                continue;
+            };
+            let target = shift_port(target, inst)?;
+            let sock =
+                bind_udp(bind).with_context(|| format!("cannot bind {name} link on {bind}"))?;
+            let local = sock.local_addr()?;
+            links.push((name.to_string(), local));
+            let lc = crate::mavlink::LinkConfig {
+                name,
+                default_target: target,
+                sysid,
+                compid: s.component_id,
+                home: crate::mavlink::geo::Home {
+                    lat_deg: cfg.service.home_lat_deg,
+                    lon_deg: cfg.service.home_lon_deg,
+                    alt_m: cfg.service.home_alt_m,
+                },
+                max_alt_m: cfg.service.max_alt_m,
+                signing,
+                command_sysids: s.command_sysids.clone(),
+                autopilot: s.autopilot,
+            };
+            link_threads.push(
+                crate::mavlink::Link::spawn_thread(sock, lc, sim.clone(), stop_rx.clone())
+                    .with_context(|| format!("cannot start the {name} link thread"))?,
+            );
+        }
+        Ok(Service {
+            sim,
+            links,
+            link_threads,
+            stop,
+            core,
+        })
+    }
+
+    /// Stops the link threads and the simulation thread.
+    pub async fn shutdown(mut self) {
+        let _ = self.stop.send(true);
+        self.core.stop();
+        let threads: Vec<_> = self.link_threads.drain(..).collect();
+        let core = self.core;
+        let _ = tokio::task::spawn_blocking(move || {
+            for th in threads {
+                let _ = th.join();
+            }
+            core.join();
+        })
+        .await;
+    }
+}
+
+/// Runs the service until SIGINT or SIGTERM.
+pub fn run_blocking(cfg: Config, theta: Option<[f64; N_PARAMS]>) -> Result<()> {
+    // the links and the simulation have threads of their own: this runtime
+    // only waits for signals
+    let rt = tokio::runtime::Builder::new_current_thread()
+        .enable_all()
+        .build()?;
+    rt.block_on(async move {
+        let signals = Signals::register();
+        let svc = Service::start(cfg.clone(), theta).await?;
+        let links: serde_json::Map<String, serde_json::Value> = svc
+            .links
+            .iter()
+            .map(|(n, a)| (n.clone(), serde_json::Value::String(a.to_string())))
+            .collect();
+        // one machine-readable line so scripts can find OS-chosen ports
+        println!(
+            "{}",
+            serde_json::json!({"event": "listening", "links": links, "speed": cfg.service.speed})
+        );
+        tracing::info!(?svc.links, speed = cfg.service.speed, "fuzzy-lqr-sitl serving");
+        signals.wait().await;
+        tracing::info!("shutting down");
+        svc.shutdown().await;
+        Ok(())
+    })
+}
+
+/// SIGINT, SIGTERM and SIGHUP, registered before the service announces
+/// itself, so no signal can arrive while its default action would still
+/// kill the process.
+struct Signals {
+    #[cfg(unix)]
+    term: Option<tokio::signal::unix::Signal>,
+    #[cfg(unix)]
+    hup: Option<tokio::signal::unix::Signal>,
+}
+
+impl Signals {
+    fn register() -> Signals {
+        #[cfg(unix)]
+        {
+            use tokio::signal::unix::{signal, SignalKind};
+            Signals {
+                term: signal(SignalKind::terminate()).ok(),
+                hup: signal(SignalKind::hangup()).ok(),
+            }
+        }
+        #[cfg(not(unix))]
+        Signals {}
+    }
+
+    /// Waits for SIGINT or SIGTERM. SIGHUP (a closed terminal, `kill -HUP`)
+    /// is logged and ignored: the service has no configuration to reload
+    /// while flying, and a hang-up must not end a flight.
+    async fn wait(mut self) {
+        #[cfg(unix)]
+        loop {
+            let term = async {
+                match self.term.as_mut() {
+                    Some(t) => {
+                        t.recv().await;
+                    }
+                    None => std::future::pending::<()>().await,
+                }
+            };
+            let hup = async {
+                match self.hup.as_mut() {
+                    Some(h) => {
+                        h.recv().await;
+                    }
+                    None => std::future::pending::<()>().await,
+                }
+            };
+            tokio::select! {
+                _ = tokio::signal::ctrl_c() => return,
+                _ = term => return,
+                _ = hup => tracing::warn!("SIGHUP ignored (SIGINT or SIGTERM stop the service)"),
+            }
+        }
+        #[cfg(not(unix))]
+        {
+            let _ = tokio::signal::ctrl_c().await;
+        }
+    }
+}

@@ -1,0 +1,411 @@
+//! Telemetry streams: each outgoing message encoded from a snapshot, the
+//! default stream rates, STATUSTEXT chunking.
+#![allow(deprecated)]
+
+use super::{geo::*, modes::*};
+use crate::sim::vehicle::{FlightMode, LandedState, Severity, Snapshot};
+use mavlink::dialects::common::*;
+use mavlink::MessageData;
+
+/// Streamed messages and their default rates [Hz] (0 = only on request).
+pub const STREAMS: &[(u32, f64)] = &[
+    (HEARTBEAT_DATA::ID, 1.0),
+    (SYSTEM_TIME_DATA::ID, 1.0),
+    (SYS_STATUS_DATA::ID, 1.0),
+    (EXTENDED_SYS_STATE_DATA::ID, 1.0),
+    (ATTITUDE_DATA::ID, 20.0),
+    (GLOBAL_POSITION_INT_DATA::ID, 10.0),
+    (LOCAL_POSITION_NED_DATA::ID, 10.0),
+    (ALTITUDE_DATA::ID, 10.0),
+    (VFR_HUD_DATA::ID, 4.0),
+    (GPS_RAW_INT_DATA::ID, 2.0),
+    (BATTERY_STATUS_DATA::ID, 0.5),
+    (SERVO_OUTPUT_RAW_DATA::ID, 10.0),
+    (HOME_POSITION_DATA::ID, 0.5),
+    (MISSION_CURRENT_DATA::ID, 1.0),
+    (NAMED_VALUE_FLOAT_DATA::ID, 10.0),
+    (DEBUG_FLOAT_ARRAY_DATA::ID, 0.0),
+    (AUTOPILOT_VERSION_DATA::ID, 0.0),
+    (PROTOCOL_VERSION_DATA::ID, 0.0),
+];
+
+pub(crate) fn ms(s: &Snapshot) -> u32 {
+    (s.time_s * 1000.0) as u32
+}
+pub(crate) fn us(s: &Snapshot) -> u64 {
+    (s.time_s * 1e6) as u64
+}
+
+/// Plant attitude (FLU body, z-up world) -> MAVLink FRD roll, pitch, yaw.
+pub fn frd_attitude(s: &Snapshot) -> ([f32; 3], [f32; 3]) {
+    let yaw = crate::model::wrap_pi(-s.att[2]);
+    (
+        [s.att[0] as f32, -s.att[1] as f32, yaw as f32],
+        [s.rate[0] as f32, -s.rate[1] as f32, -s.rate[2] as f32],
+    )
+}
+
+pub(crate) fn heading_cdeg(s: &Snapshot) -> u16 {
+    let y = frd_attitude(s).0[2] as f64;
+    (y.to_degrees().rem_euclid(360.0) * 100.0) as u16 % 36000
+}
+
+/// Sensor bits reported present/enabled/healthy in SYS_STATUS.
+pub(crate) fn sensors() -> MavSysStatusSensor {
+    MavSysStatusSensor::from_bits_truncate(
+        1 | 2 | 4 | 8 | 32 | 1024 | 2048 | 4096 | 8192 | 16384 | 32768 | 2_097_152,
+    )
+}
+
+/// PX4 version of this software in AUTOPILOT_VERSION (major.minor.patch, release).
+pub(crate) fn sw_version() -> u32 {
+    let v: Vec<u32> = env!("CARGO_PKG_VERSION")
+        .split('.')
+        .map(|x| x.parse().unwrap_or(0))
+        .collect();
+    (v.first().copied().unwrap_or(0) << 24)
+        | (v.get(1).copied().unwrap_or(0) << 16)
+        | (v.get(2).copied().unwrap_or(0) << 8)
+        | 255
+}
+
+pub(crate) fn name10(s: &str) -> mavlink::types::CharArray<10> {
+    s.into()
+}
+
+/// How the vehicle presents itself on the wire.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Identity {
+    pub sysid: u8,
+    /// the HEARTBEAT's autopilot field: PX4 (pymavlink, MAVProxy and
+    /// QGroundControl then use PX4's mode names and parameter encoding) or
+    /// GENERIC
+    pub autopilot: MavAutopilot,
+}
+
+/// Builds one telemetry message (or several for NAMED_VALUE_FLOAT).
+pub fn telemetry(id: u32, s: &Snapshot, home: &Home, ident: &Identity) -> Vec<MavMessage> {
+    let sysid = ident.sysid;
+    let (att, rates) = frd_attitude(s);
+    let (lat, lon, amsl) = home.to_global(s.pos);
+    let vn = s.vel[0];
+    let ve = -s.vel[1];
+    let vd = -s.vel[2];
+    let one = |m: MavMessage| vec![m];
+    match id {
+        HEARTBEAT_DATA::ID => {
+            let mut base = MavModeFlag::MAV_MODE_FLAG_CUSTOM_MODE_ENABLED
+                | MavModeFlag::MAV_MODE_FLAG_STABILIZE_ENABLED;
+            if matches!(
+                s.mode,
+                FlightMode::Hold
+                    | FlightMode::Takeoff
+                    | FlightMode::Land
+                    | FlightMode::Rtl
+                    | FlightMode::Mission
+            ) {
+                base |= MavModeFlag::MAV_MODE_FLAG_AUTO_ENABLED
+                    | MavModeFlag::MAV_MODE_FLAG_GUIDED_ENABLED;
+            }
+            if s.mode == FlightMode::Offboard {
+                base |= MavModeFlag::MAV_MODE_FLAG_GUIDED_ENABLED;
+            }
+            if s.armed {
+                base |= MavModeFlag::MAV_MODE_FLAG_SAFETY_ARMED;
+            }
+            let faulted = s.effectiveness.iter().any(|e| *e < 1.0);
+            let status = if s.crashed.is_some() {
+                MavState::MAV_STATE_EMERGENCY
+            } else if !s.armed {
+                MavState::MAV_STATE_STANDBY
+            } else if faulted && s.landed != LandedState::OnGround {
+                MavState::MAV_STATE_CRITICAL
+            } else {
+                MavState::MAV_STATE_ACTIVE
+            };
+            one(MavMessage::HEARTBEAT(HEARTBEAT_DATA {
+                custom_mode: custom_mode(s.mode),
+                mavtype: MavType::MAV_TYPE_QUADROTOR,
+                autopilot: ident.autopilot,
+                base_mode: base,
+                system_status: status,
+                mavlink_version: 3,
+            }))
+        }
+        SYS_STATUS_DATA::ID => {
+            // geofence reported healthy (there is none to breach): MAVProxy
+            // otherwise announces "fence breach"
+            let mut health = sensors() | MavSysStatusSensor::from_bits_truncate(0x10_0000);
+            // bit 28: pre-arm checks pass
+            let mut present = sensors();
+            present |= MavSysStatusSensor::from_bits_truncate(0x1000_0000);
+            if s.flyable {
+                health |= MavSysStatusSensor::from_bits_truncate(0x1000_0000);
+            } else {
+                health.remove(MavSysStatusSensor::from_bits_truncate(32768));
+            }
+            one(MavMessage::SYS_STATUS(SYS_STATUS_DATA {
+                onboard_control_sensors_present: present,
+                onboard_control_sensors_enabled: present,
+                onboard_control_sensors_health: health,
+                load: 100,
+                voltage_battery: (s.battery.voltage * 1000.0).round().clamp(0.0, 65_534.0) as u16,
+                current_battery: (s.battery.current * 100.0).round().clamp(0.0, 32_767.0) as i16,
+                battery_remaining: (s.battery.remaining * 100.0).round() as i8,
+                ..Default::default()
+            }))
+        }
+        EXTENDED_SYS_STATE_DATA::ID => {
+            one(MavMessage::EXTENDED_SYS_STATE(EXTENDED_SYS_STATE_DATA {
+                vtol_state: MavVtolState::MAV_VTOL_STATE_UNDEFINED,
+                landed_state: match s.landed {
+                    LandedState::OnGround => MavLandedState::MAV_LANDED_STATE_ON_GROUND,
+                    LandedState::InAir => MavLandedState::MAV_LANDED_STATE_IN_AIR,
+                    LandedState::Takeoff => MavLandedState::MAV_LANDED_STATE_TAKEOFF,
+                    LandedState::Landing => MavLandedState::MAV_LANDED_STATE_LANDING,
+                },
+            }))
+        }
+        ATTITUDE_DATA::ID => one(MavMessage::ATTITUDE(ATTITUDE_DATA {
+            time_boot_ms: ms(s),
+            roll: att[0],
+            pitch: att[1],
+            yaw: att[2],
+            rollspeed: rates[0],
+            pitchspeed: rates[1],
+            yawspeed: rates[2],
+        })),
+        GLOBAL_POSITION_INT_DATA::ID => {
+            one(MavMessage::GLOBAL_POSITION_INT(GLOBAL_POSITION_INT_DATA {
+                time_boot_ms: ms(s),
+                lat: (lat * 1e7).round() as i32,
+                lon: (lon * 1e7).round() as i32,
+                alt: (amsl * 1000.0).round() as i32,
+                relative_alt: (s.pos[2] * 1000.0).round() as i32,
+                vx: (vn * 100.0).round() as i16,
+                vy: (ve * 100.0).round() as i16,
+                vz: (vd * 100.0).round() as i16,
+                hdg: heading_cdeg(s),
+            }))
+        }
+        LOCAL_POSITION_NED_DATA::ID => {
+            one(MavMessage::LOCAL_POSITION_NED(LOCAL_POSITION_NED_DATA {
+                time_boot_ms: ms(s),
+                x: s.pos[0] as f32,
+                y: -s.pos[1] as f32,
+                z: -s.pos[2] as f32,
+                vx: vn as f32,
+                vy: ve as f32,
+                vz: vd as f32,
+            }))
+        }
+        ALTITUDE_DATA::ID => one(MavMessage::ALTITUDE(ALTITUDE_DATA {
+            time_usec: us(s),
+            altitude_monotonic: amsl as f32,
+            altitude_amsl: amsl as f32,
+            altitude_local: s.pos[2] as f32,
+            altitude_relative: s.pos[2] as f32,
+            altitude_terrain: s.pos[2] as f32,
+            bottom_clearance: s.pos[2] as f32,
+        })),
+        VFR_HUD_DATA::ID => {
+            let thr = s.pwm.iter().sum::<f64>() / 4.0;
+            one(MavMessage::VFR_HUD(VFR_HUD_DATA {
+                airspeed: 0.0,
+                groundspeed: (vn.hypot(ve)) as f32,
+                alt: amsl as f32,
+                climb: s.vel[2] as f32,
+                heading: (heading_cdeg(s) / 100) as i16,
+                throttle: (thr * 100.0).round().clamp(0.0, 100.0) as u16,
+            }))
+        }
+        GPS_RAW_INT_DATA::ID => one(MavMessage::GPS_RAW_INT(GPS_RAW_INT_DATA {
+            time_usec: us(s),
+            lat: (lat * 1e7).round() as i32,
+            lon: (lon * 1e7).round() as i32,
+            alt: (amsl * 1000.0).round() as i32,
+            eph: 80,
+            epv: 120,
+            vel: (vn.hypot(ve) * 100.0) as u16,
+            cog: u16::MAX,
+            fix_type: GpsFixType::GPS_FIX_TYPE_3D_FIX,
+            satellites_visible: 12,
+            ..Default::default()
+        })),
+        BATTERY_STATUS_DATA::ID => {
+            let b = &s.battery;
+            let mut v = [u16::MAX; 10];
+            let cell = b.voltage / b.cells.max(1) as f64;
+            for c in v.iter_mut().take((b.cells as usize).min(10)) {
+                *c = (cell * 1000.0).round().clamp(0.0, 65_534.0) as u16;
+            }
+            use crate::autopilot::BatteryLevel;
+            one(MavMessage::BATTERY_STATUS(BATTERY_STATUS_DATA {
+                current_consumed: b.consumed_mah.round() as i32,
+                energy_consumed: (b.consumed_j / 100.0).round() as i32,
+                temperature: i16::MAX,
+                voltages: v,
+                current_battery: (b.current * 100.0).round().clamp(0.0, 32_767.0) as i16,
+                id: 0,
+                battery_function: MavBatteryFunction::MAV_BATTERY_FUNCTION_ALL,
+                mavtype: MavBatteryType::MAV_BATTERY_TYPE_LIPO,
+                battery_remaining: (b.remaining * 100.0).round() as i8,
+                time_remaining: b.time_remaining_s.map(|t| t.round() as i32).unwrap_or(0),
+                charge_state: match b.level {
+                    BatteryLevel::Ok => MavBatteryChargeState::MAV_BATTERY_CHARGE_STATE_OK,
+                    BatteryLevel::Low => MavBatteryChargeState::MAV_BATTERY_CHARGE_STATE_LOW,
+                    BatteryLevel::Critical => {
+                        MavBatteryChargeState::MAV_BATTERY_CHARGE_STATE_CRITICAL
+                    }
+                    BatteryLevel::Emergency => {
+                        MavBatteryChargeState::MAV_BATTERY_CHARGE_STATE_EMERGENCY
+                    }
+                },
+                ..Default::default()
+            }))
+        }
+        SERVO_OUTPUT_RAW_DATA::ID => {
+            let pw = |p: f64| (1000.0 + 1000.0 * p).round() as u16;
+            one(MavMessage::SERVO_OUTPUT_RAW(SERVO_OUTPUT_RAW_DATA {
+                time_usec: us(s) as u32,
+                servo1_raw: pw(s.pwm[0]),
+                servo2_raw: pw(s.pwm[1]),
+                servo3_raw: pw(s.pwm[2]),
+                servo4_raw: pw(s.pwm[3]),
+                ..Default::default()
+            }))
+        }
+        HOME_POSITION_DATA::ID => {
+            let (lat, lon, alt) = home.to_global([s.home_xy[0], s.home_xy[1], 0.0]);
+            let ned = [s.home_xy[0] as f32, -s.home_xy[1] as f32, 0.0];
+            one(MavMessage::HOME_POSITION(HOME_POSITION_DATA {
+                latitude: (lat * 1e7).round() as i32,
+                longitude: (lon * 1e7).round() as i32,
+                altitude: (alt * 1000.0).round() as i32,
+                x: ned[0],
+                y: ned[1],
+                z: ned[2],
+                q: [1.0, 0.0, 0.0, 0.0],
+                time_usec: us(s),
+                ..Default::default()
+            }))
+        }
+        NAMED_VALUE_FLOAT_DATA::ID => {
+            let a = &s.alt;
+            let vals: [(&str, f64); 10] = [
+                ("T", a.t),
+                ("e", a.e),
+                ("e_dot", a.e_dot),
+                ("K1", a.k[0]),
+                ("K2", a.k[1]),
+                ("K3", a.k[2]),
+                ("K4", a.k[3]),
+                ("z_m", a.z_m),
+                ("eff_hat", a.eff_hat),
+                ("ekf_eps", a.eps),
+            ];
+            vals.iter()
+                .map(|(n, v)| {
+                    MavMessage::NAMED_VALUE_FLOAT(NAMED_VALUE_FLOAT_DATA {
+                        time_boot_ms: ms(s),
+                        value: *v as f32,
+                        name: name10(n),
+                    })
+                })
+                .collect()
+        }
+        DEBUG_FLOAT_ARRAY_DATA::ID => {
+            let mut data = [0f32; 58];
+            for (d, t) in data.iter_mut().zip(s.theta.iter()) {
+                *d = *t as f32;
+            }
+            one(MavMessage::DEBUG_FLOAT_ARRAY(DEBUG_FLOAT_ARRAY_DATA {
+                time_usec: us(s),
+                array_id: 1,
+                name: name10("mf_theta"),
+                data,
+            }))
+        }
+        AUTOPILOT_VERSION_DATA::ID => one(MavMessage::AUTOPILOT_VERSION(AUTOPILOT_VERSION_DATA {
+            capabilities: MavProtocolCapability::MAV_PROTOCOL_CAPABILITY_MISSION_INT
+                | MavProtocolCapability::MAV_PROTOCOL_CAPABILITY_COMMAND_INT
+                | MavProtocolCapability::MAV_PROTOCOL_CAPABILITY_PARAM_ENCODE_BYTEWISE
+                | MavProtocolCapability::MAV_PROTOCOL_CAPABILITY_SET_POSITION_TARGET_LOCAL_NED
+                | MavProtocolCapability::MAV_PROTOCOL_CAPABILITY_SET_POSITION_TARGET_GLOBAL_INT
+                | MavProtocolCapability::MAV_PROTOCOL_CAPABILITY_FLIGHT_TERMINATION
+                | MavProtocolCapability::MAV_PROTOCOL_CAPABILITY_MAVLINK2,
+            uid: 0x464c_5152_0000_0000 | sysid as u64,
+            flight_sw_version: sw_version(),
+            ..Default::default()
+        })),
+        MISSION_CURRENT_DATA::ID => {
+            use crate::sim::mission::MissionState as S;
+            one(MavMessage::MISSION_CURRENT(MISSION_CURRENT_DATA {
+                seq: s.mission_seq,
+                total: s.mission.len() as u16,
+                mission_state: match s.mission_state {
+                    S::NoMission => MissionState::MISSION_STATE_NO_MISSION,
+                    S::NotStarted => MissionState::MISSION_STATE_NOT_STARTED,
+                    S::Active => MissionState::MISSION_STATE_ACTIVE,
+                    S::Paused => MissionState::MISSION_STATE_PAUSED,
+                    S::Complete => MissionState::MISSION_STATE_COMPLETE,
+                },
+                mission_mode: u8::from(s.mode == FlightMode::Mission),
+                ..Default::default()
+            }))
+        }
+        PROTOCOL_VERSION_DATA::ID => one(MavMessage::PROTOCOL_VERSION(PROTOCOL_VERSION_DATA {
+            version: 200,
+            min_version: 100,
+            max_version: 200,
+            ..Default::default()
+        })),
+        _ => Vec::new(),
+    }
+}
+
+/// SYSTEM_TIME: host Unix time and simulated time since boot.
+pub fn system_time(s: &Snapshot, unix_us: u64) -> MavMessage {
+    MavMessage::SYSTEM_TIME(SYSTEM_TIME_DATA {
+        time_unix_usec: unix_us,
+        time_boot_ms: ms(s),
+    })
+}
+
+/// STATUSTEXT for an event; texts over 50 bytes go out in chunks sharing
+/// a non-zero id (MAVLink 2 chunking).
+pub fn statustext(sev: Severity, text: &str) -> Vec<MavMessage> {
+    use std::sync::atomic::{AtomicU16, Ordering};
+    static NEXT_ID: AtomicU16 = AtomicU16::new(1);
+    let severity = match sev {
+        Severity::Critical => MavSeverity::MAV_SEVERITY_CRITICAL,
+        Severity::Warning => MavSeverity::MAV_SEVERITY_WARNING,
+        Severity::Notice => MavSeverity::MAV_SEVERITY_NOTICE,
+        Severity::Info => MavSeverity::MAV_SEVERITY_INFO,
+    };
+    let t = text.as_bytes();
+    let chunks: Vec<&[u8]> = if t.is_empty() {
+        vec![t]
+    } else {
+        t.chunks(50).collect()
+    };
+    let id = if chunks.len() > 1 {
+        NEXT_ID.fetch_add(1, Ordering::Relaxed).max(1)
+    } else {
+        0
+    };
+    chunks
+        .iter()
+        .enumerate()
+        .map(|(i, ch)| {
+            let mut bytes = [0u8; 50];
+            bytes[..ch.len()].copy_from_slice(ch);
+            MavMessage::STATUSTEXT(STATUSTEXT_DATA {
+                severity,
+                text: bytes.into(),
+                id,
+                chunk_seq: i as u8,
+            })
+        })
+        .collect()
+}
