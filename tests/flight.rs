@@ -759,3 +759,70 @@ async fn the_x500_airframe_hovers_at_half_throttle_and_flies_a_goto() {
     assert!((-p[2] - 5.0).abs() < 0.3, "altitude {:.2}", -p[2]);
     svc.shutdown().await;
 }
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn a_qgc_survey_of_57_items_flies_every_item_and_returns_home() {
+    let svc = start(&["service.speed=50"]).await;
+    let mut c = Client::new(gcs(&svc), 255, 190).await;
+    // as QGroundControl's survey pattern plans it: takeoff, speed, camera
+    // trigger distance, a lawnmower of 26 rows (52 waypoints), trigger off, RTL
+    let (lat, lon) = latlon_e7(0.0, 0.0);
+    let mut items = vec![
+        mission_item(0, 22, 3, 0.0, lat, lon, 6.0),
+        mission_item(1, 178, 2, 1.0, 0, 0, 0.0),
+        mission_item(2, 206, 2, 5.0, 0, 0, 0.0),
+    ];
+    for row in 0..26u16 {
+        let e = 4.0 * row as f64;
+        let (a, b) = if row % 2 == 0 {
+            (0.0, 10.0)
+        } else {
+            (10.0, 0.0)
+        };
+        for (k, n) in [a, b].into_iter().enumerate() {
+            let seq = 3 + 2 * row + k as u16;
+            let (x, y) = latlon_e7(n + 5.0, e);
+            items.push(mission_item(seq, 16, 3, 0.0, x, y, 6.0));
+        }
+    }
+    let n = items.len() as u16;
+    items.push(mission_item(n, 206, 2, 0.0, 0, 0, 0.0));
+    items.push(mission_item(n + 1, 20, 2, 0.0, 0, 0, 0.0));
+    assert_eq!(items.len(), 57);
+    assert_eq!(
+        upload(&mut c, &items).await,
+        MavMissionResult::MAV_MISSION_ACCEPTED
+    );
+    assert_eq!(c.cmd(400, [1.0, 0., 0., 0., 0., 0., 0.]).await.0, ACCEPTED);
+    assert_eq!(c.cmd(300, [0.0; 7]).await.0, ACCEPTED);
+    let mut reached = Vec::new();
+    let mut east: f64 = 0.0;
+    let until = Instant::now() + Duration::from_secs(90);
+    while reached.len() < items.len() && Instant::now() < until {
+        for f in c.recv(Instant::now() + Duration::from_millis(200)).await {
+            match f.msg {
+                Some(MavMessage::MISSION_ITEM_REACHED(r)) if !reached.contains(&r.seq) => {
+                    reached.push(r.seq)
+                }
+                Some(MavMessage::LOCAL_POSITION_NED(p)) => east = east.max(p.y as f64),
+                _ => {}
+            }
+        }
+    }
+    let want: Vec<u16> = (0..items.len() as u16).collect();
+    assert_eq!(reached, want, "items reached in order");
+    assert!(east > 98.0, "covered {east:.1} m east");
+    // the last item returns and lands at home
+    c.heartbeat_where(|h| {
+        !h.base_mode
+            .contains(MavModeFlag::MAV_MODE_FLAG_SAFETY_ARMED)
+    })
+    .await;
+    let p = local(&mut c).await;
+    assert!(
+        p[0].hypot(p[1]) < 1.5,
+        "landed {:.1} m from home",
+        p[0].hypot(p[1])
+    );
+    svc.shutdown().await;
+}
