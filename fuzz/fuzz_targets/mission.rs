@@ -1,7 +1,10 @@
 //! MISSION_ITEM_INT / MISSION_ITEM payloads -> validated mission items.
 #![no_main]
+use fuzzy_lqr_sitl::autopilot::geofence::Zone;
+use fuzzy_lqr_sitl::mavlink::items::{
+    fence_zones, list_item, rally_points, Geometry, ListKind, MAX_DISTANCE_M, MAX_HOLD_S,
+};
 use fuzzy_lqr_sitl::mavlink::mission;
-use fuzzy_lqr_sitl::mavlink::items::{Geometry, MAX_DISTANCE_M, MAX_HOLD_S};
 use fuzzy_lqr_sitl::sim::mission::{Heading, MissionItem, Step};
 use libfuzzer_sys::fuzz_target;
 
@@ -73,6 +76,33 @@ fuzz_target!(|data: &[u8]| {
             Step::SetHome(xy) => assert!(xy_ok(xy)),
             Step::Jump { repeat, .. } => assert!(repeat <= 10_000),
             Step::ReturnToLaunch | Step::Skip => {}
+        }
+    }
+    // the same item as a fence or rally item, then a list of copies of it
+    for kind in [ListKind::Fence, ListKind::Rally] {
+        if let Ok(f) = list_item(
+            kind, it.seq, it.command, it.frame, it.params, it.x, it.y, it.z, &g,
+        ) {
+            let n = (it.params[0].abs() as usize).clamp(1, 8);
+            let list: Vec<MissionItem> = (0..n).map(|_| f.clone()).collect();
+            if let Ok(zones) = fence_zones(&list, &g) {
+                for z in zones {
+                    match z {
+                        Zone::InclusionPolygon(v) | Zone::ExclusionPolygon(v) => {
+                            assert!(v.len() >= 3);
+                            assert!(v.iter().flatten().all(|c| c.is_finite()));
+                        }
+                        Zone::InclusionCircle { center, radius }
+                        | Zone::ExclusionCircle { center, radius } => {
+                            assert!(center.iter().all(|c| c.is_finite()));
+                            assert!(radius.is_finite() && radius > 0.0);
+                        }
+                    }
+                }
+            }
+            if let Ok(points) = rally_points(&list, &g) {
+                assert!(points.iter().flatten().all(|c| c.is_finite()));
+            }
         }
     }
 });
