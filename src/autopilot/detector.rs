@@ -80,15 +80,20 @@ impl LandDetector {
         };
         self.contact = contact;
         self.prev_vz = e.vel[2];
-        let bz = crate::model::body_z(&e.att);
-        let tilt = bz[2].clamp(-1.0, 1.0).acos();
-        self.flipped_s = if flying && tilt > CRASH_TILT_RAD {
+        // flips count only in flight; cos(tilt) = cos(roll) cos(pitch)
+        let cos_tilt = if flying {
+            e.att[0].cos() * e.att[1].cos()
+        } else {
+            1.0
+        };
+        self.flipped_s = if flying && cos_tilt < CRASH_TILT_RAD.cos() {
             self.flipped_s + dt
         } else {
             0.0
         };
         // the last tick's share is compared with a margin for float sums
-        let flipped = (self.flipped_s >= CRASH_TILT_S - 0.5 * dt).then_some(tilt);
+        let flipped =
+            (self.flipped_s >= CRASH_TILT_S - 0.5 * dt).then(|| cos_tilt.clamp(-1.0, 1.0).acos());
         if flipped.is_some() {
             self.flipped_s = 0.0;
         }

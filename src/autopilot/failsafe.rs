@@ -161,6 +161,10 @@ impl Autopilot {
 
     /// Acts once on leaving the geofence (GF_ACTION); re-armed inside.
     pub(super) fn fence_failsafe(&mut self) {
+        if self.fence.is_open() {
+            self.fence_breached = false;
+            return;
+        }
         let p = self.est.pos;
         let inside = self.fence.contains([p[0], p[1]], Some(p[2]));
         if inside || !(self.armed && self.airborne) {

@@ -98,12 +98,17 @@ impl Default for Geofence {
 }
 
 impl Geofence {
+    /// No limit and no zone: everything is inside.
+    pub fn is_open(&self) -> bool {
+        self.max_hor_m <= 0.0 && self.max_ver_m <= 0.0 && self.zones.is_empty()
+    }
+
     /// Whether a point (x, y [m] from home; z above home, None: any) is
     /// inside: within the cylinder, inside at least one inclusion zone if
     /// there are any (PX4's rule), and outside every exclusion zone.
     pub fn contains(&self, xy: [f64; 2], z: Option<f64>) -> bool {
-        let hor = xy[0].hypot(xy[1]);
-        let cylinder = (self.max_hor_m <= 0.0 || hor <= self.max_hor_m)
+        let hor2 = xy[0] * xy[0] + xy[1] * xy[1];
+        let cylinder = (self.max_hor_m <= 0.0 || hor2 <= self.max_hor_m * self.max_hor_m)
             && (self.max_ver_m <= 0.0 || z.is_none_or(|z| z <= self.max_ver_m));
         if !cylinder {
             return false;
