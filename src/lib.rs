@@ -5,18 +5,23 @@
 //!
 //! # Layout
 //!
-//! - [`config`]: raw serde structs -> validated [`config::Config`].
+//! - [`config`]: raw serde structs -> validated [`config::Config`], airframe presets.
 //! - [`model`]: the plant (Eq. 17-19), RK4, faults, ground contact.
-//! - [`control`]: LQR, fuzzy system, EKF, tuner, altitude and attitude loops.
-//! - [`sim`]: [`sim::vehicle::Vehicle`] (plant + controllers + flight logic,
-//!   protocol-free commands and snapshots) and the paper's experiments.
+//! - [`world`]: plant, faults, battery and sensors: motor PWM in, sensor readings out.
+//! - [`autopilot`]: estimator, commander, navigator, failsafes, land and crash
+//!   detector, geofence, mixer; sensor readings and typed commands in, PWM out.
+//! - [`control`]: LQR, fuzzy system, EKF, tuner, altitude, attitude and position loops.
+//! - [`sim`]: [`sim::vehicle::Vehicle`] (world + autopilot; commands in, snapshots of
+//!   truth and estimate out) and the paper's experiments.
 //! - [`report`]: CSV, JSON and SVG plots from recorded traces.
-//! - [`service`]: the tokio service pacing the vehicle against the wall clock.
-//! - [`mavlink`]: the only module that speaks MAVLink.
+//! - [`service`]: the simulation thread paced against the wall clock, and the
+//!   parameter table; no MAVLink.
+//! - [`mavlink`]: the only module that speaks MAVLink, one submodule per concern.
+//! - [`app`]: wires the links to the simulation.
 //!
-//! Dependency rule: `config`, `model`, `control` <- `sim` <- `service`,
-//! `report`; `mavlink` sees only `sim`'s types. The core never reads a clock
-//! or a file.
+//! Dependency rule: `model`, `control` <- `world`, `autopilot` <- `sim` <-
+//! `service` <- `mavlink` <- `app`; `report` reads `sim`. The core (everything
+//! left of `service`) never reads a clock.
 
 // Index loops read like the equations they implement, and `!(x > 0.0)`
 // deliberately treats NaN as failing the check.

@@ -517,3 +517,56 @@ fn rtl_after_an_orbit_and_sticks_returns_and_lands_at_home() {
     let p = xy(&v);
     assert!(p[0].hypot(p[1]) < 1.0, "landed at {p:?}");
 }
+
+#[test]
+fn on_the_x500_a_lost_motor_is_announced_and_a_partial_loss_lands_softly() {
+    let cfg = config::load(None, &["airframe=x500".into()]).unwrap();
+    // one motor off: announced; a quad cannot fly on three, so it ends in
+    // a crash that is never reported as a landing
+    let mut v = Vehicle::new(&cfg, options_from_config(&cfg)).unwrap();
+    v.apply(Command::Arm { force: false }).unwrap();
+    v.apply(Command::Takeoff {
+        altitude_m: Some(10.0),
+    })
+    .unwrap();
+    run_until(&mut v, 30.0, |v| v.snapshot().mode == FlightMode::Hold).expect("takeoff");
+    v.apply(Command::SetEffectiveness {
+        motor: 1,
+        effectiveness: 0.0,
+    })
+    .unwrap();
+    let texts = run(&mut v, 30.0);
+    assert!(
+        texts
+            .iter()
+            .any(|t| t.contains("Motor failure in flight (motor 1)")),
+        "{texts:?}"
+    );
+    assert!(texts.iter().any(|t| t.starts_with("Crash")), "{texts:?}");
+    assert!(!texts.iter().any(|t| t == "Landed"), "{texts:?}");
+    assert!(!v.snapshot().armed);
+    // 45 % lost on all four: thrust-to-weight 1.1 is below the 1.2 margin,
+    // so it is announced and lands, and touches down softly
+    let mut v = Vehicle::new(&cfg, options_from_config(&cfg)).unwrap();
+    v.apply(Command::Arm { force: false }).unwrap();
+    v.apply(Command::Takeoff {
+        altitude_m: Some(10.0),
+    })
+    .unwrap();
+    run_until(&mut v, 30.0, |v| v.snapshot().mode == FlightMode::Hold).expect("takeoff");
+    v.apply(Command::SetEffectiveness {
+        motor: 0,
+        effectiveness: 0.55,
+    })
+    .unwrap();
+    let texts = run(&mut v, 60.0);
+    assert!(
+        texts
+            .iter()
+            .any(|t| t.contains("Motor failure in flight (all motors)")),
+        "{texts:?}"
+    );
+    assert!(texts.iter().any(|t| t == "Landed"), "{texts:?}");
+    assert!(!texts.iter().any(|t| t.starts_with("Crash")), "{texts:?}");
+    assert!(v.snapshot().crashed.is_none());
+}
