@@ -405,7 +405,19 @@ pub fn load_str_for(
     for s in sets {
         apply_set(&mut root, s)?;
     }
-    root["airframe"] = serde_json::to_value(chosen).map_err(|e| parse_error(e.to_string()))?;
+    let chosen = serde_json::to_value(chosen).map_err(|e| parse_error(e.to_string()))?;
+    match root.as_object_mut() {
+        Some(m) => {
+            m.insert("airframe".into(), chosen);
+        }
+        // a file whose top level is not an object (found by fuzzing: this
+        // used to index a number and panic)
+        None => {
+            return Err(parse_error(
+                "the configuration must be a JSON object".into(),
+            ))
+        }
+    }
     from_value(root)
 }
 

@@ -355,3 +355,14 @@ fn the_airframe_preset_sits_under_the_users_values() {
         "{e}"
     );
 }
+
+#[test]
+fn a_config_whose_top_level_is_not_an_object_is_an_error_not_a_panic() {
+    // found by the config fuzz target: a file that is a bare number
+    for text in ["7777777777777777", "[]", "\"x\"", "null"] {
+        let r = config::load_str(Some(("f.json", text)), &[]);
+        assert!(r.is_err(), "{text} accepted");
+        let r = config::load_str_for(config::Airframe::X500, Some(("f.json", text)), &[]);
+        assert!(r.is_err(), "{text} accepted under x500");
+    }
+}

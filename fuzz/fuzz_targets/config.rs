@@ -14,6 +14,7 @@ fuzz_target!(|data: &[u8]| {
     for r in [
         config::load_str(Some(("fuzz.json", file)), &[]),
         config::load_str(None, &sets),
+        config::load_str_for(config::Airframe::X500, Some(("fuzz.json", file)), &sets),
     ] {
         match r {
             Ok(cfg) => assert!(cfg.validate().is_ok()),

@@ -609,3 +609,58 @@ impl Autopilot {
             .is_some_and(|t| self.tick.saturating_sub(t) <= window)
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_orbit_field_runs_along_the_circle_clockwise_from_above() {
+        let mut o = Orbit::new([0.0, 0.0], 10.0, 2.0, None);
+        // north of the centre, clockwise (north -> east) heads east: -y here
+        let v = o.velocity([10.0, 0.0], 12.0);
+        assert!(v[0].abs() < 1e-9 && (v[1] + 2.0).abs() < 1e-9, "{v:?}");
+        // counter-clockwise heads west
+        let mut ccw = Orbit::new([0.0, 0.0], -10.0, 2.0, None);
+        let v = ccw.velocity([10.0, 0.0], 12.0);
+        assert!((v[1] - 2.0).abs() < 1e-9, "{v:?}");
+    }
+
+    #[test]
+    fn off_the_circle_the_field_closes_in_within_the_speed_limit() {
+        let mut o = Orbit::new([0.0, 0.0], 10.0, 2.0, None);
+        let v = o.velocity([40.0, 0.0], 5.0);
+        assert!(v[0] < -4.0, "heads for the circle: {v:?}");
+        assert!(v[0].hypot(v[1]) <= 5.0 + 1e-9);
+        let v = o.velocity([2.0, 0.0], 5.0);
+        assert!(v[0] > 0.0, "inside: heads out: {v:?}");
+        // at the centre itself: a defined direction
+        assert!(o.velocity([0.0, 0.0], 5.0).iter().all(|c| c.is_finite()));
+    }
+
+    #[test]
+    fn turns_are_counted_on_the_circle_only() {
+        let mut o = Orbit::new([0.0, 0.0], 10.0, 2.0, Some(1.0));
+        // far away, sweeping round does not count
+        for k in 0..100 {
+            let a = k as f64 * 0.1;
+            o.velocity([50.0 * a.cos(), 50.0 * a.sin()], 12.0);
+        }
+        assert!(!o.done());
+        // on the circle: not done just before a full turn, done just after
+        let at = |k: usize| {
+            let a = -(k as f64) * std::f64::consts::TAU / 100.0;
+            [10.0 * a.cos(), 10.0 * a.sin()]
+        };
+        for k in 0..=98 {
+            o.velocity(at(k), 12.0);
+        }
+        assert!(!o.done());
+        for k in 99..=102 {
+            o.velocity(at(k), 12.0);
+        }
+        assert!(o.done());
+        assert!((o.facing([10.0, 0.0]).abs() - std::f64::consts::PI).abs() < 1e-12);
+        assert!(!Orbit::new([0.0; 2], 10.0, 2.0, None).done());
+    }
+}
