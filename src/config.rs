@@ -323,12 +323,137 @@ pub struct Config {
     pub controller: ControllerConfig,
     pub scenario: ScenarioConfig,
     pub service: ServiceConfig,
+    pub sensors: SensorConfig,
+    pub wind: WindConfig,
+}
+
+/// Sensor noise profiles (config/sensors/): a preset layered under the
+/// user's values, as the airframe is.
+#[derive(Debug, Clone, Copy, Serialize, Deserialize, PartialEq, Eq)]
+#[serde(rename_all = "snake_case")]
+pub enum SensorProfile {
+    /// perfect sensors, what the paper assumed (`experiment`'s default)
+    Ideal,
+    /// figures of PX4's Gazebo IMU and ArduPilot's SITL defaults (`serve`'s default)
+    Typical,
+    /// a cheap flight controller on a vibrating frame
+    Poor,
+}
+
+/// Which state estimator the autopilot runs.
+#[derive(Debug, Clone, Copy, Serialize, Deserialize, PartialEq, Eq)]
+#[serde(rename_all = "snake_case")]
+pub enum EstimatorKind {
+    /// hands the (ideal) readings on: the controllers see the truth
+    Truth,
+    /// the inertial filter (`autopilot::ins`): IMU prediction, GPS, baro, mag fusion
+    Ekf,
+}
+
+/// Sensor figures (all 0 in `ideal`). Densities are per root hertz; the
+/// IMU samples every physics tick.
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct SensorConfig {
+    pub profile: SensorProfile,
+    /// seed of the one random generator every noise, gust and bias comes from
+    pub seed: u64,
+    pub estimator: EstimatorKind,
+    /// [m/s^2/sqrt(Hz)]
+    pub accel_noise_density: f64,
+    /// bias random walk [m/s^3/sqrt(Hz)]
+    pub accel_random_walk: f64,
+    /// turn-on bias, standard deviation per axis [m/s^2]
+    pub accel_bias_sigma: f64,
+    /// [rad/s/sqrt(Hz)]
+    pub gyro_noise_density: f64,
+    /// [rad/s^2/sqrt(Hz)]
+    pub gyro_random_walk: f64,
+    /// [rad/s]
+    pub gyro_bias_sigma: f64,
+    pub baro_rate_hz: f64,
+    /// white noise of the altitude [m]
+    pub baro_noise_m: f64,
+    /// random-walk drift [m/sqrt(s)]
+    pub baro_drift_m_per_sqrt_s: f64,
+    /// altitude resolution [m]
+    pub baro_quantum_m: f64,
+    pub gps_rate_hz: f64,
+    pub gps_noise_h_m: f64,
+    pub gps_noise_v_m: f64,
+    pub gps_noise_vel_m_s: f64,
+    /// the fix describes the vehicle this long ago [s]
+    pub gps_delay_s: f64,
+    pub gps_satellites: u8,
+    pub mag_noise_gauss: f64,
+    pub mag_field_gauss: f64,
+    pub mag_declination_deg: f64,
+    pub mag_inclination_deg: f64,
+    pub range_noise_m: f64,
+}
+
+/// The air the vehicle flies in (acts through the translational drag).
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct WindConfig {
+    /// steady wind [m/s], blowing from `direction_deg` (0 north, 90 east)
+    pub speed_m_s: f64,
+    pub direction_deg: f64,
+    /// turbulence intensity (Dryden, MIL-F-8785C low altitude), sigma [m/s]
+    pub turbulence_m_s: f64,
+    /// discrete gusts (1 - cos shape) of this amplitude [m/s] ...
+    pub gust_m_s: f64,
+    /// ... one every this many seconds on average (0: none)
+    pub gust_period_s: f64,
 }
 
 /// Builds a configuration from the embedded default, an optional file and
 /// `dotted.path=value` overrides, then validates it.
 pub fn load(file: Option<&str>, sets: &[String]) -> Result<Config, ConfigError> {
-    load_for(Airframe::Paper, file, sets)
+    load_with(Defaults::default(), file, sets)
+}
+
+/// The presets a command starts from, unless the user names others.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Defaults {
+    pub airframe: Airframe,
+    pub sensors: SensorProfile,
+}
+
+impl Default for Defaults {
+    /// The paper's vehicle with ideal sensors (`experiment`, `design`, ...).
+    fn default() -> Self {
+        Defaults {
+            airframe: Airframe::Paper,
+            sensors: SensorProfile::Ideal,
+        }
+    }
+}
+
+impl Defaults {
+    /// `serve`: the x500 with typical sensors.
+    pub fn serve() -> Self {
+        Defaults {
+            airframe: Airframe::X500,
+            sensors: SensorProfile::Typical,
+        }
+    }
+}
+
+/// As [`load`], from the presets of `defaults`.
+pub fn load_with(
+    defaults: Defaults,
+    file: Option<&str>,
+    sets: &[String],
+) -> Result<Config, ConfigError> {
+    match file {
+        Some(path) => {
+            let text = std::fs::read_to_string(path)
+                .map_err(|e| parse_error(format!("cannot read {path}: {e}")))?;
+            load_str_with(defaults, Some((path, &text)), sets)
+        }
+        None => load_str_with(defaults, None, sets),
+    }
 }
 
 /// As [`load`], with `airframe` as the airframe unless the file or a
@@ -338,30 +463,62 @@ pub fn load_for(
     file: Option<&str>,
     sets: &[String],
 ) -> Result<Config, ConfigError> {
-    match file {
-        Some(path) => {
-            let text = std::fs::read_to_string(path)
-                .map_err(|e| parse_error(format!("cannot read {path}: {e}")))?;
-            load_str_for(airframe, Some((path, &text)), sets)
-        }
-        None => load_str_for(airframe, None, sets),
-    }
+    load_with(
+        Defaults {
+            airframe,
+            ..Defaults::default()
+        },
+        file,
+        sets,
+    )
 }
 
 /// As [`load`], with the file's (name, text) already read.
 pub fn load_str(file: Option<(&str, &str)>, sets: &[String]) -> Result<Config, ConfigError> {
-    load_str_for(Airframe::Paper, file, sets)
+    load_str_with(Defaults::default(), file, sets)
 }
 
 /// The airframe presets: values merged over the embedded default (the
 /// paper's Table I) before the user's file and overrides.
 pub const X500_JSON: &str = include_str!("../config/airframes/x500.json");
+pub const TYPICAL_SENSORS_JSON: &str = include_str!("../config/sensors/typical.json");
+pub const POOR_SENSORS_JSON: &str = include_str!("../config/sensors/poor.json");
 
-/// As [`load_for`], with the file's (name, text) already read. Layers, each
-/// over the one before: the embedded default, the airframe's preset, the
-/// file, the overrides; so a user's own value always wins.
+/// As [`load_str_with`] with only the airframe chosen.
 pub fn load_str_for(
     airframe: Airframe,
+    file: Option<(&str, &str)>,
+    sets: &[String],
+) -> Result<Config, ConfigError> {
+    load_str_with(
+        Defaults {
+            airframe,
+            ..Defaults::default()
+        },
+        file,
+        sets,
+    )
+}
+
+/// Whether the file or an override names `path` (dotted).
+fn names(over: &Option<Value>, sets: &[String], path: &str) -> bool {
+    let mut v = over.as_ref();
+    for key in path.split('.') {
+        v = v.and_then(|x| x.get(key));
+    }
+    v.is_some()
+        || sets
+            .iter()
+            .any(|s| s.split_once('=').is_some_and(|(k, _)| k.trim() == path))
+}
+
+/// As [`load_with`], with the file's (name, text) already read. Layers,
+/// each over the one before: the embedded default, the airframe's preset,
+/// the sensor profile's preset, the file, the overrides; so a user's own
+/// value always wins. A preset named in the file or an override replaces
+/// the command's default.
+pub fn load_str_with(
+    defaults: Defaults,
     file: Option<(&str, &str)>,
     sets: &[String],
 ) -> Result<Config, ConfigError> {
@@ -373,7 +530,7 @@ pub fn load_str_for(
         ),
         None => None,
     };
-    // first pass: which airframe the user asked for, if any
+    // first pass: which presets the user asked for, if any
     let mut probe = base.clone();
     if let Some(o) = &over {
         merge(&mut probe, o.clone(), "")?;
@@ -381,22 +538,46 @@ pub fn load_str_for(
     for s in sets {
         apply_set(&mut probe, s)?;
     }
-    let asked = probe.get("airframe").cloned().unwrap_or(Value::Null);
-    let named = over.as_ref().is_some_and(|o| o.get("airframe").is_some())
-        || sets.iter().any(|s| {
-            s.split_once('=')
-                .is_some_and(|(k, _)| k.trim() == "airframe")
-        });
-    let chosen = if named {
-        serde_json::from_value::<Airframe>(asked.clone())
-            .map_err(|_| invalid("airframe", asked, "one of \"paper\", \"x500\""))?
+    let asked = |path: &str| -> Value {
+        let mut v = Some(&probe);
+        for key in path.split('.') {
+            v = v.and_then(|x| x.get(key));
+        }
+        v.cloned().unwrap_or(Value::Null)
+    };
+    let airframe = if names(&over, sets, "airframe") {
+        let a = asked("airframe");
+        serde_json::from_value::<Airframe>(a.clone())
+            .map_err(|_| invalid("airframe", a, "one of \"paper\", \"x500\""))?
     } else {
-        airframe
+        defaults.airframe
+    };
+    let profile = if names(&over, sets, "sensors.profile") {
+        let a = asked("sensors.profile");
+        serde_json::from_value::<SensorProfile>(a.clone()).map_err(|_| {
+            invalid(
+                "sensors.profile",
+                a,
+                "one of \"ideal\", \"typical\", \"poor\"",
+            )
+        })?
+    } else {
+        defaults.sensors
     };
     let mut root = base;
-    if chosen == Airframe::X500 {
+    if airframe == Airframe::X500 {
         let preset: Value = serde_json::from_str(X500_JSON)
             .map_err(|e| parse_error(format!("x500 preset: {e}")))?;
+        merge(&mut root, preset, "")?;
+    }
+    let sensors = match profile {
+        SensorProfile::Ideal => None,
+        SensorProfile::Typical => Some(TYPICAL_SENSORS_JSON),
+        SensorProfile::Poor => Some(POOR_SENSORS_JSON),
+    };
+    if let Some(json) = sensors {
+        let preset: Value =
+            serde_json::from_str(json).map_err(|e| parse_error(format!("sensor preset: {e}")))?;
         merge(&mut root, preset, "")?;
     }
     if let Some(o) = over {
@@ -405,10 +586,14 @@ pub fn load_str_for(
     for s in sets {
         apply_set(&mut root, s)?;
     }
-    let chosen = serde_json::to_value(chosen).map_err(|e| parse_error(e.to_string()))?;
+    let airframe = serde_json::to_value(airframe).map_err(|e| parse_error(e.to_string()))?;
+    let profile = serde_json::to_value(profile).map_err(|e| parse_error(e.to_string()))?;
     match root.as_object_mut() {
         Some(m) => {
-            m.insert("airframe".into(), chosen);
+            m.insert("airframe".into(), airframe);
+            if let Some(s) = m.get_mut("sensors").and_then(|s| s.as_object_mut()) {
+                s.insert("profile".into(), profile);
+            }
         }
         // a file whose top level is not an object (found by fuzzing: this
         // used to index a number and panic)
@@ -734,6 +919,51 @@ impl Config {
 
         let v = &self.service;
         check("service.speed", v.speed, 0.01, 1000.0)?;
+        let s = &self.sensors;
+        for (f, x, hi) in [
+            ("sensors.accel_noise_density", s.accel_noise_density, 1.0),
+            ("sensors.accel_random_walk", s.accel_random_walk, 1.0),
+            ("sensors.accel_bias_sigma", s.accel_bias_sigma, 2.0),
+            ("sensors.gyro_noise_density", s.gyro_noise_density, 0.1),
+            ("sensors.gyro_random_walk", s.gyro_random_walk, 0.1),
+            ("sensors.gyro_bias_sigma", s.gyro_bias_sigma, 0.2),
+            ("sensors.baro_noise_m", s.baro_noise_m, 10.0),
+            (
+                "sensors.baro_drift_m_per_sqrt_s",
+                s.baro_drift_m_per_sqrt_s,
+                1.0,
+            ),
+            ("sensors.baro_quantum_m", s.baro_quantum_m, 1.0),
+            ("sensors.gps_noise_h_m", s.gps_noise_h_m, 20.0),
+            ("sensors.gps_noise_v_m", s.gps_noise_v_m, 20.0),
+            ("sensors.gps_noise_vel_m_s", s.gps_noise_vel_m_s, 5.0),
+            ("sensors.gps_delay_s", s.gps_delay_s, 0.5),
+            ("sensors.mag_noise_gauss", s.mag_noise_gauss, 0.5),
+            ("sensors.range_noise_m", s.range_noise_m, 1.0),
+            ("wind.speed_m_s", self.wind.speed_m_s, 30.0),
+            ("wind.turbulence_m_s", self.wind.turbulence_m_s, 10.0),
+            ("wind.gust_m_s", self.wind.gust_m_s, 20.0),
+            ("wind.gust_period_s", self.wind.gust_period_s, 3600.0),
+        ] {
+            check(f, x, 0.0, hi)?;
+        }
+        check("sensors.baro_rate_hz", s.baro_rate_hz, 1.0, 200.0)?;
+        check("sensors.gps_rate_hz", s.gps_rate_hz, 1.0, 50.0)?;
+        check("sensors.gps_satellites", s.gps_satellites as f64, 0.0, 40.0)?;
+        check("sensors.mag_field_gauss", s.mag_field_gauss, 0.1, 1.0)?;
+        check(
+            "sensors.mag_declination_deg",
+            s.mag_declination_deg,
+            -180.0,
+            180.0,
+        )?;
+        check(
+            "sensors.mag_inclination_deg",
+            s.mag_inclination_deg,
+            -90.0,
+            90.0,
+        )?;
+        check("wind.direction_deg", self.wind.direction_deg, -360.0, 360.0)?;
         check("service.system_id", v.system_id as f64, 1.0, 255.0)?;
         check("service.component_id", v.component_id as f64, 1.0, 255.0)?;
         check("service.home_lat_deg", v.home_lat_deg, -90.0, 90.0)?;

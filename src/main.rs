@@ -165,13 +165,13 @@ fn run(common: Common, cmd: Cmd) -> Result<()> {
             sets.push(format!("service.instance={i}"));
         }
     }
-    // `serve` flies the x500-class airframe unless told otherwise; every
-    // other command starts from the paper's Table I
-    let airframe = match cmd {
-        Cmd::Serve { .. } => config::Airframe::X500,
-        _ => config::Airframe::Paper,
+    // `serve` flies the x500-class airframe on typical sensors unless told
+    // otherwise; every other command starts from the paper's Table I, ideal
+    let defaults = match cmd {
+        Cmd::Serve { .. } => config::Defaults::serve(),
+        _ => config::Defaults::default(),
     };
-    let cfg = config::load_for(airframe, common.config.as_deref(), &sets)?;
+    let cfg = config::load_with(defaults, common.config.as_deref(), &sets)?;
     match cmd {
         Cmd::Serve { .. } => {
             let theta = load_theta(&cfg)?;

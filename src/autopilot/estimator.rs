@@ -8,7 +8,7 @@
 use crate::world::SensorData;
 
 /// The estimated vehicle state (world frame x north, y west, z up).
-#[derive(Debug, Clone, Copy, PartialEq, Default)]
+#[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Estimate {
     pub pos: [f64; 3],
     pub vel: [f64; 3],
@@ -20,6 +20,30 @@ pub struct Estimate {
     pub specific_force_z: f64,
     /// height above the ground (None: unknown, no ground in range)
     pub height_agl: Option<f64>,
+    /// variances of position and velocity [m^2], [m^2/s^2] (0: exact)
+    pub pos_var: [f64; 3],
+    pub vel_var: [f64; 3],
+    /// the horizontal position is tracked (GNSS healthy)
+    pub position_valid: bool,
+    /// the height is tracked (barometer or GNSS healthy)
+    pub height_valid: bool,
+}
+
+impl Default for Estimate {
+    fn default() -> Self {
+        Estimate {
+            pos: [0.0; 3],
+            vel: [0.0; 3],
+            att: [0.0; 3],
+            rate: [0.0; 3],
+            specific_force_z: 0.0,
+            height_agl: None,
+            pos_var: [0.0; 3],
+            vel_var: [0.0; 3],
+            position_valid: true,
+            height_valid: true,
+        }
+    }
 }
 
 /// A state estimator.
@@ -51,6 +75,10 @@ impl Estimator for TruthPassThrough {
             rate: s.gyro,
             specific_force_z: s.specific_force_z,
             height_agl: s.range_m,
+            pos_var: [0.0; 3],
+            vel_var: [0.0; 3],
+            position_valid: true,
+            height_valid: true,
         }
     }
     fn box_clone(&self) -> Box<dyn Estimator> {

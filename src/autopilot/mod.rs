@@ -20,6 +20,7 @@ pub mod detector;
 pub mod estimator;
 pub mod failsafe;
 pub mod geofence;
+pub mod ins;
 pub mod mission;
 pub mod mixer;
 pub mod navigator;
@@ -341,7 +342,10 @@ impl Autopilot {
         let airframe = PlantParams::from_config(&cfg.plant);
         let dt = cfg.plant.dt_s;
         let initial_theta = alt.fuzzy.theta;
-        let mut estimator: Box<dyn Estimator> = Box::new(TruthPassThrough);
+        let mut estimator: Box<dyn Estimator> = match cfg.sensors.estimator {
+            crate::config::EstimatorKind::Truth => Box::new(TruthPassThrough),
+            crate::config::EstimatorKind::Ekf => Box::new(ins::Ins::new(&cfg.sensors, dt)),
+        };
         let est = estimator.update(sens, dt);
         Ok(Autopilot {
             idle_pwm: 0.3 * alt.pwm_hover(),

@@ -99,6 +99,19 @@ pub fn body_z(att: &[f64; 3]) -> [f64; 3] {
     [sp * sf + cp * st * cf, sp * st * cf - cp * sf, ct * cf]
 }
 
+/// Body-to-world rotation R = Rz(psi) Ry(theta) Rx(phi) of `att`; its
+/// third column is [`body_z`].
+pub fn rotation(att: &[f64; 3]) -> [[f64; 3]; 3] {
+    let (sf, cf) = att[0].sin_cos();
+    let (st, ct) = att[1].sin_cos();
+    let (sp, cp) = att[2].sin_cos();
+    [
+        [cp * ct, cp * st * sf - sp * cf, cp * st * cf + sp * sf],
+        [sp * ct, sp * st * sf + cp * cf, sp * st * cf - cp * sf],
+        [-st, ct * sf, ct * cf],
+    ]
+}
+
 /// The rigid body with its motors, faults and ground contact.
 #[derive(Debug, Clone)]
 pub struct Plant {
@@ -119,6 +132,8 @@ pub struct Plant {
     pub specific_force_z: f64,
     /// world-frame acceleration of the last step [m/s^2]
     pub accel: [f64; 3],
+    /// the air's velocity, world frame [m/s] (0: still air, the paper)
+    pub wind: [f64; 3],
 }
 
 impl Plant {
@@ -140,6 +155,7 @@ impl Plant {
             impact_speed: 0.0,
             specific_force_z: 0.0,
             accel: [0.0; 3],
+            wind: [0.0; 3],
         }
     }
 
@@ -184,9 +200,11 @@ impl Plant {
         d[0] = x[3];
         d[1] = x[4];
         d[2] = x[5];
-        d[3] = (bz[0] * u1 - p.drag_t[0] * x[3]) / p.mass;
-        d[4] = (bz[1] * u1 - p.drag_t[1] * x[4]) / p.mass;
-        d[5] = (bz[2] * u1 - p.drag_t[2] * x[5]) / p.mass - p.g;
+        // drag acts on the velocity relative to the air (the wind)
+        let w = self.wind;
+        d[3] = (bz[0] * u1 - p.drag_t[0] * (x[3] - w[0])) / p.mass;
+        d[4] = (bz[1] * u1 - p.drag_t[1] * (x[4] - w[1])) / p.mass;
+        d[5] = (bz[2] * u1 - p.drag_t[2] * (x[5] - w[2])) / p.mass - p.g;
         d[6] = x[9];
         d[7] = x[10];
         d[8] = x[11];
@@ -235,9 +253,10 @@ impl Plant {
         let s = &self.state;
         let bz = body_z(&s.att);
         let u1: f64 = s.thrust.iter().sum();
-        let drag_bz = -(self.params.drag_t[0] * s.vel[0] * bz[0]
-            + self.params.drag_t[1] * s.vel[1] * bz[1]
-            + self.params.drag_t[2] * s.vel[2] * bz[2]);
+        let w = self.wind;
+        let drag_bz = -(self.params.drag_t[0] * (s.vel[0] - w[0]) * bz[0]
+            + self.params.drag_t[1] * (s.vel[1] - w[1]) * bz[1]
+            + self.params.drag_t[2] * (s.vel[2] - w[2]) * bz[2]);
         self.specific_force_z = if self.on_ground {
             // resting: the ground carries the weight the rotors do not
             self.params.g

@@ -1,7 +1,18 @@
-//! What the autopilot can measure. Every field is a sensor a real
-//! quadrotor carries: IMU (gyro, accelerometer), an attitude reference,
-//! GNSS position and velocity, a downward range finder, ESC telemetry and a
-//! battery monitor. Ideal in this version (see [`super::World::sensors`]).
+//! What the autopilot can measure: IMU (gyro, accelerometer), barometer,
+//! GNSS, magnetometer, a downward range finder, ESC telemetry and a battery
+//! monitor, with the noise, biases, drift, quantisation, rates and delay of
+//! [`crate::config::SensorConfig`]. Every random number comes from the
+//! world's one seeded generator, so one seed gives one flight, bit for bit.
+//!
+//! The ideal references (`attitude`, `position`, `velocity`) are the truth;
+//! only the truth pass-through estimator reads them.
+
+use crate::config::SensorConfig;
+use crate::model::{rotation, Plant};
+use rand::RngExt;
+use rand_distr::StandardNormal;
+use rand_pcg::Pcg64Mcg;
+use std::collections::VecDeque;
 
 /// One ESC's telemetry.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -26,24 +37,388 @@ pub struct BatteryReading {
     pub cells: u32,
 }
 
+/// One GNSS fix (world frame from home).
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct GpsFix {
+    pub pos: [f64; 3],
+    pub vel: [f64; 3],
+    /// horizontal and vertical accuracy the receiver reports [m]
+    pub eph: f64,
+    pub epv: f64,
+    pub satellites: u8,
+    /// 0 no fix, 3 3-D fix
+    pub fix_type: u8,
+}
+
+/// Sensor faults (MAV_CMD_INJECT_FAILURE units and types).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum SensorFault {
+    #[default]
+    None,
+    /// no data
+    Off,
+    /// the last value, frozen
+    Stuck,
+    /// random values
+    Garbage,
+    /// a wrong value (an offset: 20 m for GPS and baro)
+    Wrong,
+}
+
+/// Faults per sensor.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub struct SensorFaults {
+    pub gps: SensorFault,
+    pub baro: SensorFault,
+    pub mag: SensorFault,
+    pub accel: SensorFault,
+    pub gyro: SensorFault,
+}
+
 /// All sensor readings of one tick (world frame x north, y west, z up).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct SensorData {
     /// physics tick the readings were taken at
     pub tick: u64,
-    /// body rates [rad/s]
+    /// gyro: the rates of roll, pitch and yaw [rad/s] (this plant integrates
+    /// its Euler angles, Eq. 17)
     pub gyro: [f64; 3],
-    /// roll, pitch, yaw from the attitude reference [rad]
-    pub attitude: [f64; 3],
-    /// accelerometer: specific force along body z [m/s^2]
+    /// accelerometer: specific force, body frame [m/s^2]
+    pub accel: [f64; 3],
+    /// its body-z component
     pub specific_force_z: f64,
-    /// GNSS position relative to home [m]
+    /// ideal references (truth), for the truth estimator only
+    pub attitude: [f64; 3],
     pub position: [f64; 3],
-    /// GNSS velocity [m/s]
     pub velocity: [f64; 3],
+    /// a barometer sample taken this tick: altitude above home [m]
+    pub baro: Option<f64>,
+    /// a GNSS fix that arrived this tick (it describes the vehicle
+    /// `gps_delay_s` ago)
+    pub gps: Option<GpsFix>,
+    /// the latest fix, for telemetry
+    pub gps_last: GpsFix,
+    /// magnetometer, body frame [gauss]
+    pub mag: [f64; 3],
     /// downward range finder: height above the ground [m] (None: no
     /// ground in range, as in the paper's experiments)
     pub range_m: Option<f64>,
     pub esc: [EscReading; 4],
     pub battery: BatteryReading,
+}
+
+/// The sensors' internal state: biases, drift, sample clocks, the GNSS delay line.
+#[derive(Debug, Clone)]
+pub struct SensorModel {
+    cfg: SensorConfig,
+    ideal: bool,
+    accel_bias: [f64; 3],
+    gyro_bias: [f64; 3],
+    baro_drift: f64,
+    baro_every: u64,
+    gps_every: u64,
+    gps_delay_ticks: u64,
+    dt: f64,
+    /// fixes waiting out the receiver's delay, with the tick they come out
+    gps_line: VecDeque<(u64, GpsFix)>,
+    gps_last: GpsFix,
+    baro_last: f64,
+    /// the earth's field, world frame [gauss]
+    field: [f64; 3],
+    pub faults: SensorFaults,
+}
+
+fn normal(rng: &mut Pcg64Mcg) -> f64 {
+    rng.sample(StandardNormal)
+}
+
+impl SensorModel {
+    pub fn new(cfg: &SensorConfig, dt: f64, rng: &mut Pcg64Mcg) -> SensorModel {
+        let ideal = [
+            cfg.accel_noise_density,
+            cfg.accel_random_walk,
+            cfg.accel_bias_sigma,
+            cfg.gyro_noise_density,
+            cfg.gyro_random_walk,
+            cfg.gyro_bias_sigma,
+            cfg.baro_noise_m,
+            cfg.baro_drift_m_per_sqrt_s,
+            cfg.baro_quantum_m,
+            cfg.gps_noise_h_m,
+            cfg.gps_noise_v_m,
+            cfg.gps_noise_vel_m_s,
+            cfg.gps_delay_s,
+            cfg.mag_noise_gauss,
+            cfg.range_noise_m,
+        ]
+        .iter()
+        .all(|v| *v == 0.0);
+        let mut bias = |s: f64| -> [f64; 3] {
+            if s > 0.0 {
+                [s * normal(rng), s * normal(rng), s * normal(rng)]
+            } else {
+                [0.0; 3]
+            }
+        };
+        let accel_bias = bias(cfg.accel_bias_sigma);
+        let gyro_bias = bias(cfg.gyro_bias_sigma);
+        // the field points north, declination east of it, inclination down
+        let (dec, inc) = (
+            cfg.mag_declination_deg.to_radians(),
+            cfg.mag_inclination_deg.to_radians(),
+        );
+        let b = cfg.mag_field_gauss;
+        let (n, e, d) = (
+            b * inc.cos() * dec.cos(),
+            b * inc.cos() * dec.sin(),
+            b * inc.sin(),
+        );
+        SensorModel {
+            ideal,
+            accel_bias,
+            gyro_bias,
+            baro_drift: 0.0,
+            baro_every: ((1.0 / cfg.baro_rate_hz) / dt).round().max(1.0) as u64,
+            gps_every: ((1.0 / cfg.gps_rate_hz) / dt).round().max(1.0) as u64,
+            gps_delay_ticks: (cfg.gps_delay_s / dt).round() as u64,
+            dt,
+            gps_line: VecDeque::new(),
+            gps_last: GpsFix::default(),
+            baro_last: 0.0,
+            field: [n, -e, -d],
+            faults: SensorFaults::default(),
+            cfg: cfg.clone(),
+        }
+    }
+
+    pub fn config(&self) -> &SensorConfig {
+        &self.cfg
+    }
+
+    /// Noise figures changed live (SIM_* parameters): biases are kept.
+    pub fn set_config(&mut self, cfg: &SensorConfig) {
+        let faults = self.faults;
+        let (ab, gb, drift, last, line) = (
+            self.accel_bias,
+            self.gyro_bias,
+            self.baro_drift,
+            self.gps_last,
+            std::mem::take(&mut self.gps_line),
+        );
+        let mut dummy = rand::SeedableRng::seed_from_u64(0);
+        *self = SensorModel::new(cfg, self.dt, &mut dummy);
+        self.faults = faults;
+        self.accel_bias = ab;
+        self.gyro_bias = gb;
+        self.baro_drift = drift;
+        self.gps_last = last;
+        self.gps_line = line;
+    }
+
+    /// The readings at `tick` of the plant after its step of `dt`.
+    pub fn sample(&mut self, p: &Plant, tick: u64, dt: f64, rng: &mut Pcg64Mcg) -> SensorData {
+        let s = &p.state;
+        let r = rotation(&s.att);
+        // specific force: world acceleration plus gravity, in the body frame
+        let f_w = [p.accel[0], p.accel[1], p.accel[2] + p.params.g];
+        let mut accel = [0.0; 3];
+        for i in 0..3 {
+            accel[i] = r[0][i] * f_w[0] + r[1][i] * f_w[1] + r[2][i] * f_w[2];
+        }
+        // the resting vehicle: the ground carries the weight
+        if p.on_ground {
+            accel = [0.0, 0.0, p.params.g];
+        }
+        let mut gyro = s.rate;
+        let mut mag = [0.0; 3];
+        for i in 0..3 {
+            mag[i] = r[0][i] * self.field[0] + r[1][i] * self.field[1] + r[2][i] * self.field[2];
+        }
+        let mut range = p.ground.then_some(s.pos[2].max(0.0));
+        let mut baro = None;
+        let mut gps = None;
+        let c = &self.cfg;
+        if self.ideal {
+            // the paper's sensors: the body-z specific force exactly as the
+            // plant computes it
+            accel[2] = p.specific_force_z;
+            if tick % self.baro_every == 0 {
+                baro = Some(s.pos[2]);
+            }
+            if tick % self.gps_every == 0 {
+                gps = Some(GpsFix {
+                    pos: s.pos,
+                    vel: s.vel,
+                    eph: 0.01,
+                    epv: 0.01,
+                    satellites: c.gps_satellites,
+                    fix_type: 3,
+                });
+            }
+        } else {
+            let sq = (1.0 / dt).sqrt();
+            let sdt = dt.sqrt();
+            for i in 0..3 {
+                self.accel_bias[i] += c.accel_random_walk * sdt * normal(rng);
+                self.gyro_bias[i] += c.gyro_random_walk * sdt * normal(rng);
+                accel[i] += self.accel_bias[i] + c.accel_noise_density * sq * normal(rng);
+                gyro[i] += self.gyro_bias[i] + c.gyro_noise_density * sq * normal(rng);
+                mag[i] += c.mag_noise_gauss * normal(rng);
+            }
+            if let Some(h) = range.as_mut() {
+                *h = (*h + c.range_noise_m * normal(rng)).max(0.0);
+            }
+            if tick % self.baro_every == 0 {
+                let t = self.baro_every as f64 * dt;
+                self.baro_drift += c.baro_drift_m_per_sqrt_s * t.sqrt() * normal(rng);
+                let mut z = s.pos[2] + self.baro_drift + c.baro_noise_m * normal(rng);
+                if c.baro_quantum_m > 0.0 {
+                    z = (z / c.baro_quantum_m).round() * c.baro_quantum_m;
+                }
+                baro = Some(z);
+            }
+            if tick % self.gps_every == 0 {
+                let h = c.gps_noise_h_m;
+                let v = c.gps_noise_vel_m_s;
+                gps = Some(GpsFix {
+                    pos: [
+                        s.pos[0] + h * normal(rng),
+                        s.pos[1] + h * normal(rng),
+                        s.pos[2] + c.gps_noise_v_m * normal(rng),
+                    ],
+                    vel: [
+                        s.vel[0] + v * normal(rng),
+                        s.vel[1] + v * normal(rng),
+                        s.vel[2] + v * normal(rng),
+                    ],
+                    eph: (1.5 * h).max(0.01),
+                    epv: (1.5 * c.gps_noise_v_m).max(0.01),
+                    satellites: c.gps_satellites,
+                    fix_type: 3,
+                });
+            }
+        }
+        // the receiver's delay: a fix comes out gps_delay_s after it was taken
+        if self.gps_delay_ticks > 0 {
+            if let Some(f) = gps.take() {
+                self.gps_line.push_back((tick + self.gps_delay_ticks, f));
+            }
+            if self.gps_line.front().is_some_and(|(t, _)| *t <= tick) {
+                gps = self.gps_line.pop_front().map(|(_, f)| f);
+            }
+        }
+        self.apply_faults(&mut baro, &mut gps, &mut mag, &mut accel, &mut gyro, rng);
+        if let Some(f) = gps {
+            self.gps_last = f;
+        }
+        if let Some(z) = baro {
+            self.baro_last = z;
+        }
+        SensorData {
+            tick,
+            gyro,
+            accel,
+            specific_force_z: accel[2],
+            attitude: s.att,
+            position: s.pos,
+            velocity: s.vel,
+            baro,
+            gps,
+            gps_last: self.gps_last,
+            mag,
+            range_m: range,
+            esc: [EscReading {
+                pwm: 0.0,
+                thrust_ratio: 1.0,
+            }; 4],
+            battery: BatteryReading {
+                voltage: 0.0,
+                current: 0.0,
+                remaining: 1.0,
+                consumed_mah: 0.0,
+                consumed_j: 0.0,
+                time_remaining_s: None,
+                cells: 0,
+            },
+        }
+    }
+
+    fn apply_faults(
+        &mut self,
+        baro: &mut Option<f64>,
+        gps: &mut Option<GpsFix>,
+        mag: &mut [f64; 3],
+        accel: &mut [f64; 3],
+        gyro: &mut [f64; 3],
+        rng: &mut Pcg64Mcg,
+    ) {
+        let f = self.faults;
+        match f.gps {
+            SensorFault::None => {}
+            SensorFault::Off => {
+                if gps.is_some() {
+                    *gps = Some(GpsFix {
+                        fix_type: 0,
+                        satellites: 0,
+                        eph: 99.0,
+                        epv: 99.0,
+                        ..self.gps_last
+                    });
+                }
+            }
+            SensorFault::Stuck => {
+                if gps.is_some() {
+                    *gps = Some(self.gps_last);
+                }
+            }
+            SensorFault::Garbage => {
+                if let Some(g) = gps.as_mut() {
+                    for i in 0..3 {
+                        g.pos[i] += 500.0 * normal(rng);
+                        g.vel[i] += 50.0 * normal(rng);
+                    }
+                }
+            }
+            SensorFault::Wrong => {
+                if let Some(g) = gps.as_mut() {
+                    g.pos[0] += 20.0;
+                }
+            }
+        }
+        match f.baro {
+            SensorFault::None => {}
+            SensorFault::Off => *baro = None,
+            SensorFault::Stuck => {
+                if baro.is_some() {
+                    *baro = Some(self.baro_last);
+                }
+            }
+            SensorFault::Garbage => {
+                if let Some(z) = baro.as_mut() {
+                    *z += 100.0 * normal(rng);
+                }
+            }
+            SensorFault::Wrong => {
+                if let Some(z) = baro.as_mut() {
+                    *z += 20.0;
+                }
+            }
+        }
+        match f.mag {
+            SensorFault::None => {}
+            SensorFault::Off | SensorFault::Stuck => *mag = [0.0; 3],
+            SensorFault::Garbage => *mag = [normal(rng), normal(rng), normal(rng)],
+            SensorFault::Wrong => *mag = [-mag[0], -mag[1], mag[2]],
+        }
+        if f.accel == SensorFault::Garbage {
+            for a in accel.iter_mut() {
+                *a += 20.0 * normal(rng);
+            }
+        }
+        if f.gyro == SensorFault::Garbage {
+            for g in gyro.iter_mut() {
+                *g += 2.0 * normal(rng);
+            }
+        }
+    }
 }

@@ -1,0 +1,396 @@
+//! The inertial navigation filter: the IMU predicts, GNSS, barometer,
+//! magnetometer and range finder correct. A loosely coupled design in the
+//! manner of PX4's local position estimator (LPE) with a complementary
+//! attitude filter (Mahony, with the GNSS-measured acceleration removed
+//! from the accelerometer before it levels the attitude):
+//!
+//! - attitude: roll, pitch, yaw and the three gyro biases; the gyro
+//!   integrates, the accelerometer's gravity direction corrects roll and
+//!   pitch, the magnetometer corrects yaw;
+//! - horizontal, per axis: position, velocity, world-frame acceleration
+//!   bias (a Kalman filter); GNSS position and velocity, delayed by the
+//!   receiver's latency, are compared with the state of that moment;
+//! - vertical: height, climb rate, acceleration bias, barometer offset (a
+//!   Kalman filter); barometer, GNSS height and, near the ground, the range
+//!   finder.
+//!
+//! Every measurement is gated on its normalised innovation squared (NIS
+//! above 25, five sigma, is rejected); a sensor whose data stop or are
+//! rejected for [`TIMEOUT_S`] is unhealthy, and without GNSS the position
+//! is invalid (the failsafes act on it).
+
+use super::estimator::{Estimate, Estimator};
+use crate::config::SensorConfig;
+use crate::model::{rotation, wrap_pi};
+use crate::world::SensorData;
+
+/// A sensor silent or rejected this long is unhealthy [s].
+pub const TIMEOUT_S: f64 = 1.0;
+/// Innovation gate on the NIS (five sigma).
+pub const GATE: f64 = 25.0;
+/// Longest GNSS delay the history covers [s].
+const HISTORY_S: f64 = 0.5;
+
+/// Attitude-filter gains [1/s].
+const K_TILT: f64 = 1.0;
+const KI_TILT: f64 = 0.05;
+const K_YAW: f64 = 0.5;
+const KI_YAW: f64 = 0.02;
+
+/// A small Kalman filter on n states (n <= 4).
+#[derive(Debug, Clone, Copy)]
+struct Kf<const N: usize> {
+    x: [f64; N],
+    p: [[f64; N]; N],
+}
+
+impl<const N: usize> Kf<N> {
+    fn new(var: [f64; N]) -> Self {
+        let mut p = [[0.0; N]; N];
+        for i in 0..N {
+            p[i][i] = var[i];
+        }
+        Kf { x: [0.0; N], p }
+    }
+
+    /// P = F P F' + Q for a state transition applied by the caller.
+    fn propagate(&mut self, f: &[[f64; N]; N], q: &[f64; N]) {
+        let mut fp = [[0.0; N]; N];
+        for i in 0..N {
+            for j in 0..N {
+                fp[i][j] = (0..N).map(|k| f[i][k] * self.p[k][j]).sum();
+            }
+        }
+        for i in 0..N {
+            for j in 0..N {
+                self.p[i][j] = (0..N).map(|k| fp[i][k] * f[j][k]).sum::<f64>();
+            }
+            self.p[i][i] += q[i];
+        }
+    }
+
+    /// A scalar measurement `z = h x + noise(r)` with innovation `y` (already
+    /// computed, possibly against a delayed state). Returns the NIS, and
+    /// applies the update only if it passes the gate.
+    fn update(&mut self, h: &[f64; N], y: f64, r: f64) -> (f64, bool) {
+        let mut ph = [0.0; N];
+        for i in 0..N {
+            ph[i] = (0..N).map(|k| self.p[i][k] * h[k]).sum();
+        }
+        let s = (0..N).map(|k| h[k] * ph[k]).sum::<f64>() + r;
+        if !(s > 0.0) || !y.is_finite() {
+            return (f64::INFINITY, false);
+        }
+        let nis = y * y / s;
+        if nis > GATE {
+            return (nis, false);
+        }
+        let k: [f64; N] = std::array::from_fn(|i| ph[i] / s);
+        for i in 0..N {
+            self.x[i] += k[i] * y;
+        }
+        let mut p = self.p;
+        for i in 0..N {
+            for j in 0..N {
+                p[i][j] -= k[i] * ph[j];
+            }
+        }
+        // keep it symmetric
+        for i in 0..N {
+            for j in 0..i {
+                let m = 0.5 * (p[i][j] + p[j][i]);
+                p[i][j] = m;
+                p[j][i] = m;
+            }
+        }
+        self.p = p;
+        (nis, true)
+    }
+}
+
+/// The filter.
+#[derive(Debug, Clone)]
+pub struct Ins {
+    att: [f64; 3],
+    gyro_bias: [f64; 3],
+    aligned: bool,
+    hor: [Kf<3>; 2],
+    ver: Kf<4>,
+    /// past (x, y, z, vx, vy, vz) estimates, newest last, for delayed fixes
+    history: std::collections::VecDeque<[f64; 6]>,
+    delay_ticks: usize,
+    /// measurement noise [m], [m/s], [m]
+    r_gps_h: f64,
+    r_gps_v: f64,
+    r_gps_vel: f64,
+    r_baro: f64,
+    r_range: f64,
+    q_accel: f64,
+    /// the earth's field, world frame
+    field: [f64; 3],
+    /// GNSS acceleration (from successive velocities), low-passed
+    gps_accel: [f64; 3],
+    last_gps_vel: Option<([f64; 3], u64)>,
+    f_z: f64,
+    tick: u64,
+    last_gps_ok: Option<u64>,
+    last_baro_ok: Option<u64>,
+    /// the last NIS of each measurement kind (GNSS position, baro)
+    pub nis_gps: f64,
+    pub nis_baro: f64,
+    pub rejected: u64,
+}
+
+impl Ins {
+    pub fn new(cfg: &SensorConfig, dt: f64) -> Ins {
+        let (dec, inc) = (
+            cfg.mag_declination_deg.to_radians(),
+            cfg.mag_inclination_deg.to_radians(),
+        );
+        let b = cfg.mag_field_gauss;
+        let (n, e, d) = (
+            b * inc.cos() * dec.cos(),
+            b * inc.cos() * dec.sin(),
+            b * inc.sin(),
+        );
+        let hist = ((HISTORY_S / dt).round() as usize).max(2);
+        Ins {
+            att: [0.0; 3],
+            gyro_bias: [0.0; 3],
+            aligned: false,
+            hor: [Kf::new([1.0, 0.25, 0.1]); 2],
+            ver: Kf::new([1.0, 0.25, 0.1, 1.0]),
+            history: std::collections::VecDeque::with_capacity(hist + 1),
+            delay_ticks: ((cfg.gps_delay_s / dt).round() as usize).min(hist - 1),
+            r_gps_h: cfg.gps_noise_h_m.max(0.05),
+            r_gps_v: cfg.gps_noise_v_m.max(0.05),
+            r_gps_vel: cfg.gps_noise_vel_m_s.max(0.02),
+            r_baro: cfg.baro_noise_m.max(0.02),
+            r_range: cfg.range_noise_m.max(0.01),
+            q_accel: (cfg.accel_noise_density.powi(2) + 0.02).max(0.02),
+            field: [n, -e, -d],
+            gps_accel: [0.0; 3],
+            last_gps_vel: None,
+            f_z: 0.0,
+            tick: 0,
+            last_gps_ok: None,
+            last_baro_ok: None,
+            nis_gps: 0.0,
+            nis_baro: 0.0,
+            rejected: 0,
+        }
+    }
+
+    fn align(&mut self, s: &SensorData) {
+        let a = s.accel;
+        self.att[0] = a[1].atan2(a[2]);
+        self.att[1] = (-a[0]).atan2((a[1] * a[1] + a[2] * a[2]).sqrt());
+        self.att[2] = 0.0;
+        // yaw from the magnetometer at that tilt
+        let m = self.mag_world(s.mag);
+        self.att[2] = wrap_pi(heading_error(m, self.field));
+        if let Some(h) = s.range_m {
+            self.ver.x[0] = h;
+        }
+        self.f_z = a[2];
+        self.aligned = true;
+    }
+
+    fn mag_world(&self, m: [f64; 3]) -> [f64; 3] {
+        let r = rotation(&self.att);
+        std::array::from_fn(|i| r[i][0] * m[0] + r[i][1] * m[1] + r[i][2] * m[2])
+    }
+
+    fn attitude(&mut self, s: &SensorData, dt: f64) {
+        for i in 0..3 {
+            self.att[i] += (s.gyro[i] - self.gyro_bias[i]) * dt;
+        }
+        let r = rotation(&self.att);
+        let f_b = s.accel;
+        let f_w: [f64; 3] =
+            std::array::from_fn(|i| r[i][0] * f_b[0] + r[i][1] * f_b[1] + r[i][2] * f_b[2]);
+        let g = 9.81;
+        let exp = [self.gps_accel[0], self.gps_accel[1], self.gps_accel[2] + g];
+        let (nf, ne) = (norm(f_w), norm(exp));
+        // level only when the specific force is near gravity (not in a
+        // hard manoeuvre, not on a failing accelerometer)
+        if nf > 0.5 * g && nf < 1.5 * g && ne > 0.0 {
+            let e_w = cross(f_w, exp);
+            let e_w = [e_w[0] / (nf * ne), e_w[1] / (nf * ne), e_w[2] / (nf * ne)];
+            let e_b: [f64; 3] =
+                std::array::from_fn(|i| r[0][i] * e_w[0] + r[1][i] * e_w[1] + r[2][i] * e_w[2]);
+            for i in 0..2 {
+                self.att[i] += K_TILT * e_b[i] * dt;
+                self.gyro_bias[i] -= KI_TILT * e_b[i] * dt;
+            }
+        }
+        let m = self.mag_world(s.mag);
+        if norm([m[0], m[1], 0.0]) > 0.05 {
+            let e = heading_error(m, self.field);
+            self.att[2] += K_YAW * e * dt;
+            self.gyro_bias[2] -= KI_YAW * e * dt;
+        }
+        self.att[2] = wrap_pi(self.att[2]);
+    }
+}
+
+fn norm(v: [f64; 3]) -> f64 {
+    (v[0] * v[0] + v[1] * v[1] + v[2] * v[2]).sqrt()
+}
+
+fn cross(a: [f64; 3], b: [f64; 3]) -> [f64; 3] {
+    [
+        a[1] * b[2] - a[2] * b[1],
+        a[2] * b[0] - a[0] * b[2],
+        a[0] * b[1] - a[1] * b[0],
+    ]
+}
+
+/// The horizontal angle from the measured field `m` to the expected `f`
+/// (positive counter-clockwise, as yaw).
+fn heading_error(m: [f64; 3], f: [f64; 3]) -> f64 {
+    let c = m[0] * f[1] - m[1] * f[0];
+    let d = m[0] * f[0] + m[1] * f[1];
+    c.atan2(d)
+}
+
+impl Estimator for Ins {
+    fn update(&mut self, s: &SensorData, dt: f64) -> Estimate {
+        self.tick = s.tick;
+        if !self.aligned {
+            self.align(s);
+        }
+        self.attitude(s, dt);
+        let r = rotation(&self.att);
+        let a_w: [f64; 3] = std::array::from_fn(|i| {
+            r[i][0] * s.accel[0] + r[i][1] * s.accel[1] + r[i][2] * s.accel[2]
+        });
+        let a_w = [a_w[0], a_w[1], a_w[2] - 9.81];
+        let dt2 = 0.5 * dt * dt;
+        for i in 0..2 {
+            let k = &mut self.hor[i];
+            let a = a_w[i] - k.x[2];
+            k.x[0] += k.x[1] * dt + a * dt2;
+            k.x[1] += a * dt;
+            let f = [[1.0, dt, -dt2], [0.0, 1.0, -dt], [0.0, 0.0, 1.0]];
+            k.propagate(&f, &[0.0, self.q_accel * dt, 1e-5 * dt]);
+        }
+        {
+            let k = &mut self.ver;
+            let a = a_w[2] - k.x[2];
+            k.x[0] += k.x[1] * dt + a * dt2;
+            k.x[1] += a * dt;
+            let f = [
+                [1.0, dt, -dt2, 0.0],
+                [0.0, 1.0, -dt, 0.0],
+                [0.0, 0.0, 1.0, 0.0],
+                [0.0, 0.0, 0.0, 1.0],
+            ];
+            k.propagate(&f, &[0.0, self.q_accel * dt, 1e-5 * dt, 1e-5 * dt]);
+        }
+        let now = [
+            self.hor[0].x[0],
+            self.hor[1].x[0],
+            self.ver.x[0],
+            self.hor[0].x[1],
+            self.hor[1].x[1],
+            self.ver.x[1],
+        ];
+        self.history.push_back(now);
+        while self.history.len() > self.delay_ticks + 1 {
+            self.history.pop_front();
+        }
+        let then = self.history.front().copied().unwrap_or(now);
+        if let Some(g) = s.gps.filter(|g| g.fix_type >= 3) {
+            let mut ok = true;
+            for i in 0..2 {
+                let (nis, a) =
+                    self.hor[i].update(&[1.0, 0.0, 0.0], g.pos[i] - then[i], self.r_gps_h.powi(2));
+                ok &= a;
+                self.nis_gps = nis;
+                let (_, b) = self.hor[i].update(
+                    &[0.0, 1.0, 0.0],
+                    g.vel[i] - then[3 + i],
+                    self.r_gps_vel.powi(2),
+                );
+                ok &= b;
+            }
+            let _ = self.ver.update(
+                &[1.0, 0.0, 0.0, 0.0],
+                g.pos[2] - then[2],
+                self.r_gps_v.powi(2),
+            );
+            let _ = self.ver.update(
+                &[0.0, 1.0, 0.0, 0.0],
+                g.vel[2] - then[5],
+                self.r_gps_vel.powi(2),
+            );
+            if ok {
+                self.last_gps_ok = Some(s.tick);
+            } else {
+                self.rejected += 1;
+            }
+            // the acceleration GNSS sees, to take out of the attitude's gravity reference
+            if let Some((v0, t0)) = self.last_gps_vel {
+                let t = (s.tick - t0) as f64 * dt;
+                if t > 0.0 {
+                    for i in 0..3 {
+                        let a = (g.vel[i] - v0[i]) / t;
+                        self.gps_accel[i] += 0.5 * (a - self.gps_accel[i]);
+                    }
+                }
+            }
+            self.last_gps_vel = Some((g.vel, s.tick));
+        }
+        if self
+            .last_gps_ok
+            .is_none_or(|t| (s.tick - t) as f64 * dt > TIMEOUT_S)
+        {
+            self.gps_accel = [0.0; 3];
+        }
+        if let Some(b) = s.baro {
+            let y = b - (self.ver.x[0] + self.ver.x[3]);
+            let (nis, ok) = self
+                .ver
+                .update(&[1.0, 0.0, 0.0, 1.0], y, self.r_baro.powi(2));
+            self.nis_baro = nis;
+            if ok {
+                self.last_baro_ok = Some(s.tick);
+            } else {
+                self.rejected += 1;
+            }
+        }
+        if let Some(h) = s.range_m.filter(|h| *h < 5.0) {
+            let y = h - self.ver.x[0];
+            let _ = self
+                .ver
+                .update(&[1.0, 0.0, 0.0, 0.0], y, self.r_range.powi(2));
+        }
+        // the altitude loop's thrust measurement: the body-z specific force,
+        // low-passed at about 30 Hz against the accelerometer's noise
+        let alpha = 1.0 - (-2.0 * std::f64::consts::PI * 30.0 * dt).exp();
+        self.f_z += alpha * (s.accel[2] - self.f_z);
+        let fresh = |t: Option<u64>| t.is_some_and(|t| (s.tick - t) as f64 * dt <= TIMEOUT_S);
+        let gps_ok = fresh(self.last_gps_ok);
+        Estimate {
+            pos: [self.hor[0].x[0], self.hor[1].x[0], self.ver.x[0]],
+            vel: [self.hor[0].x[1], self.hor[1].x[1], self.ver.x[1]],
+            att: self.att,
+            rate: std::array::from_fn(|i| s.gyro[i] - self.gyro_bias[i]),
+            specific_force_z: self.f_z,
+            height_agl: s.range_m,
+            pos_var: [self.hor[0].p[0][0], self.hor[1].p[0][0], self.ver.p[0][0]],
+            vel_var: [self.hor[0].p[1][1], self.hor[1].p[1][1], self.ver.p[1][1]],
+            position_valid: gps_ok,
+            height_valid: fresh(self.last_baro_ok) || gps_ok,
+        }
+    }
+
+    fn box_clone(&self) -> Box<dyn Estimator> {
+        Box::new(self.clone())
+    }
+
+    fn name(&self) -> &'static str {
+        "ins"
+    }
+}
