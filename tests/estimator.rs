@@ -64,3 +64,154 @@ fn hover_on_typical_sensors_is_estimated_within_the_bounds_over_seeds() {
         assert_eq!(s.mode, FlightMode::Hold);
     }
 }
+
+#[test]
+fn the_filter_is_consistent_its_innovations_match_their_predicted_spread() {
+    for seed in 1..=3 {
+        let cfg = serve_cfg(&[&format!("sensors.seed={seed}")]);
+        let mut v = fly(&cfg, 10.0);
+        hover_errors(&mut v, 60.0);
+        let [gps, baro] = v.autopilot.estimator_consistency().expect("fused");
+        eprintln!("seed {seed}: mean NIS GNSS {gps:.2}, baro {baro:.2}");
+        // a consistent filter has a mean NIS of 1 per scalar measurement
+        assert!((0.3..2.0).contains(&gps), "seed {seed}: GNSS NIS {gps:.2}");
+        assert!(
+            (0.3..2.0).contains(&baro),
+            "seed {seed}: baro NIS {baro:.2}"
+        );
+    }
+}
+
+#[test]
+fn one_seed_gives_one_flight_bit_for_bit_and_seeds_differ() {
+    let trace = |seed: u64| {
+        let cfg = serve_cfg(&[&format!("sensors.seed={seed}")]);
+        let mut v = fly(&cfg, 5.0);
+        let mut out = Vec::new();
+        for _ in 0..3000 {
+            v.step();
+            let s = v.snapshot();
+            out.push((s.pos, s.att, s.pwm, s.truth.state.pos));
+        }
+        out
+    };
+    let a = trace(11);
+    assert!(a == trace(11), "the same seed gave a different flight");
+    assert!(a != trace(12), "two seeds gave the same flight");
+}
+
+fn fault(
+    v: &mut Vehicle,
+    sensor: fuzzy_lqr_sitl::world::Sensor,
+    f: fuzzy_lqr_sitl::world::SensorFault,
+) {
+    v.apply(Command::SensorFault { sensor, fault: f }).unwrap();
+}
+
+#[test]
+fn a_gps_failure_in_flight_lands_where_it_is_and_never_flies_away() {
+    use fuzzy_lqr_sitl::world::{Sensor, SensorFault};
+    for (seed, kind) in [
+        (1, SensorFault::Off),
+        (2, SensorFault::Garbage),
+        (3, SensorFault::Stuck),
+    ] {
+        let cfg = serve_cfg(&[&format!("sensors.seed={seed}")]);
+        let mut v = fly(&cfg, 10.0);
+        let start = v.snapshot().truth.state.pos;
+        fault(&mut v, Sensor::Gps, kind);
+        let mut texts = Vec::new();
+        let mut worst: f64 = 0.0;
+        for _ in 0..(60.0 / v.dt()) as usize {
+            v.step();
+            texts.extend(v.events.drain(..).map(|e| e.text));
+            let p = v.snapshot().truth.state.pos;
+            worst = worst.max((p[0] - start[0]).hypot(p[1] - start[1]));
+            if !v.snapshot().armed {
+                break;
+            }
+        }
+        let s = v.snapshot();
+        eprintln!("{kind:?}: drifted at most {worst:.2} m");
+        assert!(
+            texts.iter().any(|t| t.contains("Position estimate lost")),
+            "{kind:?}: {texts:?}"
+        );
+        assert!(!s.armed, "{kind:?}: still flying");
+        assert!(s.crashed.is_none(), "{kind:?}: {:?}", s.crashed);
+        // dead reckoning on the IMU from 10 m: a few metres of drift,
+        // never a fly-away toward a stale or wild fix
+        assert!(worst < 15.0, "{kind:?}: flew {worst:.1} m away");
+        // without a position, commands that need one are refused
+        v.apply(Command::Arm { force: false }).unwrap();
+        assert!(v
+            .apply(Command::Goto {
+                xy: Some([5.0, 0.0]),
+                altitude_m: None,
+                yaw: None
+            })
+            .is_err());
+    }
+}
+
+#[test]
+fn the_filter_recovers_after_a_gps_outage_and_rejects_a_baro_glitch() {
+    use fuzzy_lqr_sitl::world::{Sensor, SensorFault};
+    let cfg = serve_cfg(&["sensors.seed=4"]);
+    let mut v = fly(&cfg, 10.0);
+    // a barometer reading 20 m wrong for 5 s: gated, the height holds
+    fault(&mut v, Sensor::Baro, SensorFault::Wrong);
+    let mut worst: f64 = 0.0;
+    for _ in 0..(5.0 / v.dt()) as usize {
+        v.step();
+        v.events.clear();
+        let s = v.snapshot();
+        worst = worst.max((s.truth.state.pos[2] - s.pos[2]).abs());
+    }
+    fault(&mut v, Sensor::Baro, SensorFault::None);
+    assert!(worst < 0.5, "height error {worst:.2} m during the glitch");
+    assert!((v.snapshot().truth.state.pos[2] - 10.0).abs() < 0.5);
+    // a short GPS outage (0.8 s, inside the timeout): no failsafe, back on track
+    fault(&mut v, Sensor::Gps, SensorFault::Off);
+    for _ in 0..(0.8 / v.dt()) as usize {
+        v.step();
+    }
+    fault(&mut v, Sensor::Gps, SensorFault::None);
+    let texts: Vec<String> = v.events.drain(..).map(|e| e.text).collect();
+    assert!(
+        !texts.iter().any(|t| t.contains("Position estimate lost")),
+        "{texts:?}"
+    );
+    let (z, h, _) = hover_errors(&mut v, 10.0);
+    assert!(
+        z < 0.3 && h < 1.0,
+        "after the outage: vertical {z:.2}, horizontal {h:.2}"
+    );
+}
+
+#[test]
+fn turbulence_and_gusts_do_not_make_the_filter_diverge() {
+    let cfg = serve_cfg(&[
+        "sensors.seed=9",
+        "wind.speed_m_s=5",
+        "wind.direction_deg=45",
+        "wind.turbulence_m_s=1.5",
+        "wind.gust_m_s=4",
+        "wind.gust_period_s=10",
+    ]);
+    let mut v = fly(&cfg, 10.0);
+    let (z, h, tilt) = hover_errors(&mut v, 60.0);
+    eprintln!("turbulence: vertical {z:.3} m, horizontal {h:.3} m, tilt {tilt:.2} deg");
+    assert!(z < 0.5 && h < 1.5 && tilt < 4.0, "{z} {h} {tilt}");
+    let s = v.snapshot();
+    let p = s.truth.state.pos;
+    assert!(
+        p[0].hypot(p[1]) < 5.0 && (p[2] - 10.0).abs() < 2.0,
+        "blown to {p:?}"
+    );
+    assert!(
+        s.truth.wind[0].hypot(s.truth.wind[1]) > 0.5,
+        "no wind: {:?}",
+        s.truth.wind
+    );
+}

@@ -339,8 +339,9 @@ async fn parameter_list_requests_are_coalesced_and_paced() {
     let (bytes, frames) = collect(&sock, &[PARAM_VALUE_DATA::ID], 1.0).await;
     let count = fuzzy_lqr_sitl::service::params::PARAMS.len();
     assert_eq!(frames, count, "one list, not 64");
+    // one list's worth of bytes (a PARAM_VALUE is at most 37 bytes), not 64
     assert!(
-        bytes < 2 * dgram.len(),
+        bytes <= 37 * count,
         "{bytes} bytes of PARAM_VALUE for a {}-byte request",
         dgram.len()
     );

@@ -532,10 +532,27 @@ async fn bad_input_gets_the_right_ack_and_the_vehicle_keeps_flying() {
         UNSUPPORTED,
         "GARBAGE"
     );
+    // sensors: GPS off is simulated (and cleared), a stuck gyro and an
+    // optical-flow sensor are not
     assert_eq!(
         c.cmd(420, [4.0, 1.0, 0.0, NAN, NAN, NAN, NAN]).await.0,
+        ACCEPTED,
+        "GPS off"
+    );
+    assert_eq!(
+        c.cmd(420, [4.0, 0.0, 0.0, NAN, NAN, NAN, NAN]).await.0,
+        ACCEPTED,
+        "GPS ok"
+    );
+    assert_eq!(
+        c.cmd(420, [0.0, 2.0, 0.0, NAN, NAN, NAN, NAN]).await.0,
         UNSUPPORTED,
-        "GPS"
+        "gyro stuck"
+    );
+    assert_eq!(
+        c.cmd(420, [5.0, 1.0, 0.0, NAN, NAN, NAN, NAN]).await.0,
+        UNSUPPORTED,
+        "optical flow"
     );
     assert_eq!(
         c.cmd(176, [1.0, 9.0, 0., 0., 0., 0., 0.]).await.0,

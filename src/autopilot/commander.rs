@@ -24,6 +24,21 @@ impl Autopilot {
                 | Command::SetMissionCurrent(_)
                 | Command::Orbit { .. }
         );
+        let needs_position = matches!(
+            cmd,
+            Command::Goto { xy: Some(_), .. }
+                | Command::LandAt(_)
+                | Command::Orbit { .. }
+                | Command::ReturnToLaunch
+                | Command::SetMode(
+                    FlightMode::Mission | FlightMode::Posctl | FlightMode::Orbit | FlightMode::Rtl
+                )
+        );
+        if needs_position && self.armed && !self.est.position_valid {
+            return Err(Reject::Denied(
+                "refused: no position estimate (GPS lost)".into(),
+            ));
+        }
         let saved = self.orbit;
         if ends_orbit {
             self.orbit = None;
@@ -46,7 +61,8 @@ impl Autopilot {
                         "arming refused: a motor fault makes the vehicle unflyable".into(),
                     ));
                 }
-                if !self.on_ground() && !force {
+                // the land detector's verdict, not one noisy range reading
+                if self.airborne && !force {
                     return Err(Reject::Denied("arming refused: not on the ground".into()));
                 }
                 if !force && self.battery_level() >= BatteryLevel::Critical {
@@ -491,7 +507,7 @@ impl Autopilot {
                 self.climb_rate = Some(v);
                 Ok(())
             }
-            Command::SetEffectiveness { .. } => Err(Reject::Failed(
+            Command::SetEffectiveness { .. } | Command::SensorFault { .. } => Err(Reject::Failed(
                 "fault injection acts on the world, not the autopilot".into(),
             )),
             Command::SetController(m) => {

@@ -54,6 +54,12 @@ pub trait Estimator: std::fmt::Debug + Send + Sync {
     fn box_clone(&self) -> Box<dyn Estimator>;
     /// Short name for logs and telemetry.
     fn name(&self) -> &'static str;
+    /// Mean normalised innovation squared of the accepted GNSS-position
+    /// and barometer measurements (about 1 for a consistent filter; None:
+    /// no measurements are fused).
+    fn consistency(&self) -> Option<[f64; 2]> {
+        None
+    }
 }
 
 impl Clone for Box<dyn Estimator> {

@@ -122,6 +122,41 @@ impl Autopilot {
         let _ = self.apply(Command::Land);
     }
 
+    /// A lost position estimate (GNSS failed or rejected for
+    /// `ins::TIMEOUT_S`) while flying: announced, and the vehicle lands
+    /// holding zero velocity on what the IMU still tells, as PX4 does
+    /// without a position; it never flies on toward a stale target.
+    pub(super) fn estimator_failsafe(&mut self) {
+        let valid = self.est.position_valid;
+        if valid {
+            if self.position_lost {
+                self.position_lost = false;
+                self.event(Severity::Notice, "Position estimate regained");
+            }
+            return;
+        }
+        if self.position_lost || !(self.armed && self.airborne) {
+            return;
+        }
+        self.position_lost = true;
+        self.orbit = None;
+        if self.mode == FlightMode::Mission {
+            self.mission_state = MissionState::Paused;
+        }
+        self.event(
+            Severity::Critical,
+            "Position estimate lost (GPS): landing without position",
+        );
+        if !self.landing_mode() || self.rtl_phase != RtlPhase::Land {
+            self.mode = FlightMode::Land;
+            self.rtl_phase = RtlPhase::Land;
+            self.land_xy = None;
+            self.climb_rate = Some(-self.land_speed);
+        }
+        self.pos_ctl.set_goal(Goal::Velocity([0.0; 2]));
+        self.clear_heading();
+    }
+
     /// Offboard setpoints older than COM_OF_LOSS_T: the configured action.
     pub(super) fn offboard_failsafe(&mut self, z: f64) {
         if self.mode != FlightMode::Offboard || !self.airborne || self.setpoint_fresh() {

@@ -32,7 +32,9 @@ pub const GATE: f64 = 25.0;
 const HISTORY_S: f64 = 0.5;
 
 /// Attitude-filter gains [1/s].
-const K_TILT: f64 = 1.0;
+const K_TILT: f64 = 0.5;
+/// Smoothing of the GNSS acceleration per fix.
+const GPS_ACCEL_ALPHA: f64 = 0.1;
 const KI_TILT: f64 = 0.05;
 const K_YAW: f64 = 0.5;
 const KI_YAW: f64 = 0.02;
@@ -131,6 +133,14 @@ pub struct Ins {
     /// GNSS acceleration (from successive velocities), low-passed
     gps_accel: [f64; 3],
     last_gps_vel: Option<([f64; 3], u64)>,
+    /// fresh fixes give the acceleration reference
+    gps_reference: bool,
+    prev_fix: Option<crate::world::GpsFix>,
+    frozen_fixes: u32,
+    /// rejected fixes in a row, the first of them
+    rejected_run: u32,
+    run_start: Option<(crate::world::GpsFix, u64)>,
+    pub resets: u32,
     f_z: f64,
     tick: u64,
     last_gps_ok: Option<u64>,
@@ -139,6 +149,9 @@ pub struct Ins {
     pub nis_gps: f64,
     pub nis_baro: f64,
     pub rejected: u64,
+    /// running sums of the accepted GNSS-position and baro NIS, and counts
+    pub nis_sum: [f64; 2],
+    pub nis_n: [u64; 2],
 }
 
 impl Ins {
@@ -171,6 +184,12 @@ impl Ins {
             field: [n, -e, -d],
             gps_accel: [0.0; 3],
             last_gps_vel: None,
+            gps_reference: false,
+            prev_fix: None,
+            frozen_fixes: 0,
+            rejected_run: 0,
+            run_start: None,
+            resets: 0,
             f_z: 0.0,
             tick: 0,
             last_gps_ok: None,
@@ -178,6 +197,8 @@ impl Ins {
             nis_gps: 0.0,
             nis_baro: 0.0,
             rejected: 0,
+            nis_sum: [0.0; 2],
+            nis_n: [0; 2],
         }
     }
 
@@ -212,9 +233,15 @@ impl Ins {
         let g = 9.81;
         let exp = [self.gps_accel[0], self.gps_accel[1], self.gps_accel[2] + g];
         let (nf, ne) = (norm(f_w), norm(exp));
-        // level only when the specific force is near gravity (not in a
-        // hard manoeuvre, not on a failing accelerometer)
-        if nf > 0.5 * g && nf < 1.5 * g && ne > 0.0 {
+        // A multirotor's accelerometer reads its thrust direction, so it
+        // levels the attitude only against a known acceleration: GNSS
+        // measures it in flight, and at rest on the ground it is zero.
+        // Without either the gyro alone carries the attitude (with the
+        // biases learnt while it could). Never in a hard manoeuvre or on a
+        // failing accelerometer.
+        let resting = s.range_m.is_some_and(|h| h < 0.02) && (nf - g).abs() < 0.3;
+        let reference = self.gps_reference || resting;
+        if reference && nf > 0.5 * g && nf < 1.5 * g && ne > 0.0 {
             let e_w = cross(f_w, exp);
             let e_w = [e_w[0] / (nf * ne), e_w[1] / (nf * ne), e_w[2] / (nf * ne)];
             let e_b: [f64; 3] =
@@ -254,6 +281,33 @@ fn heading_error(m: [f64; 3], f: [f64; 3]) -> f64 {
     c.atan2(d)
 }
 
+impl Ins {
+    /// Squared turn rate [rad^2/s^2] (turning makes heading errors matter).
+    fn gyro_rate2(&self, s: &SensorData) -> f64 {
+        (0..3)
+            .map(|i| (s.gyro[i] - self.gyro_bias[i]).powi(2))
+            .sum()
+    }
+
+    /// Resets the position and velocity to a fix (after a run of
+    /// consistent rejected fixes: the estimate, not the receiver, was wrong).
+    fn reset_to(&mut self, g: &crate::world::GpsFix, delay_s: f64) {
+        for i in 0..2 {
+            let k = &mut self.hor[i];
+            k.x[0] = g.pos[i] + g.vel[i] * delay_s;
+            k.x[1] = g.vel[i];
+            k.p[0][0] = self.r_gps_h.powi(2);
+            k.p[1][1] = self.r_gps_vel.powi(2) * 4.0;
+            k.p[0][1] = 0.0;
+            k.p[1][0] = 0.0;
+        }
+        self.ver.x[0] = g.pos[2] + g.vel[2] * delay_s;
+        self.ver.x[1] = g.vel[2];
+        self.history.clear();
+        self.resets += 1;
+    }
+}
+
 impl Estimator for Ins {
     fn update(&mut self, s: &SensorData, dt: f64) -> Estimate {
         self.tick = s.tick;
@@ -267,13 +321,17 @@ impl Estimator for Ins {
         });
         let a_w = [a_w[0], a_w[1], a_w[2] - 9.81];
         let dt2 = 0.5 * dt * dt;
+        // attitude errors grow in manoeuvres: the acceleration's process
+        // noise grows with the acceleration (a tilt error of 2 % of it)
+        let a_h2 = a_w[0] * a_w[0] + a_w[1] * a_w[1];
+        let q = self.q_accel + 0.05 * a_h2 + 0.05 * self.gyro_rate2(s);
         for i in 0..2 {
             let k = &mut self.hor[i];
             let a = a_w[i] - k.x[2];
             k.x[0] += k.x[1] * dt + a * dt2;
             k.x[1] += a * dt;
             let f = [[1.0, dt, -dt2], [0.0, 1.0, -dt], [0.0, 0.0, 1.0]];
-            k.propagate(&f, &[0.0, self.q_accel * dt, 1e-5 * dt]);
+            k.propagate(&f, &[0.0, q * dt, 1e-5 * dt]);
         }
         {
             let k = &mut self.ver;
@@ -286,7 +344,7 @@ impl Estimator for Ins {
                 [0.0, 0.0, 1.0, 0.0],
                 [0.0, 0.0, 0.0, 1.0],
             ];
-            k.propagate(&f, &[0.0, self.q_accel * dt, 1e-5 * dt, 1e-5 * dt]);
+            k.propagate(&f, &[0.0, q * dt, 1e-5 * dt, 1e-5 * dt]);
         }
         let now = [
             self.hor[0].x[0],
@@ -301,52 +359,123 @@ impl Estimator for Ins {
             self.history.pop_front();
         }
         let then = self.history.front().copied().unwrap_or(now);
+        // a receiver that repeats a fix exactly in flight has frozen (real
+        // fixes always carry noise and motion)
+        let flying = s.range_m.is_none_or(|h| h > 0.05);
         if let Some(g) = s.gps.filter(|g| g.fix_type >= 3) {
-            let mut ok = true;
-            for i in 0..2 {
-                let (nis, a) =
-                    self.hor[i].update(&[1.0, 0.0, 0.0], g.pos[i] - then[i], self.r_gps_h.powi(2));
-                ok &= a;
-                self.nis_gps = nis;
-                let (_, b) = self.hor[i].update(
-                    &[0.0, 1.0, 0.0],
-                    g.vel[i] - then[3 + i],
-                    self.r_gps_vel.powi(2),
-                );
-                ok &= b;
-            }
-            let _ = self.ver.update(
-                &[1.0, 0.0, 0.0, 0.0],
-                g.pos[2] - then[2],
-                self.r_gps_v.powi(2),
-            );
-            let _ = self.ver.update(
-                &[0.0, 1.0, 0.0, 0.0],
-                g.vel[2] - then[5],
-                self.r_gps_vel.powi(2),
-            );
-            if ok {
-                self.last_gps_ok = Some(s.tick);
+            if flying
+                && self
+                    .prev_fix
+                    .is_some_and(|p| p.pos == g.pos && p.vel == g.vel)
+            {
+                self.frozen_fixes += 1;
             } else {
-                self.rejected += 1;
+                self.frozen_fixes = 0;
             }
-            // the acceleration GNSS sees, to take out of the attitude's gravity reference
-            if let Some((v0, t0)) = self.last_gps_vel {
-                let t = (s.tick - t0) as f64 * dt;
-                if t > 0.0 {
-                    for i in 0..3 {
-                        let a = (g.vel[i] - v0[i]) / t;
-                        self.gps_accel[i] += 0.5 * (a - self.gps_accel[i]);
+            self.prev_fix = Some(g);
+        }
+        let frozen = self.frozen_fixes >= 2;
+        if let Some(g) = s.gps.filter(|g| g.fix_type >= 3 && !frozen) {
+            // the whole fix passes its gates or none of it is used: one
+            // wild component marks the receiver as wrong (a fix whose
+            // velocity slips through alone would pull the estimate away)
+            let hp = [1.0, 0.0, 0.0];
+            let hv = [0.0, 1.0, 0.0];
+            let rh = self.r_gps_h.powi(2);
+            let rv = self.r_gps_vel.powi(2);
+            let rz = self.r_gps_v.powi(2);
+            let nis3 = |k: &Kf<3>, h: &[f64; 3], y: f64, r: f64| {
+                let s: f64 = (0..3)
+                    .map(|i| h[i] * (0..3).map(|j| k.p[i][j] * h[j]).sum::<f64>())
+                    .sum::<f64>()
+                    + r;
+                y * y / s
+            };
+            let nis4 = |k: &Kf<4>, i: usize, y: f64, r: f64| y * y / (k.p[i][i] + r);
+            let mut worst: f64 = 0.0;
+            for i in 0..2 {
+                worst = worst.max(nis3(&self.hor[i], &hp, g.pos[i] - then[i], rh));
+                worst = worst.max(nis3(&self.hor[i], &hv, g.vel[i] - then[3 + i], rv));
+            }
+            worst = worst.max(nis4(&self.ver, 0, g.pos[2] - then[2], rz));
+            worst = worst.max(nis4(&self.ver, 1, g.vel[2] - then[5], rv));
+            let ok = worst.is_finite() && worst <= GATE;
+            if ok {
+                for i in 0..2 {
+                    let (nis, _) = self.hor[i].update(&hp, g.pos[i] - then[i], rh);
+                    self.nis_gps = nis;
+                    self.nis_sum[0] += nis;
+                    self.nis_n[0] += 1;
+                    let _ = self.hor[i].update(&hv, g.vel[i] - then[3 + i], rv);
+                }
+                let _ = self
+                    .ver
+                    .update(&[1.0, 0.0, 0.0, 0.0], g.pos[2] - then[2], rz);
+                let _ = self
+                    .ver
+                    .update(&[0.0, 1.0, 0.0, 0.0], g.vel[2] - then[5], rv);
+                self.last_gps_ok = Some(s.tick);
+                self.rejected_run = 0;
+                self.run_start = None;
+            } else {
+                self.nis_gps = worst;
+                self.rejected += 1;
+                self.rejected_run += 1;
+                // fixes that agree with each other (the position moved as
+                // the first fix's velocity says, within 5 sigma) but not
+                // with the estimate: after half a second of them, the
+                // estimate has diverged; reset to the receiver (EKF2 does
+                // the same). Wild fixes never agree, so they never reset.
+                match self.run_start {
+                    None => self.run_start = Some((g, s.tick)),
+                    Some((g0, t0)) => {
+                        let t = (s.tick - t0) as f64 * dt;
+                        let tol = 5.0 * (self.r_gps_h * 2f64.sqrt() + self.r_gps_vel * t);
+                        let agree = (0..2).all(|i| {
+                            let pred = g0.pos[i] + 0.5 * (g0.vel[i] + g.vel[i]) * t;
+                            (g.pos[i] - pred).abs() < tol + 0.5 * t * t
+                        });
+                        if !agree {
+                            self.run_start = Some((g, s.tick));
+                        } else if t >= 0.5 {
+                            self.reset_to(&g, self.delay_ticks as f64 * dt);
+                            self.last_gps_ok = Some(s.tick);
+                            self.rejected_run = 0;
+                            self.run_start = None;
+                        }
                     }
                 }
             }
-            self.last_gps_vel = Some((g.vel, s.tick));
+            // the acceleration GNSS sees, to take out of the attitude's
+            // gravity reference (only from fixes that passed the gates)
+            if !ok {
+                self.last_gps_vel = None;
+            } else if let Some((v0, t0)) = self.last_gps_vel {
+                let t = (s.tick - t0) as f64 * dt;
+                if t > 0.0 {
+                    for i in 0..3 {
+                        // differentiated GNSS velocity is noisy: averaged
+                        // over about a second
+                        let a = (g.vel[i] - v0[i]) / t;
+                        self.gps_accel[i] += GPS_ACCEL_ALPHA * (a - self.gps_accel[i]);
+                    }
+                }
+            }
+            if ok {
+                self.last_gps_vel = Some((g.vel, s.tick));
+            }
         }
+        // without fresh fixes there is no acceleration reference: level on
+        // gravity alone (a stale one would tilt the attitude)
         if self
             .last_gps_ok
-            .is_none_or(|t| (s.tick - t) as f64 * dt > TIMEOUT_S)
+            .is_none_or(|t| (s.tick - t) as f64 * dt > 0.3)
         {
             self.gps_accel = [0.0; 3];
+            self.last_gps_vel = None;
+            self.gps_reference = false;
+        } else {
+            self.gps_reference = true;
         }
         if let Some(b) = s.baro {
             let y = b - (self.ver.x[0] + self.ver.x[3]);
@@ -355,6 +484,8 @@ impl Estimator for Ins {
                 .update(&[1.0, 0.0, 0.0, 1.0], y, self.r_baro.powi(2));
             self.nis_baro = nis;
             if ok {
+                self.nis_sum[1] += nis;
+                self.nis_n[1] += 1;
                 self.last_baro_ok = Some(s.tick);
             } else {
                 self.rejected += 1;
@@ -392,5 +523,16 @@ impl Estimator for Ins {
 
     fn name(&self) -> &'static str {
         "ins"
+    }
+
+    fn consistency(&self) -> Option<[f64; 2]> {
+        let m = |i: usize| {
+            if self.nis_n[i] > 0 {
+                self.nis_sum[i] / self.nis_n[i] as f64
+            } else {
+                0.0
+            }
+        };
+        Some([m(0), m(1)])
     }
 }

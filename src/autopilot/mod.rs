@@ -176,6 +176,11 @@ pub enum Command {
         zones: Vec<Zone>,
         items: Vec<MissionItem>,
     },
+    /// a sensor fault (world side: the estimator sees its effect)
+    SensorFault {
+        sensor: crate::world::Sensor,
+        fault: crate::world::SensorFault,
+    },
     /// replace the rally points (world x, y [m]), keeping the wire items
     SetRally {
         points: Vec<[f64; 2]>,
@@ -262,6 +267,8 @@ pub struct Autopilot {
     battery_level: BatteryLevel,
     /// a motor failure was announced (cleared when the motors are healthy)
     motor_failed: bool,
+    /// the position estimate was lost (announced once, until it returns)
+    position_lost: bool,
     /// last ground-station heartbeat (tick), loss timeout [s], action
     last_gcs_tick: Option<u64>,
     pub dl_loss_s: f64,
@@ -376,6 +383,7 @@ impl Autopilot {
             low_battery_action: LowBatteryAction::ReturnThenLand,
             battery_level: BatteryLevel::Ok,
             motor_failed: false,
+            position_lost: false,
             last_gcs_tick: None,
             dl_loss_s: 10.0,
             dl_loss_action: DataLinkLossAction::Disabled,
@@ -439,6 +447,11 @@ impl Autopilot {
 
     pub fn estimator_name(&self) -> &'static str {
         self.estimator.name()
+    }
+
+    /// The estimator's mean NIS of GNSS position and barometer.
+    pub fn estimator_consistency(&self) -> Option<[f64; 2]> {
+        self.estimator.consistency()
     }
 
     /// The latest estimate.
@@ -659,6 +672,7 @@ impl Autopilot {
         self.tick = sens.tick;
         self.update_flight_state();
         self.motor_failsafe();
+        self.estimator_failsafe();
         self.battery_failsafe();
         self.data_link_failsafe();
         self.fence_failsafe();

@@ -381,11 +381,48 @@ pub fn command_action(c: &CommandIn, snap: &Snapshot, home: &Home) -> Action {
             if !unit.is_finite() || !kind.is_finite() || !inst.is_finite() {
                 return deny("failure parameters are not finite".into());
             }
+            // sensors: FAILURE_UNIT_SENSOR_GYRO 0, ACCEL 1, MAG 2, BARO 3, GPS 4
+            if (0.0..=4.0).contains(&unit) && unit.fract() == 0.0 {
+                use crate::world::{Sensor, SensorFault};
+                let sensor = [
+                    Sensor::Gyro,
+                    Sensor::Accel,
+                    Sensor::Mag,
+                    Sensor::Baro,
+                    Sensor::Gps,
+                ][unit as usize];
+                let fault = match kind {
+                    k if k == 0.0 => SensorFault::None,
+                    k if k == 1.0 => SensorFault::Off,
+                    k if k == 2.0 => SensorFault::Stuck,
+                    k if k == 3.0 => SensorFault::Garbage,
+                    k if k == 4.0 => SensorFault::Wrong,
+                    _ => {
+                        return Action::Ack(
+                            Unsupported,
+                            Some(format!(
+                                "failure type {kind} not simulated for the {} (OK 0, OFF 1, STUCK 2, GARBAGE 3, WRONG 4)",
+                                sensor.name()
+                            )),
+                        )
+                    }
+                };
+                if !sensor.supports(fault) {
+                    return Action::Ack(
+                        Unsupported,
+                        Some(format!(
+                            "failure type {kind} not simulated for the {} (OK 0, GARBAGE 3)",
+                            sensor.name()
+                        )),
+                    );
+                }
+                return Action::Vehicle(Command::SensorFault { sensor, fault });
+            }
             if unit != 101.0 {
                 return Action::Ack(
                     Unsupported,
                     Some(format!(
-                        "failure unit {unit} not simulated (motors only: 101)"
+                        "failure unit {unit} not simulated (sensors 0-4, motors 101)"
                     )),
                 );
             }

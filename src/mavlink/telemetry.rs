@@ -24,6 +24,13 @@ pub const STREAMS: &[(u32, f64)] = &[
     (HOME_POSITION_DATA::ID, 0.5),
     (MISSION_CURRENT_DATA::ID, 1.0),
     (NAMED_VALUE_FLOAT_DATA::ID, 10.0),
+    (HIGHRES_IMU_DATA::ID, 10.0),
+    (SCALED_IMU_DATA::ID, 2.0),
+    (SCALED_PRESSURE_DATA::ID, 2.0),
+    (ESTIMATOR_STATUS_DATA::ID, 1.0),
+    (WIND_COV_DATA::ID, 1.0),
+    (ODOMETRY_DATA::ID, 0.0),
+    (HIL_STATE_QUATERNION_DATA::ID, 0.0),
     (DEBUG_FLOAT_ARRAY_DATA::ID, 0.0),
     (AUTOPILOT_VERSION_DATA::ID, 0.0),
     (PROTOCOL_VERSION_DATA::ID, 0.0),
@@ -43,6 +50,26 @@ pub fn frd_attitude(s: &Snapshot) -> ([f32; 3], [f32; 3]) {
         [s.att[0] as f32, -s.att[1] as f32, yaw as f32],
         [s.rate[0] as f32, -s.rate[1] as f32, -s.rate[2] as f32],
     )
+}
+
+/// The standard atmosphere at `alt_m` AMSL: pressure [hPa], temperature [deg C].
+pub(crate) fn pressure(alt_m: f64) -> (f64, f64) {
+    let p = 1013.25 * (1.0 - 2.25577e-5 * alt_m).max(0.0).powf(5.25588);
+    (p, 15.0 - 0.0065 * alt_m)
+}
+
+/// The attitude as an FRD/NED quaternion (w, x, y, z).
+pub(crate) fn quat_frd(att: [f64; 3]) -> [f32; 4] {
+    let (r, p, y) = (att[0], -att[1], crate::model::wrap_pi(-att[2]));
+    let (sr, cr) = (0.5 * r).sin_cos();
+    let (sp, cp) = (0.5 * p).sin_cos();
+    let (sy, cy) = (0.5 * y).sin_cos();
+    [
+        (cr * cp * cy + sr * sp * sy) as f32,
+        (sr * cp * cy - cr * sp * sy) as f32,
+        (cr * sp * cy + sr * cp * sy) as f32,
+        (cr * cp * sy - sr * sp * cy) as f32,
+    ]
 }
 
 pub(crate) fn heading_cdeg(s: &Snapshot) -> u16 {
@@ -144,6 +171,14 @@ pub fn telemetry(id: u32, s: &Snapshot, home: &Home, ident: &Identity) -> Vec<Ma
             } else {
                 health.remove(MavSysStatusSensor::from_bits_truncate(32768));
             }
+            // the estimator's health: GPS (32) with the position, the
+            // barometer (8) with the height
+            if !s.estimate.position_valid {
+                health.remove(MavSysStatusSensor::from_bits_truncate(32));
+            }
+            if !s.estimate.height_valid {
+                health.remove(MavSysStatusSensor::from_bits_truncate(8));
+            }
             one(MavMessage::SYS_STATUS(SYS_STATUS_DATA {
                 onboard_control_sensors_present: present,
                 onboard_control_sensors_enabled: present,
@@ -219,19 +254,184 @@ pub fn telemetry(id: u32, s: &Snapshot, home: &Home, ident: &Identity) -> Vec<Ma
                 throttle: (thr * 100.0).round().clamp(0.0, 100.0) as u16,
             }))
         }
-        GPS_RAW_INT_DATA::ID => one(MavMessage::GPS_RAW_INT(GPS_RAW_INT_DATA {
-            time_usec: us(s),
-            lat: (lat * 1e7).round() as i32,
-            lon: (lon * 1e7).round() as i32,
-            alt: (amsl * 1000.0).round() as i32,
-            eph: 80,
-            epv: 120,
-            vel: (vn.hypot(ve) * 100.0) as u16,
-            cog: u16::MAX,
-            fix_type: GpsFixType::GPS_FIX_TYPE_3D_FIX,
-            satellites_visible: 12,
-            ..Default::default()
-        })),
+        GPS_RAW_INT_DATA::ID => {
+            // the receiver's latest fix, with its noise and accuracy
+            let g = s.sensors.gps_last;
+            let (glat, glon, galt) = home.to_global(g.pos);
+            let (gn, ge) = (g.vel[0], -g.vel[1]);
+            let fix = if g.fix_type >= 3 {
+                GpsFixType::GPS_FIX_TYPE_3D_FIX
+            } else {
+                GpsFixType::GPS_FIX_TYPE_NO_FIX
+            };
+            let cog = if gn.hypot(ge) > 0.2 {
+                (ge.atan2(gn).to_degrees().rem_euclid(360.0) * 100.0) as u16
+            } else {
+                u16::MAX
+            };
+            one(MavMessage::GPS_RAW_INT(GPS_RAW_INT_DATA {
+                time_usec: us(s),
+                lat: (glat * 1e7).round() as i32,
+                lon: (glon * 1e7).round() as i32,
+                alt: (galt * 1000.0).round() as i32,
+                eph: (g.eph * 100.0).round().clamp(0.0, 65_534.0) as u16,
+                epv: (g.epv * 100.0).round().clamp(0.0, 65_534.0) as u16,
+                vel: (gn.hypot(ge) * 100.0) as u16,
+                cog,
+                fix_type: fix,
+                satellites_visible: g.satellites,
+                // accuracies (MAVLink 2 extensions): 1-sigma, mm and mm/s
+                h_acc: (g.eph / 1.5 * 1000.0) as u32,
+                v_acc: (g.epv / 1.5 * 1000.0) as u32,
+                vel_acc: 50,
+                ..Default::default()
+            }))
+        }
+        HIGHRES_IMU_DATA::ID => {
+            let m = &s.sensors;
+            let (p, t) = pressure(home.alt_m + m.baro_last());
+            one(MavMessage::HIGHRES_IMU(HIGHRES_IMU_DATA {
+                time_usec: us(s),
+                xacc: m.accel[0] as f32,
+                yacc: -m.accel[1] as f32,
+                zacc: -m.accel[2] as f32,
+                xgyro: m.gyro[0] as f32,
+                ygyro: -m.gyro[1] as f32,
+                zgyro: -m.gyro[2] as f32,
+                xmag: m.mag[0] as f32,
+                ymag: -m.mag[1] as f32,
+                zmag: -m.mag[2] as f32,
+                abs_pressure: p as f32,
+                diff_pressure: 0.0,
+                pressure_alt: (home.alt_m + m.baro_last()) as f32,
+                temperature: t as f32,
+                fields_updated: HighresImuUpdatedFlags::from_bits_truncate(0x1fff),
+                id: 0,
+            }))
+        }
+        SCALED_IMU_DATA::ID => {
+            let m = &s.sensors;
+            let mg = |a: f64| (a / 9.80665 * 1000.0).round().clamp(-32_767.0, 32_767.0) as i16;
+            let mr = |w: f64| (w * 1000.0).round().clamp(-32_767.0, 32_767.0) as i16;
+            let mgs = |b: f64| (b * 1000.0).round().clamp(-32_767.0, 32_767.0) as i16;
+            one(MavMessage::SCALED_IMU(SCALED_IMU_DATA {
+                time_boot_ms: ms(s),
+                xacc: mg(m.accel[0]),
+                yacc: mg(-m.accel[1]),
+                zacc: mg(-m.accel[2]),
+                xgyro: mr(m.gyro[0]),
+                ygyro: mr(-m.gyro[1]),
+                zgyro: mr(-m.gyro[2]),
+                xmag: mgs(m.mag[0]),
+                ymag: mgs(-m.mag[1]),
+                zmag: mgs(-m.mag[2]),
+                temperature: 2500,
+            }))
+        }
+        SCALED_PRESSURE_DATA::ID => {
+            let (p, t) = pressure(home.alt_m + s.sensors.baro_last());
+            one(MavMessage::SCALED_PRESSURE(SCALED_PRESSURE_DATA {
+                time_boot_ms: ms(s),
+                press_abs: p as f32,
+                press_diff: 0.0,
+                temperature: (t * 100.0).round() as i16,
+                temperature_press_diff: 0,
+            }))
+        }
+        ESTIMATOR_STATUS_DATA::ID => {
+            let e = &s.estimate;
+            let mut flags = EstimatorStatusFlags::ESTIMATOR_ATTITUDE;
+            if e.position_valid {
+                flags |= EstimatorStatusFlags::ESTIMATOR_VELOCITY_HORIZ
+                    | EstimatorStatusFlags::ESTIMATOR_POS_HORIZ_REL
+                    | EstimatorStatusFlags::ESTIMATOR_POS_HORIZ_ABS
+                    | EstimatorStatusFlags::ESTIMATOR_PRED_POS_HORIZ_REL
+                    | EstimatorStatusFlags::ESTIMATOR_PRED_POS_HORIZ_ABS;
+            } else {
+                flags |= EstimatorStatusFlags::ESTIMATOR_GPS_GLITCH;
+            }
+            if e.height_valid {
+                flags |= EstimatorStatusFlags::ESTIMATOR_VELOCITY_VERT
+                    | EstimatorStatusFlags::ESTIMATOR_POS_VERT_ABS;
+            }
+            if e.height_agl.is_some() {
+                flags |= EstimatorStatusFlags::ESTIMATOR_POS_VERT_AGL;
+            }
+            let sd = |v: f64| v.max(0.0).sqrt() as f32;
+            one(MavMessage::ESTIMATOR_STATUS(ESTIMATOR_STATUS_DATA {
+                time_usec: us(s),
+                vel_ratio: 0.0,
+                pos_horiz_ratio: 0.0,
+                pos_vert_ratio: 0.0,
+                mag_ratio: 0.0,
+                hagl_ratio: 0.0,
+                tas_ratio: 0.0,
+                pos_horiz_accuracy: sd(e.pos_var[0].max(e.pos_var[1])),
+                pos_vert_accuracy: sd(e.pos_var[2]),
+                flags,
+            }))
+        }
+        WIND_COV_DATA::ID => {
+            // the simulated air (the estimator does not estimate wind)
+            let w = s.truth.wind;
+            one(MavMessage::WIND_COV(WIND_COV_DATA {
+                time_usec: us(s),
+                wind_x: w[0] as f32,
+                wind_y: -w[1] as f32,
+                wind_z: -w[2] as f32,
+                var_horiz: 0.0,
+                var_vert: 0.0,
+                wind_alt: amsl as f32,
+                horiz_accuracy: 0.0,
+                vert_accuracy: 0.0,
+            }))
+        }
+        ODOMETRY_DATA::ID => {
+            let q = quat_frd(s.att);
+            one(MavMessage::ODOMETRY(ODOMETRY_DATA {
+                time_usec: us(s),
+                x: s.pos[0] as f32,
+                y: -s.pos[1] as f32,
+                z: -s.pos[2] as f32,
+                q,
+                vx: vn as f32,
+                vy: ve as f32,
+                vz: vd as f32,
+                rollspeed: rates[0],
+                pitchspeed: rates[1],
+                yawspeed: rates[2],
+                pose_covariance: [f32::NAN; 21],
+                velocity_covariance: [f32::NAN; 21],
+                frame_id: MavFrame::MAV_FRAME_LOCAL_NED,
+                child_frame_id: MavFrame::MAV_FRAME_LOCAL_NED,
+                ..Default::default()
+            }))
+        }
+        HIL_STATE_QUATERNION_DATA::ID => {
+            // ground truth, for scoring the estimator
+            let t = &s.truth.state;
+            let (tlat, tlon, talt) = home.to_global(t.pos);
+            one(MavMessage::HIL_STATE_QUATERNION(
+                HIL_STATE_QUATERNION_DATA {
+                    time_usec: us(s),
+                    attitude_quaternion: quat_frd(t.att),
+                    rollspeed: t.rate[0] as f32,
+                    pitchspeed: -t.rate[1] as f32,
+                    yawspeed: -t.rate[2] as f32,
+                    lat: (tlat * 1e7).round() as i32,
+                    lon: (tlon * 1e7).round() as i32,
+                    alt: (talt * 1000.0).round() as i32,
+                    vx: (t.vel[0] * 100.0) as i16,
+                    vy: (-t.vel[1] * 100.0) as i16,
+                    vz: (-t.vel[2] * 100.0) as i16,
+                    ind_airspeed: 0,
+                    true_airspeed: 0,
+                    xacc: 0,
+                    yacc: 0,
+                    zacc: 0,
+                },
+            ))
+        }
         BATTERY_STATUS_DATA::ID => {
             let b = &s.battery;
             let mut v = [u16::MAX; 10];

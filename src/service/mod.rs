@@ -119,6 +119,12 @@ fn handle_request(v: &mut Vehicle, p: &mut ParamState, out: &Outputs, r: Request
     let publish = |v: &Vehicle, p: &ParamState| out.publish(v, p);
     match r {
         Request::Command(c, reply) => {
+            if matches!(c, Command::SensorFault { .. }) && !p.failure_enabled {
+                let _ = reply.send(Err(Reject::Denied(
+                    "failure injection disabled (SYS_FAILURE_EN = 0)".into(),
+                )));
+                return true;
+            }
             let r = v.apply(c);
             publish(v, p);
             let _ = reply.send(r);

@@ -688,6 +688,114 @@ pub const PARAMS: &[ParamDef] = &[
         },
     },
     ParamDef {
+        name: "SIM_WIND_SPD",
+        kind: ParamKind::Float,
+        min: 0.0,
+        max: 30.0,
+        doc: "steady wind speed [m/s]",
+        get: |_, v| v.world.wind_config().speed_m_s,
+        set: |_, v, x| {
+            let d = v.world.wind_config().direction_deg;
+            v.world.environment().set_steady(x, d);
+            Ok(())
+        },
+    },
+    ParamDef {
+        name: "SIM_WIND_DIR",
+        kind: ParamKind::Float,
+        min: -360.0,
+        max: 360.0,
+        doc: "direction the wind blows from [deg, 0 north, 90 east]",
+        get: |_, v| v.world.wind_config().direction_deg,
+        set: |_, v, x| {
+            let s = v.world.wind_config().speed_m_s;
+            v.world.environment().set_steady(s, x);
+            Ok(())
+        },
+    },
+    ParamDef {
+        name: "SIM_WIND_TURB",
+        kind: ParamKind::Float,
+        min: 0.0,
+        max: 10.0,
+        doc: "turbulence intensity (Dryden, sigma) [m/s]",
+        get: |_, v| v.world.wind_config().turbulence_m_s,
+        set: |_, v, x| {
+            v.world.environment().set_turbulence(x);
+            Ok(())
+        },
+    },
+    ParamDef {
+        name: "SIM_BARO_RND",
+        kind: ParamKind::Float,
+        min: 0.0,
+        max: 10.0,
+        doc: "barometer altitude noise [m] (the estimator keeps its own tuning)",
+        get: |_, v| v.world.sensor_config().baro_noise_m,
+        set: |_, v, x| {
+            let mut c = v.world.sensor_config().clone();
+            c.baro_noise_m = x;
+            v.world.set_sensor_config(&c);
+            Ok(())
+        },
+    },
+    ParamDef {
+        name: "SIM_GPS_NOISE",
+        kind: ParamKind::Float,
+        min: 0.0,
+        max: 20.0,
+        doc: "GNSS horizontal position noise [m]",
+        get: |_, v| v.world.sensor_config().gps_noise_h_m,
+        set: |_, v, x| {
+            let mut c = v.world.sensor_config().clone();
+            c.gps_noise_h_m = x;
+            v.world.set_sensor_config(&c);
+            Ok(())
+        },
+    },
+    ParamDef {
+        name: "SIM_ACC_RND",
+        kind: ParamKind::Float,
+        min: 0.0,
+        max: 1.0,
+        doc: "accelerometer noise density [m/s^2/sqrt(Hz)]",
+        get: |_, v| v.world.sensor_config().accel_noise_density,
+        set: |_, v, x| {
+            let mut c = v.world.sensor_config().clone();
+            c.accel_noise_density = x;
+            v.world.set_sensor_config(&c);
+            Ok(())
+        },
+    },
+    ParamDef {
+        name: "SIM_GYR_RND",
+        kind: ParamKind::Float,
+        min: 0.0,
+        max: 0.1,
+        doc: "gyro noise density [rad/s/sqrt(Hz)]",
+        get: |_, v| v.world.sensor_config().gyro_noise_density,
+        set: |_, v, x| {
+            let mut c = v.world.sensor_config().clone();
+            c.gyro_noise_density = x;
+            v.world.set_sensor_config(&c);
+            Ok(())
+        },
+    },
+    ParamDef {
+        name: "SIM_MAG_RND",
+        kind: ParamKind::Float,
+        min: 0.0,
+        max: 0.5,
+        doc: "magnetometer noise [gauss]",
+        get: |_, v| v.world.sensor_config().mag_noise_gauss,
+        set: |_, v, x| {
+            let mut c = v.world.sensor_config().clone();
+            c.mag_noise_gauss = x;
+            v.world.set_sensor_config(&c);
+            Ok(())
+        },
+    },
+    ParamDef {
         name: "SYS_FAILURE_EN",
         kind: ParamKind::Int,
         min: 0.0,

@@ -9,7 +9,7 @@ use crate::control::altitude::{AltOptions, AltOutput};
 use crate::control::fuzzy::N_PARAMS;
 use crate::control::lqr::LqrError;
 use crate::sim::mission::{MissionItem, MissionState};
-use crate::world::{Truth, World};
+use crate::world::{SensorData, Truth, World};
 use std::sync::Arc;
 
 pub use crate::autopilot::detector::{CRASH_IMPACT_M_S, CRASH_TILT_RAD, CRASH_TILT_S};
@@ -64,6 +64,8 @@ pub struct Snapshot {
     /// fence and rally lists as uploaded
     pub fence_items: Arc<Vec<MissionItem>>,
     pub rally_items: Arc<Vec<MissionItem>>,
+    /// what the sensors read this tick
+    pub sensors: SensorData,
 }
 
 /// The battery as telemetry reports it.
@@ -139,6 +141,35 @@ impl Vehicle {
                 motor,
                 effectiveness,
             } => self.inject_fault(motor, effectiveness),
+            Command::SensorFault { sensor, fault } => {
+                if !sensor.supports(fault) {
+                    return Err(Reject::Denied(format!(
+                        "{} failure '{}' not simulated",
+                        sensor.name(),
+                        fault.name()
+                    )));
+                }
+                let mut f = self.world.sensor_faults();
+                f.set(sensor, fault);
+                self.world.set_sensor_faults(f);
+                let (severity, text) = if fault == crate::world::SensorFault::None {
+                    (
+                        Severity::Notice,
+                        format!("Sensor fault cleared: {} healthy", sensor.name()),
+                    )
+                } else {
+                    (
+                        Severity::Critical,
+                        format!("Sensor fault injected: {} {}", sensor.name(), fault.name()),
+                    )
+                };
+                self.events.push(Event {
+                    severity,
+                    text,
+                    reached: None,
+                });
+                Ok(())
+            }
             other => self.autopilot.apply(other),
         };
         self.events.append(&mut self.autopilot.events);
@@ -245,6 +276,7 @@ impl Vehicle {
             home_xy: ap.home_xy(),
             fence_items: ap.fence_items().clone(),
             rally_items: ap.rally_items().clone(),
+            sensors: self.world.sensors(),
         }
     }
 }

@@ -20,7 +20,9 @@ use environment::Environment;
 use rand::SeedableRng;
 use rand_pcg::Pcg64Mcg;
 use sensors::SensorModel;
-pub use sensors::{BatteryReading, EscReading, GpsFix, SensorData, SensorFault, SensorFaults};
+pub use sensors::{
+    BatteryReading, EscReading, GpsFix, Sensor, SensorData, SensorFault, SensorFaults,
+};
 
 /// The battery is stepped every this many physics ticks.
 const BATTERY_EVERY: u64 = 10;
@@ -232,6 +234,7 @@ fn placeholder() -> SensorData {
         baro: None,
         gps: None,
         gps_last: GpsFix::default(),
+        baro_hold: 0.0,
         mag: [0.0; 3],
         range_m: None,
         esc: [EscReading {

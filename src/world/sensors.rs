@@ -65,6 +65,50 @@ pub enum SensorFault {
     Wrong,
 }
 
+/// The sensors a fault can be injected into (MAV_CMD_INJECT_FAILURE units).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Sensor {
+    Gyro,
+    Accel,
+    Mag,
+    Baro,
+    Gps,
+}
+
+impl Sensor {
+    pub fn name(self) -> &'static str {
+        match self {
+            Sensor::Gyro => "gyro",
+            Sensor::Accel => "accelerometer",
+            Sensor::Mag => "magnetometer",
+            Sensor::Baro => "barometer",
+            Sensor::Gps => "GPS",
+        }
+    }
+
+    /// Whether this sensor simulates `fault` (OK always).
+    pub fn supports(self, fault: SensorFault) -> bool {
+        match self {
+            Sensor::Gps | Sensor::Baro | Sensor::Mag => true,
+            Sensor::Gyro | Sensor::Accel => {
+                matches!(fault, SensorFault::None | SensorFault::Garbage)
+            }
+        }
+    }
+}
+
+impl SensorFault {
+    pub fn name(self) -> &'static str {
+        match self {
+            SensorFault::None => "ok",
+            SensorFault::Off => "off",
+            SensorFault::Stuck => "stuck",
+            SensorFault::Garbage => "garbage",
+            SensorFault::Wrong => "wrong",
+        }
+    }
+}
+
 /// Faults per sensor.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
 pub struct SensorFaults {
@@ -98,6 +142,8 @@ pub struct SensorData {
     pub gps: Option<GpsFix>,
     /// the latest fix, for telemetry
     pub gps_last: GpsFix,
+    /// the latest barometer altitude, for telemetry
+    pub baro_hold: f64,
     /// magnetometer, body frame [gauss]
     pub mag: [f64; 3],
     /// downward range finder: height above the ground [m] (None: no
@@ -105,6 +151,14 @@ pub struct SensorData {
     pub range_m: Option<f64>,
     pub esc: [EscReading; 4],
     pub battery: BatteryReading,
+}
+
+impl SensorData {
+    /// The latest barometer altitude (this tick's sample or the position's
+    /// height when the barometer has not sampled).
+    pub fn baro_last(&self) -> f64 {
+        self.baro.unwrap_or(self.baro_hold)
+    }
 }
 
 /// The sensors' internal state: biases, drift, sample clocks, the GNSS delay line.
@@ -130,6 +184,18 @@ pub struct SensorModel {
 
 fn normal(rng: &mut Pcg64Mcg) -> f64 {
     rng.sample(StandardNormal)
+}
+
+impl SensorFaults {
+    pub fn set(&mut self, s: Sensor, f: SensorFault) {
+        match s {
+            Sensor::Gyro => self.gyro = f,
+            Sensor::Accel => self.accel = f,
+            Sensor::Mag => self.mag = f,
+            Sensor::Baro => self.baro = f,
+            Sensor::Gps => self.gps = f,
+        }
+    }
 }
 
 impl SensorModel {
@@ -325,6 +391,7 @@ impl SensorModel {
             baro,
             gps,
             gps_last: self.gps_last,
+            baro_hold: self.baro_last,
             mag,
             range_m: range,
             esc: [EscReading {

@@ -90,7 +90,7 @@ async def fly(url, speed):
         assert await wait_for(await at(target, 0.03), 10 / speed + 3)
         # an unsupported failure is refused, the vehicle keeps flying
         with pytest.raises(Exception):
-            await failure.inject(FailureUnit.SENSOR_GPS, FailureType.OFF, 0)
+            await failure.inject(FailureUnit.SENSOR_OPTICAL_FLOW, FailureType.OFF, 0)
         # offboard: a position setpoint 1 m lower
         offboard = OffboardAsync(system)
         await offboard.set_position_ned(PositionNedYaw(0.0, 0.0, -4.0, 0.0))
@@ -303,3 +303,63 @@ async def fly_anywhere(url, speed):
 
 def test_mavsdk_fence_offboard_yaw_orbit_sticks_rtl(service):
     asyncio.run(asyncio.wait_for(fly_anywhere("udpout://127.0.0.1:%d" % service.api_port, service.speed), 150))
+
+
+async def sensors_and_gps_failure(url, speed):
+    """Real sensor telemetry, then a GPS failure in flight ends in a landing."""
+    from mavsdk.asyncio.plugins.failure import FailureAsync, FailureType, FailureUnit
+    import statistics
+
+    cfg = Configuration.create_with_component_type(ComponentType.GROUND_STATION)
+    async with Mavsdk(cfg) as mav:
+        await mav.add_any_connection(url)
+        system = await mav.first_autopilot(timeout_s=10.0)
+        assert system is not None
+        action, tel, failure = ActionAsync(system), TelemetryAsync(system), FailureAsync(system)
+
+        async def healthy():
+            h = await tel.health()
+            return h.is_global_position_ok and h.is_home_position_ok
+        assert await wait_for(healthy, 10)
+        # the sensors are noisy: the accelerometer's z (FRD, about -9.8 at
+        # rest) varies from sample to sample, the barometer reads the
+        # standard atmosphere at home (488 m AMSL), GNSS reports its fix
+        acc = []
+        for _ in range(15):
+            acc.append((await tel.imu()).acceleration_frd.down_m_s2)
+            await asyncio.sleep(0.15)  # HIGHRES_IMU streams at 10 Hz
+        assert all(math.isfinite(a) for a in acc)
+        assert abs(statistics.mean(acc) + 9.81) < 0.5, acc
+        assert statistics.pstdev(acc) > 0.01, acc
+        p = await tel.scaled_pressure()
+        assert 940.0 < p.absolute_pressure_hpa < 970.0, p.absolute_pressure_hpa
+        g = await tel.gps_info()
+        assert g.num_satellites == 12
+        raw = await tel.raw_gps()
+        assert raw.horizontal_uncertainty_m > 0.0
+
+        await action.set_takeoff_altitude(6.0)
+        await action.arm()
+        await action.takeoff()
+
+        async def up():
+            return abs((await tel.position()).relative_altitude_m - 6.0) < 0.3
+        assert await wait_for(up, 20 / speed + 3)
+        await failure.inject(FailureUnit.SENSOR_GPS, FailureType.OFF, 0)
+
+        async def landing():
+            return await tel.flight_mode() == FlightMode.LAND
+        assert await wait_for(landing, 10 / speed + 3)
+
+        async def disarmed():
+            return not await tel.armed()
+        assert await wait_for(disarmed, 60 / speed + 5)
+        assert await tel.landed_state() == LandedState.ON_GROUND
+        # without a position, commands that need one are refused
+        with pytest.raises(Exception):
+            await action.return_to_launch()
+        await failure.inject(FailureUnit.SENSOR_GPS, FailureType.OK, 0)
+
+
+def test_mavsdk_sensor_telemetry_and_gps_failure(service):
+    asyncio.run(asyncio.wait_for(sensors_and_gps_failure("udpout://127.0.0.1:%d" % service.api_port, service.speed), 120))
