@@ -102,6 +102,40 @@ fn benches(c: &mut Criterion) {
         );
         v
     };
+    // The serve default: the x500 on typical sensors with the inertial
+    // filter, hovering with the learning EKF on: one step is the sensor
+    // models, the filter, the autopilot and the plant.
+    let vs = {
+        let cfg =
+            fuzzy_lqr_sitl::config::load_with(fuzzy_lqr_sitl::config::Defaults::serve(), None, &[])
+                .unwrap();
+        let mut v = Vehicle::new(&cfg, options_from_config(&cfg)).unwrap();
+        v.apply(Command::Arm { force: false }).unwrap();
+        v.apply(Command::Takeoff {
+            altitude_m: Some(5.0),
+        })
+        .unwrap();
+        for _ in 0..15_000 {
+            v.step();
+        }
+        v.events.clear();
+        assert_eq!(v.autopilot.estimator_name(), "ins");
+        v
+    };
+    c.bench_function("full_step_typical_sensors_and_ins", |b| {
+        let mut v = vs.clone();
+        let mut k = 0u32;
+        b.iter(|| {
+            k += 1;
+            if k == 1000 {
+                v.clone_from(&vs);
+                k = 0;
+            }
+            v.step();
+            v.events.clear();
+            black_box(v.world.plant().state.pos[2])
+        })
+    });
     c.bench_function("full_control_step_with_ekf", |b| {
         let mut v = v0.clone();
         let mut k = 0u32;
