@@ -215,3 +215,27 @@ fn turbulence_and_gusts_do_not_make_the_filter_diverge() {
         s.truth.wind
     );
 }
+
+#[test]
+fn an_airborne_start_waits_for_its_first_fix_instead_of_failing_safe() {
+    // the paper's experiments start in the air: the filter has no fix for
+    // the receiver's first delay, which is not a lost position
+    let cfg = config::load(None, &["sensors.profile=\"typical\"".into()]).unwrap();
+    let mut v = Vehicle::new_airborne(&cfg, options_from_config(&cfg), 3.0).unwrap();
+    let mut texts = Vec::new();
+    for _ in 0..(10.0 / v.dt()) as usize {
+        v.step();
+        texts.extend(v.events.drain(..).map(|e| e.text));
+    }
+    assert!(
+        !texts.iter().any(|t| t.contains("Position estimate lost")),
+        "{texts:?}"
+    );
+    let s = v.snapshot();
+    assert_eq!(s.mode, FlightMode::Hold);
+    assert!(s.estimate.position_valid);
+    // aligned in the air from the barometer: the accelerometer's bias is
+    // learnt in flight, so the height settles within half a metre
+    let z = s.truth.state.pos[2];
+    assert!((z - 3.0).abs() < 0.5, "at {z:.2} m");
+}

@@ -50,6 +50,9 @@ impl Default for Estimate {
 pub trait Estimator: std::fmt::Debug + Send + Sync {
     /// Folds in one tick's sensor readings taken `dt` seconds after the last.
     fn update(&mut self, s: &SensorData, dt: f64) -> Estimate;
+    /// Forgets the state and aligns again from the next readings (the
+    /// vehicle was placed somewhere else, as an airborne start does).
+    fn realign(&mut self) {}
     /// A boxed copy (vehicles are cloned by the experiments).
     fn box_clone(&self) -> Box<dyn Estimator>;
     /// Short name for logs and telemetry.

@@ -129,13 +129,16 @@ impl Autopilot {
     pub(super) fn estimator_failsafe(&mut self) {
         let valid = self.est.position_valid;
         if valid {
+            self.had_position = true;
             if self.position_lost {
                 self.position_lost = false;
                 self.event(Severity::Notice, "Position estimate regained");
             }
             return;
         }
-        if self.position_lost || !(self.armed && self.airborne) {
+        // only a position that was had can be lost (an airborne start
+        // waits for its first fix)
+        if self.position_lost || !self.had_position || !(self.armed && self.airborne) {
             return;
         }
         self.position_lost = true;

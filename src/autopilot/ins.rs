@@ -210,8 +210,14 @@ impl Ins {
         // yaw from the magnetometer at that tilt
         let m = self.mag_world(s.mag);
         self.att[2] = wrap_pi(heading_error(m, self.field));
-        if let Some(h) = s.range_m {
+        // the height from the range finder near the ground, else the
+        // barometer (an airborne start, as the paper's experiments begin)
+        if let Some(h) = s.range_m.filter(|h| *h < 5.0).or(s.baro) {
             self.ver.x[0] = h;
+        }
+        if let Some(g) = s.gps.filter(|g| g.fix_type >= 3) {
+            self.hor[0].x[0] = g.pos[0];
+            self.hor[1].x[0] = g.pos[1];
         }
         self.f_z = a[2];
         self.aligned = true;
@@ -519,6 +525,35 @@ impl Estimator for Ins {
 
     fn box_clone(&self) -> Box<dyn Estimator> {
         Box::new(self.clone())
+    }
+
+    fn realign(&mut self) {
+        let keep = (
+            self.r_gps_h,
+            self.r_gps_v,
+            self.r_gps_vel,
+            self.r_baro,
+            self.r_range,
+        );
+        self.aligned = false;
+        self.att = [0.0; 3];
+        self.gyro_bias = [0.0; 3];
+        self.hor = [Kf::new([1.0, 0.25, 0.1]); 2];
+        self.ver = Kf::new([1.0, 0.25, 0.1, 1.0]);
+        self.history.clear();
+        self.last_gps_vel = None;
+        self.gps_reference = false;
+        self.prev_fix = None;
+        self.frozen_fixes = 0;
+        self.rejected_run = 0;
+        self.run_start = None;
+        (
+            self.r_gps_h,
+            self.r_gps_v,
+            self.r_gps_vel,
+            self.r_baro,
+            self.r_range,
+        ) = keep;
     }
 
     fn name(&self) -> &'static str {

@@ -269,6 +269,8 @@ pub struct Autopilot {
     motor_failed: bool,
     /// the position estimate was lost (announced once, until it returns)
     position_lost: bool,
+    /// the estimator has given a position since start
+    had_position: bool,
     /// last ground-station heartbeat (tick), loss timeout [s], action
     last_gcs_tick: Option<u64>,
     pub dl_loss_s: f64,
@@ -384,6 +386,7 @@ impl Autopilot {
             battery_level: BatteryLevel::Ok,
             motor_failed: false,
             position_lost: false,
+            had_position: false,
             last_gcs_tick: None,
             dl_loss_s: 10.0,
             dl_loss_action: DataLinkLossAction::Disabled,
@@ -424,6 +427,7 @@ impl Autopilot {
     /// Armed and holding at the estimated altitude, as the paper's
     /// experiments start (the world has just been placed in hover).
     pub fn start_airborne(&mut self, sens: &SensorData) {
+        self.estimator.realign();
         self.est = self.estimator.update(sens, self.dt);
         self.sens = *sens;
         self.detector = LandDetector::new(&self.est);

@@ -85,6 +85,7 @@ impl World {
     pub fn set_hover(&mut self, z: f64) {
         self.plant.ground = false;
         self.plant.set_hover(z);
+        self.sensors.clear_delay_line();
         self.sample();
     }
 

@@ -261,6 +261,11 @@ impl SensorModel {
         &self.cfg
     }
 
+    /// Forgets fixes still in the receiver (the vehicle was moved).
+    pub fn clear_delay_line(&mut self) {
+        self.gps_line.clear();
+    }
+
     /// Noise figures changed live (SIM_* parameters): biases are kept.
     pub fn set_config(&mut self, cfg: &SensorConfig) {
         let faults = self.faults;
