@@ -239,3 +239,38 @@ fn an_airborne_start_waits_for_its_first_fix_instead_of_failing_safe() {
     let z = s.truth.state.pos[2];
     assert!((z - 3.0).abs() < 0.5, "at {z:.2} m");
 }
+
+#[test]
+fn the_learning_ekf_takes_the_height_estimates_noise_as_its_own() {
+    // each learning step uses R = max(the configured R, the variance of
+    // the height estimate it learns from), so it does not learn from noise
+    let cfg = serve_cfg(&["sensors.seed=2"]);
+    let base = cfg.ekf.measurement_noise_m2;
+    let mut v = Vehicle::new(&cfg, options_from_config(&cfg)).unwrap();
+    v.apply(Command::Arm { force: false }).unwrap();
+    v.apply(Command::Takeoff {
+        altitude_m: Some(5.0),
+    })
+    .unwrap();
+    let mut above = 0;
+    for _ in 0..(10.0 / v.dt()) as usize {
+        let var = v.snapshot().estimate.pos_var[2];
+        let updates = v.autopilot.alt.tuner.updates;
+        v.step();
+        if v.autopilot.alt.tuner.updates > updates {
+            assert_eq!(v.autopilot.alt.tuner.ekf.r, base.max(var));
+            if var > base {
+                above += 1;
+            }
+        }
+    }
+    assert!(
+        above > 0,
+        "the height variance never exceeded the configured R"
+    );
+    // on the truth the configured R stays
+    let ideal = config::load(None, &[]).unwrap();
+    let mut v = fly(&ideal, 5.0);
+    hover_errors(&mut v, 2.0);
+    assert_eq!(v.autopilot.alt.tuner.ekf.r, base);
+}

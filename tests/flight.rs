@@ -789,6 +789,12 @@ async fn a_qgc_survey_of_57_items_flies_every_item_and_returns_home() {
     items.push(mission_item(n, 206, 2, 0.0, 0, 0, 0.0));
     items.push(mission_item(n + 1, 20, 2, 0.0, 0, 0, 0.0));
     assert_eq!(items.len(), 57);
+    // LOCAL_POSITION_NED at 100 Hz: at speed 50 the default 10 Hz samples
+    // every 5 simulated seconds
+    assert_eq!(
+        c.cmd(511, [32.0, 10_000.0, 0., 0., 0., 0., 0.]).await.0,
+        ACCEPTED
+    );
     assert_eq!(
         upload(&mut c, &items).await,
         MavMissionResult::MAV_MISSION_ACCEPTED
@@ -811,7 +817,9 @@ async fn a_qgc_survey_of_57_items_flies_every_item_and_returns_home() {
     }
     let want: Vec<u16> = (0..items.len() as u16).collect();
     assert_eq!(reached, want, "items reached in order");
-    assert!(east > 98.0, "covered {east:.1} m east");
+    // the last row is 100 m east (sampled at 100 Hz of wall time, every
+    // half second simulated at speed 50)
+    assert!(east > 95.0, "covered {east:.1} m east");
     // the last item returns and lands at home
     c.heartbeat_where(|h| {
         !h.base_mode

@@ -649,6 +649,7 @@ impl Autopilot {
             specific_force: s.specific_force_z,
             tilt: bz[2],
             pwm_applied: self.sens.esc.map(|e| e.pwm),
+            z_var: s.pos_var[2],
         };
         let out = self.alt.step(&inp);
         if rate.is_some() {

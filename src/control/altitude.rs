@@ -84,6 +84,8 @@ pub struct AltInput {
     pub tilt: f64,
     /// PWM applied per motor on the previous step
     pub pwm_applied: [f64; 4],
+    /// variance of the height estimate [m^2] (0: exact, the paper's case)
+    pub z_var: f64,
 }
 
 /// What the loop computed.
@@ -123,6 +125,8 @@ pub struct AltOptions {
 /// The altitude controller.
 #[derive(Debug, Clone)]
 pub struct AltitudeController {
+    /// the learning EKF's configured measurement noise [m^2]
+    r_base: f64,
     pub opts: AltOptions,
     pub gains: GainSet,
     dk: [f64; 4],
@@ -168,6 +172,7 @@ impl AltitudeController {
         let k_motor = cfg.plant.motor_gain_n;
         let dk = gains.dk();
         AltitudeController {
+            r_base: cfg.ekf.measurement_noise_m2,
             opts,
             dk,
             a_rows,
@@ -319,6 +324,9 @@ impl AltitudeController {
         if self.opts.mode == ControllerMode::FuzzyLqr && self.opts.learning {
             self.tuner
                 .propagate_sensitivity(&self.a_rows, &self.b_col, &k, &self.dk, &x, dt);
+            // the innovation is measured on the estimated height: its noise
+            // is at least the estimate's, so the EKF does not learn from it
+            self.tuner.ekf.r = self.r_base.max(inp.z_var);
             self.tuner.learn(&mut self.fuzzy, e, e_dot, eps);
         }
         self.last = AltOutput {
