@@ -238,19 +238,8 @@ fn placeholder() -> SensorData {
         baro_hold: 0.0,
         mag: [0.0; 3],
         range_m: None,
-        esc: [EscReading {
-            pwm: 0.0,
-            thrust_ratio: 1.0,
-        }; 4],
-        battery: BatteryReading {
-            voltage: 0.0,
-            current: 0.0,
-            remaining: 1.0,
-            consumed_mah: 0.0,
-            consumed_j: 0.0,
-            time_remaining_s: None,
-            cells: 0,
-        },
+        esc: [EscReading::default(); 4],
+        battery: BatteryReading::default(),
     }
 }
 

@@ -24,6 +24,16 @@ pub struct EscReading {
     pub thrust_ratio: f64,
 }
 
+impl Default for EscReading {
+    /// Idle and healthy (the world fills in the real telemetry).
+    fn default() -> Self {
+        EscReading {
+            pwm: 0.0,
+            thrust_ratio: 1.0,
+        }
+    }
+}
+
 /// The battery monitor (a smart battery's fuel gauge).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct BatteryReading {
@@ -35,6 +45,21 @@ pub struct BatteryReading {
     pub consumed_j: f64,
     pub time_remaining_s: Option<f64>,
     pub cells: u32,
+}
+
+impl Default for BatteryReading {
+    /// A full pack not yet measured (the world fills in the real reading).
+    fn default() -> Self {
+        BatteryReading {
+            voltage: 0.0,
+            current: 0.0,
+            remaining: 1.0,
+            consumed_mah: 0.0,
+            consumed_j: 0.0,
+            time_remaining_s: None,
+            cells: 0,
+        }
+    }
 }
 
 /// One GNSS fix (world frame from home).
@@ -399,19 +424,8 @@ impl SensorModel {
             baro_hold: self.baro_last,
             mag,
             range_m: range,
-            esc: [EscReading {
-                pwm: 0.0,
-                thrust_ratio: 1.0,
-            }; 4],
-            battery: BatteryReading {
-                voltage: 0.0,
-                current: 0.0,
-                remaining: 1.0,
-                consumed_mah: 0.0,
-                consumed_j: 0.0,
-                time_remaining_s: None,
-                cells: 0,
-            },
+            esc: [EscReading::default(); 4],
+            battery: BatteryReading::default(),
         }
     }
 
