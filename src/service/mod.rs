@@ -111,6 +111,8 @@ const MAX_BATCH: u64 = 5_000;
 const POLL_EVERY: u64 = 128;
 /// Shortest sleep of the simulation thread between batches [s].
 const WAKE_S: f64 = 0.004;
+/// Wall time the simulation may fall behind before it drops the backlog [s].
+const BACKLOG_WALL_S: f64 = 0.25;
 
 /// Handles one request. A request that changes the vehicle publishes the
 /// new snapshot before it answers, so a client that acts on the answer
@@ -221,8 +223,11 @@ fn sim_loop(
                 }
             }
         }
-        // more than a second of simulated time behind: drop the backlog
-        if due > done + (1.0 / dt) as u64 {
+        // further behind than a second of simulated time and a quarter of a
+        // second of wall time: drop the backlog (at high speed factors one
+        // simulated second is a few milliseconds, which a busy machine loses
+        // in one scheduling hiccup)
+        if due > done + (1.0f64.max(BACKLOG_WALL_S * speed) / dt) as u64 {
             start = Instant::now();
             base_ticks = done;
         }
