@@ -184,6 +184,9 @@ pub struct ScenarioConfig {
     pub duration_s: f64,
     /// learning episodes run back to back to show the EKF lowering its cost
     pub episodes: u32,
+    /// seeds per controller when the sensors or the air are random (seed,
+    /// seed + 1, ...): the table gives mean and spread; one run otherwise
+    pub seeds: u32,
     pub fault: FaultConfig,
 }
 
@@ -390,6 +393,45 @@ pub struct SensorConfig {
     pub mag_declination_deg: f64,
     pub mag_inclination_deg: f64,
     pub range_noise_m: f64,
+    /// broadband vibration on the accelerometer while the motors turn, RMS
+    /// per axis [m/s^2] (0: none)
+    pub accel_vibration_m_s2: f64,
+    /// accelerometer range: readings beyond it clip [m/s^2] (16 g)
+    pub accel_range_m_s2: f64,
+}
+
+impl SensorConfig {
+    /// No noise, bias, drift, quantisation, delay or vibration anywhere
+    /// (the paper's sensors).
+    pub fn is_noiseless(&self) -> bool {
+        [
+            self.accel_noise_density,
+            self.accel_random_walk,
+            self.accel_bias_sigma,
+            self.gyro_noise_density,
+            self.gyro_random_walk,
+            self.gyro_bias_sigma,
+            self.baro_noise_m,
+            self.baro_drift_m_per_sqrt_s,
+            self.baro_quantum_m,
+            self.gps_noise_h_m,
+            self.gps_noise_v_m,
+            self.gps_noise_vel_m_s,
+            self.gps_delay_s,
+            self.mag_noise_gauss,
+            self.range_noise_m,
+            self.accel_vibration_m_s2,
+        ]
+        .iter()
+        .all(|v| *v == 0.0)
+    }
+}
+
+impl Config {
+    /// Whether a run depends on the seed (noisy sensors, turbulence, gusts).
+    pub fn is_random(&self) -> bool {
+        !self.sensors.is_noiseless() || self.wind.turbulence_m_s > 0.0 || self.wind.gust_m_s > 0.0
+    }
 }
 
 /// The air the vehicle flies in (acts through the translational drag).
@@ -893,6 +935,7 @@ impl Config {
         check("scenario.step_m", s.step_m, 0.05, 50.0)?;
         check("scenario.duration_s", s.duration_s, 1.0, 3600.0)?;
         check("scenario.episodes", s.episodes as f64, 1.0, 100.0)?;
+        check("scenario.seeds", s.seeds as f64, 1.0, 100.0)?;
         check("scenario.fault.time_s", s.fault.time_s, 0.0, 3600.0)?;
         check(
             "scenario.fault.effectiveness",
@@ -940,6 +983,11 @@ impl Config {
             ("sensors.gps_delay_s", s.gps_delay_s, 0.5),
             ("sensors.mag_noise_gauss", s.mag_noise_gauss, 0.5),
             ("sensors.range_noise_m", s.range_noise_m, 1.0),
+            (
+                "sensors.accel_vibration_m_s2",
+                s.accel_vibration_m_s2,
+                100.0,
+            ),
             ("wind.speed_m_s", self.wind.speed_m_s, 30.0),
             ("wind.turbulence_m_s", self.wind.turbulence_m_s, 10.0),
             ("wind.gust_m_s", self.wind.gust_m_s, 20.0),
@@ -949,6 +997,7 @@ impl Config {
         }
         check("sensors.baro_rate_hz", s.baro_rate_hz, 1.0, 200.0)?;
         check("sensors.gps_rate_hz", s.gps_rate_hz, 1.0, 50.0)?;
+        check("sensors.accel_range_m_s2", s.accel_range_m_s2, 20.0, 1000.0)?;
         check("sensors.gps_satellites", s.gps_satellites as f64, 0.0, 40.0)?;
         check("sensors.mag_field_gauss", s.mag_field_gauss, 0.1, 1.0)?;
         check(

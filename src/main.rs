@@ -222,7 +222,14 @@ fn run(common: Common, cmd: Cmd) -> Result<()> {
                     out.clone()
                 };
                 let bar = if tty {
-                    let b = indicatif::ProgressBar::new(5);
+                    let seeds = if cfg.is_random() {
+                        cfg.scenario.seeds.max(1) as u64
+                    } else {
+                        1
+                    };
+                    let b = indicatif::ProgressBar::new(
+                        fuzzy_lqr_sitl::sim::experiment::variants(&cfg).len() as u64 * seeds,
+                    );
                     b.set_style(
                         indicatif::ProgressStyle::with_template(
                             "{prefix:>6} [{bar:30}] {pos}/{len} {msg}",

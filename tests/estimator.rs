@@ -274,3 +274,162 @@ fn the_learning_ekf_takes_the_height_estimates_noise_as_its_own() {
     hover_errors(&mut v, 2.0);
     assert_eq!(v.autopilot.alt.tuner.ekf.r, base);
 }
+
+#[test]
+fn slow_delayed_and_intermittent_gps_and_baro_have_their_effect_and_the_vehicle_holds() {
+    use fuzzy_lqr_sitl::world::{Sensor, SensorFault};
+    for (seed, sensor) in [(5, Sensor::Gps), (6, Sensor::Baro)] {
+        for kind in [
+            SensorFault::Slow,
+            SensorFault::Delayed,
+            SensorFault::Intermittent,
+        ] {
+            let cfg = serve_cfg(&[&format!("sensors.seed={seed}")]);
+            let mut v = fly(&cfg, 10.0);
+            let dt = v.dt();
+            let nominal = if sensor == Sensor::Gps {
+                cfg.sensors.gps_rate_hz
+            } else {
+                cfg.sensors.baro_rate_hz
+            };
+            fault(&mut v, sensor, kind);
+            let secs = 20.0;
+            let (mut samples, mut first_at, mut worst_z, mut worst_h) =
+                (0usize, None, 0.0f64, 0.0f64);
+            let mut texts = Vec::new();
+            for i in 0..(secs / dt) as usize {
+                v.step();
+                texts.extend(v.events.drain(..).map(|e| e.text));
+                let d = v.world.sensors();
+                let got = if sensor == Sensor::Gps {
+                    d.gps.is_some()
+                } else {
+                    d.baro.is_some()
+                };
+                if got {
+                    samples += 1;
+                    first_at.get_or_insert(i as f64 * dt);
+                }
+                let s = v.snapshot();
+                let t = s.truth.state.pos;
+                worst_z = worst_z.max((t[2] - s.pos[2]).abs());
+                worst_h = worst_h.max((t[0] - s.pos[0]).hypot(t[1] - s.pos[1]));
+            }
+            let rate = samples as f64 / secs;
+            eprintln!(
+                "{sensor:?} {kind:?}: {rate:.1} Hz (nominal {nominal}), first after {:.2} s, worst error vertical {worst_z:.2} m, horizontal {worst_h:.2} m",
+                first_at.unwrap_or(f64::NAN)
+            );
+            assert!(
+                texts.iter().any(|t| t.contains(kind.name())),
+                "{kind:?} not announced: {texts:?}"
+            );
+            let first = first_at.expect("no samples at all");
+            match kind {
+                SensorFault::Slow => {
+                    let want = nominal / 5.0;
+                    assert!(
+                        (rate - want).abs() < 0.1 * want + 0.1,
+                        "{sensor:?} slow at {rate} Hz"
+                    );
+                }
+                SensorFault::Delayed => {
+                    assert!(
+                        (rate - nominal).abs() < 0.05 * nominal,
+                        "{sensor:?} delayed at {rate} Hz"
+                    );
+                    assert!(
+                        first >= 0.45,
+                        "{sensor:?}: a delayed sample after {first:.2} s"
+                    );
+                }
+                _ => {
+                    assert!(
+                        (rate - nominal / 2.0).abs() < 0.15 * nominal,
+                        "{sensor:?} intermittent at {rate} Hz"
+                    );
+                }
+            }
+            // the vehicle keeps its hover on the remaining data
+            let s = v.snapshot();
+            assert_eq!(s.mode, FlightMode::Hold, "{sensor:?} {kind:?}: {texts:?}");
+            assert!(
+                worst_z < 0.6,
+                "{sensor:?} {kind:?}: height error {worst_z:.2} m"
+            );
+            assert!(
+                worst_h < 1.5,
+                "{sensor:?} {kind:?}: position error {worst_h:.2} m"
+            );
+            assert!(
+                (s.truth.state.pos[2] - 10.0).abs() < 0.7,
+                "{sensor:?} {kind:?}: true height {:.2}",
+                s.truth.state.pos[2]
+            );
+            // back to OK: the full rate returns
+            fault(&mut v, sensor, SensorFault::None);
+            let mut n = 0;
+            for _ in 0..(2.0 / dt) as usize {
+                v.step();
+                let d = v.world.sensors();
+                n += usize::from(if sensor == Sensor::Gps {
+                    d.gps.is_some()
+                } else {
+                    d.baro.is_some()
+                });
+            }
+            assert!(
+                (n as f64 / 2.0 - nominal).abs() <= 1.0,
+                "{n} samples in 2 s after OK"
+            );
+        }
+    }
+}
+
+#[test]
+fn vibration_is_measured_as_configured_and_a_small_accelerometer_range_clips() {
+    // the poor profile shakes the accelerometer with 3 m/s^2 RMS per axis
+    let cfg = serve_cfg(&["sensors.profile=poor", "sensors.seed=7"]);
+    assert_eq!(cfg.sensors.accel_vibration_m_s2, 3.0);
+    let mut v = fly(&cfg, 10.0);
+    let (z, h, _) = hover_errors(&mut v, 10.0);
+    let vib = v.snapshot().vibration;
+    let white = cfg.sensors.accel_noise_density * (1.0 / v.dt()).sqrt();
+    let want = (3.0f64.powi(2) + white.powi(2)).sqrt();
+    eprintln!(
+        "vibration {vib:?} (want {want:.2}), hover error vertical {z:.2} m, horizontal {h:.2} m"
+    );
+    for a in vib {
+        assert!(
+            (a - want).abs() < 0.15 * want,
+            "vibration {a:.2}, want {want:.2}"
+        );
+    }
+    assert!(
+        z < 0.5 && h < 2.0,
+        "hover on poor sensors: {z:.2} m, {h:.2} m"
+    );
+    assert_eq!(v.snapshot().sensors.accel_clipping, [0; 3]);
+    // at rest on a typical IMU the metric reads the white noise only
+    let cfg = serve_cfg(&["sensors.seed=7"]);
+    let mut v = Vehicle::new(&cfg, options_from_config(&cfg)).unwrap();
+    for _ in 0..3000 {
+        v.step();
+    }
+    assert!(
+        v.snapshot().vibration.iter().all(|a| *a < 0.5),
+        "{:?}",
+        v.snapshot().vibration
+    );
+    // a 2 g accelerometer under 10 m/s^2 of vibration clips, and counts it
+    let cfg = serve_cfg(&[
+        "sensors.seed=7",
+        "sensors.accel_vibration_m_s2=10",
+        "sensors.accel_range_m_s2=20",
+    ]);
+    let v = fly(&cfg, 5.0);
+    let c = v.snapshot().sensors.accel_clipping;
+    eprintln!("clipping {c:?}");
+    assert!(c.iter().all(|n| *n > 0), "{c:?}");
+    assert!(c[2] > c[0], "z carries gravity, so it clips most: {c:?}");
+}

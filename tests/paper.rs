@@ -324,3 +324,49 @@ fn fuzzy_lqr_beats_lqr_across_variations_without_retuning() {
         }
     }
 }
+
+#[test]
+fn noisy_sensors_run_every_controller_over_seeds_with_mean_and_spread() {
+    let cfg = config::load(
+        None,
+        &["sensors.profile=typical".into(), "scenario.seeds=3".into()],
+    )
+    .unwrap();
+    assert!(cfg.is_random());
+    let runs = run_scenario(&cfg, Scenario::Fault, None, |_| {}).unwrap();
+    assert_eq!(runs.len(), 5);
+    for r in &runs {
+        let o = r.over_seeds.as_ref().expect("spread over seeds");
+        assert_eq!(
+            o.seeds,
+            vec![cfg.sensors.seed, cfg.sensors.seed + 1, cfg.sensors.seed + 2]
+        );
+        let iae = o.iae.as_ref().unwrap();
+        // the first seed's run is one of the three
+        assert!(iae.min <= r.metrics.iae && r.metrics.iae <= iae.max);
+        assert!(iae.sd > 0.0, "{}: seeds gave identical runs", r.name);
+        let est = o.est_error_rms_m.as_ref().unwrap();
+        assert!(
+            est.mean > 0.01 && est.mean < 0.5,
+            "{}: estimate error {:?}",
+            r.name,
+            est
+        );
+        let jit = o.pwm_jitter.as_ref().unwrap();
+        assert!(jit.mean > 0.0, "{}: no PWM jitter on noisy sensors", r.name);
+        assert!(r.metrics.max_error_pct.unwrap() > 0.0);
+    }
+    // the paper's ideal sensors: one run, the truth, no jitter in hover
+    let cfg = config::load(None, &[]).unwrap();
+    assert!(!cfg.is_random());
+    for r in run_scenario(&cfg, Scenario::Step, None, |_| {}).unwrap() {
+        assert!(r.over_seeds.is_none());
+        assert_eq!(r.metrics.est_error_rms_m, 0.0);
+        assert!(
+            r.metrics.pwm_jitter < 1e-4,
+            "{}: {}",
+            r.name,
+            r.metrics.pwm_jitter
+        );
+    }
+}

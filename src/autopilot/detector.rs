@@ -16,6 +16,10 @@ pub const CONTACT_M: f64 = 0.01;
 pub const NEAR_GROUND_M: f64 = 0.03;
 /// Height that counts as having left the ground [m].
 pub const LIFTOFF_M: f64 = 0.05;
+/// How long the height must stay above [`LIFTOFF_M`] to count as having
+/// left the ground [s]: a noisy range finder (centimetres) crosses it for a
+/// sample or two on the ground, a real liftoff stays above.
+pub const LIFTOFF_S: f64 = 0.05;
 
 /// What the detector saw this tick.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -54,6 +58,8 @@ pub struct LandDetector {
     contact: bool,
     prev_vz: f64,
     flipped_s: f64,
+    /// time the height has stayed above LIFTOFF_M [s]
+    above_s: f64,
 }
 
 fn touching(e: &Estimate) -> bool {
@@ -66,6 +72,13 @@ impl LandDetector {
             contact: touching(e),
             prev_vz: e.vel[2],
             flipped_s: 0.0,
+            // a detector started in the air (an airborne start) has left
+            // the ground already
+            above_s: if e.height_agl.is_none_or(|h| h > LIFTOFF_M) {
+                LIFTOFF_S
+            } else {
+                0.0
+            },
         }
     }
 
@@ -97,12 +110,14 @@ impl LandDetector {
         if flipped.is_some() {
             self.flipped_s = 0.0;
         }
+        let above = e.height_agl.is_none_or(|h| h > LIFTOFF_M);
+        self.above_s = if above { self.above_s + dt } else { 0.0 };
         Detection {
             contact,
             settled: e
                 .height_agl
                 .is_some_and(|h| h < NEAR_GROUND_M && e.vel[2].abs() < 0.2),
-            clear: e.height_agl.is_none_or(|h| h > LIFTOFF_M),
+            clear: e.height_agl.is_none() || (above && self.above_s >= LIFTOFF_S - 0.5 * dt),
             impact_speed,
             flipped,
         }
@@ -121,6 +136,24 @@ mod tests {
             height_agl: Some(z.max(0.0)),
             ..Default::default()
         }
+    }
+
+    #[test]
+    fn a_noisy_range_reading_on_the_ground_is_not_a_liftoff() {
+        let mut d = LandDetector::new(&at(0.0, 0.0, 0.0));
+        // one sample in twenty reads 6 cm: never clear
+        for i in 0..2000 {
+            let z = if i % 20 == 0 { 0.06 } else { 0.0 };
+            assert!(!d.update(&at(z, 0.0, 0.0), false, 0.001).clear, "tick {i}");
+        }
+        // a real liftoff stays above and is clear after LIFTOFF_S
+        let mut clear_at = None;
+        for i in 0..200 {
+            if d.update(&at(0.1, 0.5, 0.0), false, 0.001).clear {
+                clear_at.get_or_insert(i);
+            }
+        }
+        assert_eq!(clear_at, Some(49));
     }
 
     #[test]

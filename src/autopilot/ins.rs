@@ -28,6 +28,12 @@ use crate::world::SensorData;
 pub const TIMEOUT_S: f64 = 1.0;
 /// Innovation gate on the NIS (five sigma).
 pub const GATE: f64 = 25.0;
+/// Largest GNSS variance multiplier (10x the standard deviation).
+const R_SCALE_MAX: f64 = 1.0e4;
+/// Exponent of the multiplier's geometric update per fix (about a second at
+/// 10 Hz), and the largest NIS one fix may contribute to it.
+const R_SCALE_RATE: f64 = 0.3;
+const R_SCALE_NIS_CAP: f64 = 25.0;
 /// Longest GNSS delay the history covers [s].
 const HISTORY_S: f64 = 0.5;
 
@@ -127,6 +133,9 @@ pub struct Ins {
     r_gps_vel: f64,
     r_baro: f64,
     r_range: f64,
+    /// GNSS position and velocity variance multipliers in [1, R_SCALE_MAX],
+    /// adapted to the innovations (a late or degraded receiver weighs less)
+    pub gps_r_scale: [f64; 2],
     q_accel: f64,
     /// the earth's field, world frame
     field: [f64; 3],
@@ -180,6 +189,7 @@ impl Ins {
             r_gps_vel: cfg.gps_noise_vel_m_s.max(0.02),
             r_baro: cfg.baro_noise_m.max(0.02),
             r_range: cfg.range_noise_m.max(0.01),
+            gps_r_scale: [1.0; 2],
             q_accel: (cfg.accel_noise_density.powi(2) + 0.02).max(0.02),
             field: [n, -e, -d],
             gps_accel: [0.0; 3],
@@ -297,7 +307,10 @@ impl Ins {
 
     /// Resets the position and velocity to a fix (after a run of
     /// consistent rejected fixes: the estimate, not the receiver, was wrong).
-    fn reset_to(&mut self, g: &crate::world::GpsFix, delay_s: f64) {
+    /// The height and climb rate follow the fix only without a healthy
+    /// barometer, the height reference (as EKF2's EKF2_HGT_REF = baro): a
+    /// late receiver must not drag the height loop into an oscillation.
+    fn reset_to(&mut self, g: &crate::world::GpsFix, delay_s: f64, baro_ok: bool) {
         for i in 0..2 {
             let k = &mut self.hor[i];
             k.x[0] = g.pos[i] + g.vel[i] * delay_s;
@@ -307,8 +320,10 @@ impl Ins {
             k.p[0][1] = 0.0;
             k.p[1][0] = 0.0;
         }
-        self.ver.x[0] = g.pos[2] + g.vel[2] * delay_s;
-        self.ver.x[1] = g.vel[2];
+        if !baro_ok {
+            self.ver.x[0] = g.pos[2] + g.vel[2] * delay_s;
+            self.ver.x[1] = g.vel[2];
+        }
         self.history.clear();
         self.resets += 1;
     }
@@ -387,9 +402,38 @@ impl Estimator for Ins {
             // velocity slips through alone would pull the estimate away)
             let hp = [1.0, 0.0, 0.0];
             let hv = [0.0, 1.0, 0.0];
-            let rh = self.r_gps_h.powi(2);
-            let rv = self.r_gps_vel.powi(2);
-            let rz = self.r_gps_v.powi(2);
+            // innovation-based adaptive noise: when the fixes' innovations
+            // stay larger than their predicted spread (a receiver later or
+            // noisier than configured), their variance grows geometrically,
+            // up to 10x the standard deviation; a consistent stream keeps
+            // it at 1 (the mean of log NIS is below zero)
+            {
+                let [sp, sv] = self.gps_r_scale;
+                let mut np = 0.0;
+                let mut nv = 0.0;
+                for i in 0..2 {
+                    np += (g.pos[i] - then[i]).powi(2)
+                        / (self.hor[i].p[0][0] + self.r_gps_h.powi(2) * sp);
+                    nv += (g.vel[i] - then[3 + i]).powi(2)
+                        / (self.hor[i].p[1][1] + self.r_gps_vel.powi(2) * sv);
+                }
+                np += (g.pos[2] - then[2]).powi(2) / (self.ver.p[0][0] + self.r_gps_v.powi(2) * sp);
+                nv +=
+                    (g.vel[2] - then[5]).powi(2) / (self.ver.p[1][1] + self.r_gps_vel.powi(2) * sv);
+                let step = |s: f64, nis: f64| {
+                    if nis.is_finite() {
+                        (s * nis.clamp(1e-3, R_SCALE_NIS_CAP).powf(R_SCALE_RATE))
+                            .clamp(1.0, R_SCALE_MAX)
+                    } else {
+                        s
+                    }
+                };
+                self.gps_r_scale = [step(sp, np / 3.0), step(sv, nv / 3.0)];
+            }
+            let [sp, sv] = self.gps_r_scale;
+            let rh = self.r_gps_h.powi(2) * sp;
+            let rv = self.r_gps_vel.powi(2) * sv;
+            let rz = self.r_gps_v.powi(2) * sp;
             let nis3 = |k: &Kf<3>, h: &[f64; 3], y: f64, r: f64| {
                 let s: f64 = (0..3)
                     .map(|i| h[i] * (0..3).map(|j| k.p[i][j] * h[j]).sum::<f64>())
@@ -403,8 +447,18 @@ impl Estimator for Ins {
                 worst = worst.max(nis3(&self.hor[i], &hp, g.pos[i] - then[i], rh));
                 worst = worst.max(nis3(&self.hor[i], &hv, g.vel[i] - then[3 + i], rv));
             }
-            worst = worst.max(nis4(&self.ver, 0, g.pos[2] - then[2], rz));
-            worst = worst.max(nis4(&self.ver, 1, g.vel[2] - then[5], rv));
+            // a receiver whose velocities disagree with the IMU (variance
+            // multiplier past 10) is not used for the height while the
+            // barometer is healthy: late climb rates would drive the height
+            // loop into an oscillation through the accelerometer bias
+            let baro_ok = self
+                .last_baro_ok
+                .is_some_and(|t| (s.tick - t) as f64 * dt < TIMEOUT_S);
+            let vertical = sv < 10.0 || !baro_ok;
+            if vertical {
+                worst = worst.max(nis4(&self.ver, 0, g.pos[2] - then[2], rz));
+                worst = worst.max(nis4(&self.ver, 1, g.vel[2] - then[5], rv));
+            }
             let ok = worst.is_finite() && worst <= GATE;
             if ok {
                 for i in 0..2 {
@@ -414,12 +468,14 @@ impl Estimator for Ins {
                     self.nis_n[0] += 1;
                     let _ = self.hor[i].update(&hv, g.vel[i] - then[3 + i], rv);
                 }
-                let _ = self
-                    .ver
-                    .update(&[1.0, 0.0, 0.0, 0.0], g.pos[2] - then[2], rz);
-                let _ = self
-                    .ver
-                    .update(&[0.0, 1.0, 0.0, 0.0], g.vel[2] - then[5], rv);
+                if vertical {
+                    let _ = self
+                        .ver
+                        .update(&[1.0, 0.0, 0.0, 0.0], g.pos[2] - then[2], rz);
+                    let _ = self
+                        .ver
+                        .update(&[0.0, 1.0, 0.0, 0.0], g.vel[2] - then[5], rv);
+                }
                 self.last_gps_ok = Some(s.tick);
                 self.rejected_run = 0;
                 self.run_start = None;
@@ -444,7 +500,7 @@ impl Estimator for Ins {
                         if !agree {
                             self.run_start = Some((g, s.tick));
                         } else if t >= 0.5 {
-                            self.reset_to(&g, self.delay_ticks as f64 * dt);
+                            self.reset_to(&g, self.delay_ticks as f64 * dt, baro_ok);
                             self.last_gps_ok = Some(s.tick);
                             self.rejected_run = 0;
                             self.run_start = None;
@@ -472,10 +528,14 @@ impl Estimator for Ins {
             }
         }
         // without fresh fixes there is no acceleration reference: level on
-        // gravity alone (a stale one would tilt the attitude)
+        // gravity alone (a stale one would tilt the attitude); nor from a
+        // receiver whose velocities disagree with the IMU (a late one would
+        // tilt the attitude with its lag and drive the position loop into
+        // a growing oscillation)
         if self
             .last_gps_ok
             .is_none_or(|t| (s.tick - t) as f64 * dt > 0.3)
+            || self.gps_r_scale[1] >= 10.0
         {
             self.gps_accel = [0.0; 3];
             self.last_gps_vel = None;

@@ -225,6 +225,9 @@ pub enum Severity {
     Info,
 }
 
+/// Time constant of the vibration metric [s].
+const VIBRATION_TAU_S: f64 = 1.0;
+
 /// The autopilot's state: controllers, flight state machine, failsafes.
 #[derive(Debug, Clone)]
 pub struct Autopilot {
@@ -235,6 +238,10 @@ pub struct Autopilot {
     /// the latest estimate and sensor readings
     est: Estimate,
     sens: SensorData,
+    /// vibration metric: mean square of the accelerometer's first
+    /// difference over two, per body axis, low-passed over about a second
+    vib_ms: [f64; 3],
+    accel_prev: Option<[f64; 3]>,
     detector: LandDetector,
     pub alt: AltitudeController,
     pub att: AttitudeController,
@@ -363,6 +370,8 @@ impl Autopilot {
             estimator,
             est,
             sens: *sens,
+            vib_ms: [0.0; 3],
+            accel_prev: None,
             detector: LandDetector::new(&est),
             alt,
             att,
@@ -671,10 +680,26 @@ impl Autopilot {
 
     /// Takes the sensor readings after a physics step: estimate, then the
     /// land and crash detector, the flight state machine and failsafes.
+    /// Accelerometer vibration per body axis, RMS [m/s^2] (as PX4's
+    /// VIBRATION reports it: high-passed, white noise of sigma reads sigma).
+    pub fn vibration(&self) -> [f64; 3] {
+        self.vib_ms.map(f64::sqrt)
+    }
+
     pub fn update(&mut self, sens: &SensorData) {
         self.est = self.estimator.update(sens, self.dt);
         self.sens = *sens;
         self.tick = sens.tick;
+        if let Some(p) = self.accel_prev {
+            let alpha = (self.dt / VIBRATION_TAU_S).min(1.0);
+            for i in 0..3 {
+                let d = sens.accel[i] - p[i];
+                if d.is_finite() {
+                    self.vib_ms[i] += alpha * (0.5 * d * d - self.vib_ms[i]);
+                }
+            }
+        }
+        self.accel_prev = Some(sens.accel);
         self.update_flight_state();
         self.motor_failsafe();
         self.estimator_failsafe();

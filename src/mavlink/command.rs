@@ -391,31 +391,19 @@ pub fn command_action(c: &CommandIn, snap: &Snapshot, home: &Home) -> Action {
                     Sensor::Baro,
                     Sensor::Gps,
                 ][unit as usize];
-                let fault = match kind {
-                    k if k == 0.0 => SensorFault::None,
-                    k if k == 1.0 => SensorFault::Off,
-                    k if k == 2.0 => SensorFault::Stuck,
-                    k if k == 3.0 => SensorFault::Garbage,
-                    k if k == 4.0 => SensorFault::Wrong,
+                let fault = match SensorFault::from_code(kind) {
+                    Some(f) if sensor.supports(f) => f,
                     _ => {
                         return Action::Ack(
                             Unsupported,
                             Some(format!(
-                                "failure type {kind} not simulated for the {} (OK 0, OFF 1, STUCK 2, GARBAGE 3, WRONG 4)",
-                                sensor.name()
+                                "failure type {kind} not simulated for the {} ({})",
+                                sensor.name(),
+                                sensor.supported_list()
                             )),
                         )
                     }
                 };
-                if !sensor.supports(fault) {
-                    return Action::Ack(
-                        Unsupported,
-                        Some(format!(
-                            "failure type {kind} not simulated for the {} (OK 0, GARBAGE 3)",
-                            sensor.name()
-                        )),
-                    );
-                }
                 return Action::Vehicle(Command::SensorFault { sensor, fault });
             }
             if unit != 101.0 {

@@ -29,6 +29,7 @@ pub const STREAMS: &[(u32, f64)] = &[
     (SCALED_PRESSURE_DATA::ID, 2.0),
     (ESTIMATOR_STATUS_DATA::ID, 1.0),
     (WIND_COV_DATA::ID, 1.0),
+    (VIBRATION_DATA::ID, 0.5),
     (ODOMETRY_DATA::ID, 0.0),
     (HIL_STATE_QUATERNION_DATA::ID, 0.0),
     (DEBUG_FLOAT_ARRAY_DATA::ID, 0.0),
@@ -384,6 +385,19 @@ pub fn telemetry(id: u32, s: &Snapshot, home: &Home, ident: &Identity) -> Vec<Ma
                 wind_alt: amsl as f32,
                 horiz_accuracy: 0.0,
                 vert_accuracy: 0.0,
+            }))
+        }
+        VIBRATION_DATA::ID => {
+            let v = s.vibration;
+            let c = s.sensors.accel_clipping;
+            one(MavMessage::VIBRATION(VIBRATION_DATA {
+                time_usec: us(s),
+                vibration_x: v[0] as f32,
+                vibration_y: v[1] as f32,
+                vibration_z: v[2] as f32,
+                clipping_0: c[0],
+                clipping_1: c[1],
+                clipping_2: c[2],
             }))
         }
         ODOMETRY_DATA::ID => {

@@ -34,13 +34,13 @@ fn io(path: &Path) -> impl FnOnce(std::io::Error) -> ReportError + '_ {
 pub fn trace_csv(run: &RunResult, every: usize) -> String {
     let tr = &run.trace;
     let mut s = String::with_capacity(tr.t.len() / every.max(1) * 120);
-    s.push_str("t,setpoint,z,z_dot,pwm1,pwm2,pwm3,pwm4,T,k1,k2,k3,k4\n");
+    s.push_str("t,setpoint,z,z_dot,pwm1,pwm2,pwm3,pwm4,T,k1,k2,k3,k4,z_est\n");
     for i in (0..tr.t.len()).step_by(every.max(1)) {
         let p = tr.pwm[i];
         let k = tr.k[i];
         let _ = writeln!(
             s,
-            "{:.4},{:.6},{:.6},{:.6},{:.7},{:.7},{:.7},{:.7},{:.6},{:.6},{:.6},{:.7},{:.6}",
+            "{:.4},{:.6},{:.6},{:.6},{:.7},{:.7},{:.7},{:.7},{:.6},{:.6},{:.6},{:.7},{:.6},{:.6}",
             tr.t[i],
             tr.setpoint[i],
             tr.z[i],
@@ -53,7 +53,8 @@ pub fn trace_csv(run: &RunResult, every: usize) -> String {
             k[0],
             k[1],
             k[2],
-            k[3]
+            k[3],
+            tr.z_est.get(i).copied().unwrap_or(f64::NAN)
         );
     }
     s
@@ -63,10 +64,14 @@ pub fn trace_csv(run: &RunResult, every: usize) -> String {
 pub fn metrics_json(scenario: Scenario, runs: &[RunResult]) -> Value {
     let mut ctrl = serde_json::Map::new();
     for r in runs {
-        ctrl.insert(
-            r.name.to_string(),
-            serde_json::to_value(&r.metrics).unwrap_or(Value::Null),
-        );
+        let mut m = serde_json::to_value(&r.metrics).unwrap_or(Value::Null);
+        if let (Some(o), Value::Object(map)) = (&r.over_seeds, &mut m) {
+            map.insert(
+                "over_seeds".into(),
+                serde_json::to_value(o).unwrap_or(Value::Null),
+            );
+        }
+        ctrl.insert(r.name.to_string(), m);
     }
     json!({ "scenario": scenario.name(), "controllers": ctrl })
 }
@@ -181,7 +186,7 @@ pub fn write_scenario(
 pub fn metrics_table(scenario: Scenario, runs: &[RunResult]) -> String {
     let f = |v: Option<f64>| v.map(|x| format!("{x:.3}")).unwrap_or_else(|| "-".into());
     let mut s = format!(
-        "scenario: {}\n{:<18} {:>9} {:>8} {:>9} {:>8} {:>9} {:>9} {:>8} {:>5} {:>11}\n",
+        "scenario: {}\n{:<18} {:>9} {:>8} {:>9} {:>8} {:>9} {:>9} {:>8} {:>5} {:>11} {:>9} {:>10}\n",
         scenario.name(),
         "controller",
         "overshoot",
@@ -192,7 +197,9 @@ pub fn metrics_table(scenario: Scenario, runs: &[RunResult]) -> String {
         "recover_s",
         "peak_pwm",
         "sat",
-        "ekf_cost"
+        "ekf_cost",
+        "est_err_m",
+        "pwm_jitter"
     );
     for r in runs {
         let m = &r.metrics;
@@ -203,7 +210,7 @@ pub fn metrics_table(scenario: Scenario, runs: &[RunResult]) -> String {
         };
         let _ = writeln!(
             s,
-            "{:<18} {:>8.2}% {:>8} {:>9} {:>8.4} {:>9} {:>9} {:>8.4} {:>5} {:>11}",
+            "{:<18} {:>8.2}% {:>8} {:>9} {:>8.4} {:>9} {:>9} {:>8.4} {:>5} {:>11} {:>9.4} {:>10.5}",
             r.name,
             m.overshoot_pct,
             f(m.rise_time_s),
@@ -213,8 +220,43 @@ pub fn metrics_table(scenario: Scenario, runs: &[RunResult]) -> String {
             f(m.recovery_time_s),
             m.peak_pwm,
             if m.saturated { "yes" } else { "no" },
-            cost
+            cost,
+            m.est_error_rms_m,
+            m.pwm_jitter
         );
+    }
+    if let Some(n) = runs
+        .iter()
+        .find_map(|r| r.over_seeds.as_ref().map(|o| o.seeds.len()))
+    {
+        let ms = |st: &Option<crate::sim::experiment::Stat>, prec: usize| match st {
+            Some(st) if st.missing > 0 => {
+                format!("{:.prec$}±{:.prec$} ({}x -)", st.mean, st.sd, st.missing)
+            }
+            Some(st) => format!("{:.prec$}±{:.prec$}", st.mean, st.sd),
+            None => "-".into(),
+        };
+        let _ = writeln!(
+            s,
+            "over {n} seeds (mean ± sd; the rows above are the first seed's):\n{:<18} {:>13} {:>13} {:>15} {:>13} {:>13} {:>15} {:>15}",
+            "controller", "overshoot%", "settle_s", "iae", "max_err%", "recover_s", "est_err_m", "pwm_jitter"
+        );
+        for r in runs {
+            if let Some(o) = &r.over_seeds {
+                let _ = writeln!(
+                    s,
+                    "{:<18} {:>13} {:>13} {:>15} {:>13} {:>13} {:>15} {:>15}",
+                    r.name,
+                    ms(&o.overshoot_pct, 2),
+                    ms(&o.settling_time_s, 2),
+                    ms(&o.iae, 4),
+                    ms(&o.max_error_pct, 2),
+                    ms(&o.recovery_time_s, 2),
+                    ms(&o.est_error_rms_m, 4),
+                    ms(&o.pwm_jitter, 5),
+                );
+            }
+        }
     }
     s
 }

@@ -768,6 +768,20 @@ pub const PARAMS: &[ParamDef] = &[
         },
     },
     ParamDef {
+        name: "SIM_ACC_VIB",
+        kind: ParamKind::Float,
+        min: 0.0,
+        max: 100.0,
+        doc: "accelerometer vibration while the motors turn, RMS per axis [m/s^2]",
+        get: |_, v| v.world.sensor_config().accel_vibration_m_s2,
+        set: |_, v, x| {
+            let mut c = v.world.sensor_config().clone();
+            c.accel_vibration_m_s2 = x;
+            v.world.set_sensor_config(&c);
+            Ok(())
+        },
+    },
+    ParamDef {
         name: "SIM_GYR_RND",
         kind: ParamKind::Float,
         min: 0.0,

@@ -104,6 +104,8 @@ pub struct Trace {
     pub t: Vec<f64>,
     pub setpoint: Vec<f64>,
     pub z: Vec<f64>,
+    /// the height the controller saw (the estimate)
+    pub z_est: Vec<f64>,
     pub z_dot: Vec<f64>,
     pub pwm: Vec<[f64; 4]>,
     pub tt: Vec<f64>,
@@ -132,6 +134,85 @@ pub struct Metrics {
     #[serde(skip_serializing_if = "Option::is_none")]
     pub ekf_resets: Option<u32>,
     pub mean_t: f64,
+    /// RMS of the true height minus the estimate over the run [m]
+    pub est_error_rms_m: f64,
+    /// RMS of the motor commands about their mean over a hover window
+    /// (PWM units): the last 5 s of the step test, the 5 s before the fault
+    pub pwm_jitter: f64,
+}
+
+/// Mean and spread of one metric over seeds.
+#[derive(Debug, Clone, Serialize, PartialEq)]
+pub struct Stat {
+    pub mean: f64,
+    /// sample standard deviation (0 for one value)
+    pub sd: f64,
+    pub min: f64,
+    pub max: f64,
+    /// seeds where the metric is undefined (never settled, say)
+    #[serde(skip_serializing_if = "is_zero")]
+    pub missing: usize,
+}
+
+fn is_zero(n: &usize) -> bool {
+    *n == 0
+}
+
+impl Stat {
+    /// The statistics of the defined values among `xs` (None: none defined).
+    pub fn of(xs: &[Option<f64>]) -> Option<Stat> {
+        let v: Vec<f64> = xs.iter().flatten().copied().collect();
+        if v.is_empty() {
+            return None;
+        }
+        let n = v.len() as f64;
+        let mean = v.iter().sum::<f64>() / n;
+        let sd = if v.len() > 1 {
+            (v.iter().map(|x| (x - mean).powi(2)).sum::<f64>() / (n - 1.0)).sqrt()
+        } else {
+            0.0
+        };
+        Some(Stat {
+            mean,
+            sd,
+            min: v.iter().copied().fold(f64::INFINITY, f64::min),
+            max: v.iter().copied().fold(f64::NEG_INFINITY, f64::max),
+            missing: xs.len() - v.len(),
+        })
+    }
+}
+
+/// One controller's metrics over several seeds.
+#[derive(Debug, Clone, Serialize, PartialEq)]
+pub struct OverSeeds {
+    pub seeds: Vec<u64>,
+    pub overshoot_pct: Option<Stat>,
+    pub settling_time_s: Option<Stat>,
+    pub iae: Option<Stat>,
+    pub max_error_pct: Option<Stat>,
+    pub recovery_time_s: Option<Stat>,
+    pub peak_pwm: Option<Stat>,
+    pub est_error_rms_m: Option<Stat>,
+    pub pwm_jitter: Option<Stat>,
+}
+
+impl OverSeeds {
+    fn of(seeds: Vec<u64>, ms: &[Metrics]) -> OverSeeds {
+        let col = |f: &dyn Fn(&Metrics) -> Option<f64>| -> Option<Stat> {
+            Stat::of(&ms.iter().map(f).collect::<Vec<_>>())
+        };
+        OverSeeds {
+            seeds,
+            overshoot_pct: col(&|m| Some(m.overshoot_pct)),
+            settling_time_s: col(&|m| m.settling_time_s),
+            iae: col(&|m| Some(m.iae)),
+            max_error_pct: col(&|m| m.max_error_pct),
+            recovery_time_s: col(&|m| m.recovery_time_s),
+            peak_pwm: col(&|m| Some(m.peak_pwm)),
+            est_error_rms_m: col(&|m| Some(m.est_error_rms_m)),
+            pwm_jitter: col(&|m| Some(m.pwm_jitter)),
+        }
+    }
 }
 
 /// Result of one controller on one scenario.
@@ -143,6 +224,9 @@ pub struct RunResult {
     pub metrics: Metrics,
     pub theta_initial: [f64; N_PARAMS],
     pub theta_final: [f64; N_PARAMS],
+    /// the metrics over `scenario.seeds` seeds when the run is random
+    /// (`trace` and `metrics` are the first seed's)
+    pub over_seeds: Option<OverSeeds>,
 }
 
 /// Runs one episode of `scenario`; `theta` seeds the MFs if given.
@@ -178,6 +262,7 @@ pub fn run_episode(
         tr.t.push(v.time_s());
         tr.setpoint.push(v.autopilot.setpoint_z);
         tr.z.push(s.pos[2]);
+        tr.z_est.push(v.autopilot.estimate().pos[2]);
         tr.z_dot.push(s.vel[2]);
         tr.pwm.push(v.world.plant().pwm);
         tr.tt.push(a.t);
@@ -271,6 +356,21 @@ pub fn metrics(cfg: &Config, scenario: Scenario, tr: &Trace) -> Metrics {
         .fold(0.0, f64::max);
     let saturated = tr.saturated.iter().any(|s| *s);
     let mean_t = tr.tt.iter().sum::<f64>() / n as f64;
+    let est_error_rms_m = (tr
+        .z
+        .iter()
+        .zip(&tr.z_est)
+        .map(|(z, e)| (z - e).powi(2))
+        .sum::<f64>()
+        / n.max(1) as f64)
+        .sqrt();
+    // the hover window: the last 5 s of the step test, the 5 s before the fault
+    let w = (HOVER_WINDOW_S / dt).round() as usize;
+    let (a, b) = match scenario {
+        Scenario::Step => (n.saturating_sub(w), n),
+        Scenario::Fault => (start.saturating_sub(w), start),
+    };
+    let pwm_jitter = pwm_rms_about_mean(&tr.pwm[a.min(n)..b.min(n)]);
     Metrics {
         overshoot_pct: 100.0 * over.max(0.0) / r,
         rise_time_s: rise,
@@ -285,7 +385,26 @@ pub fn metrics(cfg: &Config, scenario: Scenario, tr: &Trace) -> Metrics {
         ekf_cost_by_episode: None,
         ekf_resets: None,
         mean_t,
+        est_error_rms_m,
+        pwm_jitter,
     }
+}
+
+/// Length of the hover window of the PWM jitter [s].
+pub const HOVER_WINDOW_S: f64 = 5.0;
+
+/// RMS of each motor's command about its mean, averaged over the motors.
+fn pwm_rms_about_mean(p: &[[f64; 4]]) -> f64 {
+    if p.len() < 2 {
+        return 0.0;
+    }
+    let n = p.len() as f64;
+    let mut ms = 0.0;
+    for m in 0..4 {
+        let mean = p.iter().map(|x| x[m]).sum::<f64>() / n;
+        ms += p.iter().map(|x| (x[m] - mean).powi(2)).sum::<f64>() / n;
+    }
+    (ms / 4.0).sqrt()
 }
 
 /// Runs every controller variant on `scenario`.
@@ -326,7 +445,29 @@ pub fn run_scenario(
             metrics: m,
             theta_initial,
             theta_final,
+            over_seeds: None,
         });
+    }
+    // random sensors or air: every controller again on the further seeds
+    let n_seeds = if cfg.is_random() {
+        cfg.scenario.seeds.max(1) as u64
+    } else {
+        1
+    };
+    if n_seeds > 1 {
+        let base = cfg.sensors.seed;
+        let seeds: Vec<u64> = (0..n_seeds).map(|k| base.wrapping_add(k)).collect();
+        for (r, var) in out.iter_mut().zip(variants(cfg)) {
+            let mut ms = vec![r.metrics.clone()];
+            for &seed in &seeds[1..] {
+                progress(var.name);
+                let mut c = cfg.clone();
+                c.sensors.seed = seed;
+                let (_, tr) = run_episode(&c, scenario, var.opts, initial_theta, true)?;
+                ms.push(metrics(&c, scenario, &tr));
+            }
+            r.over_seeds = Some(OverSeeds::of(seeds.clone(), &ms));
+        }
     }
     Ok(out)
 }

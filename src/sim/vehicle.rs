@@ -66,6 +66,8 @@ pub struct Snapshot {
     pub rally_items: Arc<Vec<MissionItem>>,
     /// what the sensors read this tick
     pub sensors: SensorData,
+    /// accelerometer vibration per body axis, RMS [m/s^2]
+    pub vibration: [f64; 3],
 }
 
 /// The battery as telemetry reports it.
@@ -277,6 +279,7 @@ impl Vehicle {
             fence_items: ap.fence_items().clone(),
             rally_items: ap.rally_items().clone(),
             sensors: self.world.sensors(),
+            vibration: self.autopilot.vibration(),
         }
     }
 }

@@ -238,6 +238,7 @@ fn placeholder() -> SensorData {
         baro_hold: 0.0,
         mag: [0.0; 3],
         range_m: None,
+        accel_clipping: [0; 3],
         esc: [EscReading::default(); 4],
         battery: BatteryReading::default(),
     }

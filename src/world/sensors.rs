@@ -88,7 +88,48 @@ pub enum SensorFault {
     Garbage,
     /// a wrong value (an offset: 20 m for GPS and baro)
     Wrong,
+    /// a fifth of the rate (GPS 10 -> 2 Hz, baro 50 -> 10 Hz)
+    Slow,
+    /// half a second later than it was measured
+    Delayed,
+    /// each sample lost with probability one half
+    Intermittent,
 }
+
+impl SensorFault {
+    /// Every fault type, in MAV_CMD_INJECT_FAILURE's order (FAILURE_TYPE 0-7).
+    pub const ALL: [SensorFault; 8] = [
+        SensorFault::None,
+        SensorFault::Off,
+        SensorFault::Stuck,
+        SensorFault::Garbage,
+        SensorFault::Wrong,
+        SensorFault::Slow,
+        SensorFault::Delayed,
+        SensorFault::Intermittent,
+    ];
+
+    /// FAILURE_TYPE number.
+    pub fn code(self) -> u8 {
+        SensorFault::ALL
+            .iter()
+            .position(|f| *f == self)
+            .unwrap_or(0) as u8
+    }
+
+    /// The fault of FAILURE_TYPE `code`.
+    pub fn from_code(code: f32) -> Option<SensorFault> {
+        if code.fract() != 0.0 || !(0.0..8.0).contains(&code) {
+            return None;
+        }
+        Some(SensorFault::ALL[code as usize])
+    }
+}
+
+/// Extra delay of a DELAYED sensor [s].
+pub const FAULT_DELAY_S: f64 = 0.5;
+/// Rate divisor of a SLOW sensor.
+pub const FAULT_SLOW_DIVISOR: u64 = 5;
 
 /// The sensors a fault can be injected into (MAV_CMD_INJECT_FAILURE units).
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -113,12 +154,22 @@ impl Sensor {
 
     /// Whether this sensor simulates `fault` (OK always).
     pub fn supports(self, fault: SensorFault) -> bool {
+        use SensorFault::*;
         match self {
-            Sensor::Gps | Sensor::Baro | Sensor::Mag => true,
-            Sensor::Gyro | Sensor::Accel => {
-                matches!(fault, SensorFault::None | SensorFault::Garbage)
-            }
+            Sensor::Gps | Sensor::Baro => true,
+            Sensor::Mag => matches!(fault, None | Off | Stuck | Garbage | Wrong),
+            Sensor::Gyro | Sensor::Accel => matches!(fault, None | Garbage),
         }
+    }
+
+    /// The supported fault types as "NAME code" list, for messages.
+    pub fn supported_list(self) -> String {
+        SensorFault::ALL
+            .iter()
+            .filter(|f| self.supports(**f))
+            .map(|f| format!("{} {}", f.name().to_uppercase(), f.code()))
+            .collect::<Vec<_>>()
+            .join(", ")
     }
 }
 
@@ -130,6 +181,9 @@ impl SensorFault {
             SensorFault::Stuck => "stuck",
             SensorFault::Garbage => "garbage",
             SensorFault::Wrong => "wrong",
+            SensorFault::Slow => "slow",
+            SensorFault::Delayed => "delayed",
+            SensorFault::Intermittent => "intermittent",
         }
     }
 }
@@ -174,6 +228,8 @@ pub struct SensorData {
     /// downward range finder: height above the ground [m] (None: no
     /// ground in range, as in the paper's experiments)
     pub range_m: Option<f64>,
+    /// accelerometer readings clipped so far, per axis (body x, y, z)
+    pub accel_clipping: [u32; 3],
     pub esc: [EscReading; 4],
     pub battery: BatteryReading,
 }
@@ -202,9 +258,16 @@ pub struct SensorModel {
     gps_line: VecDeque<(u64, GpsFix)>,
     gps_last: GpsFix,
     baro_last: f64,
+    /// samples of a SLOW GPS and baro so far (every fifth passes)
+    gps_slow_n: u64,
+    baro_slow_n: u64,
+    /// samples held back by a DELAYED GPS and baro, with their release tick
+    gps_late: VecDeque<(u64, GpsFix)>,
+    baro_late: VecDeque<(u64, f64)>,
     /// the earth's field, world frame [gauss]
     field: [f64; 3],
     pub faults: SensorFaults,
+    clipping: [u32; 3],
 }
 
 fn normal(rng: &mut Pcg64Mcg) -> f64 {
@@ -225,25 +288,7 @@ impl SensorFaults {
 
 impl SensorModel {
     pub fn new(cfg: &SensorConfig, dt: f64, rng: &mut Pcg64Mcg) -> SensorModel {
-        let ideal = [
-            cfg.accel_noise_density,
-            cfg.accel_random_walk,
-            cfg.accel_bias_sigma,
-            cfg.gyro_noise_density,
-            cfg.gyro_random_walk,
-            cfg.gyro_bias_sigma,
-            cfg.baro_noise_m,
-            cfg.baro_drift_m_per_sqrt_s,
-            cfg.baro_quantum_m,
-            cfg.gps_noise_h_m,
-            cfg.gps_noise_v_m,
-            cfg.gps_noise_vel_m_s,
-            cfg.gps_delay_s,
-            cfg.mag_noise_gauss,
-            cfg.range_noise_m,
-        ]
-        .iter()
-        .all(|v| *v == 0.0);
+        let ideal = cfg.is_noiseless();
         let mut bias = |s: f64| -> [f64; 3] {
             if s > 0.0 {
                 [s * normal(rng), s * normal(rng), s * normal(rng)]
@@ -276,8 +321,13 @@ impl SensorModel {
             gps_line: VecDeque::new(),
             gps_last: GpsFix::default(),
             baro_last: 0.0,
+            gps_slow_n: 0,
+            baro_slow_n: 0,
+            gps_late: VecDeque::new(),
+            baro_late: VecDeque::new(),
             field: [n, -e, -d],
             faults: SensorFaults::default(),
+            clipping: [0; 3],
             cfg: cfg.clone(),
         }
     }
@@ -294,6 +344,7 @@ impl SensorModel {
     /// Noise figures changed live (SIM_* parameters): biases are kept.
     pub fn set_config(&mut self, cfg: &SensorConfig) {
         let faults = self.faults;
+        let clipping = self.clipping;
         let (ab, gb, drift, last, line) = (
             self.accel_bias,
             self.gyro_bias,
@@ -309,6 +360,7 @@ impl SensorModel {
         self.baro_drift = drift;
         self.gps_last = last;
         self.gps_line = line;
+        self.clipping = clipping;
     }
 
     /// The readings at `tick` of the plant after its step of `dt`.
@@ -361,6 +413,12 @@ impl SensorModel {
                 gyro[i] += self.gyro_bias[i] + c.gyro_noise_density * sq * normal(rng);
                 mag[i] += c.mag_noise_gauss * normal(rng);
             }
+            // the motors shake the frame: broadband (aliased) vibration
+            if c.accel_vibration_m_s2 > 0.0 && !p.on_ground {
+                for a in accel.iter_mut() {
+                    *a += c.accel_vibration_m_s2 * normal(rng);
+                }
+            }
             if let Some(h) = range.as_mut() {
                 *h = (*h + c.range_noise_m * normal(rng)).max(0.0);
             }
@@ -403,7 +461,17 @@ impl SensorModel {
                 gps = self.gps_line.pop_front().map(|(_, f)| f);
             }
         }
-        self.apply_faults(&mut baro, &mut gps, &mut mag, &mut accel, &mut gyro, rng);
+        self.apply_faults(
+            tick, &mut baro, &mut gps, &mut mag, &mut accel, &mut gyro, rng,
+        );
+        // the accelerometer's range: beyond it, readings clip
+        let lim = self.cfg.accel_range_m_s2;
+        for (a, n) in accel.iter_mut().zip(self.clipping.iter_mut()) {
+            if a.abs() > lim {
+                *a = a.clamp(-lim, lim);
+                *n = n.saturating_add(1);
+            }
+        }
         if let Some(f) = gps {
             self.gps_last = f;
         }
@@ -424,13 +492,16 @@ impl SensorModel {
             baro_hold: self.baro_last,
             mag,
             range_m: range,
+            accel_clipping: self.clipping,
             esc: [EscReading::default(); 4],
             battery: BatteryReading::default(),
         }
     }
 
+    #[allow(clippy::too_many_arguments)]
     fn apply_faults(
         &mut self,
+        tick: u64,
         baro: &mut Option<f64>,
         gps: &mut Option<GpsFix>,
         mag: &mut [f64; 3],
@@ -470,6 +541,34 @@ impl SensorModel {
                     g.pos[0] += 20.0;
                 }
             }
+            SensorFault::Slow => {
+                if gps.is_some() {
+                    self.gps_slow_n += 1;
+                    if self.gps_slow_n % FAULT_SLOW_DIVISOR != 1 {
+                        *gps = None;
+                    }
+                }
+            }
+            SensorFault::Delayed => {
+                let late = (FAULT_DELAY_S / self.dt).round() as u64;
+                if let Some(g) = gps.take() {
+                    self.gps_late.push_back((tick + late, g));
+                }
+                if self.gps_late.front().is_some_and(|(t, _)| *t <= tick) {
+                    *gps = self.gps_late.pop_front().map(|(_, g)| g);
+                }
+            }
+            SensorFault::Intermittent => {
+                if gps.is_some() && rng.random::<bool>() {
+                    *gps = None;
+                }
+            }
+        }
+        if f.gps != SensorFault::Delayed {
+            self.gps_late.clear();
+        }
+        if f.baro != SensorFault::Delayed {
+            self.baro_late.clear();
         }
         match f.baro {
             SensorFault::None => {}
@@ -489,12 +588,36 @@ impl SensorModel {
                     *z += 20.0;
                 }
             }
+            SensorFault::Slow => {
+                if baro.is_some() {
+                    self.baro_slow_n += 1;
+                    if self.baro_slow_n % FAULT_SLOW_DIVISOR != 1 {
+                        *baro = None;
+                    }
+                }
+            }
+            SensorFault::Delayed => {
+                let late = (FAULT_DELAY_S / self.dt).round() as u64;
+                if let Some(z) = baro.take() {
+                    self.baro_late.push_back((tick + late, z));
+                }
+                if self.baro_late.front().is_some_and(|(t, _)| *t <= tick) {
+                    *baro = self.baro_late.pop_front().map(|(_, z)| z);
+                }
+            }
+            SensorFault::Intermittent => {
+                if baro.is_some() && rng.random::<bool>() {
+                    *baro = None;
+                }
+            }
         }
         match f.mag {
             SensorFault::None => {}
             SensorFault::Off | SensorFault::Stuck => *mag = [0.0; 3],
             SensorFault::Garbage => *mag = [normal(rng), normal(rng), normal(rng)],
             SensorFault::Wrong => *mag = [-mag[0], -mag[1], mag[2]],
+            // not simulated for the magnetometer (refused up front)
+            SensorFault::Slow | SensorFault::Delayed | SensorFault::Intermittent => {}
         }
         if f.accel == SensorFault::Garbage {
             for a in accel.iter_mut() {

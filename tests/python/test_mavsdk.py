@@ -345,6 +345,18 @@ async def sensors_and_gps_failure(url, speed):
         async def up():
             return abs((await tel.position()).relative_altitude_m - 6.0) < 0.3
         assert await wait_for(up, 20 / speed + 3)
+        # the degraded-sensor failures of PX4's list: each accepted (MAVSDK
+        # raises on any other result), and the hover holds through them
+        for unit in (FailureUnit.SENSOR_GPS, FailureUnit.SENSOR_BARO):
+            for kind in (FailureType.SLOW, FailureType.DELAYED, FailureType.INTERMITTENT):
+                await failure.inject(unit, kind, 0)
+                await asyncio.sleep(2.0 / speed)
+                await failure.inject(unit, FailureType.OK, 0)
+        assert abs((await tel.position()).relative_altitude_m - 6.0) < 0.7
+        assert await tel.flight_mode() == FlightMode.HOLD
+        # a type the magnetometer does not simulate is refused (UNSUPPORTED)
+        with pytest.raises(Exception):
+            await failure.inject(FailureUnit.SENSOR_MAG, FailureType.SLOW, 0)
         await failure.inject(FailureUnit.SENSOR_GPS, FailureType.OFF, 0)
 
         async def landing():

@@ -84,6 +84,13 @@ def test_identity(service):
     assert command(m, 512, 148) == 0
     av = m.recv_match(type="AUTOPILOT_VERSION", blocking=True, timeout=3)
     assert av is not None and av.capabilities & mavutil.mavlink.MAV_PROTOCOL_CAPABILITY_MAVLINK2
+    # VIBRATION streams (0.5 Hz): on the ground the metric is the IMU's
+    # white noise (typical sensors: a few hundredths to tenths), nothing clips
+    vib = m.recv_match(type="VIBRATION", blocking=True, timeout=5)
+    assert vib is not None
+    for a in (vib.vibration_x, vib.vibration_y, vib.vibration_z):
+        assert 0.0 < a < 1.0, vib
+    assert (vib.clipping_0, vib.clipping_1, vib.clipping_2) == (0, 0, 0)
 
 
 def wait_mode(m, name, timeout=3):
