@@ -209,3 +209,59 @@ impl Signals {
         }
     }
 }
+
+/// Asks the service of `cfg` on this machine whether it answers: sends a
+/// ground-station HEARTBEAT to its ground-station link (on loopback, port
+/// shifted by the instance) and waits up to `timeout` for the vehicle's
+/// HEARTBEAT. Returns the vehicle's system id. The container's health check.
+pub fn health(cfg: &Config, timeout: std::time::Duration) -> Result<u8> {
+    let s = &cfg.service;
+    let bind = shift_port(&s.gcs_bind, s.instance)?
+        .or(shift_port(&s.api_bind, s.instance)?)
+        .context("no link is configured (service.gcs_bind and service.api_bind are empty)")?;
+    let ip: std::net::IpAddr = if bind.ip().is_unspecified() {
+        if bind.is_ipv4() {
+            std::net::Ipv4Addr::LOCALHOST.into()
+        } else {
+            std::net::Ipv6Addr::LOCALHOST.into()
+        }
+    } else {
+        bind.ip()
+    };
+    let to = SocketAddr::new(ip, bind.port());
+    let local: SocketAddr = if to.is_ipv4() {
+        "127.0.0.1:0".parse()?
+    } else {
+        "[::1]:0".parse()?
+    };
+    let sock = std::net::UdpSocket::bind(local)?;
+    // HEARTBEAT: custom_mode 0, MAV_TYPE_GCS, MAV_AUTOPILOT_INVALID, 0, 0, v3
+    let hb = crate::mavlink::frame::raw_v2_frame(0, 255, 190, 0, &[0, 0, 0, 0, 6, 8, 0, 0, 3], 50);
+    let end = std::time::Instant::now() + timeout;
+    let mut buf = [0u8; 2048];
+    sock.send_to(&hb, to)
+        .with_context(|| format!("cannot send to {to}"))?;
+    let mut last_send = std::time::Instant::now();
+    loop {
+        let now = std::time::Instant::now();
+        if now >= end {
+            anyhow::bail!(
+                "no HEARTBEAT from {to} within {:.1} s",
+                timeout.as_secs_f64()
+            );
+        }
+        if now - last_send > std::time::Duration::from_millis(500) {
+            let _ = sock.send_to(&hb, to);
+            last_send = now;
+        }
+        sock.set_read_timeout(Some((end - now).min(std::time::Duration::from_millis(500))))?;
+        let Ok((n, from)) = sock.recv_from(&mut buf) else {
+            continue;
+        };
+        // a MAVLink 2 HEARTBEAT (message id 0) from the vehicle's address
+        let f = &buf[..n];
+        if from.port() == to.port() && n >= 12 && f[0] == 0xFD && f[7..10] == [0, 0, 0] {
+            return Ok(f[5]);
+        }
+    }
+}

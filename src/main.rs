@@ -96,6 +96,19 @@ enum Cmd {
         #[command(flatten)]
         common: Common,
     },
+    /// Exit 0 if the service of this configuration answers on its own link
+    /// on this machine (a HEARTBEAT within the timeout), else 1: the
+    /// container's health check
+    Health {
+        #[command(flatten)]
+        common: Common,
+        /// PX4-style instance of the service to ask
+        #[arg(long)]
+        instance: Option<u8>,
+        /// seconds to wait for the answer
+        #[arg(long, default_value_t = 3.0)]
+        timeout: f64,
+    },
 }
 
 impl Cmd {
@@ -104,7 +117,8 @@ impl Cmd {
             Cmd::Serve { common, .. }
             | Cmd::Experiment { common, .. }
             | Cmd::Design { common, .. }
-            | Cmd::CheckConfig { common } => std::mem::take(common),
+            | Cmd::CheckConfig { common }
+            | Cmd::Health { common, .. } => std::mem::take(common),
         }
     }
 }
@@ -154,6 +168,12 @@ fn load_theta(cfg: &Config) -> Result<Option<[f64; N_PARAMS]>> {
 
 fn run(common: Common, cmd: Cmd) -> Result<()> {
     let mut sets = common.sets;
+    if let Cmd::Health {
+        instance: Some(i), ..
+    } = &cmd
+    {
+        sets.push(format!("service.instance={i}"));
+    }
     if let Cmd::Serve {
         speed, instance, ..
     } = &cmd
@@ -168,7 +188,7 @@ fn run(common: Common, cmd: Cmd) -> Result<()> {
     // `serve` flies the x500-class airframe on typical sensors unless told
     // otherwise; every other command starts from the paper's Table I, ideal
     let defaults = match cmd {
-        Cmd::Serve { .. } => config::Defaults::serve(),
+        Cmd::Serve { .. } | Cmd::Health { .. } => config::Defaults::serve(),
         _ => config::Defaults::default(),
     };
     let cfg = config::load_with(defaults, common.config.as_deref(), &sets)?;
@@ -191,6 +211,21 @@ fn run(common: Common, cmd: Cmd) -> Result<()> {
             Ok(())
         }
         Cmd::Design { json, .. } => design(&cfg, json),
+        Cmd::Health { timeout, .. } => {
+            if !(timeout.is_finite() && (0.1..=60.0).contains(&timeout)) {
+                anyhow::bail!("--timeout {timeout}: must be within 0.1-60 s");
+            }
+            match fuzzy_lqr_sitl::app::health(&cfg, std::time::Duration::from_secs_f64(timeout)) {
+                Ok(sysid) => {
+                    println!("healthy: system {sysid} answers");
+                    Ok(())
+                }
+                Err(e) => {
+                    eprintln!("unhealthy: {e:#}");
+                    std::process::exit(1);
+                }
+            }
+        }
         Cmd::Experiment {
             which,
             out,

@@ -58,7 +58,7 @@ fn experiment_all_writes_traces_metrics_and_plots() {
         let mut lines = csv.lines();
         assert_eq!(
             lines.next().unwrap(),
-            "t,setpoint,z,z_dot,pwm1,pwm2,pwm3,pwm4,T,k1,k2,k3,k4"
+            "t,setpoint,z,z_dot,pwm1,pwm2,pwm3,pwm4,T,k1,k2,k3,k4,z_est"
         );
         assert_eq!(lines.count(), 1201, "12 s at 1 kHz every 10th tick");
         for svg in ["t_history.svg", "membership_functions.svg"] {
@@ -320,4 +320,50 @@ fn sighup_is_ignored_and_sigterm_stops_cleanly() {
     assert!(kill("-TERM").success());
     let status = child.wait().unwrap();
     assert_eq!(status.code(), Some(0), "{status:?}");
+}
+
+#[test]
+fn health_answers_0_for_a_running_service_and_1_without_one() {
+    // a port free a moment ago, for both the service and the check
+    let port = std::net::UdpSocket::bind("127.0.0.1:0")
+        .unwrap()
+        .local_addr()
+        .unwrap()
+        .port();
+    let sets = [
+        "--set".to_string(),
+        format!("service.gcs_bind=127.0.0.1:{port}"),
+        "--set".to_string(),
+        "service.api_bind=".to_string(),
+    ];
+    let out = bin()
+        .args(["health", "--timeout", "0.5"])
+        .args(&sets)
+        .output()
+        .unwrap();
+    assert_eq!(out.status.code(), Some(1), "{out:?}");
+    assert!(String::from_utf8_lossy(&out.stderr).contains("no HEARTBEAT"));
+    let mut svc = bin()
+        .args(["serve", "--log", "warn"])
+        .args(&sets)
+        .stdout(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    // the service announces itself once its sockets are bound
+    let mut line = String::new();
+    std::io::BufRead::read_line(
+        &mut std::io::BufReader::new(svc.stdout.take().unwrap()),
+        &mut line,
+    )
+    .unwrap();
+    assert!(line.contains("listening"), "{line}");
+    let out = bin()
+        .args(["health", "--timeout", "5"])
+        .args(&sets)
+        .output()
+        .unwrap();
+    let _ = svc.kill();
+    let _ = svc.wait();
+    assert_eq!(out.status.code(), Some(0), "{out:?}");
+    assert!(String::from_utf8_lossy(&out.stdout).contains("system 1"));
 }
