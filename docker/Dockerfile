@@ -1,5 +1,8 @@
-# Multi-stage build of fuzzy-lqr-sitl. Build from the repository root:
-#   docker build -f docker/Dockerfile -t fuzzy-lqr-sitl .
+# Multi-stage build of fuzzy-lqr-sitl, for machines that can pull images.
+# From the repository root:
+#   docker build -f docker/Dockerfile -t fuzzy-lqr-sitl:latest .
+# Without a registry, docker/build-offline.sh builds the same runtime stage
+# (everything below "runtime") on a Debian base it makes with debootstrap.
 FROM rust:1.95-bookworm AS build
 WORKDIR /src
 COPY Cargo.toml Cargo.lock ./
@@ -7,14 +10,28 @@ COPY src ./src
 COPY config ./config
 COPY benches ./benches
 COPY tests ./tests
-RUN cargo build --release --locked --bin fuzzy-lqr-sitl
+RUN cargo build --release --locked --bin fuzzy-lqr-sitl \
+ && cp target/release/fuzzy-lqr-sitl /fuzzy-lqr-sitl
 
+# runtime
 FROM debian:bookworm-slim
-RUN useradd --system --uid 10001 sitl
-COPY --from=build /src/target/release/fuzzy-lqr-sitl /usr/local/bin/fuzzy-lqr-sitl
+COPY --from=build /fuzzy-lqr-sitl /usr/local/bin/fuzzy-lqr-sitl
+# a non-root user; the default configuration is embedded in the binary, the
+# presets are here to read or to copy into a mounted config file
+RUN useradd --system --uid 10001 --home-dir /var/lib/sitl --create-home sitl \
+ && mkdir -p /etc/fuzzy-lqr-sitl /out \
+ && chown sitl /out
 COPY config /etc/fuzzy-lqr-sitl
 USER sitl
-# ground-station link and API link (PX4 SITL conventions)
+WORKDIR /var/lib/sitl
+# serve writes its bound links here, the health check reads them
+ENV FLQR_LINKS_FILE=/tmp/fuzzy-lqr-sitl.links
+# PX4 SITL instance 0: ground-station link 18570, API link 14580 (it sends to
+# 14550 and 14540 on the host; give --network host, or set the targets)
 EXPOSE 18570/udp 14580/udp
+HEALTHCHECK --interval=5s --timeout=4s --start-period=2s --retries=3 \
+  CMD ["fuzzy-lqr-sitl", "health", "--timeout", "3"]
+# the binary is PID 1 and ends cleanly (exit 0) on SIGTERM and SIGINT
+STOPSIGNAL SIGTERM
 ENTRYPOINT ["fuzzy-lqr-sitl"]
 CMD ["serve"]

@@ -139,10 +139,15 @@ pub fn run_blocking(cfg: Config, theta: Option<[f64; N_PARAMS]>) -> Result<()> {
             .map(|(n, a)| (n.clone(), serde_json::Value::String(a.to_string())))
             .collect();
         // one machine-readable line so scripts can find OS-chosen ports
-        println!(
-            "{}",
-            serde_json::json!({"event": "listening", "links": links, "speed": cfg.service.speed})
-        );
+        let listening =
+            serde_json::json!({"event": "listening", "links": links, "speed": cfg.service.speed});
+        println!("{listening}");
+        // and, where asked (the image does), the same in a file for `health`
+        if let Some(path) = std::env::var_os(LINKS_FILE_ENV) {
+            if let Err(e) = std::fs::write(&path, listening.to_string()) {
+                tracing::warn!(error = %e, path = ?path, "cannot write the links file");
+            }
+        }
         tracing::info!(?svc.links, speed = cfg.service.speed, "fuzzy-lqr-sitl serving");
         signals.wait().await;
         tracing::info!("shutting down");
@@ -210,15 +215,35 @@ impl Signals {
     }
 }
 
+/// Environment variable naming a file where `serve` writes its bound links
+/// (the `listening` line) and `health` reads them (the image sets it, so the
+/// health check finds a service whatever ports it was given).
+pub const LINKS_FILE_ENV: &str = "FLQR_LINKS_FILE";
+
 /// Asks the service of `cfg` on this machine whether it answers: sends a
 /// ground-station HEARTBEAT to its ground-station link (on loopback, port
 /// shifted by the instance) and waits up to `timeout` for the vehicle's
 /// HEARTBEAT. Returns the vehicle's system id. The container's health check.
+/// With [`LINKS_FILE_ENV`] set and its file written, asks the links there.
 pub fn health(cfg: &Config, timeout: std::time::Duration) -> Result<u8> {
     let s = &cfg.service;
-    let bind = shift_port(&s.gcs_bind, s.instance)?
-        .or(shift_port(&s.api_bind, s.instance)?)
-        .context("no link is configured (service.gcs_bind and service.api_bind are empty)")?;
+    let from_file = std::env::var_os(LINKS_FILE_ENV)
+        .and_then(|p| std::fs::read_to_string(p).ok())
+        .and_then(|t| serde_json::from_str::<serde_json::Value>(&t).ok())
+        .and_then(|v| {
+            let l = &v["links"];
+            l["gcs"]
+                .as_str()
+                .or(l["api"].as_str())?
+                .parse::<SocketAddr>()
+                .ok()
+        });
+    let bind = match from_file {
+        Some(a) => a,
+        None => shift_port(&s.gcs_bind, s.instance)?
+            .or(shift_port(&s.api_bind, s.instance)?)
+            .context("no link is configured (service.gcs_bind and service.api_bind are empty)")?,
+    };
     let ip: std::net::IpAddr = if bind.ip().is_unspecified() {
         if bind.is_ipv4() {
             std::net::Ipv4Addr::LOCALHOST.into()
@@ -235,8 +260,10 @@ pub fn health(cfg: &Config, timeout: std::time::Duration) -> Result<u8> {
         "[::1]:0".parse()?
     };
     let sock = std::net::UdpSocket::bind(local)?;
-    // HEARTBEAT: custom_mode 0, MAV_TYPE_GCS, MAV_AUTOPILOT_INVALID, 0, 0, v3
-    let hb = crate::mavlink::frame::raw_v2_frame(0, 255, 190, 0, &[0, 0, 0, 0, 6, 8, 0, 0, 3], 50);
+    // HEARTBEAT: custom_mode 0, MAV_TYPE_ONBOARD_CONTROLLER (not a ground
+    // station: the check must not keep the data-link-loss failsafe from
+    // noticing a lost ground station), MAV_AUTOPILOT_INVALID, 0, 0, v3
+    let hb = crate::mavlink::frame::raw_v2_frame(0, 255, 191, 0, &[0, 0, 0, 0, 18, 8, 0, 0, 3], 50);
     let end = std::time::Instant::now() + timeout;
     let mut buf = [0u8; 2048];
     sock.send_to(&hb, to)

@@ -1,7 +1,8 @@
 #!/usr/bin/env bash
 # The project's test command (README quickstart, .ci/run): Rust unit,
 # integration, property, flood and soak tests; the client tests that fly the
-# real service binary with pymavlink and MAVSDK-Python over UDP; then a
+# real service binary with pymavlink and MAVSDK-Python over UDP; the Docker
+# image built offline and flown (docker/test.sh, where an engine answers); then a
 # bounded coverage-guided fuzz run of every decoder (FLQR_FUZZ_SECONDS per
 # target, default 60; 0 leaves it out of a quick local run).
 set -euo pipefail
@@ -15,6 +16,8 @@ fi
 cargo test --release --locked
 cargo build --release --locked --bin fuzzy-lqr-sitl
 FLQR_BIN="$PWD/target/release/fuzzy-lqr-sitl" "$VENV/bin/python" -m pytest -q tests/python
+# the image as shipped, where a Docker engine answers (skipped, saying so, where not)
+FLQR_VENV="$VENV" docker/test.sh
 FUZZ_SECONDS="${FLQR_FUZZ_SECONDS:-60}"
 if [ "$FUZZ_SECONDS" != 0 ]; then
   tools/fuzz.sh "$FUZZ_SECONDS"
