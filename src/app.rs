@@ -60,6 +60,28 @@ impl Service {
         let mut links = Vec::new();
         let mut link_threads = Vec::new();
         let (stop, stop_rx) = watch::channel(false);
+        let tlog = match &cfg.tlog.dir {
+            Some(d) => Some(std::sync::Arc::new(
+                crate::tlog::Tlog::open(&cfg.tlog)
+                    .with_context(|| format!("cannot open the flight log folder {d}"))?,
+            )),
+            None => None,
+        };
+        if let Some(t) = &tlog {
+            // flushes the log often enough that a kill loses at most
+            // tlog::FLUSH_EVERY, and splits it at arming and disarming
+            let (t, sim, mut stop) = (t.clone(), sim.clone(), stop_rx.clone());
+            link_threads.push(std::thread::Builder::new().name("tlog".into()).spawn(
+                move || loop {
+                    t.tick(sim.snapshot().armed);
+                    if stop.has_changed().unwrap_or(true) && *stop.borrow_and_update() {
+                        t.close();
+                        return;
+                    }
+                    std::thread::sleep(crate::tlog::FLUSH_EVERY / 2);
+                },
+            )?);
+        }
         for (link_id, (name, bind, target, key)) in [
             ("gcs", &s.gcs_bind, &s.gcs_target, &s.signing.gcs_key_hex),
             ("api", &s.api_bind, &s.api_target, &s.signing.api_key_hex),
@@ -92,6 +114,7 @@ impl Service {
                 signing,
                 command_sysids: s.command_sysids.clone(),
                 autopilot: s.autopilot,
+                tlog: tlog.clone(),
             };
             link_threads.push(
                 crate::mavlink::Link::spawn_thread(sock, lc, sim.clone(), stop_rx.clone())

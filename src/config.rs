@@ -243,6 +243,29 @@ pub struct ServiceConfig {
     pub signing: SigningConfig,
 }
 
+/// When a flight log file begins and ends.
+#[derive(Debug, Clone, Copy, Serialize, Deserialize, PartialEq, Eq)]
+#[serde(rename_all = "snake_case")]
+pub enum TlogSplit {
+    /// one file per flight, arming to disarming (PX4's SDLOG_MODE 0)
+    Flight,
+    /// one file per run of the service, every frame from start to stop
+    Run,
+}
+
+/// Flight logs (.tlog of every MAVLink frame sent and received).
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct TlogConfig {
+    /// folder of the logs (null: no logs; `serve --tlog DIR` sets it)
+    pub dir: Option<String>,
+    pub split: TlogSplit,
+    /// a file this large continues in the next [MB]
+    pub max_file_mb: f64,
+    /// logs kept; the oldest are deleted
+    pub max_files: u32,
+}
+
 /// MAVLink 2 signing per link: off (null) by default.
 #[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
 #[serde(deny_unknown_fields)]
@@ -328,6 +351,7 @@ pub struct Config {
     pub service: ServiceConfig,
     pub sensors: SensorConfig,
     pub wind: WindConfig,
+    pub tlog: TlogConfig,
 }
 
 /// Sensor noise profiles (config/sensors/): a preset layered under the
@@ -936,6 +960,11 @@ impl Config {
         check("scenario.duration_s", s.duration_s, 1.0, 3600.0)?;
         check("scenario.episodes", s.episodes as f64, 1.0, 100.0)?;
         check("scenario.seeds", s.seeds as f64, 1.0, 100.0)?;
+        check("tlog.max_file_mb", self.tlog.max_file_mb, 0.001, 1.0e5)?;
+        check("tlog.max_files", self.tlog.max_files as f64, 1.0, 10_000.0)?;
+        if self.tlog.dir.as_deref().is_some_and(str::is_empty) {
+            return Err(invalid("tlog.dir", "\"\"", "a folder, or null for no logs"));
+        }
         check("scenario.fault.time_s", s.fault.time_s, 0.0, 3600.0)?;
         check(
             "scenario.fault.effectiveness",

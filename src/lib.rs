@@ -17,6 +17,7 @@
 //! - [`service`]: the simulation thread paced against the wall clock, and the
 //!   parameter table; no MAVLink.
 //! - [`mavlink`]: the only module that speaks MAVLink, one submodule per concern.
+//! - [`tlog`]: flight logs (.tlog) of every frame, with rotation.
 //! - [`app`]: wires the links to the simulation.
 //!
 //! Dependency rule: `model`, `control` <- `world`, `autopilot` <- `sim` <-
@@ -36,4 +37,5 @@ pub mod model;
 pub mod report;
 pub mod service;
 pub mod sim;
+pub mod tlog;
 pub mod world;

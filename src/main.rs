@@ -67,6 +67,9 @@ enum Cmd {
         /// PX4-style instance: ports and system id shifted by N
         #[arg(long)]
         instance: Option<u8>,
+        /// write flight logs (.tlog) into this folder (config: tlog.dir)
+        #[arg(long)]
+        tlog: Option<String>,
     },
     /// Run the paper's experiments for every controller
     Experiment {
@@ -136,6 +139,7 @@ fn main() {
         common: Common::default(),
         speed: None,
         instance: None,
+        tlog: None,
     });
     let after = cmd.take_common();
     let result = std::mem::take(&mut cli.common)
@@ -176,9 +180,15 @@ fn run(common: Common, cmd: Cmd) -> Result<()> {
         sets.push(format!("service.instance={i}"));
     }
     if let Cmd::Serve {
-        speed, instance, ..
+        speed,
+        instance,
+        tlog,
+        ..
     } = &cmd
     {
+        if let Some(d) = tlog {
+            sets.push(format!("tlog.dir={}", serde_json::Value::String(d.clone())));
+        }
         if let Some(s) = speed {
             sets.push(format!("service.speed={s}"));
         }

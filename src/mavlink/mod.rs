@@ -8,6 +8,7 @@ pub mod command;
 pub mod frame;
 pub mod geo;
 pub mod items;
+mod logs;
 pub mod mission;
 pub mod modes;
 pub mod params;
@@ -55,6 +56,7 @@ struct LinkState {
     peers: peers::PeerTable,
     streams: Vec<Stream>,
     param_jobs: Vec<ParamJob>,
+    log_jobs: Vec<logs::LogJob>,
 }
 
 /// Counters of one link.
@@ -90,6 +92,8 @@ pub struct Link {
     autopilot: MavAutopilot,
     /// when a ground-station heartbeat was last passed to the simulation
     last_gcs_forward: Mutex<Option<Instant>>,
+    /// the vehicle's flight log: every frame in and out is recorded
+    tlog: Option<Arc<crate::tlog::Tlog>>,
     pub stats: LinkStats,
 }
 
@@ -104,6 +108,7 @@ pub struct LinkConfig {
     pub signing: Option<signing::Signer>,
     pub command_sysids: Vec<u8>,
     pub autopilot: crate::config::Autopilot,
+    pub tlog: Option<Arc<crate::tlog::Tlog>>,
 }
 
 fn period(hz: f64) -> Option<Duration> {
@@ -134,6 +139,7 @@ impl Link {
                 peers: peers::PeerTable::default(),
                 streams,
                 param_jobs: Vec::new(),
+                log_jobs: Vec::new(),
             }),
             upload: Mutex::new(None),
             max_alt: c.max_alt_m,
@@ -144,6 +150,7 @@ impl Link {
                 crate::config::Autopilot::Generic => MavAutopilot::MAV_AUTOPILOT_GENERIC,
             },
             last_gcs_forward: Mutex::new(None),
+            tlog: c.tlog,
             stats: LinkStats::default(),
         })
     }
@@ -207,21 +214,33 @@ impl Link {
         codec::telemetry(id, snap, &self.home, &self.ident())
     }
 
+    /// One outgoing frame (recorded in the flight log once, however many
+    /// peers it goes to).
     fn encode(&self, m: &MavMessage) -> Vec<u8> {
-        codec::encode_signed(
+        let f = codec::encode_signed(
             self.next_seq(),
             self.sysid,
             self.compid,
             m,
             self.signing.as_ref(),
-        )
+        );
+        self.record(&f);
+        f
     }
 
-    /// Signs a hand-built frame when this link signs.
+    /// Signs a hand-built frame when this link signs (and records it).
     pub(crate) fn finish(&self, frame: Vec<u8>) -> Vec<u8> {
-        match &self.signing {
+        let f = match &self.signing {
             Some(s) => s.sign_bytes(&frame, signing::wall_timestamp()),
             None => frame,
+        };
+        self.record(&f);
+        f
+    }
+
+    fn record(&self, frame: &[u8]) {
+        if let Some(t) = &self.tlog {
+            t.record(frame);
         }
     }
 
@@ -325,6 +344,7 @@ impl Link {
                     last_state = Some(state);
                     self.mission_retry().await;
                     self.param_jobs_tick().await;
+                    self.log_jobs_tick().await;
                     let due: Vec<u32> = {
                         let mut st = match self.state.lock() { Ok(s) => s, Err(p) => p.into_inner() };
                         st.streams.iter_mut().filter_map(|s| {
@@ -391,6 +411,10 @@ impl Link {
                 .heard(from, identified, Instant::now());
             for raw in frames {
                 self.stats.rx_frames.fetch_add(1, Ordering::Relaxed);
+                self.record(match &raw {
+                    MAVLinkMessageRaw::V1(m) => m.raw_bytes(),
+                    MAVLinkMessageRaw::V2(m) => m.raw_bytes(),
+                });
                 self.handle_frame(&sim, &raw, from).await;
             }
         }
@@ -533,6 +557,18 @@ impl Link {
             }
         };
         match msg {
+            MavMessage::LOG_REQUEST_LIST(m) if self.for_us(m.target_system, m.target_component) => {
+                self.log_list(m.start, m.end, from).await;
+            }
+            MavMessage::LOG_REQUEST_DATA(m) if self.for_us(m.target_system, m.target_component) => {
+                self.log_request_data(m.id, m.ofs, m.count, from).await;
+            }
+            MavMessage::LOG_REQUEST_END(m) if self.for_us(m.target_system, m.target_component) => {
+                self.log_request_end(from);
+            }
+            MavMessage::LOG_ERASE(m) if self.for_us(m.target_system, m.target_component) => {
+                self.log_erase();
+            }
             MavMessage::PARAM_REQUEST_LIST(m)
                 if self.for_us(m.target_system, m.target_component) =>
             {
