@@ -4,7 +4,7 @@
 
 use crate::config::Config;
 use crate::control::fuzzy::N_PARAMS;
-use crate::service::{spawn_sim, Sim, SimHandle};
+use crate::service::{spawn_sim, Clock, Sim, SimHandle, VehicleSpec};
 use anyhow::{Context, Result};
 use std::net::SocketAddr;
 use tokio::sync::watch;
@@ -28,13 +28,28 @@ fn bind_udp(addr: SocketAddr) -> Result<std::net::UdpSocket> {
 
 /// A running service: the simulation and its links.
 pub struct Service {
+    /// the first vehicle
     pub sim: SimHandle,
-    /// bound local address of each link (ground station, API)
+    /// bound local address of each link of the first vehicle (ground
+    /// station, API)
     pub links: Vec<(String, SocketAddr)>,
+    /// every vehicle (the first included): its handle, system id and links
+    pub vehicles: Vec<VehicleLinks>,
     link_threads: Vec<std::thread::JoinHandle<()>>,
     stop: watch::Sender<bool>,
     core: Sim,
 }
+
+/// One vehicle of a running service.
+pub struct VehicleLinks {
+    pub sim: SimHandle,
+    pub system_id: u8,
+    pub links: Vec<(String, SocketAddr)>,
+}
+
+/// Most vehicles one process flies (`serve --vehicles N`).
+pub const MAX_VEHICLES: usize = 250;
+
 fn shift_port(addr: &str, by: u8) -> Result<Option<SocketAddr>> {
     if addr.is_empty() {
         return Ok(None);
@@ -48,82 +63,175 @@ fn shift_port(addr: &str, by: u8) -> Result<Option<SocketAddr>> {
     Ok(Some(a))
 }
 
+/// The configuration of vehicle `i` of a fleet: PX4's multi-instance
+/// scheme, instance + i (ports and system id shifted by it); its own seed
+/// (`sensors.seed` + i) and, when there are several, flight-log folder.
+fn fleet_member(cfg: &Config, i: usize, n: usize) -> Result<Config> {
+    let mut c = cfg.clone();
+    let inst = cfg.service.instance as usize + i;
+    let last = cfg.service.system_id as usize + cfg.service.instance as usize + n - 1;
+    anyhow::ensure!(
+        last <= 255,
+        "--vehicles {n}: the last vehicle's system id would be {last} (service.system_id {} + service.instance {} + {}), above 255",
+        cfg.service.system_id,
+        cfg.service.instance,
+        n - 1
+    );
+    c.service.instance = inst as u8;
+    // every vehicle its own noise, gusts and biases
+    c.sensors.seed = cfg.sensors.seed.wrapping_add(i as u64);
+    for (name, a) in [
+        ("service.gcs_bind", &cfg.service.gcs_bind),
+        ("service.api_bind", &cfg.service.api_bind),
+        ("service.gcs_target", &cfg.service.gcs_target),
+        ("service.api_target", &cfg.service.api_target),
+    ] {
+        if let Ok(sa) = a.parse::<SocketAddr>() {
+            anyhow::ensure!(
+                sa.port() == 0 || sa.port() as usize + inst <= 65_535,
+                "--vehicles {n}: {name} port {} + instance {inst} is above 65535",
+                sa.port()
+            );
+        }
+    }
+    if n > 1 {
+        if let Some(d) = &cfg.tlog.dir {
+            c.tlog.dir = Some(
+                std::path::Path::new(d)
+                    .join(format!("vehicle{}", c.service.system_id as usize + inst))
+                    .display()
+                    .to_string(),
+            );
+        }
+    }
+    Ok(c)
+}
+
 impl Service {
     /// Binds the links and starts the simulation thread and link tasks.
     pub async fn start(cfg: Config, theta: Option<[f64; N_PARAMS]>) -> Result<Service> {
-        let s = &cfg.service;
-        let inst = s.instance;
-        // validated: system_id + instance <= 255
-        let sysid = s.system_id.saturating_add(inst);
-        let core = spawn_sim(&cfg, theta, sysid)?;
-        let sim = core.handle.clone();
-        let mut links = Vec::new();
-        let mut link_threads = Vec::new();
+        Service::start_with(cfg, theta, 1, Clock::Wall).await
+    }
+
+    /// `vehicles` vehicles stepped in lockstep on one `clock` (PX4's
+    /// multi-instance scheme: vehicle i is instance + i), each with its
+    /// links; one vehicle's links have a thread each, a fleet's share one.
+    pub async fn start_with(
+        cfg: Config,
+        theta: Option<[f64; N_PARAMS]>,
+        vehicles: usize,
+        clock: Clock,
+    ) -> Result<Service> {
+        anyhow::ensure!(
+            (1..=MAX_VEHICLES).contains(&vehicles),
+            "--vehicles {vehicles}: must be within 1-{MAX_VEHICLES}"
+        );
+        let members: Vec<Config> = (0..vehicles)
+            .map(|i| fleet_member(&cfg, i, vehicles))
+            .collect::<Result<_>>()?;
+        let specs = members
+            .iter()
+            .map(|c| VehicleSpec {
+                cfg: c.clone(),
+                // validated: system_id + instance <= 255
+                system_id: c.service.system_id.saturating_add(c.service.instance),
+            })
+            .collect::<Vec<_>>();
+        let sysids: Vec<u8> = specs.iter().map(|s| s.system_id).collect();
+        let core = spawn_sim(specs, theta, clock.clone())?;
         let (stop, stop_rx) = watch::channel(false);
-        let tlog = match &cfg.tlog.dir {
-            Some(d) => Some(std::sync::Arc::new(
-                crate::tlog::Tlog::open(&cfg.tlog)
-                    .with_context(|| format!("cannot open the flight log folder {d}"))?,
-            )),
-            None => None,
-        };
-        if let Some(t) = &tlog {
-            // flushes the log often enough that a kill loses at most
-            // tlog::FLUSH_EVERY, and splits it at arming and disarming
-            let (t, sim, mut stop) = (t.clone(), sim.clone(), stop_rx.clone());
-            link_threads.push(std::thread::Builder::new().name("tlog".into()).spawn(
-                move || loop {
-                    t.tick(sim.snapshot().armed);
-                    if stop.has_changed().unwrap_or(true) && *stop.borrow_and_update() {
-                        t.close();
-                        return;
-                    }
-                    std::thread::sleep(crate::tlog::FLUSH_EVERY / 2);
-                },
-            )?);
-        }
-        for (link_id, (name, bind, target, key)) in [
-            ("gcs", &s.gcs_bind, &s.gcs_target, &s.signing.gcs_key_hex),
-            ("api", &s.api_bind, &s.api_target, &s.signing.api_key_hex),
-        ]
-        .into_iter()
-        .enumerate()
-        {
-            let signing = key.as_deref().and_then(crate::config::parse_key).map(|k| {
-                crate::mavlink::signing::Signer::new(k, link_id as u8, s.signing.allow_unsigned)
+        let mut link_threads = Vec::new();
+        let mut group = Vec::new();
+        let mut out = Vec::new();
+        for ((c, sim), sysid) in members.iter().zip(core.handles.iter()).zip(sysids) {
+            let s = &c.service;
+            let inst = s.instance;
+            let tlog = match &c.tlog.dir {
+                Some(d) => Some(std::sync::Arc::new(
+                    crate::tlog::Tlog::open(&c.tlog)
+                        .with_context(|| format!("cannot open the flight log folder {d}"))?,
+                )),
+                None => None,
+            };
+            if let Some(t) = &tlog {
+                // flushes the log often enough that a kill loses at most
+                // tlog::FLUSH_EVERY, and splits it at arming and disarming
+                let (t, sim, mut stop) = (t.clone(), sim.clone(), stop_rx.clone());
+                link_threads.push(std::thread::Builder::new().name("tlog".into()).spawn(
+                    move || loop {
+                        t.tick(sim.snapshot().armed);
+                        if stop.has_changed().unwrap_or(true) && *stop.borrow_and_update() {
+                            t.close();
+                            return;
+                        }
+                        std::thread::sleep(crate::tlog::FLUSH_EVERY / 2);
+                    },
+                )?);
+            }
+            let mut links = Vec::new();
+            for (link_id, (name, bind, target, key)) in [
+                ("gcs", &s.gcs_bind, &s.gcs_target, &s.signing.gcs_key_hex),
+                ("api", &s.api_bind, &s.api_target, &s.signing.api_key_hex),
+            ]
+            .into_iter()
+            .enumerate()
+            {
+                let signing = key.as_deref().and_then(crate::config::parse_key).map(|k| {
+                    crate::mavlink::signing::Signer::new(k, link_id as u8, s.signing.allow_unsigned)
+                });
+                let Some(bind) = shift_port(bind, inst)? else {
+                    continue;
+                };
+                let target = shift_port(target, inst)?;
+                let sock =
+                    bind_udp(bind).with_context(|| format!("cannot bind {name} link on {bind}"))?;
+                let local = sock.local_addr()?;
+                links.push((name.to_string(), local));
+                let lc = crate::mavlink::LinkConfig {
+                    name,
+                    default_target: target,
+                    sysid,
+                    compid: s.component_id,
+                    home: crate::mavlink::geo::Home {
+                        lat_deg: s.home_lat_deg,
+                        lon_deg: s.home_lon_deg,
+                        alt_m: s.home_alt_m,
+                    },
+                    max_alt_m: s.max_alt_m,
+                    signing,
+                    command_sysids: s.command_sysids.clone(),
+                    autopilot: s.autopilot,
+                    tlog: tlog.clone(),
+                    lockstep: match &clock {
+                        Clock::Lockstep(l) => Some(crate::mavlink::LinkLockstep::new(l)),
+                        Clock::Wall => None,
+                    },
+                };
+                if vehicles == 1 {
+                    link_threads.push(
+                        crate::mavlink::Link::spawn_thread(sock, lc, sim.clone(), stop_rx.clone())
+                            .with_context(|| format!("cannot start the {name} link thread"))?,
+                    );
+                } else {
+                    group.push((sock, lc, sim.clone()));
+                }
+            }
+            out.push(VehicleLinks {
+                sim: sim.clone(),
+                system_id: sysid,
+                links,
             });
-            let Some(bind) = shift_port(bind, inst)? else {
-                continue;
-            };
-            let target = shift_port(target, inst)?;
-            let sock =
-                bind_udp(bind).with_context(|| format!("cannot bind {name} link on {bind}"))?;
-            let local = sock.local_addr()?;
-            links.push((name.to_string(), local));
-            let lc = crate::mavlink::LinkConfig {
-                name,
-                default_target: target,
-                sysid,
-                compid: s.component_id,
-                home: crate::mavlink::geo::Home {
-                    lat_deg: cfg.service.home_lat_deg,
-                    lon_deg: cfg.service.home_lon_deg,
-                    alt_m: cfg.service.home_alt_m,
-                },
-                max_alt_m: cfg.service.max_alt_m,
-                signing,
-                command_sysids: s.command_sysids.clone(),
-                autopilot: s.autopilot,
-                tlog: tlog.clone(),
-            };
+        }
+        if !group.is_empty() {
             link_threads.push(
-                crate::mavlink::Link::spawn_thread(sock, lc, sim.clone(), stop_rx.clone())
-                    .with_context(|| format!("cannot start the {name} link thread"))?,
+                crate::mavlink::Link::spawn_group(group, stop_rx.clone())
+                    .context("cannot start the links thread")?,
             );
         }
         Ok(Service {
-            sim,
-            links,
+            sim: out[0].sim.clone(),
+            links: out[0].links.clone(),
+            vehicles: out,
             link_threads,
             stop,
             core,
@@ -155,15 +263,31 @@ pub fn run_blocking(cfg: Config, theta: Option<[f64; N_PARAMS]>) -> Result<()> {
         .build()?;
     rt.block_on(async move {
         let signals = Signals::register();
-        let svc = Service::start(cfg.clone(), theta).await?;
-        let links: serde_json::Map<String, serde_json::Value> = svc
-            .links
-            .iter()
-            .map(|(n, a)| (n.clone(), serde_json::Value::String(a.to_string())))
-            .collect();
+        let svc = Service::start_with(
+            cfg.clone(),
+            theta,
+            cfg.service.vehicles as usize,
+            Clock::Wall,
+        )
+        .await?;
+        let links_of = |l: &[(String, SocketAddr)]| -> serde_json::Map<String, serde_json::Value> {
+            l.iter()
+                .map(|(n, a)| (n.clone(), serde_json::Value::String(a.to_string())))
+                .collect()
+        };
         // one machine-readable line so scripts can find OS-chosen ports
-        let listening =
-            serde_json::json!({"event": "listening", "links": links, "speed": cfg.service.speed});
+        let mut listening = serde_json::json!({
+            "event": "listening",
+            "links": links_of(&svc.links),
+            "speed": cfg.service.speed
+        });
+        if svc.vehicles.len() > 1 {
+            listening["vehicles"] = svc
+                .vehicles
+                .iter()
+                .map(|v| serde_json::json!({"system_id": v.system_id, "links": links_of(&v.links)}))
+                .collect();
+        }
         println!("{listening}");
         // and, where asked (the image does), the same in a file for `health`
         if let Some(path) = std::env::var_os(LINKS_FILE_ENV) {

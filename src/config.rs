@@ -241,6 +241,9 @@ pub struct ServiceConfig {
     /// enforcement); empty: every sender, as PX4 does
     pub command_sysids: Vec<u8>,
     pub signing: SigningConfig,
+    /// vehicles flown by one process (PX4's multi-instance scheme: vehicle
+    /// i is instance + i); `serve --vehicles N`
+    pub vehicles: u32,
 }
 
 /// When a flight log file begins and ends.
@@ -991,6 +994,19 @@ impl Config {
 
         let v = &self.service;
         check("service.speed", v.speed, 0.01, 1000.0)?;
+        check("service.vehicles", v.vehicles as f64, 1.0, 250.0)?;
+        if v.system_id as u32 + v.instance as u32 + v.vehicles - 1 > 255 {
+            return Err(invalid(
+                "service.vehicles",
+                v.vehicles,
+                format!(
+                    "at most {} (the last vehicle's system id, service.system_id {} + service.instance {} + vehicles - 1, must stay <= 255)",
+                    256 - v.system_id as u32 - v.instance as u32,
+                    v.system_id,
+                    v.instance
+                ),
+            ));
+        }
         let s = &self.sensors;
         for (f, x, hi) in [
             ("sensors.accel_noise_density", s.accel_noise_density, 1.0),
@@ -1094,13 +1110,14 @@ impl Config {
             ("service.api_target", &v.api_target),
         ] {
             if let Ok(a) = addr.parse::<std::net::SocketAddr>() {
-                if a.port() != 0 && a.port() as u32 + v.instance as u32 > 65_535 {
+                if a.port() != 0 && a.port() as u32 + v.instance as u32 + v.vehicles - 1 > 65_535 {
                     return Err(invalid(
                         name,
                         addr,
                         format!(
-                            "a port that stays <= 65535 when shifted by service.instance = {}",
-                            v.instance
+                            "a port that stays <= 65535 when shifted by service.instance = {} (+ service.vehicles - 1 = {})",
+                            v.instance,
+                            v.vehicles.saturating_sub(1)
                         ),
                     ));
                 }

@@ -70,6 +70,10 @@ enum Cmd {
         /// write flight logs (.tlog) into this folder (config: tlog.dir)
         #[arg(long)]
         tlog: Option<String>,
+        /// fly N vehicles in one process, in lockstep on one clock (PX4's
+        /// multi-instance ports and system ids: vehicle i is instance + i)
+        #[arg(long)]
+        vehicles: Option<u32>,
     },
     /// Run the paper's experiments for every controller
     Experiment {
@@ -140,6 +144,7 @@ fn main() {
         speed: None,
         instance: None,
         tlog: None,
+        vehicles: None,
     });
     let after = cmd.take_common();
     let result = std::mem::take(&mut cli.common)
@@ -183,9 +188,13 @@ fn run(common: Common, cmd: Cmd) -> Result<()> {
         speed,
         instance,
         tlog,
+        vehicles,
         ..
     } = &cmd
     {
+        if let Some(n) = vehicles {
+            sets.push(format!("service.vehicles={n}"));
+        }
         if let Some(d) = tlog {
             sets.push(format!("tlog.dir={}", serde_json::Value::String(d.clone())));
         }

@@ -94,7 +94,38 @@ pub struct Link {
     last_gcs_forward: Mutex<Option<Instant>>,
     /// the vehicle's flight log: every frame in and out is recorded
     tlog: Option<Arc<crate::tlog::Tlog>>,
+    /// on a lockstep clock: how the link keeps step (None: the wall clock)
+    lockstep: Option<LinkLockstep>,
     pub stats: LinkStats,
+}
+
+/// SYSTEM_TIME's Unix time at simulated time zero on a lockstep clock
+/// (2026-01-01T00:00:00Z) [us].
+pub const LOCKSTEP_EPOCH_US: u64 = 1_767_225_600_000_000;
+
+/// A link's part of a lockstep clock ([`crate::service::Lockstep`]).
+pub struct LinkLockstep {
+    /// the tick this link has handled
+    pub handled: Arc<std::sync::atomic::AtomicU64>,
+    /// the tick the clock asks the links to handle
+    pub settle: tokio::sync::watch::Receiver<u64>,
+    /// simulated time zero of the stream schedules
+    base: Instant,
+    /// simulated time as an instant (base + simulated seconds)
+    now: Mutex<Instant>,
+}
+
+impl LinkLockstep {
+    pub fn new(clock: &crate::service::Lockstep) -> LinkLockstep {
+        let (handled, settle) = clock.register_link();
+        let base = Instant::now();
+        LinkLockstep {
+            handled,
+            settle,
+            base,
+            now: Mutex::new(base),
+        }
+    }
 }
 
 /// Where a link listens and whom it obeys.
@@ -109,6 +140,7 @@ pub struct LinkConfig {
     pub command_sysids: Vec<u8>,
     pub autopilot: crate::config::Autopilot,
     pub tlog: Option<Arc<crate::tlog::Tlog>>,
+    pub lockstep: Option<LinkLockstep>,
 }
 
 fn period(hz: f64) -> Option<Duration> {
@@ -117,7 +149,11 @@ fn period(hz: f64) -> Option<Duration> {
 
 impl Link {
     pub fn new(sock: UdpSocket, c: LinkConfig) -> Arc<Link> {
-        let now = Instant::now();
+        let now = c
+            .lockstep
+            .as_ref()
+            .map(|l| l.base)
+            .unwrap_or_else(Instant::now);
         let streams = STREAMS
             .iter()
             .map(|(id, hz)| Stream {
@@ -152,6 +188,7 @@ impl Link {
             last_gcs_forward: Mutex::new(None),
             tlog: c.tlog,
             stats: LinkStats::default(),
+            lockstep: c.lockstep,
         })
     }
 
@@ -182,12 +219,61 @@ impl Link {
                     };
                     let link = Link::new(sock, cfg);
                     tokio::select! {
-                        _ = link.clone().recv_loop(sim.clone()) => {}
-                        _ = link.clone().telemetry_loop(sim) => {}
+                        _ = link.clone().run(sim) => {}
                         _ = stop.wait_for(|s| *s) => {}
                     }
                 })
             })
+    }
+
+    /// Runs several links on one thread (a fleet's: one runtime serves
+    /// every vehicle's links) until `stop` turns true.
+    pub fn spawn_group(
+        links: Vec<(std::net::UdpSocket, LinkConfig, SimHandle)>,
+        mut stop: tokio::sync::watch::Receiver<bool>,
+    ) -> std::io::Result<std::thread::JoinHandle<()>> {
+        let rt = tokio::runtime::Builder::new_current_thread()
+            .enable_all()
+            .build()?;
+        std::thread::Builder::new()
+            .name("links".into())
+            .spawn(move || {
+                let local = tokio::task::LocalSet::new();
+                local.block_on(&rt, async move {
+                    let mut tasks = Vec::new();
+                    for (sock, cfg, sim) in links {
+                        let name = cfg.name;
+                        match UdpSocket::from_std(sock) {
+                            Ok(s) => {
+                                let link = Link::new(s, cfg);
+                                tasks.push(tokio::task::spawn_local(link.run(sim)));
+                            }
+                            Err(e) => {
+                                tracing::error!(link = name, error = %e, "cannot register the socket")
+                            }
+                        }
+                    }
+                    let _ = stop.wait_for(|s| *s).await;
+                    for t in tasks {
+                        t.abort();
+                    }
+                })
+            })
+    }
+
+    /// The link's receive loop and its telemetry (wall or lockstep).
+    async fn run(self: Arc<Self>, sim: SimHandle) {
+        if self.lockstep.is_some() {
+            tokio::select! {
+                _ = self.clone().recv_loop(sim.clone()) => {}
+                _ = self.clone().lockstep_telemetry_loop(sim) => {}
+            }
+        } else {
+            tokio::select! {
+                _ = self.clone().recv_loop(sim.clone()) => {}
+                _ = self.clone().telemetry_loop(sim) => {}
+            }
+        }
     }
 
     fn lock_upload(&self) -> std::sync::MutexGuard<'_, Option<mission::Upload>> {
@@ -205,10 +291,16 @@ impl Link {
     /// host's Unix time (the only wall-clock value on the wire).
     fn messages(&self, id: u32, snap: &crate::sim::vehicle::Snapshot) -> Vec<MavMessage> {
         if id == SYSTEM_TIME_DATA::ID {
-            let unix_us = std::time::SystemTime::now()
-                .duration_since(std::time::UNIX_EPOCH)
-                .map(|d| d.as_micros() as u64)
-                .unwrap_or(0);
+            // on a lockstep clock a fixed epoch plus simulated time, so that
+            // two runs send the same bytes
+            let unix_us = if self.lockstep.is_some() {
+                LOCKSTEP_EPOCH_US + (snap.time_s * 1e6) as u64
+            } else {
+                std::time::SystemTime::now()
+                    .duration_since(std::time::UNIX_EPOCH)
+                    .map(|d| d.as_micros() as u64)
+                    .unwrap_or(0)
+            };
             return vec![codec::system_time(snap, unix_us)];
         }
         codec::telemetry(id, snap, &self.home, &self.ident())
@@ -321,6 +413,91 @@ impl Link {
         }
     }
 
+    /// The link's clock for stream schedules: the wall clock, or on a
+    /// lockstep clock the simulated time since the link started.
+    fn clock_now(&self) -> Instant {
+        match &self.lockstep {
+            Some(l) => match l.now.lock() {
+                Ok(n) => *n,
+                Err(p) => *p.into_inner(),
+            },
+            None => Instant::now(),
+        }
+    }
+
+    /// One event of the simulation on the wire: MISSION_ITEM_REACHED (with
+    /// MISSION_CURRENT) and the STATUSTEXT chunks.
+    async fn send_event(&self, sim: &SimHandle, e: crate::sim::vehicle::Event) {
+        if let Some(seq) = e.reached {
+            let m = MavMessage::MISSION_ITEM_REACHED(MISSION_ITEM_REACHED_DATA { seq });
+            self.broadcast(&m).await;
+            let s = sim.snapshot();
+            for m in codec::telemetry(MISSION_CURRENT_DATA::ID, &s, &self.home, &self.ident()) {
+                self.broadcast(&m).await;
+            }
+        }
+        for m in codec::statustext(e.severity, &e.text) {
+            self.broadcast(&m).await;
+        }
+    }
+
+    /// What is due at `now`: state changes at once, retries, parameter and
+    /// log downloads, and the streams whose period has come.
+    async fn telemetry_step(
+        &self,
+        sim: &SimHandle,
+        now: Instant,
+        last_state: &mut Option<(
+            bool,
+            crate::sim::vehicle::FlightMode,
+            crate::sim::vehicle::LandedState,
+        )>,
+    ) {
+        // state changes (arming, mode, landed state) go out at once, not at
+        // the next 1 Hz slot
+        let s = sim.snapshot();
+        let state = (s.armed, s.mode, s.landed);
+        if last_state.is_some_and(|l| l != state) {
+            for id in [HEARTBEAT_DATA::ID, EXTENDED_SYS_STATE_DATA::ID] {
+                for m in codec::telemetry(id, &s, &self.home, &self.ident()) {
+                    self.broadcast(&m).await;
+                }
+            }
+        }
+        *last_state = Some(state);
+        self.mission_retry().await;
+        self.param_jobs_tick().await;
+        self.log_jobs_tick().await;
+        let due: Vec<u32> = {
+            let mut st = self.lock_state();
+            st.streams
+                .iter_mut()
+                .filter_map(|s| {
+                    let p = s.period?;
+                    if now >= s.next {
+                        s.next = if now.duration_since(s.next) > p {
+                            now + p
+                        } else {
+                            s.next + p
+                        };
+                        Some(s.id)
+                    } else {
+                        None
+                    }
+                })
+                .collect()
+        };
+        if due.is_empty() {
+            return;
+        }
+        for id in due {
+            for m in self.messages(id, &s) {
+                self.broadcast(&m).await;
+            }
+        }
+    }
+
+    /// Telemetry on the wall clock: every 5 ms, and each event at once.
     async fn telemetry_loop(self: Arc<Self>, sim: SimHandle) {
         let mut events = sim.events.subscribe();
         let mut tick = tokio::time::interval(Duration::from_millis(5));
@@ -329,60 +506,44 @@ impl Link {
         loop {
             tokio::select! {
                 _ = tick.tick() => {
-                    let now = Instant::now();
-                    // state changes (arming, mode, landed state) go out at once,
-                    // not at the next 1 Hz slot
-                    let s = sim.snapshot();
-                    let state = (s.armed, s.mode, s.landed);
-                    if last_state.is_some_and(|l| l != state) {
-                        for id in [HEARTBEAT_DATA::ID, EXTENDED_SYS_STATE_DATA::ID] {
-                            for m in codec::telemetry(id, &s, &self.home, &self.ident()) {
-                                self.broadcast(&m).await;
-                            }
-                        }
-                    }
-                    last_state = Some(state);
-                    self.mission_retry().await;
-                    self.param_jobs_tick().await;
-                    self.log_jobs_tick().await;
-                    let due: Vec<u32> = {
-                        let mut st = match self.state.lock() { Ok(s) => s, Err(p) => p.into_inner() };
-                        st.streams.iter_mut().filter_map(|s| {
-                            let p = s.period?;
-                            if now >= s.next {
-                                s.next = if now.duration_since(s.next) > p { now + p } else { s.next + p };
-                                Some(s.id)
-                            } else { None }
-                        }).collect()
-                    };
-                    if due.is_empty() { continue; }
-                    let snap = sim.snapshot();
-                    for id in due {
-                        for m in self.messages(id, &snap) {
-                            self.broadcast(&m).await;
-                        }
-                    }
+                    self.telemetry_step(&sim, Instant::now(), &mut last_state).await;
                 }
                 ev = events.recv() => {
                     match ev {
-                        Ok(e) => {
-                            if let Some(seq) = e.reached {
-                                let m = MavMessage::MISSION_ITEM_REACHED(MISSION_ITEM_REACHED_DATA { seq });
-                                self.broadcast(&m).await;
-                                let s = sim.snapshot();
-                                for m in codec::telemetry(MISSION_CURRENT_DATA::ID, &s, &self.home, &self.ident()) {
-                                    self.broadcast(&m).await;
-                                }
-                            }
-                            for m in codec::statustext(e.severity, &e.text) {
-                                self.broadcast(&m).await;
-                            }
-                        }
+                        Ok(e) => self.send_event(&sim, e).await,
                         Err(tokio::sync::broadcast::error::RecvError::Lagged(_)) => {}
                         Err(_) => break,
                     }
                 }
             }
+        }
+    }
+
+    /// Telemetry on a lockstep clock: each time the clock has moved, the
+    /// events of the steps taken, then what is due at the new simulated
+    /// time; then the link reports the tick handled. Nothing is sent in
+    /// between but answers to requests.
+    async fn lockstep_telemetry_loop(self: Arc<Self>, sim: SimHandle) {
+        let Some(l) = &self.lockstep else { return };
+        let (handled, mut settle) = (l.handled.clone(), l.settle.clone());
+        let base = l.base;
+        let mut events = sim.events.subscribe();
+        let mut last_state = None;
+        while settle.changed().await.is_ok() {
+            let target = *settle.borrow_and_update();
+            loop {
+                match events.try_recv() {
+                    Ok(e) => self.send_event(&sim, e).await,
+                    Err(tokio::sync::broadcast::error::TryRecvError::Lagged(_)) => continue,
+                    Err(_) => break,
+                }
+            }
+            let now = base + Duration::from_secs_f64(sim.snapshot().time_s.max(0.0));
+            if let Ok(mut n) = l.now.lock() {
+                *n = now;
+            }
+            self.telemetry_step(&sim, now, &mut last_state).await;
+            handled.store(target, Ordering::Release);
         }
     }
 
@@ -949,7 +1110,7 @@ impl Link {
                     Some(None) => None,
                     Some(Some(secs)) => Some(Duration::from_secs_f64(secs.clamp(0.001, 86_400.0))),
                 };
-                s.next = Instant::now();
+                s.next = self.clock_now();
                 true
             }
             None => false,

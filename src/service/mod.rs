@@ -111,6 +111,9 @@ const MAX_BATCH: u64 = 5_000;
 const POLL_EVERY: u64 = 128;
 /// Shortest sleep of the simulation thread between batches [s].
 const WAKE_S: f64 = 0.004;
+/// Longest sleep of a fleet's simulation thread, which polls its vehicles'
+/// requests at each wake-up instead of waiting on one channel [s].
+const FLEET_WAKE_S: f64 = 0.002;
 /// Wall time the simulation may fall behind before it drops the backlog [s].
 const BACKLOG_WALL_S: f64 = 0.25;
 
@@ -187,41 +190,74 @@ fn flush_events(v: &mut Vehicle, ev_tx: &broadcast::Sender<Event>) -> bool {
     !evs.is_empty()
 }
 
-/// The simulation loop: steps the vehicle on simulated time paced by `speed`.
-fn sim_loop(
-    mut v: Vehicle,
-    mut params: ParamState,
+/// One vehicle of the simulation thread: its state and its channels.
+struct Slot {
+    v: Vehicle,
+    params: ParamState,
     rx: mpsc::Receiver<Request>,
     out: Outputs,
     ev_tx: broadcast::Sender<Event>,
-    speed: f64,
-) {
-    let dt = v.dt();
+}
+
+impl Slot {
+    /// Serves every pending request; false once shut down.
+    fn serve(&mut self) -> bool {
+        let mut served = false;
+        loop {
+            match self.rx.try_recv() {
+                Ok(r) => {
+                    served = true;
+                    if !handle_request(&mut self.v, &mut self.params, &self.out, r) {
+                        return false;
+                    }
+                }
+                Err(mpsc::TryRecvError::Empty) => break,
+                Err(mpsc::TryRecvError::Disconnected) => return false,
+            }
+        }
+        if served {
+            flush_events(&mut self.v, &self.ev_tx);
+            self.out.publish(&self.v, &self.params);
+        }
+        true
+    }
+
+    fn publish(&mut self) {
+        flush_events(&mut self.v, &self.ev_tx);
+        self.out.publish(&self.v, &self.params);
+    }
+}
+
+/// Steps every slot `n` ticks in lockstep, serving requests every
+/// [`POLL_EVERY`] ticks; false once any vehicle is shut down.
+fn step_all(slots: &mut [Slot], n: u64) -> bool {
+    for k in 1..=n {
+        for s in slots.iter_mut() {
+            s.v.step();
+        }
+        if k % POLL_EVERY == 0 && k < n && !slots.iter_mut().all(|s| s.serve()) {
+            return false;
+        }
+    }
+    true
+}
+
+/// The simulation loop on the wall clock: steps every vehicle on one
+/// simulated clock paced by `speed`.
+fn wall_loop(mut slots: Vec<Slot>, speed: f64) {
+    let dt = slots[0].v.dt();
     let mut start = Instant::now();
     let mut base_ticks: u64 = 0;
     let mut done: u64 = 0;
     loop {
         let elapsed = start.elapsed().as_secs_f64();
         let due = base_ticks + (elapsed * speed / dt) as u64;
-        let mut n = due.saturating_sub(done).min(MAX_BATCH);
-        let stepped = n > 0;
-        let mut alive = true;
-        while n > 0 {
-            v.step();
-            done += 1;
-            n -= 1;
-            // a long catch-up batch still answers requests promptly
-            if n % POLL_EVERY == 0 && n > 0 {
-                while alive {
-                    match rx.try_recv() {
-                        Ok(r) => alive = handle_request(&mut v, &mut params, &out, r),
-                        Err(_) => break,
-                    }
-                }
-                if !alive {
-                    return;
-                }
+        let n = due.saturating_sub(done).min(MAX_BATCH);
+        if n > 0 {
+            if !step_all(&mut slots, n) {
+                return;
             }
+            done += n;
         }
         // further behind than a second of simulated time and a quarter of a
         // second of wall time: drop the backlog (at high speed factors one
@@ -231,59 +267,208 @@ fn sim_loop(
             start = Instant::now();
             base_ticks = done;
         }
-        let had_events = flush_events(&mut v, &ev_tx);
-        if stepped || had_events {
-            out.publish(&v, &params);
+        for s in slots.iter_mut() {
+            if n > 0 || !s.v.events.is_empty() {
+                s.publish();
+            }
         }
         let now = start.elapsed().as_secs_f64();
         let next = (done + 1 - base_ticks) as f64 * dt / speed;
-        // wake at most every WAKE_S: the physics runs in batches, requests
-        // interrupt the wait at once; behind schedule, only poll
+        // wake at most every WAKE_S: the physics runs in batches; requests
+        // are served at the wake-up (a single vehicle waits on its channel,
+        // so they interrupt the wait at once)
         let wait = if next <= now {
             0.0
         } else {
             (next - now).clamp(WAKE_S, 0.5)
         };
-        let got = if wait == 0.0 {
-            rx.try_recv().map_err(|e| match e {
-                mpsc::TryRecvError::Empty => RecvTimeoutError::Timeout,
-                mpsc::TryRecvError::Disconnected => RecvTimeoutError::Disconnected,
-            })
-        } else {
-            rx.recv_timeout(Duration::from_secs_f64(wait))
-        };
-        match got {
-            Ok(r) => {
-                let mut alive = handle_request(&mut v, &mut params, &out, r);
-                while alive {
-                    match rx.try_recv() {
-                        Ok(r) => alive = handle_request(&mut v, &mut params, &out, r),
-                        Err(_) => break,
+        if slots.len() == 1 {
+            let got = if wait == 0.0 {
+                slots[0].rx.try_recv().map_err(|e| match e {
+                    mpsc::TryRecvError::Empty => RecvTimeoutError::Timeout,
+                    mpsc::TryRecvError::Disconnected => RecvTimeoutError::Disconnected,
+                })
+            } else {
+                slots[0].rx.recv_timeout(Duration::from_secs_f64(wait))
+            };
+            match got {
+                Ok(r) => {
+                    let s = &mut slots[0];
+                    if !handle_request(&mut s.v, &mut s.params, &s.out, r) {
+                        return;
                     }
+                    if !s.serve() {
+                        return;
+                    }
+                    s.publish();
                 }
-                flush_events(&mut v, &ev_tx);
-                out.publish(&v, &params);
-                if !alive {
-                    break;
-                }
+                Err(RecvTimeoutError::Timeout) => {}
+                Err(RecvTimeoutError::Disconnected) => return,
             }
-            Err(RecvTimeoutError::Timeout) => {}
-            Err(RecvTimeoutError::Disconnected) => break,
+        } else {
+            if !slots.iter_mut().all(|s| s.serve()) {
+                return;
+            }
+            if wait > 0.0 {
+                std::thread::sleep(Duration::from_secs_f64(wait.min(FLEET_WAKE_S)));
+            }
         }
     }
 }
 
-/// The simulation thread, running: its handle and how to stop it.
+/// The simulation loop on a [`Lockstep`] clock: every vehicle steps only
+/// as far as the clock has been advanced; requests are served meanwhile.
+fn lockstep_loop(mut slots: Vec<Slot>, clock: Lockstep) {
+    let mut done: u64 = 0;
+    loop {
+        if !slots.iter_mut().all(|s| s.serve()) {
+            return;
+        }
+        let target = clock.wait_target(done, Duration::from_millis(1));
+        if target > done {
+            if !step_all(&mut slots, target - done) {
+                return;
+            }
+            done = target;
+            for s in slots.iter_mut() {
+                s.publish();
+            }
+            clock.stepped(done);
+        }
+    }
+}
+
+/// How simulated time advances.
+#[derive(Clone)]
+pub enum Clock {
+    /// paced against the wall clock: `service.speed` simulated seconds per
+    /// wall second
+    Wall,
+    /// advances only when [`Lockstep::advance`] says so (tests)
+    Lockstep(Lockstep),
+}
+
+/// A clock that tests advance: the simulation steps to the ticks it is
+/// given, every link then sends what is due at that simulated time, and
+/// only then does [`Lockstep::advance`] return. The same advances and the
+/// same requests give the same telemetry, byte for byte.
+#[derive(Clone, Default)]
+pub struct Lockstep {
+    inner: Arc<LockstepInner>,
+}
+
+#[derive(Default)]
+struct LockstepInner {
+    target: std::sync::Mutex<u64>,
+    moved: std::sync::Condvar,
+    done: std::sync::atomic::AtomicU64,
+    /// the tick each registered link last handled
+    links: std::sync::Mutex<Vec<Arc<std::sync::atomic::AtomicU64>>>,
+    /// the tick the links are asked to handle
+    settle: std::sync::OnceLock<watch::Sender<u64>>,
+}
+
+impl Lockstep {
+    pub fn new() -> Lockstep {
+        let l = Lockstep::default();
+        let _ = l.inner.settle.set(watch::channel(0).0);
+        l
+    }
+
+    /// Ticks stepped so far.
+    pub fn ticks(&self) -> u64 {
+        self.inner.done.load(std::sync::atomic::Ordering::Acquire)
+    }
+
+    /// Registers a link: it reports through the counter the tick it has
+    /// handled, and learns from the receiver which tick to handle.
+    pub fn register_link(&self) -> (Arc<std::sync::atomic::AtomicU64>, watch::Receiver<u64>) {
+        let c = Arc::new(std::sync::atomic::AtomicU64::new(0));
+        match self.inner.links.lock() {
+            Ok(mut l) => l.push(c.clone()),
+            Err(p) => p.into_inner().push(c.clone()),
+        }
+        let rx = match self.inner.settle.get() {
+            Some(tx) => tx.subscribe(),
+            None => watch::channel(0).1,
+        };
+        (c, rx)
+    }
+
+    /// Advances the clock by `ticks` and waits until the simulation has
+    /// stepped there and every link has sent what is due (at most
+    /// `timeout`; false if that ran out).
+    pub fn advance(&self, ticks: u64, timeout: Duration) -> bool {
+        use std::sync::atomic::Ordering;
+        let target = {
+            let mut t = match self.inner.target.lock() {
+                Ok(t) => t,
+                Err(p) => p.into_inner(),
+            };
+            *t += ticks;
+            *t
+        };
+        self.inner.moved.notify_all();
+        let end = Instant::now() + timeout;
+        while self.ticks() < target {
+            if Instant::now() > end {
+                return false;
+            }
+            std::thread::sleep(Duration::from_micros(50));
+        }
+        if let Some(tx) = self.inner.settle.get() {
+            tx.send_replace(target);
+        }
+        let links: Vec<_> = match self.inner.links.lock() {
+            Ok(l) => l.clone(),
+            Err(p) => p.into_inner().clone(),
+        };
+        while links.iter().any(|c| c.load(Ordering::Acquire) < target) {
+            if Instant::now() > end {
+                return false;
+            }
+            std::thread::sleep(Duration::from_micros(50));
+        }
+        true
+    }
+
+    /// The simulation thread: the target once it is beyond `done`, waiting
+    /// at most `wait` for it to move.
+    fn wait_target(&self, done: u64, wait: Duration) -> u64 {
+        let t = match self.inner.target.lock() {
+            Ok(t) => t,
+            Err(p) => p.into_inner(),
+        };
+        if *t > done {
+            return *t;
+        }
+        match self.inner.moved.wait_timeout(t, wait) {
+            Ok((t, _)) => *t,
+            Err(p) => *p.into_inner().0,
+        }
+    }
+
+    fn stepped(&self, done: u64) {
+        self.inner
+            .done
+            .store(done, std::sync::atomic::Ordering::Release);
+    }
+}
+
+/// The simulation thread, running: the handles of its vehicles and how to
+/// stop it.
 pub struct Sim {
-    pub handle: SimHandle,
+    pub handles: Vec<SimHandle>,
     thread: Option<std::thread::JoinHandle<()>>,
-    tx: SyncSender<Request>,
+    txs: Vec<SyncSender<Request>>,
 }
 
 impl Sim {
     /// Asks the simulation thread to stop; `join` waits for it.
     pub fn stop(&self) {
-        let _ = self.tx.send(Request::Shutdown);
+        for tx in &self.txs {
+            let _ = tx.send(Request::Shutdown);
+        }
     }
 
     pub fn join(mut self) {
@@ -293,41 +478,71 @@ impl Sim {
     }
 }
 
-/// Builds the vehicle of `cfg` (with initial membership functions `theta`)
-/// and starts the thread that steps it; `system_id` is what MAV_SYS_ID
+/// One vehicle to simulate: its configuration and the system id MAV_SYS_ID
 /// reads.
-pub fn spawn_sim(cfg: &Config, theta: Option<[f64; N_PARAMS]>, system_id: u8) -> Result<Sim> {
-    let mut v = Vehicle::new(cfg, options_from_config(cfg)).context("vehicle design failed")?;
-    if let Some(th) = theta {
-        v.autopilot.alt.fuzzy.theta = th;
-        v.autopilot.alt.tuner.ekf.x = th;
-    }
-    let params = ParamState::new(cfg, system_id);
-    let (tx, rx) = mpsc::sync_channel(256);
-    let (snap_tx, snap_rx) = watch::channel(Arc::new(v.snapshot()));
-    let (param_tx, param_rx) = watch::channel(Arc::new(params.list(&v)));
-    let (ev_tx, _) = broadcast::channel(64);
-    let speed = cfg.service.speed;
-    let handle = SimHandle {
-        tx: tx.clone(),
-        snapshots: snap_rx,
-        params: param_rx,
-        events: ev_tx.clone(),
-        speed,
+pub struct VehicleSpec {
+    pub cfg: Config,
+    pub system_id: u8,
+}
+
+/// Builds the vehicles (with initial membership functions `theta`) and
+/// starts the one thread that steps them all on one simulated `clock`
+/// (the wall clock paced by the first vehicle's `service.speed`, or a
+/// lockstep clock).
+pub fn spawn_sim(
+    vehicles: Vec<VehicleSpec>,
+    theta: Option<[f64; N_PARAMS]>,
+    clock: Clock,
+) -> Result<Sim> {
+    anyhow::ensure!(!vehicles.is_empty(), "no vehicle to simulate");
+    let speed = match clock {
+        Clock::Wall => vehicles[0].cfg.service.speed,
+        Clock::Lockstep(_) => 1.0,
     };
-    let thread = std::thread::Builder::new()
-        .name("sim".into())
-        .spawn(move || {
-            let out = Outputs {
+    let mut slots = Vec::new();
+    let mut handles = Vec::new();
+    let mut txs = Vec::new();
+    for spec in &vehicles {
+        let cfg = &spec.cfg;
+        let mut v = Vehicle::new(cfg, options_from_config(cfg)).context("vehicle design failed")?;
+        if let Some(th) = theta {
+            v.autopilot.alt.fuzzy.theta = th;
+            v.autopilot.alt.tuner.ekf.x = th;
+        }
+        let params = ParamState::new(cfg, spec.system_id);
+        let (tx, rx) = mpsc::sync_channel(256);
+        let (snap_tx, snap_rx) = watch::channel(Arc::new(v.snapshot()));
+        let (param_tx, param_rx) = watch::channel(Arc::new(params.list(&v)));
+        let (ev_tx, _) = broadcast::channel(64);
+        handles.push(SimHandle {
+            tx: tx.clone(),
+            snapshots: snap_rx,
+            params: param_rx,
+            events: ev_tx.clone(),
+            speed,
+        });
+        txs.push(tx);
+        slots.push(Slot {
+            v,
+            params,
+            rx,
+            out: Outputs {
                 snapshots: snap_tx,
                 params: param_tx,
-            };
-            sim_loop(v, params, rx, out, ev_tx, speed)
+            },
+            ev_tx,
+        });
+    }
+    let thread = std::thread::Builder::new()
+        .name("sim".into())
+        .spawn(move || match clock {
+            Clock::Wall => wall_loop(slots, speed),
+            Clock::Lockstep(l) => lockstep_loop(slots, l),
         })
         .context("cannot start the simulation thread")?;
     Ok(Sim {
-        handle,
+        handles,
         thread: Some(thread),
-        tx,
+        txs,
     })
 }
