@@ -238,5 +238,35 @@ fn ingress(c: &mut Criterion) {
     });
 }
 
-criterion_group!(core, benches, ingress);
+/// The flight-log writer: one frame (a 44-byte ATTITUDE frame) recorded,
+/// buffered, and flushed as the service flushes it (every 100 ms).
+fn tlog(c: &mut Criterion) {
+    use fuzzy_lqr_sitl::config::{TlogConfig, TlogSplit};
+    let dir = std::env::temp_dir().join(format!("flqr-bench-tlog-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    let t = fuzzy_lqr_sitl::tlog::Tlog::open(&TlogConfig {
+        dir: Some(dir.display().to_string()),
+        split: TlogSplit::Run,
+        max_file_mb: 64.0,
+        max_files: 4,
+    })
+    .unwrap();
+    let frame = fuzzy_lqr_sitl::mavlink::codec::raw_v2_frame(0, 1, 1, 30, &[7u8; 28], 39);
+    let mut n = 0u64;
+    c.bench_function("tlog_record_frame", |b| {
+        b.iter(|| {
+            t.record(black_box(&frame));
+            n += 1;
+            // the service's flusher ticks every 50 ms; at a few thousand
+            // frames a second that is a flush per few hundred frames
+            if n % 256 == 0 {
+                t.tick(false);
+            }
+        })
+    });
+    t.close();
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+criterion_group!(core, benches, ingress, tlog);
 criterion_main!(core);

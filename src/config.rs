@@ -995,7 +995,7 @@ impl Config {
         let v = &self.service;
         check("service.speed", v.speed, 0.01, 1000.0)?;
         check("service.vehicles", v.vehicles as f64, 1.0, 250.0)?;
-        if v.system_id as u32 + v.instance as u32 + v.vehicles - 1 > 255 {
+        if v.vehicles > 1 && v.system_id as u32 + v.instance as u32 + v.vehicles - 1 > 255 {
             return Err(invalid(
                 "service.vehicles",
                 v.vehicles,

@@ -24,7 +24,26 @@ pub async fn start(extra: &[&str]) -> Service {
     ];
     sets.extend(extra.iter().map(|s| s.to_string()));
     let cfg = config::load(None, &sets).unwrap();
+    SPEED_HINT.with(|s| s.set(cfg.service.speed));
     Service::start(cfg, None).await.unwrap()
+}
+
+thread_local! {
+    /// The speed factor of the service this test thread started last: a
+    /// client's waits are budgets of simulated time, `secs` x this.
+    static SPEED_HINT: std::cell::Cell<f64> = const { std::cell::Cell::new(8.0) };
+}
+
+/// Simulated time of a frame that carries time_boot_ms first (ATTITUDE,
+/// LOCAL_POSITION_NED, GLOBAL_POSITION_INT) [ms].
+fn sim_ms(f: &Frame) -> Option<u32> {
+    matches!(f.id, 30 | 32 | 33)
+        .then(|| {
+            f.payload
+                .get(..4)
+                .map(|b| u32::from_le_bytes([b[0], b[1], b[2], b[3]]))
+        })
+        .flatten()
 }
 
 pub fn gcs(svc: &Service) -> SocketAddr {
@@ -41,6 +60,9 @@ pub struct Client {
     /// STATUSTEXTs seen while waiting for something else (events can
     /// overtake the ACK of the command that caused them)
     pub texts: std::collections::VecDeque<Frame>,
+    /// speed factor of the service: `secs` of a wait at this speed is its
+    /// budget of simulated time
+    pub speed: f64,
 }
 
 /// A received frame: id, payload, and the typed message if the dialect parses it.
@@ -62,6 +84,7 @@ impl Client {
             seq: 0,
             buf: vec![0; 65536],
             texts: Default::default(),
+            speed: SPEED_HINT.with(|s| s.get()),
         };
         c.send(&MavMessage::HEARTBEAT(HEARTBEAT_DATA {
             mavtype: MavType::MAV_TYPE_GCS,
@@ -127,14 +150,33 @@ impl Client {
         v
     }
 
-    /// Waits for a frame matching `f`.
+    /// Waits for a frame matching `f` for `secs` at the service's speed,
+    /// counted in simulated time (the telemetry's time_boot_ms), so a busy
+    /// machine that slows the simulation does not shorten the wait. Without
+    /// telemetry to time it by, `secs` of wall time; never more than
+    /// 10 x `secs` + 30 s of wall time.
     pub async fn wait(&mut self, secs: f64, f: impl Fn(&Frame) -> bool) -> Option<Frame> {
         if let Some(i) = self.texts.iter().position(&f) {
             return self.texts.remove(i);
         }
-        let until = Instant::now() + Duration::from_secs_f64(secs);
-        while Instant::now() < until {
+        let t0 = Instant::now();
+        let guard = t0 + Duration::from_secs_f64(secs * 10.0 + 30.0);
+        let budget_ms = secs * self.speed * 1000.0;
+        let mut sim0: Option<u32> = None;
+        loop {
+            let now = Instant::now();
+            let untimed = sim0.is_none() && now.duration_since(t0).as_secs_f64() >= secs;
+            if now >= guard || untimed {
+                return None;
+            }
+            let until = (now + Duration::from_millis(100)).min(guard);
             for fr in self.recv(until).await {
+                if let Some(ms) = sim_ms(&fr) {
+                    let s0 = *sim0.get_or_insert(ms);
+                    if ms.saturating_sub(s0) as f64 > budget_ms {
+                        return None;
+                    }
+                }
                 if f(&fr) {
                     return Some(fr);
                 }
@@ -195,17 +237,34 @@ impl Client {
         }
     }
 
-    /// Waits (sim time scaled) until the altitude is within `tol` of `target`.
+    /// Waits until the altitude is within `tol` of `target`: at most `secs`
+    /// at the service's speed, in simulated time (with a wall-clock guard of
+    /// 10 x `secs` + 30 s).
     pub async fn reach(&mut self, target: f64, tol: f64, secs: f64) -> f64 {
-        let until = Instant::now() + Duration::from_secs_f64(secs);
+        let guard = Instant::now() + Duration::from_secs_f64(secs * 10.0 + 30.0);
+        let budget_ms = secs * self.speed * 1000.0;
+        let mut t0: Option<u32> = None;
         let mut last = f64::NAN;
-        while Instant::now() < until {
-            last = self.altitude().await;
+        while Instant::now() < guard {
+            let Some(fr) = self.wait(3.0, |f| f.id == 33).await else {
+                continue;
+            };
+            let Some(MavMessage::GLOBAL_POSITION_INT(g)) = fr.msg else {
+                continue;
+            };
+            last = g.relative_alt as f64 / 1000.0;
             if (last - target).abs() < tol {
                 return last;
             }
+            let s0 = *t0.get_or_insert(g.time_boot_ms);
+            if g.time_boot_ms.saturating_sub(s0) as f64 > budget_ms {
+                break;
+            }
         }
-        panic!("altitude {last} did not reach {target}");
+        panic!(
+            "altitude {last} did not reach {target} within {secs} s at speed {}",
+            self.speed
+        );
     }
 
     pub async fn statustext(&mut self, needle: &str, secs: f64) -> String {

@@ -5,6 +5,7 @@ import os
 import signal
 import socket
 import subprocess
+import threading
 import time
 
 import pytest
@@ -20,6 +21,58 @@ def free_udp_port():
     port = s.getsockname()[1]
     s.close()
     return port
+
+
+class SimClock:
+    """The service's simulated time, read from its own telemetry (ATTITUDE
+    time_boot_ms) on a connection of its own, so that waits are budgets of
+    simulated time: a busy machine that slows the simulation does not make
+    a test fail. It introduces itself as an onboard controller, so it does
+    not keep the data-link-loss failsafe from noticing a lost ground station."""
+
+    def __init__(self, port):
+        from pymavlink import mavutil
+        self.m = mavutil.mavlink_connection("udpout:127.0.0.1:%d" % port, source_system=250, source_component=191)
+        self.t = None
+        self.alive = True
+        self.th = threading.Thread(target=self._run, daemon=True)
+        self.th.start()
+
+    def _hello(self):
+        self.m.mav.heartbeat_send(18, 8, 0, 0, 0)  # MAV_TYPE_ONBOARD_CONTROLLER, MAV_AUTOPILOT_INVALID
+
+    def _run(self):
+        last = 0.0
+        while self.alive:
+            if time.time() - last > 1.0:
+                try:
+                    self._hello()
+                except OSError:
+                    pass
+                last = time.time()
+            try:
+                msg = self.m.recv_match(type="ATTITUDE", blocking=True, timeout=0.2)
+            except (OSError, ValueError):
+                msg = None
+            if msg is not None:
+                self.t = msg.time_boot_ms / 1000.0
+
+    def now(self, timeout=10):
+        """Simulated seconds (waits for the first reading)."""
+        end = time.time() + timeout
+        while self.t is None and time.time() < end:
+            time.sleep(0.01)
+        if self.t is None:
+            raise AssertionError("no telemetry to tell simulated time by")
+        return self.t
+
+    def close(self):
+        self.alive = False
+        self.th.join(timeout=2)
+        self.m.close()
+
+
+LAST = {"service": None}
 
 
 class Service:
@@ -49,9 +102,19 @@ class Service:
         self.gcs_port = int(info["links"]["gcs"].rsplit(":", 1)[1])
         self.api_port = int(info["links"]["api"].rsplit(":", 1)[1])
         self.speed = info["speed"]
+        self._clock = None
+        LAST["service"] = self
+
+    @property
+    def clock(self):
+        if self._clock is None:
+            self._clock = SimClock(self.gcs_port)
+        return self._clock
 
     def stop(self):
         """SIGTERM and check a graceful, clean exit."""
+        if self._clock is not None:
+            self._clock.close()
         if self.proc.poll() is None:
             self.proc.send_signal(signal.SIGTERM)
             try:
@@ -82,5 +145,21 @@ def service_api_target():
 
 
 def sim_sleep(service, seconds):
-    """Sleep `seconds` of simulated time."""
-    time.sleep(seconds / service.speed)
+    """Sleep `seconds` of simulated time (as read from the telemetry)."""
+    c = service.clock
+    end = c.now() + seconds
+    guard = time.time() + seconds / service.speed * 10 + 30
+    while c.now() < end:
+        assert time.time() < guard, "the simulation stopped"
+        time.sleep(0.01)
+
+
+def sim_deadline(sim_s, service=None):
+    """A predicate that turns true once `sim_s` simulated seconds have
+    passed (or, as a guard against a hang, 10 x that at the nominal speed
+    plus 30 s of wall time)."""
+    svc = service or LAST["service"]
+    c = svc.clock
+    end = c.now() + sim_s
+    guard = time.time() + sim_s / svc.speed * 10 + 30
+    return lambda: c.now() >= end or time.time() >= guard

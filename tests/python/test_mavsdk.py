@@ -11,8 +11,11 @@ from mavsdk.asyncio.plugins.offboard import OffboardAsync, PositionNedYaw
 from mavsdk.asyncio.plugins.param import ParamAsync
 from mavsdk.asyncio.plugins.telemetry import FlightMode, LandedState, TelemetryAsync
 
+from conftest import sim_deadline
+
 
 async def wait_for(pred, timeout):
+    """Polls `pred` for `timeout` wall seconds (for what takes no simulated time)."""
     loop = asyncio.get_running_loop()
     end = loop.time() + timeout
     while loop.time() < end:
@@ -20,6 +23,17 @@ async def wait_for(pred, timeout):
             return True
         await asyncio.sleep(0.05)
     return False
+
+
+async def wait_sim(pred, sim_s):
+    """Polls `pred` for `sim_s` seconds of simulated time."""
+    over = sim_deadline(sim_s)
+    while True:
+        if await pred():
+            return True
+        if over():
+            return False
+        await asyncio.sleep(0.05)
 
 
 async def fly(url, speed):
@@ -48,7 +62,7 @@ async def fly(url, speed):
                 return abs((await tel.position()).relative_altitude_m - alt) < tol
             return check
 
-        assert await wait_for(await at(3.0, 0.1), 15 / speed + 3)
+        assert await wait_sim(await at(3.0, 0.1), 15)
         assert await wait_for(tel.in_air, 2)
 
         async def landed_in_air():
@@ -59,7 +73,7 @@ async def fly(url, speed):
         home = await tel.home()
         target = 5.0
         await action.goto_location(pos.latitude_deg, pos.longitude_deg, home.absolute_altitude_m + target, 0.0)
-        assert await wait_for(await at(target, 0.05), 15 / speed + 3)
+        assert await wait_sim(await at(target, 0.05), 15)
         # goto_location 20 m north and 10 m east, facing east (the issue's first failing call)
         n0, e0 = pos.latitude_deg, pos.longitude_deg
         to = (n0 + 20.0 / 111195.0, e0 + 10.0 / (111195.0 * math.cos(math.radians(n0))))
@@ -70,24 +84,23 @@ async def fly(url, speed):
             dn = (p.latitude_deg - to[0]) * 111195.0
             de = (p.longitude_deg - to[1]) * 111195.0 * math.cos(math.radians(n0))
             return math.hypot(dn, de) < 0.5 and abs(p.relative_altitude_m - target) < 0.1
-        assert await wait_for(arrived, 30 / speed + 5)
+        assert await wait_sim(arrived, 30)
 
         async def facing_east():
             return abs((await tel.heading()).heading_deg - 90.0) < 3.0
-        assert await wait_for(facing_east, 5 / speed + 3)
+        assert await wait_sim(facing_east, 5)
         # a target 20 km away is refused
         with pytest.raises(Exception):
             await action.goto_location(n0 + 0.2, e0, home.absolute_altitude_m + target, 0.0)
         # the paper's fault: 20 % loss of all motors
         await failure.inject(FailureUnit.SYSTEM_MOTOR, FailureType.SLOW, 0)
         worst = 0.0
-        loop = asyncio.get_running_loop()
-        end = loop.time() + 3.0 / speed
-        while loop.time() < end:
+        over = sim_deadline(3.0)
+        while not over():
             worst = max(worst, abs((await tel.position()).relative_altitude_m - target))
             await asyncio.sleep(0.02)
         assert worst < 0.3, worst
-        assert await wait_for(await at(target, 0.03), 10 / speed + 3)
+        assert await wait_sim(await at(target, 0.03), 10)
         # an unsupported failure is refused, the vehicle keeps flying
         with pytest.raises(Exception):
             await failure.inject(FailureUnit.SENSOR_OPTICAL_FLOW, FailureType.OFF, 0)
@@ -95,7 +108,7 @@ async def fly(url, speed):
         offboard = OffboardAsync(system)
         await offboard.set_position_ned(PositionNedYaw(0.0, 0.0, -4.0, 0.0))
         await offboard.start()
-        assert await wait_for(await at(4.0, 0.1), 10 / speed + 3)
+        assert await wait_sim(await at(4.0, 0.1), 10)
 
         async def offboard_mode():
             return await tel.flight_mode() == FlightMode.OFFBOARD
@@ -105,7 +118,7 @@ async def fly(url, speed):
 
         async def disarmed():
             return not await tel.armed()
-        assert await wait_for(disarmed, 40 / speed + 5)
+        assert await wait_sim(disarmed, 40)
         assert not await tel.in_air()
         assert math.isclose((await tel.position()).relative_altitude_m, 0.0, abs_tol=0.02)
 
@@ -168,11 +181,11 @@ async def fly_mission(url, speed):
 
         async def finished():
             return await mission.is_mission_finished()
-        assert await wait_for(finished, 60 / speed + 10)
+        assert await wait_sim(finished, 60)
 
         async def disarmed():
             return not await tel.armed()
-        assert await wait_for(disarmed, 20 / speed + 5)
+        assert await wait_sim(disarmed, 20)
         p = await mission.mission_progress()
         assert p.current == p.total == 4
         # landed at the last corner: 15 m east of home
@@ -231,7 +244,7 @@ async def fly_anywhere(url, speed):
             async def check():
                 return abs((await tel.position()).relative_altitude_m - alt) < tol
             return check
-        assert await wait_for(await at_alt(5.0, 0.15), 20 / speed + 3)
+        assert await wait_sim(await at_alt(5.0, 0.15), 20)
         # targets outside the fence, or inside the exclusion circle, are refused
         amsl = home.absolute_altitude_m + 5.0
         for n, e in ((90.0, 0.0), (-30.0, 30.0)):
@@ -247,7 +260,7 @@ async def fly_anywhere(url, speed):
             n, e = ne(await tel.position())
             hdg = (await tel.heading()).heading_deg
             return math.hypot(n - 12.0, e) < 0.5 and abs(hdg - 90.0) < 3.0
-        assert await wait_for(there_facing_east, 30 / speed + 5)
+        assert await wait_sim(there_facing_east, 30)
         await offboard.stop()
 
         # orbit 10 m around a point 12 m north of home, facing its centre
@@ -259,7 +272,7 @@ async def fly_anywhere(url, speed):
             n, e = ne(await tel.position())
             v = await tel.velocity_ned()
             return abs(math.hypot(n - 24.0, e) - 10.0) < 0.7 and math.hypot(v.north_m_s, v.east_m_s) > 1.5
-        assert await wait_for(on_circle, 30 / speed + 5)
+        assert await wait_sim(on_circle, 30)
 
         # sticks in position mode, as manual_control.py does: centred first, then forward
         for _ in range(10):
@@ -272,9 +285,8 @@ async def fly_anywhere(url, speed):
         assert await wait_for(posctl, 3)
         start = ne(await tel.position())
         heading = math.radians((await tel.heading()).heading_deg)
-        loop = asyncio.get_running_loop()
-        end = loop.time() + 2.0
-        while loop.time() < end:
+        over = sim_deadline(2.0 * speed)
+        while not over():
             await manual.set_manual_control_input(0.6, 0.0, 0.5, 0.0)
             await asyncio.sleep(0.02)
         n, e = ne(await tel.position())
@@ -289,8 +301,8 @@ async def fly_anywhere(url, speed):
             return await tel.flight_mode() == FlightMode.RETURN_TO_LAUNCH
         assert await wait_for(rtl_mode, 3)
         top = 0.0
-        end = loop.time() + 90 / speed + 10
-        while loop.time() < end and await tel.armed():
+        over = sim_deadline(90)
+        while not over() and await tel.armed():
             top = max(top, (await tel.position()).relative_altitude_m)
             await asyncio.sleep(0.05)
         assert not await tel.armed()
@@ -344,13 +356,15 @@ async def sensors_and_gps_failure(url, speed):
 
         async def up():
             return abs((await tel.position()).relative_altitude_m - 6.0) < 0.3
-        assert await wait_for(up, 20 / speed + 3)
+        assert await wait_sim(up, 20)
         # the degraded-sensor failures of PX4's list: each accepted (MAVSDK
         # raises on any other result), and the hover holds through them
         for unit in (FailureUnit.SENSOR_GPS, FailureUnit.SENSOR_BARO):
             for kind in (FailureType.SLOW, FailureType.DELAYED, FailureType.INTERMITTENT):
                 await failure.inject(unit, kind, 0)
-                await asyncio.sleep(2.0 / speed)
+                over = sim_deadline(2.0)
+                while not over():
+                    await asyncio.sleep(0.02)
                 await failure.inject(unit, FailureType.OK, 0)
         assert abs((await tel.position()).relative_altitude_m - 6.0) < 0.7
         assert await tel.flight_mode() == FlightMode.HOLD
@@ -361,11 +375,11 @@ async def sensors_and_gps_failure(url, speed):
 
         async def landing():
             return await tel.flight_mode() == FlightMode.LAND
-        assert await wait_for(landing, 10 / speed + 3)
+        assert await wait_sim(landing, 10)
 
         async def disarmed():
             return not await tel.armed()
-        assert await wait_for(disarmed, 60 / speed + 5)
+        assert await wait_sim(disarmed, 60)
         assert await tel.landed_state() == LandedState.ON_GROUND
         # without a position, commands that need one are refused
         with pytest.raises(Exception):

@@ -6,7 +6,7 @@ import time
 
 from pymavlink import mavutil
 
-from conftest import sim_sleep
+from conftest import sim_deadline, sim_sleep
 
 NAN = float("nan")
 TEXTS = []
@@ -56,9 +56,9 @@ def altitude(m):
 
 
 def wait_altitude(m, target, tol, sim_s, service):
-    t_end = time.time() + sim_s / service.speed + 2
+    over = sim_deadline(sim_s, service)
     alt = None
-    while time.time() < t_end:
+    while not over():
         alt = altitude(m)
         if abs(alt - target) < tol:
             return alt
@@ -139,8 +139,8 @@ def test_mode_changes_by_name(service):
     m.set_mode("RTL")
     assert mode_ack(m) == 0
     wait_mode(m, "RTL")
-    t_end = time.time() + 20 / service.speed + 2
-    while time.time() < t_end:
+    over = sim_deadline(20, service)
+    while not over():
         hb = m.recv_match(type="HEARTBEAT", blocking=True, timeout=1)
         if hb is not None and not hb.base_mode & mavutil.mavlink.MAV_MODE_FLAG_SAFETY_ARMED:
             break
@@ -170,16 +170,16 @@ def test_arm_takeoff_climb_fault_land(service):
     assert command(m, 420, 101, 5, 0, NAN) == 0
     assert "80 %" in wait_text(m, "Fault injected")
     worst = 0.0
-    t_end = time.time() + 3.0 / service.speed
-    while time.time() < t_end:
+    over = sim_deadline(3.0, service)
+    while not over():
         worst = max(worst, abs(altitude(m) - 5.0))
     assert worst < 0.3, worst
     wait_altitude(m, 5.0, 0.03, 10, service)
     p = m.recv_match(type="SERVO_OUTPUT_RAW", blocking=True, timeout=3)
     assert p is not None and 1000 < p.servo1_raw < 2000
     assert command(m, 21, *([NAN] * 7)) == 0
-    t_end = time.time() + 40 / service.speed + 2
-    while time.time() < t_end:
+    over = sim_deadline(40, service)
+    while not over():
         hb = m.recv_match(type="HEARTBEAT", blocking=True, timeout=1)
         if hb is not None and not hb.base_mode & mavutil.mavlink.MAV_MODE_FLAG_SAFETY_ARMED:
             break
@@ -305,9 +305,9 @@ def test_qgc_wpl_file_uploaded_like_mavproxy_wp_load(service, tmp_path):
     m.set_mode("MISSION")
     wait_mode(m, "MISSION")
     climbed, lowest_after, far = False, 99.0, 0.0
-    t_end = time.time() + 60 / service.speed + 5
+    over = sim_deadline(60, service)
     reached = set()
-    while time.time() < t_end and 3 not in reached:
+    while not over() and 3 not in reached:
         msg = m.recv_match(type=["GLOBAL_POSITION_INT", "MISSION_ITEM_REACHED"], blocking=True, timeout=1)
         if msg is None:
             continue

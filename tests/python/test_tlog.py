@@ -13,8 +13,8 @@ import time
 import pytest
 from pymavlink import mavutil
 
-from conftest import Service
-from test_mavsdk import wait_for
+from conftest import Service, sim_deadline
+from test_mavsdk import wait_for, wait_sim
 from test_pymavlink import command, connect, wait_altitude
 
 NAN = float("nan")
@@ -51,9 +51,9 @@ def read_all(path):
     return msgs
 
 
-def wait_disarmed(m, timeout):
-    end = time.time() + timeout
-    while time.time() < end:
+def wait_disarmed(m, sim_s):
+    over = sim_deadline(sim_s)
+    while not over():
         hb = m.recv_match(type="HEARTBEAT", blocking=True, timeout=1)
         if hb is not None and not hb.base_mode & mavutil.mavlink.MAV_MODE_FLAG_SAFETY_ARMED:
             return
@@ -68,7 +68,7 @@ def test_a_flight_log_holds_the_flight_and_pymavlink_and_mavlogdump_read_it(tmp_
         assert command(m, 22, NAN, NAN, NAN, NAN, NAN, NAN, 3.0) == 0
         wait_altitude(m, 3.0, 0.3, 20, svc)
         assert command(m, 21, NAN, NAN, NAN, NAN, NAN, NAN, NAN) == 0
-        wait_disarmed(m, 40 / svc.speed + 5)
+        wait_disarmed(m, 40)
         time.sleep(0.3)
     finally:
         svc.stop()
@@ -159,11 +159,13 @@ async def mavsdk_logs(url, speed, folder, tmp):
         await action.set_takeoff_altitude(3.0)
         await action.arm()
         await action.takeoff()
-        await asyncio.sleep(6.0 / speed)
+        over = sim_deadline(6.0)
+        while not over():
+            await asyncio.sleep(0.02)
         await action.land()
         async def disarmed():
             return not await tel.armed()
-        assert await wait_for(disarmed, 40 / speed + 5)
+        assert await wait_sim(disarmed, 40)
         await asyncio.sleep(0.3)
         entries = await logs.get_entries()
         assert len(entries) == 1, entries
