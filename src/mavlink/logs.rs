@@ -13,6 +13,12 @@ use std::net::SocketAddr;
 /// receive buffer holds.
 pub const LOG_DATA_PER_TICK: usize = 100;
 
+/// Most bytes one LOG_REQUEST_DATA is answered with (a request for more,
+/// such as MAVProxy's "all", gets this much; the client asks on from where
+/// the data stopped, as MAVProxy and MAVSDK do). Bounds what a 12-byte
+/// request sends.
+pub const MAX_LOG_REQUEST_BYTES: u64 = 1 << 20;
+
 /// Downloads in flight per link (one per peer).
 pub const MAX_LOG_JOBS: usize = 4;
 
@@ -76,7 +82,7 @@ impl Link {
             self.reply(&m, to).await;
             return;
         };
-        let end = (ofs as u64 + count as u64).min(size);
+        let end = (ofs as u64 + (count as u64).min(MAX_LOG_REQUEST_BYTES)).min(size);
         let mut st = self.lock_state();
         st.log_jobs.retain(|j| j.to != to);
         if st.log_jobs.len() >= MAX_LOG_JOBS {
