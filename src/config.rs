@@ -77,6 +77,9 @@ pub struct PlantConfig {
     pub pwm_max: f64,
     /// integration step [s]
     pub dt_s: f64,
+    /// rotor radius for the ground effect (Cheeseman-Bennett, near the
+    /// ground plane of `serve`) [m]; 0: no ground effect
+    pub ground_effect_rotor_radius_m: f64,
 }
 
 /// LQR design (Eq. 1-3, Section IV) and the gain range of Eq. 16.
@@ -817,6 +820,12 @@ impl Config {
         check("plant.pwm_min", p.pwm_min, 0.0, 0.5)?;
         check("plant.pwm_max", p.pwm_max, 0.5, 1.0)?;
         check("plant.dt_s", p.dt_s, 1e-5, 0.01)?;
+        check(
+            "plant.ground_effect_rotor_radius_m",
+            p.ground_effect_rotor_radius_m,
+            0.0,
+            1.0,
+        )?;
         let hover = p.mass_kg * p.gravity_m_s2 / (4.0 * p.motor_gain_n);
         if hover >= p.pwm_max {
             return Err(invalid(

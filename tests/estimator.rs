@@ -433,3 +433,29 @@ fn vibration_is_measured_as_configured_and_a_small_accelerometer_range_clips() {
     assert!(c.iter().all(|n| *n > 0), "{c:?}");
     assert!(c[2] > c[0], "z carries gravity, so it clips most: {c:?}");
 }
+
+#[test]
+fn with_the_ground_effect_on_the_vehicle_still_takes_off_hovers_and_lands() {
+    // the x500's 10-inch propellers: 0.127 m rotor radius
+    let cfg = serve_cfg(&["plant.ground_effect_rotor_radius_m=0.127", "sensors.seed=8"]);
+    let mut v = fly(&cfg, 3.0);
+    let s = v.snapshot();
+    assert!(
+        (s.truth.state.pos[2] - 3.0).abs() < 0.3,
+        "{:.2}",
+        s.truth.state.pos[2]
+    );
+    v.apply(Command::Land).unwrap();
+    let mut texts = Vec::new();
+    for _ in 0..(40.0 / v.dt()) as usize {
+        v.step();
+        texts.extend(v.events.drain(..).map(|e| e.text));
+        if !v.snapshot().armed {
+            break;
+        }
+    }
+    let s = v.snapshot();
+    assert!(!s.armed, "still armed: {texts:?}");
+    assert!(s.crashed.is_none(), "{:?}", s.crashed);
+    assert!(texts.iter().any(|t| t == "Landed"), "{texts:?}");
+}

@@ -65,6 +65,8 @@ pub struct PlantParams {
     pub pwm_min: f64,
     pub pwm_max: f64,
     pub dt: f64,
+    /// rotor radius of the ground effect [m] (0: none)
+    pub ge_radius: f64,
 }
 
 impl PlantParams {
@@ -82,12 +84,25 @@ impl PlantParams {
             pwm_min: c.pwm_min,
             pwm_max: c.pwm_max,
             dt: c.dt_s,
+            ge_radius: c.ground_effect_rotor_radius_m,
         }
     }
     /// PWM that hovers this plant with healthy motors: m g / (4 K_motor).
     pub fn pwm_hover(&self) -> f64 {
         self.mass * self.g / (4.0 * self.k_motor)
     }
+}
+
+/// Ground-effect thrust gain of a rotor of radius `r` at height `z` above
+/// the ground, T_IGE / T_OGE = 1 / (1 - (r / 4z)^2) (Cheeseman and Bennett,
+/// 1955); below half a radius it stays at its value there (4/3), where the
+/// formula's singularity at z = r/4 is far outside its validity.
+pub fn ground_effect_gain(r: f64, z: f64) -> f64 {
+    if r <= 0.0 {
+        return 1.0;
+    }
+    let q = r / (4.0 * z.max(0.5 * r));
+    1.0 / (1.0 - q * q)
 }
 
 /// Body z axis expressed in the world frame (third column of R).
@@ -191,7 +206,13 @@ impl Plant {
     fn deriv(&self, x: &[f64; NX]) -> [f64; NX] {
         let p = &self.params;
         let f = [x[12], x[13], x[14], x[15]];
-        let u1 = f[0] + f[1] + f[2] + f[3];
+        // near the ground plane the rotors lift more (ground effect)
+        let ge = if self.ground {
+            ground_effect_gain(p.ge_radius, x[2])
+        } else {
+            1.0
+        };
+        let u1 = (f[0] + f[1] + f[2] + f[3]) * ge;
         let u2 = f[3] - f[1];
         let u3 = f[2] - f[0];
         let u4 = f[0] - f[1] + f[2] - f[3];
@@ -252,7 +273,12 @@ impl Plant {
         // Accelerometer: non-gravitational force along body z over mass.
         let s = &self.state;
         let bz = body_z(&s.att);
-        let u1: f64 = s.thrust.iter().sum();
+        let ge = if self.ground {
+            ground_effect_gain(self.params.ge_radius, s.pos[2])
+        } else {
+            1.0
+        };
+        let u1: f64 = s.thrust.iter().sum::<f64>() * ge;
         let w = self.wind;
         let drag_bz = -(self.params.drag_t[0] * (s.vel[0] - w[0]) * bz[0]
             + self.params.drag_t[1] * (s.vel[1] - w[1]) * bz[1]
@@ -267,8 +293,9 @@ impl Plant {
 
     /// Ground plane at z = 0: no sinking, no bounce; the vehicle rests level.
     fn ground_contact(&mut self) {
+        let ge = ground_effect_gain(self.params.ge_radius, self.state.pos[2]);
         let s = &mut self.state;
-        let lift = body_z(&s.att)[2] * s.thrust.iter().sum::<f64>();
+        let lift = body_z(&s.att)[2] * s.thrust.iter().sum::<f64>() * ge;
         let weight = self.params.mass * self.params.g;
         if s.pos[2] <= 0.0 && (s.vel[2] <= 0.0 || lift <= weight) {
             if !self.on_ground {
@@ -374,6 +401,30 @@ mod tests {
             p.step();
         }
         assert!(p.state.att[2] > 0.0 && p.state.att[0].abs() < 1e-12);
+    }
+
+    #[test]
+    fn the_ground_effect_lifts_near_the_ground_and_fades_with_height() {
+        assert_eq!(ground_effect_gain(0.0, 0.1), 1.0);
+        let r = 0.127;
+        // 1 / (1 - (r / 4z)^2)
+        assert!((ground_effect_gain(r, 0.1) - 1.0 / (1.0 - (r / 0.4f64).powi(2))).abs() < 1e-12);
+        assert!((ground_effect_gain(r, 0.0) - 4.0 / 3.0).abs() < 1e-12);
+        assert!(ground_effect_gain(r, 2.0) < 1.0003);
+        // a plant holding hover thrust at 10 cm with the ground plane climbs;
+        // without the rotor radius it does not
+        for (radius, climbs) in [(r, true), (0.0, false)] {
+            let cfg = crate::config::Config::default();
+            let mut pp = PlantParams::from_config(&cfg.plant);
+            pp.ge_radius = radius;
+            let mut p = Plant::new(pp);
+            p.ground = true;
+            p.set_hover(0.1);
+            for _ in 0..200 {
+                p.step();
+            }
+            assert_eq!(p.state.vel[2] > 0.05, climbs, "vz {}", p.state.vel[2]);
+        }
     }
 
     #[test]
