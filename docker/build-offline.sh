@@ -18,7 +18,8 @@ if ! docker image inspect "$BASE" >/dev/null 2>&1; then
   if ! command -v debootstrap >/dev/null; then
     if [ "$(id -u)" = 0 ] && command -v apt-get >/dev/null; then
       echo "installing debootstrap (Debian's package)"
-      apt-get install -y -qq debootstrap >/dev/null
+      apt-get install -y -qq debootstrap >/dev/null 2>&1 \
+        || { apt-get update -qq >/dev/null && apt-get install -y -qq debootstrap >/dev/null; }
     else
       echo "debootstrap is needed to build $BASE (apt-get install debootstrap)" >&2
       exit 1
@@ -52,5 +53,7 @@ cp -r config "$ctx/config"
   # the runtime stage, without its FROM and the copy from the build stage
   sed -n '/^# runtime$/,$p' docker/Dockerfile | sed '1,2d' | grep -v '^COPY --from=build'
 } >"$ctx/Dockerfile"
-DOCKER_BUILDKIT=0 docker build --quiet --build-arg BASE="$BASE" -t "$IMAGE" "$ctx" >/dev/null
+# the legacy builder needs no buildx plugin (Debian's engine may have none)
+DOCKER_BUILDKIT=0 docker build --quiet --build-arg BASE="$BASE" -t "$IMAGE" "$ctx" >"$ctx/build.log" 2>&1 \
+  || { cat "$ctx/build.log" >&2; exit 1; }
 echo "built $IMAGE"
