@@ -309,6 +309,12 @@ fn run(common: Common, cmd: Cmd) -> Result<()> {
                 }
                 let files = report::write_scenario(&dir, *sc, &runs, &fuzzy, csv_every, !no_plots)?;
                 println!("{}", report::metrics_table(*sc, &runs));
+                if let Some(s) = runs.iter().find_map(|r| r.metrics.q_scale) {
+                    println!(
+                        "lqr_best: the LQR with the mechanisms at Q x {s}: the lowest IAE (step + fault) among Q scales {:?} whose peak PWM stays within the fuzzy-LQR's, on the training conditions (design mass, the paper's 1 m step and 20 % fault)",
+                        fuzzy_lqr_sitl::sim::experiment::LQR_SWEEP
+                    );
+                }
                 println!("wrote {} files to {}\n", files.len(), dir.display());
             }
             Ok(())

@@ -36,7 +36,15 @@ fn experiment_all_writes_traces_metrics_and_plots() {
             serde_json::from_str(&std::fs::read_to_string(d.join("metrics.json")).unwrap())
                 .unwrap();
         assert_eq!(m["scenario"], sc);
-        for c in ["lqr", "fuzzy_lqr", "fuzzy_lqr_frozen", "lqr_aug"] {
+        assert_eq!(m["controllers"]["lqr_best"]["q_scale"], 5.0);
+        for c in [
+            "lqr",
+            "fuzzy_lqr",
+            "fuzzy_lqr_frozen",
+            "lqr_aug",
+            "lqr_best",
+            "fuzzy_lqr_t1",
+        ] {
             let x = &m["controllers"][c];
             for k in [
                 "overshoot_pct",

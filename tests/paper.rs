@@ -334,7 +334,7 @@ fn noisy_sensors_run_every_controller_over_seeds_with_mean_and_spread() {
     .unwrap();
     assert!(cfg.is_random());
     let runs = run_scenario(&cfg, Scenario::Fault, None, |_| {}).unwrap();
-    assert_eq!(runs.len(), 5);
+    assert_eq!(runs.len(), 7);
     for r in &runs {
         let o = r.over_seeds.as_ref().expect("spread over seeds");
         assert_eq!(
@@ -368,5 +368,57 @@ fn noisy_sensors_run_every_controller_over_seeds_with_mean_and_spread() {
             r.name,
             r.metrics.pwm_jitter
         );
+    }
+}
+
+#[test]
+fn lqr_best_is_the_sweeps_cheapest_scale_within_the_effort_budget_and_held_out_cases_do_not_move_it(
+) {
+    use fuzzy_lqr_sitl::sim::experiment::{lqr_best_sweep, LQR_SWEEP};
+    let cfg = config::load(None, &[]).unwrap();
+    let (best, pts) = lqr_best_sweep(&cfg).unwrap();
+    assert_eq!(pts.len(), LQR_SWEEP.len());
+    let allowed: Vec<_> = pts.iter().filter(|p| p.allowed).collect();
+    assert!(!allowed.is_empty());
+    let min = allowed
+        .iter()
+        .min_by(|a, b| a.cost.total_cmp(&b.cost))
+        .unwrap();
+    assert_eq!(best, min.q_scale);
+    // the budget binds: a larger gain would track better but spends more
+    let next = pts.iter().find(|p| p.q_scale > best).unwrap();
+    assert!(!next.allowed && next.cost < min.cost, "{next:?} vs {min:?}");
+    assert!(pts.iter().filter(|p| p.allowed).all(|p| !p.saturated));
+    // the chosen scale comes from the training conditions only
+    for sets in [
+        vec!["plant.mass_kg=1.68", "scenario.step_m=5"],
+        vec![
+            "scenario.fault.effectiveness=0.6",
+            "scenario.fault.motors=[1]",
+        ],
+    ] {
+        let sets: Vec<String> = sets.iter().map(|s| s.to_string()).collect();
+        let held_out = config::load(None, &sets).unwrap();
+        assert_eq!(lqr_best_sweep(&held_out).unwrap().0, best);
+    }
+}
+
+#[test]
+fn fuzzy_lqr_t1_holds_k0_plus_dk_from_the_start() {
+    use fuzzy_lqr_sitl::sim::experiment::{run_episode_with, Gain};
+    let cfg = config::load(None, &[]).unwrap();
+    let g = fuzzy_lqr_sitl::autopilot::gains_from_config(&cfg).unwrap();
+    let dk = g.dk();
+    let opts = fuzzy_lqr_sitl::control::altitude::AltOptions {
+        mode: fuzzy_lqr_sitl::config::ControllerMode::Lqr,
+        learning: false,
+        ..fuzzy_lqr_sitl::sim::vehicle::options_from_config(&cfg)
+    };
+    let (v, tr) =
+        run_episode_with(&cfg, Scenario::Step, opts, None, true, Gain::FullSchedule).unwrap();
+    for i in 0..4 {
+        assert!((v.autopilot.alt.gains.k0[i] - (g.k0[i] + dk[i])).abs() < 1e-12);
+        // every recorded gain is that fixed one
+        assert!(tr.k.iter().all(|k| (k[i] - (g.k0[i] + dk[i])).abs() < 1e-9));
     }
 }

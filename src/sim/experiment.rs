@@ -34,6 +34,110 @@ pub struct Variant {
     pub opts: AltOptions,
     /// what it is, for the README and plots
     pub label: &'static str,
+    /// which fixed gain an LQR-mode variant holds
+    pub gain: Gain,
+}
+
+/// The gain of a variant.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Gain {
+    /// the configured design: K0 (and dK for the fuzzy-LQR)
+    Design,
+    /// the LQR of Q x s (R unchanged): `lqr_best`
+    QScale(f64),
+    /// K0 + dK from t = 0 (the fuzzy-LQR's gain at T = 1): `fuzzy_lqr_t1`
+    FullSchedule,
+}
+
+/// Q scales the `lqr_best` sweep tries.
+pub const LQR_SWEEP: [f64; 12] = [
+    1.0, 2.0, 3.0, 5.0, 7.0, 10.0, 15.0, 20.0, 30.0, 50.0, 70.0, 100.0,
+];
+
+/// One point of the `lqr_best` sweep.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct SweepPoint {
+    pub q_scale: f64,
+    /// IAE of the training step plus IAE of the training fault
+    pub cost: f64,
+    /// peak PWM of the training step and of the training fault
+    pub peak_pwm: [f64; 2],
+    /// the input limit was reached
+    pub saturated: bool,
+    /// within the effort budget: no input limit reached, and neither peak
+    /// above the fuzzy-LQR's on the same run
+    pub allowed: bool,
+}
+
+/// The training conditions of `lqr_best`: this configuration at its design
+/// mass, with the embedded default scenario (the paper's 1 m step and 20 %
+/// loss on all motors at 10 s). Variations of mass, step or fault are held
+/// out: they never choose the scale.
+pub fn training_config(cfg: &Config) -> Config {
+    let mut t = cfg.clone();
+    t.plant.mass_kg = t.lqr.design_mass_kg;
+    let seeds = t.scenario.seeds;
+    t.scenario = Config::default().scenario;
+    t.scenario.seeds = seeds;
+    t
+}
+
+/// The `lqr_best` sweep: the fixed-gain LQR with the mechanisms at each
+/// Q scale of [`LQR_SWEEP`] on the training conditions. The cost is the
+/// step's IAE plus the fault's, under an effort budget: the input limit
+/// never reached, and the peak PWM of each training run no higher than the
+/// learning fuzzy-LQR's on the same run (with ideal sensors more gain always
+/// tracks better, so tracking alone would pick the largest scale tried).
+/// Returns the chosen scale (the allowed minimum; the smallest scale if
+/// none is allowed) and every point.
+pub fn lqr_best_sweep(cfg: &Config) -> Result<(f64, Vec<SweepPoint>), LqrError> {
+    let tc = training_config(cfg);
+    let base = options_from_config(&tc);
+    let fuzzy = AltOptions {
+        mode: ControllerMode::FuzzyLqr,
+        learning: true,
+        ..base
+    };
+    let mut budget = [0.0; 2];
+    for (i, sc) in [Scenario::Step, Scenario::Fault].into_iter().enumerate() {
+        let (_, tr) = run_episode_with(&tc, sc, fuzzy, None, true, Gain::Design)?;
+        budget[i] = metrics(&tc, sc, &tr).peak_pwm;
+    }
+    let opts = AltOptions {
+        mode: ControllerMode::Lqr,
+        learning: false,
+        ..base
+    };
+    let mut pts = Vec::new();
+    for s in LQR_SWEEP {
+        let mut cost = 0.0;
+        let mut saturated = false;
+        let mut peak_pwm = [0.0; 2];
+        for (i, sc) in [Scenario::Step, Scenario::Fault].into_iter().enumerate() {
+            let (_, tr) = run_episode_with(&tc, sc, opts, None, true, Gain::QScale(s))?;
+            let m = metrics(&tc, sc, &tr);
+            cost += m.iae;
+            saturated |= m.saturated;
+            peak_pwm[i] = m.peak_pwm;
+        }
+        let saturated = saturated || !cost.is_finite();
+        pts.push(SweepPoint {
+            q_scale: s,
+            cost,
+            peak_pwm,
+            saturated,
+            allowed: !saturated
+                && peak_pwm[0] <= budget[0] + 1e-12
+                && peak_pwm[1] <= budget[1] + 1e-12,
+        });
+    }
+    let best = pts
+        .iter()
+        .filter(|p| p.allowed)
+        .min_by(|a, b| a.cost.total_cmp(&b.cost))
+        .map(|p| p.q_scale)
+        .unwrap_or(LQR_SWEEP[0]);
+    Ok((best, pts))
 }
 
 /// The controllers every experiment compares. `lqr` is the paper's
@@ -42,6 +146,11 @@ pub struct Variant {
 /// comparison stays honest; `fuzzy_lqr_paper` is the learning fuzzy-LQR
 /// without those mechanisms.
 pub fn variants(cfg: &Config) -> Vec<Variant> {
+    variants_with(cfg, lqr_best_sweep(cfg).map(|(s, _)| s).unwrap_or(1.0))
+}
+
+/// [`variants`] with `lqr_best` at Q scale `best`.
+pub fn variants_with(cfg: &Config, best: f64) -> Vec<Variant> {
     let base = options_from_config(cfg);
     let plain = AltOptions {
         prefilter: false,
@@ -58,6 +167,7 @@ pub fn variants(cfg: &Config) -> Vec<Variant> {
                 ..plain
             },
             label: "LQR (paper)",
+            gain: Gain::Design,
         },
         Variant {
             name: "lqr_aug",
@@ -67,6 +177,17 @@ pub fn variants(cfg: &Config) -> Vec<Variant> {
                 ..base
             },
             label: "LQR + same mechanisms",
+            gain: Gain::Design,
+        },
+        Variant {
+            name: "lqr_best",
+            opts: AltOptions {
+                mode: ControllerMode::Lqr,
+                learning: false,
+                ..base
+            },
+            label: "best fixed-gain LQR + same mechanisms",
+            gain: Gain::QScale(best),
         },
         Variant {
             name: "fuzzy_lqr",
@@ -76,6 +197,17 @@ pub fn variants(cfg: &Config) -> Vec<Variant> {
                 ..base
             },
             label: "fuzzy-LQR, online EKF",
+            gain: Gain::Design,
+        },
+        Variant {
+            name: "fuzzy_lqr_t1",
+            opts: AltOptions {
+                mode: ControllerMode::Lqr,
+                learning: false,
+                ..base
+            },
+            label: "K0 + dK fixed (T = 1) + same mechanisms",
+            gain: Gain::FullSchedule,
         },
         Variant {
             name: "fuzzy_lqr_frozen",
@@ -85,6 +217,7 @@ pub fn variants(cfg: &Config) -> Vec<Variant> {
                 ..base
             },
             label: "fuzzy-LQR, frozen MFs",
+            gain: Gain::Design,
         },
         Variant {
             name: "fuzzy_lqr_paper",
@@ -94,6 +227,7 @@ pub fn variants(cfg: &Config) -> Vec<Variant> {
                 ..plain
             },
             label: "fuzzy-LQR, online EKF, no mechanisms",
+            gain: Gain::Design,
         },
     ]
 }
@@ -139,6 +273,9 @@ pub struct Metrics {
     /// RMS of the motor commands about their mean over a hover window
     /// (PWM units): the last 5 s of the step test, the 5 s before the fault
     pub pwm_jitter: f64,
+    /// the Q scale of a fixed-gain LQR other than the design (`lqr_best`)
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub q_scale: Option<f64>,
 }
 
 /// Mean and spread of one metric over seeds.
@@ -237,12 +374,50 @@ pub fn run_episode(
     theta: Option<&[f64; N_PARAMS]>,
     record: bool,
 ) -> Result<(Vehicle, Trace), LqrError> {
+    run_episode_with(cfg, scenario, opts, theta, record, Gain::Design)
+}
+
+/// [`run_episode`] with the gain of a variant.
+pub fn run_episode_with(
+    cfg: &Config,
+    scenario: Scenario,
+    opts: AltOptions,
+    theta: Option<&[f64; N_PARAMS]>,
+    record: bool,
+    gain: Gain,
+) -> Result<(Vehicle, Trace), LqrError> {
     let r = cfg.scenario.step_m;
     let z0 = match scenario {
         Scenario::Step => 0.0,
         Scenario::Fault => r,
     };
     let mut v = Vehicle::new_airborne(cfg, opts, z0)?;
+    match gain {
+        Gain::Design => {}
+        Gain::QScale(s) => {
+            let mut q = cfg.lqr.q_diag;
+            for x in q.iter_mut() {
+                *x *= s;
+            }
+            let g = crate::control::lqr::design_gains(
+                cfg.lqr.design_mass_kg,
+                cfg.plant.motor_bandwidth_rad_s,
+                q,
+                cfg.lqr.r,
+                cfg.lqr.kmin_q_scale,
+                cfg.lqr.kmax_q_scale,
+            )?;
+            v.autopilot.alt.set_gains(g);
+        }
+        Gain::FullSchedule => {
+            let mut g = v.autopilot.alt.gains.clone();
+            let dk = g.dk();
+            for (k, d) in g.k0.iter_mut().zip(dk) {
+                *k += d;
+            }
+            v.autopilot.alt.set_gains(g);
+        }
+    }
     if let Some(th) = theta {
         v.autopilot.alt.fuzzy.theta = *th;
         v.autopilot.alt.tuner.ekf.x = *th;
@@ -387,6 +562,7 @@ pub fn metrics(cfg: &Config, scenario: Scenario, tr: &Trace) -> Metrics {
         mean_t,
         est_error_rms_m,
         pwm_jitter,
+        q_scale: None,
     }
 }
 
@@ -415,13 +591,17 @@ pub fn run_scenario(
     mut progress: impl FnMut(&str),
 ) -> Result<Vec<RunResult>, LqrError> {
     let mut out = Vec::new();
-    for var in variants(cfg) {
+    let vars = variants(cfg);
+    for var in vars.iter().cloned() {
         progress(var.name);
-        let (v, tr) = run_episode(cfg, scenario, var.opts, initial_theta, true)?;
+        let (v, tr) = run_episode_with(cfg, scenario, var.opts, initial_theta, true, var.gain)?;
         let theta_initial = initial_theta
             .copied()
             .unwrap_or_else(|| crate::control::fuzzy::FuzzySystem::from_config(&cfg.fuzzy).theta);
         let mut m = metrics(cfg, scenario, &tr);
+        if let Gain::QScale(s) = var.gain {
+            m.q_scale = Some(s);
+        }
         let mut theta_final = v.autopilot.alt.fuzzy.theta;
         if var.opts.mode == ControllerMode::FuzzyLqr && var.opts.learning {
             let tenth = (tr.eps.len() / 10).max(1);
@@ -457,13 +637,14 @@ pub fn run_scenario(
     if n_seeds > 1 {
         let base = cfg.sensors.seed;
         let seeds: Vec<u64> = (0..n_seeds).map(|k| base.wrapping_add(k)).collect();
-        for (r, var) in out.iter_mut().zip(variants(cfg)) {
+        for (r, var) in out.iter_mut().zip(vars) {
             let mut ms = vec![r.metrics.clone()];
             for &seed in &seeds[1..] {
                 progress(var.name);
                 let mut c = cfg.clone();
                 c.sensors.seed = seed;
-                let (_, tr) = run_episode(&c, scenario, var.opts, initial_theta, true)?;
+                let (_, tr) =
+                    run_episode_with(&c, scenario, var.opts, initial_theta, true, var.gain)?;
                 ms.push(metrics(&c, scenario, &tr));
             }
             r.over_seeds = Some(OverSeeds::of(seeds.clone(), &ms));
