@@ -137,6 +137,20 @@ pub struct EkfConfig {
     pub min_center_gap_frac: f64,
 }
 
+/// The reading of Eq. 16, how the fuzzy output T in [0, 1] schedules K.
+#[derive(Debug, Clone, Copy, Serialize, Deserialize, PartialEq, Eq, Default)]
+#[serde(rename_all = "snake_case")]
+pub enum Schedule {
+    /// K = K0 + T dK with dK = Kmax - Kmin (PAPER.md's reading): T = 0 is
+    /// K0, T = 1 goes past Kmax
+    #[default]
+    Paper,
+    /// y = 2 T - 1 in [-1, 1]; K = K0 + y+ (Kmax - K0) + y- (K0 - Kmin):
+    /// T = 0 is Kmin, T = 1/2 is K0, T = 1 is Kmax, so the schedule can also
+    /// lower the gain and never leaves [Kmin, Kmax]
+    Symmetric,
+}
+
 /// Which altitude controller flies.
 #[derive(Debug, Clone, Copy, Serialize, Deserialize, PartialEq, Eq)]
 #[serde(rename_all = "snake_case")]
@@ -159,6 +173,8 @@ pub struct ControllerConfig {
     pub effectiveness_observer: bool,
     /// stop integrating while the input limit is active in the same direction
     pub anti_windup: bool,
+    /// how the fuzzy output schedules the gain (Eq. 16)
+    pub schedule: Schedule,
     pub observer_bandwidth_rad_s: f64,
     pub max_climb_m_s: f64,
     pub max_descent_m_s: f64,

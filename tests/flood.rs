@@ -479,7 +479,10 @@ fn a_million_mixed_datagrams_leave_the_vehicle_hovering_without_growth() {
     // reported height carries the estimate's noise (centimetres)
     alts.sort_by(f64::total_cmp);
     let alt = alts[alts.len() / 2];
-    assert!((alt - 4.0).abs() < 0.3, "altitude {alt} m after the soak ({alts:?})");
+    assert!(
+        (alt - 4.0).abs() < 0.3,
+        "altitude {alt} m after the soak ({alts:?})"
+    );
     assert_eq!(
         c.cmd(512, [148.0, 0., 0., 0., 0., 0., 0.], &mut t)
             .map(|r| r.1),

@@ -130,6 +130,7 @@ pub struct AltitudeController {
     pub opts: AltOptions,
     pub gains: GainSet,
     dk: [f64; 4],
+    schedule: crate::config::Schedule,
     a_rows: [[f64; 4]; 4],
     b_col: [f64; 4],
     pub fuzzy: FuzzySystem,
@@ -175,6 +176,7 @@ impl AltitudeController {
             r_base: cfg.ekf.measurement_noise_m2,
             opts,
             dk,
+            schedule: cfg.controller.schedule,
             a_rows,
             b_col,
             gains,
@@ -237,6 +239,34 @@ impl AltitudeController {
         self.last = AltOutput::default();
     }
 
+    /// The gain at fuzzy output `t` and its derivative dK/dT (Eq. 16 in the
+    /// configured reading).
+    pub fn scheduled_gain(&self, t: f64) -> ([f64; 4], [f64; 4]) {
+        let g = &self.gains;
+        let mut k = g.k0;
+        let mut dkdt = self.dk;
+        match self.schedule {
+            crate::config::Schedule::Paper => {
+                for i in 0..4 {
+                    k[i] += t * self.dk[i];
+                }
+            }
+            crate::config::Schedule::Symmetric => {
+                let y = 2.0 * t - 1.0;
+                for i in 0..4 {
+                    let span = if y >= 0.0 {
+                        g.kmax[i] - g.k0[i]
+                    } else {
+                        g.k0[i] - g.kmin[i]
+                    };
+                    k[i] += y * span;
+                    dkdt[i] = 2.0 * span;
+                }
+            }
+        }
+        (k, dkdt)
+    }
+
     /// Fills `last` with the T and K the first step at (r, z) will use, so a
     /// trace's first sample is not a placeholder.
     pub fn prime(&mut self, r: f64, z: f64) {
@@ -244,10 +274,10 @@ impl AltitudeController {
             ControllerMode::Lqr => 0.0,
             ControllerMode::FuzzyLqr => self.fuzzy.output(r - z, 0.0).t,
         };
-        let mut k = self.gains.k0;
-        for (i, ki) in k.iter_mut().enumerate() {
-            *ki += t * self.dk[i];
-        }
+        let k = match self.opts.mode {
+            ControllerMode::Lqr => self.gains.k0,
+            ControllerMode::FuzzyLqr => self.scheduled_gain(t).0,
+        };
         self.last = AltOutput {
             pwm: self.pwm_hover,
             t,
@@ -286,13 +316,10 @@ impl AltitudeController {
             ControllerMode::Lqr => 0.0,
             ControllerMode::FuzzyLqr => self.fuzzy.output(e, e_dot).t,
         };
-        let mut k = [0.0; 4];
-        for (i, ki) in k.iter_mut().enumerate() {
-            *ki = match self.opts.mode {
-                ControllerMode::Lqr => self.gains.k0[i],
-                ControllerMode::FuzzyLqr => self.gains.k0[i] + t * self.dk[i],
-            };
-        }
+        let (k, dkdt) = match self.opts.mode {
+            ControllerMode::Lqr => (self.gains.k0, self.dk),
+            ControllerMode::FuzzyLqr => self.scheduled_gain(t),
+        };
         let f_ff = self.mass * (self.g + a_ref);
         let x = [
             inp.z - z_ref,
@@ -323,7 +350,7 @@ impl AltitudeController {
         let eps = self.refm.z - inp.z;
         if self.opts.mode == ControllerMode::FuzzyLqr && self.opts.learning {
             self.tuner
-                .propagate_sensitivity(&self.a_rows, &self.b_col, &k, &self.dk, &x, dt);
+                .propagate_sensitivity(&self.a_rows, &self.b_col, &k, &dkdt, &x, dt);
             // the innovation is measured on the estimated height: its noise
             // is at least the estimate's, so the EKF does not learn from it
             self.tuner.ekf.r = self.r_base.max(inp.z_var);
@@ -342,5 +369,61 @@ impl AltitudeController {
             saturated: sat_hi || sat_lo,
         };
         self.last
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::config::{Config, Schedule};
+
+    fn controller(schedule: Schedule) -> AltitudeController {
+        let mut cfg = Config::default();
+        cfg.controller.schedule = schedule;
+        let gains = crate::autopilot::gains_from_config(&cfg).unwrap();
+        let opts = crate::sim::vehicle::options_from_config(&cfg);
+        AltitudeController::new(&cfg, gains, opts)
+    }
+
+    fn close(a: [f64; 4], b: [f64; 4]) -> bool {
+        a.iter()
+            .zip(b)
+            .all(|(x, y)| (x - y).abs() <= 1e-9 * (1.0 + y.abs()))
+    }
+
+    #[test]
+    fn both_readings_of_eq16_give_their_end_points_and_slopes() {
+        let c = controller(Schedule::Paper);
+        let g = c.gains.clone();
+        let dk = g.dk();
+        assert!(close(c.scheduled_gain(0.0).0, g.k0));
+        let k1: [f64; 4] = std::array::from_fn(|i| g.k0[i] + dk[i]);
+        assert!(close(c.scheduled_gain(1.0).0, k1));
+        assert!(close(c.scheduled_gain(0.3).1, dk));
+        let c = controller(Schedule::Symmetric);
+        assert!(close(c.scheduled_gain(0.0).0, g.kmin));
+        assert!(close(c.scheduled_gain(0.5).0, g.k0));
+        assert!(close(c.scheduled_gain(1.0).0, g.kmax));
+        // dK/dT against a finite difference on either side of T = 1/2
+        for t in [0.2, 0.8] {
+            let h = 1e-6;
+            let (a, b) = (c.scheduled_gain(t + h).0, c.scheduled_gain(t - h).0);
+            let fd: [f64; 4] = std::array::from_fn(|i| (a[i] - b[i]) / (2.0 * h));
+            let d = c.scheduled_gain(t).1;
+            assert!(
+                fd.iter()
+                    .zip(d)
+                    .all(|(x, y)| (x - y).abs() < 1e-5 * (1.0 + y.abs())),
+                "{fd:?} vs {d:?}"
+            );
+        }
+        // the symmetric reading never leaves [Kmin, Kmax]
+        for k in 0..=20 {
+            let kk = c.scheduled_gain(k as f64 / 20.0).0;
+            for i in 0..4 {
+                let (lo, hi) = (g.kmin[i].min(g.kmax[i]), g.kmin[i].max(g.kmax[i]));
+                assert!(kk[i] >= lo - 1e-9 && kk[i] <= hi + 1e-9);
+            }
+        }
     }
 }

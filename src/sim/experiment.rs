@@ -410,11 +410,9 @@ pub fn run_episode_with(
             v.autopilot.alt.set_gains(g);
         }
         Gain::FullSchedule => {
+            // the gain at T = 1 in the configured reading of Eq. 16
             let mut g = v.autopilot.alt.gains.clone();
-            let dk = g.dk();
-            for (k, d) in g.k0.iter_mut().zip(dk) {
-                *k += d;
-            }
+            g.k0 = v.autopilot.alt.scheduled_gain(1.0).0;
             v.autopilot.alt.set_gains(g);
         }
     }
