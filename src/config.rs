@@ -447,6 +447,23 @@ pub struct SensorConfig {
 }
 
 impl SensorConfig {
+    /// The earth's magnetic field at home in the world frame (x north, y
+    /// west, z up) [gauss]: north, turned east by the declination, dipping
+    /// down by the inclination.
+    pub fn earth_field(&self) -> [f64; 3] {
+        let (dec, inc) = (
+            self.mag_declination_deg.to_radians(),
+            self.mag_inclination_deg.to_radians(),
+        );
+        let b = self.mag_field_gauss;
+        let (n, e, d) = (
+            b * inc.cos() * dec.cos(),
+            b * inc.cos() * dec.sin(),
+            b * inc.sin(),
+        );
+        [n, -e, -d]
+    }
+
     /// No noise, bias, drift, quantisation, delay or vibration anywhere
     /// (the paper's sensors).
     pub fn is_noiseless(&self) -> bool {

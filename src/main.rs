@@ -283,7 +283,8 @@ fn run(common: Common, cmd: Cmd) -> Result<()> {
                         1
                     };
                     let b = indicatif::ProgressBar::new(
-                        fuzzy_lqr_sitl::sim::experiment::variants(&cfg).len() as u64 * seeds,
+                        fuzzy_lqr_sitl::sim::experiment::variants_with(&cfg, 1.0).len() as u64
+                            * seeds,
                     );
                     b.set_style(
                         indicatif::ProgressStyle::with_template(

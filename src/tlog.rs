@@ -282,23 +282,19 @@ impl Tlog {
 
     /// Up to `count` bytes of log `id` from `ofs` (fewer at its end).
     pub fn read(&self, id: usize, ofs: u64, count: usize) -> std::io::Result<Vec<u8>> {
-        let logs = self.list();
-        let Some(l) = logs.get(id) else {
+        let files = self.files();
+        let Some(p) = files.get(id) else {
             return Err(std::io::Error::new(
                 std::io::ErrorKind::NotFound,
-                format!("no log {id} ({} logs)", logs.len()),
+                format!("no log {id} ({} logs)", files.len()),
             ));
         };
-        let mut f = File::open(&l.path)?;
-        let len = f.metadata()?.len();
-        if ofs >= len {
-            return Ok(Vec::new());
-        }
-        f.seek(SeekFrom::Start(ofs))?;
-        let n = count.min((len - ofs) as usize);
-        let mut buf = vec![0u8; n];
-        f.read_exact(&mut buf)?;
-        Ok(buf)
+        read_at(p, ofs, count)
+    }
+
+    /// The file of log `id` (ids are positions, oldest first).
+    pub fn path(&self, id: usize) -> Option<PathBuf> {
+        self.files().into_iter().nth(id)
     }
 
     /// Deletes every log but the one being written. Returns how many went.
@@ -312,6 +308,20 @@ impl Tlog {
         }
         n
     }
+}
+
+/// Up to `count` bytes of the log file `p` from `ofs` (fewer at its end).
+pub fn read_at(p: &Path, ofs: u64, count: usize) -> std::io::Result<Vec<u8>> {
+    let mut f = File::open(p)?;
+    let len = f.metadata()?.len();
+    if ofs >= len {
+        return Ok(Vec::new());
+    }
+    f.seek(SeekFrom::Start(ofs))?;
+    let n = count.min((len - ofs) as usize);
+    let mut buf = vec![0u8; n];
+    f.read_exact(&mut buf)?;
+    Ok(buf)
 }
 
 #[cfg(test)]

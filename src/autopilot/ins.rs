@@ -165,16 +165,6 @@ pub struct Ins {
 
 impl Ins {
     pub fn new(cfg: &SensorConfig, dt: f64) -> Ins {
-        let (dec, inc) = (
-            cfg.mag_declination_deg.to_radians(),
-            cfg.mag_inclination_deg.to_radians(),
-        );
-        let b = cfg.mag_field_gauss;
-        let (n, e, d) = (
-            b * inc.cos() * dec.cos(),
-            b * inc.cos() * dec.sin(),
-            b * inc.sin(),
-        );
         let hist = ((HISTORY_S / dt).round() as usize).max(2);
         Ins {
             att: [0.0; 3],
@@ -191,7 +181,7 @@ impl Ins {
             r_range: cfg.range_noise_m.max(0.01),
             gps_r_scale: [1.0; 2],
             q_accel: (cfg.accel_noise_density.powi(2) + 0.02).max(0.02),
-            field: [n, -e, -d],
+            field: cfg.earth_field(),
             gps_accel: [0.0; 3],
             last_gps_vel: None,
             gps_reference: false,

@@ -26,6 +26,8 @@ pub const MAX_LOG_JOBS: usize = 4;
 pub(crate) struct LogJob {
     pub to: SocketAddr,
     pub id: u16,
+    /// the log's file, found once when the download starts
+    pub path: std::path::PathBuf,
     pub next: u64,
     pub end: u64,
 }
@@ -68,11 +70,15 @@ impl Link {
     /// download to the same peer). Past the end, or for a log that does not
     /// exist, one empty LOG_DATA answers.
     pub(crate) async fn log_request_data(&self, id: u16, ofs: u32, count: u32, to: SocketAddr) {
-        let size = self
+        let file = self
             .tlog
             .as_ref()
-            .and_then(|t| t.list().get(id as usize).map(|l| l.size));
-        let Some(size) = size.filter(|s| (ofs as u64) < *s && count > 0) else {
+            .and_then(|t| t.path(id as usize))
+            .and_then(|p| {
+                let size = std::fs::metadata(&p).ok()?.len();
+                Some((p, size))
+            });
+        let Some((path, size)) = file.filter(|(_, s)| (ofs as u64) < *s && count > 0) else {
             let m = MavMessage::LOG_DATA(LOG_DATA_DATA {
                 ofs,
                 id,
@@ -92,6 +98,7 @@ impl Link {
         st.log_jobs.push(LogJob {
             to,
             id,
+            path,
             next: ofs as u64,
             end,
         });
@@ -111,10 +118,7 @@ impl Link {
 
     /// Sends the next LOG_DATA of every download.
     pub(crate) async fn log_jobs_tick(&self) {
-        let Some(tlog) = self.tlog.clone() else {
-            return;
-        };
-        let jobs: Vec<(SocketAddr, u16, u64, u64)> = {
+        let jobs: Vec<(SocketAddr, u16, std::path::PathBuf, u64, u64)> = {
             let mut st = self.lock_state();
             if st.log_jobs.is_empty() {
                 return;
@@ -126,14 +130,14 @@ impl Link {
                     let from = j.next;
                     let upto = (from + (LOG_DATA_PER_TICK * 90) as u64).min(j.end);
                     j.next = upto;
-                    (j.to, j.id, from, upto)
+                    (j.to, j.id, j.path.clone(), from, upto)
                 })
                 .collect();
             st.log_jobs.retain(|j| j.next < j.end);
             out
         };
-        for (to, id, from, upto) in jobs {
-            let bytes = match tlog.read(id as usize, from, (upto - from) as usize) {
+        for (to, id, path, from, upto) in jobs {
+            let bytes = match crate::tlog::read_at(&path, from, (upto - from) as usize) {
                 Ok(b) => b,
                 Err(e) => {
                     tracing::debug!(link = self.name, error = %e, "log read failed");

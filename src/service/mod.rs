@@ -352,12 +352,17 @@ pub enum Clock {
 /// given, every link then sends what is due at that simulated time, and
 /// only then does [`Lockstep::advance`] return. The same advances and the
 /// same requests give the same telemetry, byte for byte.
-#[derive(Clone, Default)]
+#[derive(Clone)]
 pub struct Lockstep {
     inner: Arc<LockstepInner>,
 }
 
-#[derive(Default)]
+impl Default for Lockstep {
+    fn default() -> Self {
+        Lockstep::new()
+    }
+}
+
 struct LockstepInner {
     target: std::sync::Mutex<u64>,
     moved: std::sync::Condvar,
@@ -365,14 +370,20 @@ struct LockstepInner {
     /// the tick each registered link last handled
     links: std::sync::Mutex<Vec<Arc<std::sync::atomic::AtomicU64>>>,
     /// the tick the links are asked to handle
-    settle: std::sync::OnceLock<watch::Sender<u64>>,
+    settle: watch::Sender<u64>,
 }
 
 impl Lockstep {
     pub fn new() -> Lockstep {
-        let l = Lockstep::default();
-        let _ = l.inner.settle.set(watch::channel(0).0);
-        l
+        Lockstep {
+            inner: Arc::new(LockstepInner {
+                target: std::sync::Mutex::new(0),
+                moved: std::sync::Condvar::new(),
+                done: std::sync::atomic::AtomicU64::new(0),
+                links: std::sync::Mutex::new(Vec::new()),
+                settle: watch::channel(0).0,
+            }),
+        }
     }
 
     /// Ticks stepped so far.
@@ -388,11 +399,7 @@ impl Lockstep {
             Ok(mut l) => l.push(c.clone()),
             Err(p) => p.into_inner().push(c.clone()),
         }
-        let rx = match self.inner.settle.get() {
-            Some(tx) => tx.subscribe(),
-            None => watch::channel(0).1,
-        };
-        (c, rx)
+        (c, self.inner.settle.subscribe())
     }
 
     /// Advances the clock by `ticks` and waits until the simulation has
@@ -416,9 +423,7 @@ impl Lockstep {
             }
             std::thread::sleep(Duration::from_micros(50));
         }
-        if let Some(tx) = self.inner.settle.get() {
-            tx.send_replace(target);
-        }
+        self.inner.settle.send_replace(target);
         let links: Vec<_> = match self.inner.links.lock() {
             Ok(l) => l.clone(),
             Err(p) => p.into_inner().clone(),

@@ -298,17 +298,6 @@ impl SensorModel {
         };
         let accel_bias = bias(cfg.accel_bias_sigma);
         let gyro_bias = bias(cfg.gyro_bias_sigma);
-        // the field points north, declination east of it, inclination down
-        let (dec, inc) = (
-            cfg.mag_declination_deg.to_radians(),
-            cfg.mag_inclination_deg.to_radians(),
-        );
-        let b = cfg.mag_field_gauss;
-        let (n, e, d) = (
-            b * inc.cos() * dec.cos(),
-            b * inc.cos() * dec.sin(),
-            b * inc.sin(),
-        );
         SensorModel {
             ideal,
             accel_bias,
@@ -325,7 +314,7 @@ impl SensorModel {
             baro_slow_n: 0,
             gps_late: VecDeque::new(),
             baro_late: VecDeque::new(),
-            field: [n, -e, -d],
+            field: cfg.earth_field(),
             faults: SensorFaults::default(),
             clipping: [0; 3],
             cfg: cfg.clone(),
