@@ -31,6 +31,8 @@ fn measure(n: usize) -> (f64, f64, f64) {
     let mut child = Command::new(env!("CARGO_BIN_EXE_fuzzy-lqr-sitl"))
         .args([
             "serve",
+            "--dashboard",
+            "off",
             "--log",
             "warn",
             "--speed",

@@ -29,6 +29,7 @@ impl Drop for Svc {
 fn start(speed: f64) -> Svc {
     let mut child = Command::new(env!("CARGO_BIN_EXE_fuzzy-lqr-sitl"))
         .args(["serve", "--log", "warn", "--speed", &speed.to_string()])
+        .args(["--dashboard", "off"])
         .args([
             "--set",
             "service.gcs_bind=127.0.0.1:0",

@@ -29,9 +29,12 @@ ENV FLQR_LINKS_FILE=/tmp/fuzzy-lqr-sitl.links
 # PX4 SITL instance 0: ground-station link 18570, API link 14580 (it sends to
 # 14550 and 14540 on the host; give --network host, or set the targets)
 EXPOSE 18570/udp 14580/udp
+# the live web view: on every interface of the container (only the ports
+# you publish are reachable: docker run -p 127.0.0.1:8080:8080 ...)
+EXPOSE 8080/tcp
 HEALTHCHECK --interval=5s --timeout=4s --start-period=2s --retries=3 \
   CMD ["fuzzy-lqr-sitl", "health", "--timeout", "3"]
 # the binary is PID 1 and ends cleanly (exit 0) on SIGTERM and SIGINT
 STOPSIGNAL SIGTERM
 ENTRYPOINT ["fuzzy-lqr-sitl"]
-CMD ["serve"]
+CMD ["serve", "--dashboard", "0.0.0.0:8080"]

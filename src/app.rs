@@ -35,6 +35,9 @@ pub struct Service {
     pub links: Vec<(String, SocketAddr)>,
     /// every vehicle (the first included): its handle, system id and links
     pub vehicles: Vec<VehicleLinks>,
+    /// where the dashboard listens (None: off, or its port was taken)
+    pub dashboard: Option<SocketAddr>,
+    dashboard_server: Option<crate::dashboard::Dashboard>,
     link_threads: Vec<std::thread::JoinHandle<()>>,
     stop: watch::Sender<bool>,
     core: Sim,
@@ -228,9 +231,38 @@ impl Service {
                     .context("cannot start the links thread")?,
             );
         }
+        let dashboard_server = match shift_port(&cfg.dashboard.bind, cfg.service.instance)? {
+            None => None,
+            Some(addr) => {
+                let fuzzy = crate::control::fuzzy::FuzzySystem::from_config(&cfg.fuzzy);
+                let initial_theta = theta.unwrap_or(fuzzy.theta);
+                let list = out
+                    .iter()
+                    .map(|v| crate::dashboard::DashVehicle {
+                        system_id: v.system_id,
+                        sim: v.sim.clone(),
+                        fuzzy: fuzzy.clone(),
+                        initial_theta,
+                    })
+                    .collect();
+                // the vehicle flies without its viewer: a taken port is
+                // reported, not fatal
+                match crate::dashboard::spawn(addr, &cfg.dashboard, list, stop_rx.clone()) {
+                    Ok(d) => Some(d),
+                    Err(e) => {
+                        tracing::warn!(
+                            "dashboard off: {e:#} (set dashboard.bind or --dashboard ADDR, or --dashboard off)"
+                        );
+                        None
+                    }
+                }
+            }
+        };
         Ok(Service {
             sim: out[0].sim.clone(),
             links: out[0].links.clone(),
+            dashboard: dashboard_server.as_ref().map(|d| d.addr),
+            dashboard_server,
             vehicles: out,
             link_threads,
             stop,
@@ -244,9 +276,13 @@ impl Service {
         self.core.stop();
         let threads: Vec<_> = self.link_threads.drain(..).collect();
         let core = self.core;
+        let dash = self.dashboard_server.take();
         let _ = tokio::task::spawn_blocking(move || {
             for th in threads {
                 let _ = th.join();
+            }
+            if let Some(d) = dash {
+                d.join();
             }
             core.join();
         })
@@ -281,6 +317,9 @@ pub fn run_blocking(cfg: Config, theta: Option<[f64; N_PARAMS]>) -> Result<()> {
             "links": links_of(&svc.links),
             "speed": cfg.service.speed
         });
+        if let Some(d) = svc.dashboard {
+            listening["dashboard"] = serde_json::Value::String(format!("http://{d}/"));
+        }
         if svc.vehicles.len() > 1 {
             listening["vehicles"] = svc
                 .vehicles
@@ -295,7 +334,7 @@ pub fn run_blocking(cfg: Config, theta: Option<[f64; N_PARAMS]>) -> Result<()> {
                 tracing::warn!(error = %e, path = ?path, "cannot write the links file");
             }
         }
-        tracing::info!(?svc.links, speed = cfg.service.speed, "fuzzy-lqr-sitl serving");
+        tracing::info!(?svc.links, dashboard = ?svc.dashboard, speed = cfg.service.speed, "fuzzy-lqr-sitl serving");
         signals.wait().await;
         tracing::info!("shutting down");
         svc.shutdown().await;

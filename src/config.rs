@@ -374,6 +374,20 @@ pub struct Config {
     pub sensors: SensorConfig,
     pub wind: WindConfig,
     pub tlog: TlogConfig,
+    pub dashboard: DashboardConfig,
+}
+
+/// The live web view of `serve` (see [`crate::dashboard`]).
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct DashboardConfig {
+    /// HTTP address (IP:port; the port is shifted by `service.instance`);
+    /// "" turns the dashboard off (`serve --dashboard off`)
+    pub bind: String,
+    /// state messages per second to each page [Hz]
+    pub rate_hz: f64,
+    /// pages streaming at once; one more is answered 503
+    pub max_clients: u32,
 }
 
 /// Sensor noise profiles (config/sensors/): a preset layered under the
@@ -1005,6 +1019,33 @@ impl Config {
         check("scenario.duration_s", s.duration_s, 1.0, 3600.0)?;
         check("scenario.episodes", s.episodes as f64, 1.0, 100.0)?;
         check("scenario.seeds", s.seeds as f64, 1.0, 100.0)?;
+        let d = &self.dashboard;
+        if !d.bind.is_empty() {
+            match d.bind.parse::<std::net::SocketAddr>() {
+                Err(_) => {
+                    return Err(invalid(
+                        "dashboard.bind",
+                        &d.bind,
+                        "an IP:port address, or \"\" for no dashboard",
+                    ))
+                }
+                Ok(a)
+                    if a.port() != 0 && a.port() as u32 + self.service.instance as u32 > 65_535 =>
+                {
+                    return Err(invalid(
+                        "dashboard.bind",
+                        &d.bind,
+                        format!(
+                            "a port that stays <= 65535 when shifted by service.instance = {}",
+                            self.service.instance
+                        ),
+                    ))
+                }
+                Ok(_) => {}
+            }
+        }
+        check("dashboard.rate_hz", d.rate_hz, 1.0, 50.0)?;
+        check("dashboard.max_clients", d.max_clients as f64, 1.0, 64.0)?;
         check("tlog.max_file_mb", self.tlog.max_file_mb, 0.001, 1.0e5)?;
         check("tlog.max_files", self.tlog.max_files as f64, 1.0, 10_000.0)?;
         if self.tlog.dir.as_deref().is_some_and(str::is_empty) {

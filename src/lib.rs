@@ -18,10 +18,12 @@
 //!   parameter table; no MAVLink.
 //! - [`mavlink`]: the only module that speaks MAVLink, one submodule per concern.
 //! - [`tlog`]: flight logs (.tlog) of every frame, with rotation.
+//! - [`dashboard`]: the live web view (HTTP, server-sent events) of the
+//!   simulation's snapshots; its controls take the service's request path.
 //! - [`app`]: wires the links to the simulation.
 //!
 //! Dependency rule: `model`, `control` <- `world`, `autopilot` <- `sim` <-
-//! `service` <- `mavlink` <- `app`; `report` reads `sim`. The core (everything
+//! `service` <- `mavlink`, `dashboard` <- `app`; `report` reads `sim`. The core (everything
 //! left of `service`) never reads a clock.
 
 // Index loops read like the equations they implement, and `!(x > 0.0)`
@@ -32,6 +34,7 @@ pub mod app;
 pub mod autopilot;
 pub mod config;
 pub mod control;
+pub mod dashboard;
 pub mod mavlink;
 pub mod model;
 pub mod report;

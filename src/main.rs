@@ -74,6 +74,10 @@ enum Cmd {
         /// multi-instance ports and system ids: vehicle i is instance + i)
         #[arg(long)]
         vehicles: Option<u32>,
+        /// the live web view: an IP:port (config: dashboard.bind, default
+        /// 127.0.0.1:8080, shifted by the instance) or `off`
+        #[arg(long, value_name = "ADDR|off")]
+        dashboard: Option<String>,
     },
     /// Run the paper's experiments for every controller
     Experiment {
@@ -145,6 +149,7 @@ fn main() {
         instance: None,
         tlog: None,
         vehicles: None,
+        dashboard: None,
     });
     let after = cmd.take_common();
     let result = std::mem::take(&mut cli.common)
@@ -189,9 +194,17 @@ fn run(common: Common, cmd: Cmd) -> Result<()> {
         instance,
         tlog,
         vehicles,
+        dashboard,
         ..
     } = &cmd
     {
+        if let Some(d) = dashboard {
+            let bind = if d == "off" { "" } else { d.as_str() };
+            sets.push(format!(
+                "dashboard.bind={}",
+                serde_json::Value::String(bind.into())
+            ));
+        }
         if let Some(n) = vehicles {
             sets.push(format!("service.vehicles={n}"));
         }

@@ -283,6 +283,8 @@ fn sighup_is_ignored_and_sigterm_stops_cleanly() {
     let mut child = bin()
         .args([
             "serve",
+            "--dashboard",
+            "off",
             "--set",
             "service.gcs_bind=127.0.0.1:0",
             "--set",
@@ -352,7 +354,7 @@ fn health_answers_0_for_a_running_service_and_1_without_one() {
     assert_eq!(out.status.code(), Some(1), "{out:?}");
     assert!(String::from_utf8_lossy(&out.stderr).contains("no HEARTBEAT"));
     let mut svc = bin()
-        .args(["serve", "--log", "warn"])
+        .args(["serve", "--log", "warn", "--dashboard", "off"])
         .args(&sets)
         .stdout(std::process::Stdio::piped())
         .spawn()

@@ -40,7 +40,7 @@ impl Drop for Svc {
 
 fn start(extra: &[&str]) -> Svc {
     let mut cmd = Command::new(env!("CARGO_BIN_EXE_fuzzy-lqr-sitl"));
-    cmd.args(["serve", "--log", "warn"]);
+    cmd.args(["serve", "--log", "warn", "--dashboard", "off"]);
     for s in [
         "service.gcs_bind=127.0.0.1:0",
         "service.api_bind=127.0.0.1:0",

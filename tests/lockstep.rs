@@ -43,6 +43,7 @@ impl Fleet {
             "service.gcs_bind=127.0.0.1:0".into(),
             "service.api_bind=".into(),
             "service.gcs_target=".into(),
+            "dashboard.bind=".into(),
             format!("sensors.seed={seed}"),
         ];
         let cfg = config::load_with(Defaults::serve(), None, &sets).unwrap();

@@ -1,14 +1,24 @@
 #!/usr/bin/env bash
 # The project's test command (README quickstart, .ci/run): Rust unit,
 # integration, property, flood and soak tests; the client tests that fly the
-# real service binary with pymavlink and MAVSDK-Python over UDP; the Docker
+# real service binary with pymavlink and MAVSDK-Python over UDP, and the
+# dashboard in headless Chromium (installed from Debian if missing); the Docker
 # image built offline and flown (docker/test.sh, where an engine answers); then a
 # bounded coverage-guided fuzz run of every decoder (FLQR_FUZZ_SECONDS per
 # target, default 60; 0 leaves it out of a quick local run).
 set -euo pipefail
 cd "$(dirname "$0")/.."
 VENV="${FLQR_VENV:-.venv}"
-if ! "$VENV/bin/python" -c "import pymavlink, mavsdk, pytest" 2>/dev/null; then
+# the dashboard's browser tests drive Debian's headless Chromium
+if ! command -v chromium >/dev/null || ! command -v chromedriver >/dev/null; then
+  echo "installing chromium and chromium-driver (Debian) for the dashboard's browser tests"
+  SUDO=""
+  [ "$(id -u)" = 0 ] || SUDO="sudo"
+  export DEBIAN_FRONTEND=noninteractive
+  $SUDO apt-get install -y --no-install-recommends chromium chromium-driver >/dev/null \
+    || { $SUDO apt-get update >/dev/null && $SUDO apt-get install -y --no-install-recommends chromium chromium-driver >/dev/null; }
+fi
+if ! "$VENV/bin/python" -c "import pymavlink, mavsdk, pytest, selenium" 2>/dev/null; then
   echo "setting up $VENV with the client libraries (tests/python/requirements.txt)"
   python3 -m venv "$VENV"
   "$VENV/bin/pip" install --quiet --disable-pip-version-check -r tests/python/requirements.txt

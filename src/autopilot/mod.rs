@@ -90,6 +90,15 @@ pub enum Reject {
     Temporarily(String),
 }
 
+impl Reject {
+    /// Why, in words.
+    pub fn text(&self) -> &str {
+        match self {
+            Reject::Denied(s) | Reject::Failed(s) | Reject::Temporarily(s) => s,
+        }
+    }
+}
+
 /// Protocol-free commands.
 #[derive(Debug, Clone, PartialEq)]
 pub enum Command {
@@ -495,6 +504,19 @@ impl Autopilot {
     /// Home, horizontally (world x, y) [m].
     pub fn home_xy(&self) -> [f64; 2] {
         self.home_xy
+    }
+
+    /// Starts from the membership functions `theta` (a `controller.mf_file`):
+    /// they fly, the EKF starts from them and FLQR_RESET restores them.
+    pub fn set_initial_theta(&mut self, theta: [f64; N_PARAMS]) {
+        self.alt.fuzzy.theta = theta;
+        self.alt.tuner.ekf.x = theta;
+        self.initial_theta = theta;
+    }
+
+    /// The membership functions FLQR_RESET restores.
+    pub fn initial_theta(&self) -> &[f64; N_PARAMS] {
+        &self.initial_theta
     }
 
     /// The fence and rally lists as uploaded.

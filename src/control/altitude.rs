@@ -110,7 +110,13 @@ pub struct AltOutput {
     pub eff_hat: f64,
     /// the input limit clipped the command
     pub saturated: bool,
+    /// the EKF's cost: eps^2 averaged over the last second (exponential
+    /// window, time constant [`COST_TAU_S`]) [m^2]
+    pub cost: f64,
 }
+
+/// Time constant of [`AltOutput::cost`] [s].
+pub const COST_TAU_S: f64 = 1.0;
 
 /// Switches of [`AltitudeController`].
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -367,6 +373,7 @@ impl AltitudeController {
             eps,
             eff_hat: eff,
             saturated: sat_hi || sat_lo,
+            cost: self.last.cost + (dt / COST_TAU_S).min(1.0) * (eps * eps - self.last.cost),
         };
         self.last
     }

@@ -57,6 +57,12 @@ struct LinkState {
     streams: Vec<Stream>,
     param_jobs: Vec<ParamJob>,
     log_jobs: Vec<logs::LogJob>,
+    /// the parameter values last seen (None: not yet): a change made
+    /// elsewhere (another link, the dashboard, a fault) goes out as
+    /// PARAM_VALUE, as PX4 announces every change
+    params_seen: Option<Arc<Vec<crate::service::params::ParamValue>>>,
+    /// values this link's own PARAM_SET already echoed
+    params_echoed: Vec<(&'static str, f64)>,
 }
 
 /// Counters of one link.
@@ -176,6 +182,8 @@ impl Link {
                 streams,
                 param_jobs: Vec::new(),
                 log_jobs: Vec::new(),
+                params_seen: None,
+                params_echoed: Vec::new(),
             }),
             upload: Mutex::new(None),
             max_alt: c.max_alt_m,
@@ -465,6 +473,9 @@ impl Link {
             }
         }
         *last_state = Some(state);
+        for p in self.params_changed(sim) {
+            self.broadcast(&codec::param_value_msg(&p)).await;
+        }
         self.mission_retry().await;
         self.param_jobs_tick().await;
         self.log_jobs_tick().await;
@@ -878,6 +889,37 @@ impl Link {
         }
     }
 
+    /// The parameters whose values changed since the last call, but for
+    /// those this link's PARAM_SET has echoed already.
+    fn params_changed(&self, sim: &SimHandle) -> Vec<crate::service::params::ParamValue> {
+        let now = sim.params.borrow().clone();
+        let mut st = self.lock_state();
+        let Some(seen) = st.params_seen.replace(now.clone()) else {
+            return Vec::new();
+        };
+        if Arc::ptr_eq(&seen, &now) {
+            return Vec::new();
+        }
+        let mut out = Vec::new();
+        for (old, new) in seen.iter().zip(now.iter()) {
+            // NaN-safe: a value that stays NaN is no change
+            if old.value.to_bits() == new.value.to_bits() {
+                continue;
+            }
+            if let Some(i) = st
+                .params_echoed
+                .iter()
+                .position(|(n, v)| *n == new.name && v.to_bits() == new.value.to_bits())
+            {
+                st.params_echoed.swap_remove(i);
+                continue;
+            }
+            out.push(new.clone());
+        }
+        st.params_echoed.clear();
+        out
+    }
+
     /// PARAM_SET: the echo (PARAM_VALUE) on success; on refusal the
     /// current value and a PARAM_ERROR, so no set goes unanswered.
     async fn param_set(
@@ -928,7 +970,10 @@ impl Link {
         }
         let v = codec::param_set_value(m.param_value, m.param_type, def.kind);
         match sim.param_set(&name, v).await {
-            Ok(p) => self.broadcast(&codec::param_value_msg(&p)).await,
+            Ok(p) => {
+                self.lock_state().params_echoed.push((p.name, p.value));
+                self.broadcast(&codec::param_value_msg(&p)).await
+            }
             Err(ParamError::Refused(cur, why)) => {
                 self.text(crate::sim::vehicle::Severity::Warning, &why, from)
                     .await;
@@ -1180,10 +1225,7 @@ impl Link {
 }
 
 pub(crate) fn reject_text(r: &crate::sim::vehicle::Reject) -> String {
-    use crate::sim::vehicle::Reject;
-    match r {
-        Reject::Denied(s) | Reject::Failed(s) | Reject::Temporarily(s) => s.clone(),
-    }
+    r.text().to_string()
 }
 
 fn ack_of(r: Result<(), crate::sim::vehicle::Reject>) -> (AckResult, Option<String>) {

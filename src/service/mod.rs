@@ -511,8 +511,7 @@ pub fn spawn_sim(
         let cfg = &spec.cfg;
         let mut v = Vehicle::new(cfg, options_from_config(cfg)).context("vehicle design failed")?;
         if let Some(th) = theta {
-            v.autopilot.alt.fuzzy.theta = th;
-            v.autopilot.alt.tuner.ekf.x = th;
+            v.autopilot.set_initial_theta(th);
         }
         let params = ParamState::new(cfg, spec.system_id);
         let (tx, rx) = mpsc::sync_channel(256);

@@ -63,6 +63,10 @@ pub struct Snapshot {
     pub home_xy: [f64; 2],
     /// fence and rally lists as uploaded
     pub fence_items: Arc<Vec<MissionItem>>,
+    /// the fence in force (cylinder and zones, world x, y [m])
+    pub fence: Geofence,
+    /// the collective PWM range the altitude loop may command
+    pub pwm_limits: [f64; 2],
     pub rally_items: Arc<Vec<MissionItem>>,
     /// what the sensors read this tick
     pub sensors: SensorData,
@@ -277,6 +281,11 @@ impl Vehicle {
             truth: t,
             home_xy: ap.home_xy(),
             fence_items: ap.fence_items().clone(),
+            fence: ap.fence.clone(),
+            pwm_limits: {
+                let (lo, hi) = ap.alt.pwm_bounds();
+                [lo, hi]
+            },
             rally_items: ap.rally_items().clone(),
             sensors: self.world.sensors(),
             vibration: self.autopilot.vibration(),

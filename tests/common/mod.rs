@@ -21,6 +21,7 @@ pub async fn start(extra: &[&str]) -> Service {
         "service.gcs_target=".into(),
         "service.api_target=".into(),
         format!("service.speed={SPEED}"),
+        "dashboard.bind=".into(),
     ];
     sets.extend(extra.iter().map(|s| s.to_string()));
     let cfg = config::load(None, &sets).unwrap();

@@ -16,6 +16,7 @@ import struct
 import subprocess
 import threading
 import time
+import urllib.request
 import uuid
 
 import pytest
@@ -169,7 +170,7 @@ def container():
     port = free_udp_port()
     name = "flqr-test-%s" % uuid.uuid4().hex[:8]
     sh("docker", "run", "-d", "--name", name, "--network", "host", IMAGE,
-       "serve", "--speed", str(SPEED),
+       "serve", "--speed", str(SPEED), "--dashboard", "127.0.0.1:%d" % port,
        "--set", "service.gcs_bind=127.0.0.1:%d" % port,
        "--set", "service.api_bind=", "--set", "service.gcs_target=")
     try:
@@ -193,6 +194,14 @@ def test_the_image_runs_as_a_non_root_user_with_a_health_check(container):
         time.sleep(1)
     assert status == "healthy"
     assert sh("docker", "exec", name, "id", "-u").stdout.strip() != "0"
+    # the image's own command serves the dashboard on the container's
+    # interfaces, for a published port; here it is on the host's loopback
+    assert "8080/tcp" in cfg["ExposedPorts"]
+    assert json.loads(sh("docker", "image", "inspect", IMAGE).stdout)[0]["Config"]["Cmd"] == ["serve", "--dashboard", "0.0.0.0:8080"]
+    page = urllib.request.urlopen("http://127.0.0.1:%d/" % port, timeout=5).read().decode()
+    assert "<canvas id=\"p-alt\"" in page
+    vs = json.loads(urllib.request.urlopen("http://127.0.0.1:%d/api/vehicles" % port, timeout=5).read())
+    assert [v["system_id"] for v in vs["vehicles"]] == [1]
 
 
 def test_a_containerised_vehicle_flies_the_fault_and_lands_then_stops_cleanly(container):

@@ -90,6 +90,8 @@ class Service:
             "service.api_bind=127.0.0.1:0",
             "--set",
             "service.gcs_target=",
+            "--set",
+            "dashboard.bind=127.0.0.1:0",
         ]
         for e in extra:
             args += ["--set", e]
@@ -102,6 +104,7 @@ class Service:
         self.gcs_port = int(info["links"]["gcs"].rsplit(":", 1)[1])
         self.api_port = int(info["links"]["api"].rsplit(":", 1)[1])
         self.speed = info["speed"]
+        self.dashboard = info.get("dashboard")
         self._clock = None
         LAST["service"] = self
 
