@@ -74,6 +74,33 @@ fn experiment_all_writes_traces_metrics_and_plots() {
                 .unwrap()
                 .starts_with("<svg"));
         }
+        // report.html: self-contained, the recorded runs inside
+        let html = std::fs::read_to_string(d.join("report.html")).unwrap();
+        assert!(!html.contains("src=\"http") && !html.contains("href=\"http"));
+        let data = html
+            .split("window.FLQR_REPORT = ")
+            .nth(1)
+            .and_then(|s| s.split(";</script>").next())
+            .expect("the report's data");
+        let r: serde_json::Value = serde_json::from_str(data).unwrap();
+        assert_eq!(r["scenario"], sc);
+        let runs = r["runs"].as_array().unwrap();
+        let names: Vec<&str> = runs.iter().map(|x| x["name"].as_str().unwrap()).collect();
+        let in_metrics: Vec<&str> = m["controllers"]
+            .as_object()
+            .unwrap()
+            .keys()
+            .map(|k| k.as_str())
+            .collect();
+        let mut sorted = names.clone();
+        sorted.sort();
+        let mut want = in_metrics.clone();
+        want.sort();
+        assert_eq!(sorted, want);
+        let fz = runs.iter().find(|x| x["name"] == "fuzzy_lqr").unwrap();
+        assert_eq!(fz["t"].as_array().unwrap().len(), 1201);
+        assert_eq!(fz["metrics"]["iae"], m["controllers"]["fuzzy_lqr"]["iae"]);
+        assert_eq!(r["fuzzy"]["surface"]["T"].as_array().unwrap().len(), 25);
     }
     assert!(out.join("step/step_comparison.svg").exists());
     assert!(out.join("fault/fault_comparison.svg").exists());

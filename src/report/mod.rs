@@ -143,6 +143,86 @@ pub fn read_mf_file(path: &str, base: &FuzzySystem) -> Result<[f64; N_PARAMS], R
     Ok(theta)
 }
 
+/// One self-contained, interactive `report.html` of a scenario's runs: the
+/// dashboard's plots (its script and style inline, nothing fetched) drawn
+/// from the recorded traces, every `every`-th sample.
+pub fn report_html(
+    scenario: Scenario,
+    runs: &[RunResult],
+    fuzzy: &FuzzySystem,
+    every: usize,
+) -> String {
+    let every = every.max(1);
+    let pick = |v: &[f64]| -> Vec<Value> { v.iter().step_by(every).map(|&x| num(x)).collect() };
+    let pick4 = |v: &[[f64; 4]]| -> Vec<Value> {
+        v.iter()
+            .step_by(every)
+            .map(|a| Value::Array(a.iter().map(|&x| num(x)).collect()))
+            .collect()
+    };
+    let list: Vec<Value> = runs
+        .iter()
+        .map(|r| {
+            let tr = &r.trace;
+            json!({
+                "name": r.name,
+                "label": r.label,
+                "t": pick(&tr.t),
+                "setpoint": pick(&tr.setpoint),
+                "z": pick(&tr.z),
+                "T": pick(&tr.tt),
+                "k": pick4(&tr.k),
+                "pwm": pick4(&tr.pwm),
+                "eps": pick(&tr.eps),
+                "metrics": serde_json::to_value(&r.metrics).unwrap_or(Value::Null),
+            })
+        })
+        .collect();
+    let learned = runs.iter().find(|r| r.name == "fuzzy_lqr").or(runs.first());
+    let fz = learned.map(|r| {
+        let mut f = fuzzy.clone();
+        f.theta = r.theta_final;
+        let axis = |a: [f64; 2]| -> Vec<f64> {
+            (0..25).map(|i| a[0] + (a[1] - a[0]) * i as f64 / 24.0).collect()
+        };
+        let (es, ds) = (axis(fuzzy.e_range), axis(fuzzy.d_range));
+        json!({
+            "initial_theta": r.theta_initial.to_vec(),
+            "final_theta": r.theta_final.to_vec(),
+            "e_range": fuzzy.e_range,
+            "e_dot_range": fuzzy.d_range,
+            "input_sets": crate::control::fuzzy::INPUT_SETS,
+            "output_sets": crate::control::fuzzy::OUTPUT_SETS,
+            "surface": {
+                "e": es,
+                "e_dot": ds,
+                "T": ds.iter().map(|&d| es.iter().map(|&e| f.output(e, d).t).collect::<Vec<_>>()).collect::<Vec<_>>(),
+            },
+        })
+    });
+    let data = json!({ "scenario": scenario.name(), "runs": list, "fuzzy": fz });
+    // inside <script>: no "</" may end it early
+    let data = data.to_string().replace("</", "<\\/");
+    REPORT_HTML
+        .replace("__SCENARIO__", scenario.name())
+        .replace("__STYLE__", REPORT_CSS)
+        .replace("__APP__", REPORT_JS)
+        .replace("__DATA__", &data)
+}
+
+const REPORT_HTML: &str = include_str!("../dashboard/page/report.html");
+const REPORT_JS: &str = include_str!("../dashboard/page/app.js");
+const REPORT_CSS: &str = include_str!("../dashboard/page/style.css");
+
+fn num(x: f64) -> Value {
+    if x.is_finite() {
+        // to a millionth: a smaller file, the same plot to the pixel
+        json!((x * 1e6).round() / 1e6)
+    } else {
+        Value::Null
+    }
+}
+
 /// Writes every file of one scenario into `dir`.
 pub fn write_scenario(
     dir: &Path,
@@ -178,6 +258,10 @@ pub fn write_scenario(
         for (name, svg) in plot::all(scenario, runs, fuzzy)? {
             put(name, svg)?;
         }
+        put(
+            "report.html".into(),
+            report_html(scenario, runs, fuzzy, csv_every),
+        )?;
     }
     Ok(written)
 }

@@ -153,3 +153,25 @@ def test_fleet_lists_every_vehicle_and_opens_each(browser):
         assert js(d, "document.getElementById('vehicle-name').textContent") == "vehicle 2"
     finally:
         svc.stop()
+
+
+def test_the_experiment_report_draws_in_the_browser(tmp_path, browser):
+    import subprocess
+    from conftest import BIN
+    out = tmp_path / "exp"
+    subprocess.run([BIN, "experiment", "fault", "--out", str(out)], check=True, capture_output=True)
+    d = browser
+    d.get("file://%s" % (out / "report.html"))
+    runs = js(d, "window.FLQR_REPORT.runs.map(r => r.name)")
+    assert "fuzzy_lqr" in runs and "lqr_best" in runs
+    blank = js(d, "(() => { const c = document.createElement('canvas'); const o = document.getElementById('p-alt'); c.width = o.width; c.height = o.height; return c.toDataURL(); })()")
+    for cid in ["p-alt", "p-gain", "p-mf", "p-surface", "p-pwm", "p-ekf"]:
+        assert canvas(d, cid) != blank, cid
+    assert len(js(d, "[...document.querySelectorAll('#r-metrics tr')]")) == len(runs) + 1
+    # zooming redraws: the altitude plot of 9-13 s differs from the whole run
+    whole = canvas(d, "p-alt")
+    js(d, "(() => { const f = document.getElementById('r-from'); f.value = 9; f.dispatchEvent(new Event('input')); const t = document.getElementById('r-to'); t.value = 13; t.dispatchEvent(new Event('input')); return true; })()")
+    assert canvas(d, "p-alt") != whole
+    assert js(d, "document.getElementById('r-window').textContent") == "9.0-13.0 s"
+    severe = [e for e in d.get_log("browser") if e["level"] == "SEVERE"]
+    assert not severe, severe

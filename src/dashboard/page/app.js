@@ -582,11 +582,16 @@ function startReport(R) {
       series: [0, 1, 2, 3].map((i) => S(one, "pwm", "motor " + (i + 1), COLORS[i], false, i)),
       hlines: R.pwm_limits ? [{ v: R.pwm_limits[0], color: "#b3261e" }, { v: R.pwm_limits[1], color: "#b3261e" }] : [],
     }]);
+    timePlot($("p-ekf"), t0, t1, [{ label: "ε [m] · " + one.name, series: [S(one, "eps", "", COLORS[1])] }]);
     if (R.fuzzy) {
       mfPlot($("p-mf"), R.fuzzy.final_theta, R.fuzzy.initial_theta, R.fuzzy);
       surfacePlot($("p-surface"), R.fuzzy.surface, null);
     }
+    $("r-window").textContent = `${fmt(t0, 1)}-${fmt(t1, 1)} s`;
   };
+  const keys = [...new Set(R.runs.flatMap((r) => Object.keys(r.metrics).filter((k) => typeof r.metrics[k] !== "object" || r.metrics[k] === null)))];
+  $("r-metrics").innerHTML = "<tr><th>controller</th>" + keys.map((k) => `<th>${k}</th>`).join("") + "</tr>" +
+    R.runs.map((r) => `<tr><th style="color:${r.color}">${r.name}</th>` + keys.map((k) => `<td>${typeof r.metrics[k] === "boolean" ? r.metrics[k] : fmt(r.metrics[k])}</td>`).join("") + "</tr>").join("");
   [sel, from, to].forEach((el) => (el.oninput = draw));
   $("r-shown").onchange = draw;
   window.addEventListener("resize", draw);
