@@ -29,12 +29,13 @@ ENV FLQR_LINKS_FILE=/tmp/fuzzy-lqr-sitl.links
 # PX4 SITL instance 0: ground-station link 18570, API link 14580 (it sends to
 # 14550 and 14540 on the host; give --network host, or set the targets)
 EXPOSE 18570/udp 14580/udp
-# the live web view: on every interface of the container (only the ports
-# you publish are reachable: docker run -p 127.0.0.1:8080:8080 ...)
+# the live web view, on loopback by default: with --network host it is the
+# host's http://127.0.0.1:8080/; on a bridge network publish it with
+# -p 127.0.0.1:8080:8080 and serve --dashboard 0.0.0.0:8080
 EXPOSE 8080/tcp
 HEALTHCHECK --interval=5s --timeout=4s --start-period=2s --retries=3 \
   CMD ["fuzzy-lqr-sitl", "health", "--timeout", "3"]
 # the binary is PID 1 and ends cleanly (exit 0) on SIGTERM and SIGINT
 STOPSIGNAL SIGTERM
 ENTRYPOINT ["fuzzy-lqr-sitl"]
-CMD ["serve", "--dashboard", "0.0.0.0:8080"]
+CMD ["serve"]

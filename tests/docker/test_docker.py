@@ -194,10 +194,9 @@ def test_the_image_runs_as_a_non_root_user_with_a_health_check(container):
         time.sleep(1)
     assert status == "healthy"
     assert sh("docker", "exec", name, "id", "-u").stdout.strip() != "0"
-    # the image's own command serves the dashboard on the container's
-    # interfaces, for a published port; here it is on the host's loopback
+    # the dashboard: exposed for a published port; here on the host's
+    # loopback, as the image serves it by default (never on every interface)
     assert "8080/tcp" in cfg["ExposedPorts"]
-    assert json.loads(sh("docker", "image", "inspect", IMAGE).stdout)[0]["Config"]["Cmd"] == ["serve", "--dashboard", "0.0.0.0:8080"]
     page = urllib.request.urlopen("http://127.0.0.1:%d/" % port, timeout=5).read().decode()
     assert "<canvas id=\"p-alt\"" in page
     vs = json.loads(urllib.request.urlopen("http://127.0.0.1:%d/api/vehicles" % port, timeout=5).read())
