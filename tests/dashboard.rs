@@ -312,9 +312,10 @@ async fn the_stream_follows_simulated_time_with_the_documented_schema() {
     // nothing moves until the clock does; then the stream shows the new time
     let t0 = first["t"].as_f64().unwrap();
     advance(&clock, 2.5).await;
-    let st = tokio::task::spawn_blocking(move || {
+    let (s, st) = tokio::task::spawn_blocking(move || {
         let mut s = s;
-        s.state_at(t0 + 2.5)
+        let st = s.state_at(t0 + 2.5);
+        (s, st)
     })
     .await
     .unwrap();
@@ -323,6 +324,16 @@ async fn the_stream_follows_simulated_time_with_the_documented_schema() {
         "{}",
         st["t"]
     );
+    // a new fence limit is sent to the map
+    svc.sim.param_set("GF_MAX_HOR_DIST", 50.0).await.unwrap();
+    advance(&clock, 0.1).await;
+    let map = tokio::task::spawn_blocking(move || {
+        let mut s = s;
+        s.next_of("map")
+    })
+    .await
+    .unwrap();
+    assert_eq!(map["fence"]["max_hor_m"].as_f64(), Some(50.0), "{map}");
     svc.shutdown().await;
 }
 

@@ -443,7 +443,7 @@ struct StreamState {
     events: broadcast::Receiver<crate::sim::vehicle::Event>,
     last_theta: Option<[f64; N_PARAMS]>,
     last_surface: Option<Instant>,
-    last_map: Option<(usize, usize, [f64; 2])>,
+    last_map: Option<(usize, usize, [u64; 3])>,
     /// frees the stream's place when the page goes
     _permit: OwnedSemaphorePermit,
 }
@@ -470,7 +470,11 @@ impl StreamState {
         let key = (
             Arc::as_ptr(&s.mission) as usize,
             Arc::as_ptr(&s.fence.zones) as usize,
-            s.home_xy,
+            [
+                s.home_xy[0].to_bits(),
+                s.home_xy[1].to_bits(),
+                s.fence.max_hor_m.to_bits(),
+            ],
         );
         if self.last_map != Some(key) {
             self.pending.push_back(sse("map", &messages::map(&s)));
