@@ -128,6 +128,24 @@ impl FuzzySystem {
         )
     }
 
+    /// T (Eqs. 4-9, 16) on an `n` x `n` grid over the input ranges: the e
+    /// axis, the e_dot axis, and rows of T per e_dot (low to high), each
+    /// over e (low to high). The fuzzy surface of the dashboard and reports.
+    pub fn surface(&self, n: usize) -> (Vec<f64>, Vec<f64>, Vec<Vec<f64>>) {
+        let n = n.max(2);
+        let axis = |r: [f64; 2]| -> Vec<f64> {
+            (0..n)
+                .map(|i| r[0] + (r[1] - r[0]) * i as f64 / (n - 1) as f64)
+                .collect()
+        };
+        let (es, ds) = (axis(self.e_range), axis(self.d_range));
+        let t = ds
+            .iter()
+            .map(|&d| es.iter().map(|&e| self.output(e, d).t).collect())
+            .collect();
+        (es, ds, t)
+    }
+
     /// Centroid C_j and area S_j of output triangle j (Eq. 10).
     #[inline]
     pub fn output_centroid_area(&self, j: usize) -> (f64, f64) {

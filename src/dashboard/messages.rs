@@ -136,18 +136,9 @@ pub fn state(s: &Snapshot) -> Value {
 pub fn surface(base: &FuzzySystem, theta: &[f64; N_PARAMS]) -> Value {
     let mut fz = base.clone();
     fz.theta = *theta;
-    let axis = |r: [f64; 2]| -> Vec<f64> {
-        (0..SURFACE_N)
-            .map(|i| r[0] + (r[1] - r[0]) * i as f64 / (SURFACE_N - 1) as f64)
-            .collect()
-    };
-    let es = axis(base.e_range);
-    let ds = axis(base.d_range);
-    let t: Vec<Value> = ds
-        .iter()
-        .map(|&d| fa(&es.iter().map(|&e| fz.output(e, d).t).collect::<Vec<_>>()))
-        .collect();
-    json!({ "e": fa(&es), "e_dot": fa(&ds), "T": t })
+    let (es, ds, t) = fz.surface(SURFACE_N);
+    let rows: Vec<Value> = t.iter().map(|r| fa(r)).collect();
+    json!({ "e": fa(&es), "e_dot": fa(&ds), "T": rows })
 }
 
 /// Home, the mission's positions and the fence in world x (north), y

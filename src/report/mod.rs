@@ -182,10 +182,7 @@ pub fn report_html(
     let fz = learned.map(|r| {
         let mut f = fuzzy.clone();
         f.theta = r.theta_final;
-        let axis = |a: [f64; 2]| -> Vec<f64> {
-            (0..25).map(|i| a[0] + (a[1] - a[0]) * i as f64 / 24.0).collect()
-        };
-        let (es, ds) = (axis(fuzzy.e_range), axis(fuzzy.d_range));
+        let (es, ds, surface) = f.surface(25);
         json!({
             "initial_theta": r.theta_initial.to_vec(),
             "final_theta": r.theta_final.to_vec(),
@@ -193,11 +190,7 @@ pub fn report_html(
             "e_dot_range": fuzzy.d_range,
             "input_sets": crate::control::fuzzy::INPUT_SETS,
             "output_sets": crate::control::fuzzy::OUTPUT_SETS,
-            "surface": {
-                "e": es,
-                "e_dot": ds,
-                "T": ds.iter().map(|&d| es.iter().map(|&e| f.output(e, d).t).collect::<Vec<_>>()).collect::<Vec<_>>(),
-            },
+            "surface": { "e": es, "e_dot": ds, "T": surface },
         })
     });
     let data = json!({ "scenario": scenario.name(), "runs": list, "fuzzy": fz });
