@@ -112,6 +112,9 @@ pub struct FuzzyConfig {
     pub output_half_widths: [f64; 4],
     /// rows: e_dot NL..PL, columns: e NL..PL; entries Z, S, M, B
     pub rules: [[String; 5]; 5],
+    /// factors on (e, e_dot) before they meet the MFs (1, 1: the paper):
+    /// 20 spreads errors of centimetres over the sets of [-4, 4] m
+    pub input_scale: [f64; 2],
 }
 
 /// EKF tuner (Eq. 11-15).
@@ -130,6 +133,9 @@ pub struct EkfConfig {
     pub reference_bandwidth_rad_s: f64,
     /// run one EKF update every N control ticks
     pub update_every_ticks: u32,
+    /// rho of the learning target's effort row [eps; sqrt(rho R / Q_11) u] = 0
+    /// (0: the paper's target, tracking error only)
+    pub effort_weight: f64,
     /// projection bounds on half-widths, as fractions of the initial spacing
     pub min_half_width_frac: f64,
     pub max_half_width_frac: f64,
@@ -912,6 +918,8 @@ impl Config {
         let f = &self.fuzzy;
         check_increasing("fuzzy.e_range", &f.e_range)?;
         check_increasing("fuzzy.e_dot_range", &f.e_dot_range)?;
+        check_open("fuzzy.input_scale[0]", f.input_scale[0], 0.0, 1e4)?;
+        check_open("fuzzy.input_scale[1]", f.input_scale[1], 0.0, 1e4)?;
         for v in f.e_range.iter().chain(f.e_dot_range.iter()) {
             check("fuzzy.*_range", *v, -1e6, 1e6)?;
         }
@@ -977,6 +985,7 @@ impl Config {
             1.0,
             10_000.0,
         )?;
+        check("ekf.effort_weight", k.effort_weight, 0.0, 1e6)?;
         check_open("ekf.min_half_width_frac", k.min_half_width_frac, 0.0, 1.0)?;
         check("ekf.max_half_width_frac", k.max_half_width_frac, 1.0, 100.0)?;
         check("ekf.min_center_gap_frac", k.min_center_gap_frac, 0.0, 0.9)?;

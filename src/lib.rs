@@ -14,6 +14,8 @@
 //! - [`sim`]: [`sim::vehicle::Vehicle`] (world + autopilot; commands in, snapshots of
 //!   truth and estimate out) and the paper's experiments.
 //! - [`report`]: CSV, JSON and SVG plots from recorded traces.
+//! - [`campaign`]: paired Monte-Carlo campaigns over sampled conditions,
+//!   sharded and merged byte for byte.
 //! - [`service`]: the simulation thread paced against the wall clock, and the
 //!   parameter table; no MAVLink.
 //! - [`mavlink`]: the only module that speaks MAVLink, one submodule per concern.
@@ -32,6 +34,7 @@
 
 pub mod app;
 pub mod autopilot;
+pub mod campaign;
 pub mod config;
 pub mod control;
 pub mod dashboard;

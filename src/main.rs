@@ -95,6 +95,41 @@ enum Cmd {
         #[arg(long)]
         no_plots: bool,
     },
+    /// Paired Monte-Carlo campaign of every controller over sampled
+    /// conditions (a spec file or the built-in default); `campaign merge`
+    /// joins shards
+    #[command(args_conflicts_with_subcommands = true)]
+    Campaign {
+        #[command(flatten)]
+        common: Common,
+        #[command(subcommand)]
+        action: Option<CampaignCmd>,
+        /// spec file (JSON) over the built-in default spec
+        #[arg(long, value_name = "FILE")]
+        spec: Option<PathBuf>,
+        /// output folder
+        #[arg(long, default_value = "campaign")]
+        out: PathBuf,
+        /// run only slice I of N (0-based), e.g. --shard 3/8
+        #[arg(long, value_name = "I/N", conflicts_with = "shards")]
+        shard: Option<String>,
+        /// run one slice of N; the index comes from JOB_COMPLETION_INDEX
+        /// (Kubernetes Indexed Job) or SLURM_ARRAY_TASK_ID (0-based arrays)
+        #[arg(long, value_name = "N")]
+        shards: Option<u32>,
+        /// worker threads (0: one per core)
+        #[arg(long, default_value_t = 0)]
+        threads: usize,
+        /// override spec.conditions
+        #[arg(long)]
+        conditions: Option<u32>,
+        /// override spec.seed
+        #[arg(long)]
+        seed: Option<u64>,
+        /// print the resolved spec as JSON and exit
+        #[arg(long)]
+        print_spec: bool,
+    },
     /// Print the LQR design: model, K0, Kmin, Kmax, closed-loop poles
     Design {
         #[command(flatten)]
@@ -122,10 +157,24 @@ enum Cmd {
     },
 }
 
+#[derive(Subcommand, Debug)]
+enum CampaignCmd {
+    /// Join shard folders into the files one unsharded run writes
+    Merge {
+        /// output folder
+        #[arg(long)]
+        out: PathBuf,
+        /// the shard folders (every shard once, any order)
+        #[arg(required = true)]
+        dirs: Vec<PathBuf>,
+    },
+}
+
 impl Cmd {
     fn take_common(&mut self) -> Common {
         match self {
-            Cmd::Serve { common, .. }
+            Cmd::Campaign { common, .. }
+            | Cmd::Serve { common, .. }
             | Cmd::Experiment { common, .. }
             | Cmd::Design { common, .. }
             | Cmd::CheckConfig { common }
@@ -244,6 +293,121 @@ fn run(common: Common, cmd: Cmd) -> Result<()> {
             Ok(())
         }
         Cmd::Design { json, .. } => design(&cfg, json),
+        Cmd::Campaign {
+            action: Some(CampaignCmd::Merge { out, dirs }),
+            ..
+        } => {
+            let files = fuzzy_lqr_sitl::campaign::merge(&dirs, &out)?;
+            println!(
+                "merged {} shards: wrote {} files to {}",
+                dirs.len(),
+                files.len(),
+                out.display()
+            );
+            print_campaign_verdict(&out)?;
+            Ok(())
+        }
+        Cmd::Campaign {
+            spec,
+            out,
+            shard,
+            shards,
+            threads,
+            conditions,
+            seed,
+            print_spec,
+            ..
+        } => {
+            use fuzzy_lqr_sitl::campaign::{spec::Spec, Shard};
+            let mut sp = match &spec {
+                Some(p) => {
+                    let text = std::fs::read_to_string(p)
+                        .with_context(|| format!("cannot read spec {}", p.display()))?;
+                    Spec::from_json(&p.display().to_string(), &text)?
+                }
+                None => Spec::default(),
+            };
+            if let Some(n) = conditions {
+                sp.conditions = n;
+            }
+            if let Some(s) = seed {
+                sp.seed = s;
+            }
+            sp.validate()?;
+            if print_spec {
+                println!("{}", serde_json::to_string_pretty(&sp)?);
+                return Ok(());
+            }
+            let shard = match (shard, shards) {
+                (Some(s), _) => Shard::parse(&s)?,
+                (None, Some(n)) => {
+                    let (var, val) = ["JOB_COMPLETION_INDEX", "SLURM_ARRAY_TASK_ID"]
+                        .iter()
+                        .find_map(|v| std::env::var(v).ok().map(|x| (*v, x)))
+                        .ok_or_else(|| {
+                            anyhow::anyhow!(
+                                "--shards {n}: the shard index comes from JOB_COMPLETION_INDEX or SLURM_ARRAY_TASK_ID, and neither is set (use --shard I/N)"
+                            )
+                        })?;
+                    let i: u32 = val.trim().parse().map_err(|_| {
+                        anyhow::anyhow!("{var} = `{val}`: not a shard index (an integer from 0)")
+                    })?;
+                    Shard::new(i, n)?
+                }
+                (None, None) => Shard::WHOLE,
+            };
+            let per = sp.row_controllers().len() as u64;
+            let range = shard.range(sp.conditions as usize);
+            let total = range.len() as u64 * per;
+            eprintln!(
+                "campaign: {} conditions x {} controllers = {} runs{}",
+                range.len(),
+                per,
+                total,
+                if shard.count > 1 {
+                    format!(
+                        " (shard {}/{}: conditions {}..{})",
+                        shard.index, shard.count, range.start, range.end
+                    )
+                } else {
+                    String::new()
+                }
+            );
+            let bar = std::io::stderr().is_terminal().then(|| {
+                let b = indicatif::ProgressBar::new(total);
+                b.set_style(
+                    indicatif::ProgressStyle::with_template(
+                        "[{elapsed_precise}] [{bar:40}] {pos}/{len} runs ({per_sec}, eta {eta})",
+                    )
+                    .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar())
+                    .progress_chars("=> "),
+                );
+                b
+            });
+            let t0 = std::time::Instant::now();
+            let files =
+                fuzzy_lqr_sitl::campaign::run(&sp, &cfg, &out, shard, threads, |done, _| {
+                    if let Some(b) = &bar {
+                        b.set_position(done);
+                    }
+                })?;
+            if let Some(b) = bar {
+                b.finish_and_clear();
+            }
+            let secs = t0.elapsed().as_secs_f64();
+            println!(
+                "{} runs in {:.1} s ({:.0} runs/s); wrote {} files to {}",
+                total,
+                secs,
+                total as f64 / secs.max(1e-9),
+                files.len(),
+                out.display()
+            );
+            if shard.count == 1 {
+                print_campaign_verdict(&out)?;
+            }
+            Ok(())
+        }
         Cmd::Health { timeout, .. } => {
             if !(timeout.is_finite() && (0.1..=60.0).contains(&timeout)) {
                 anyhow::bail!("--timeout {timeout}: must be within 0.1-60 s");
@@ -334,6 +498,70 @@ fn run(common: Common, cmd: Cmd) -> Result<()> {
             Ok(())
         }
     }
+}
+
+/// Prints the held-out paired differences of `summary.json` in `dir`.
+fn print_campaign_verdict(dir: &std::path::Path) -> Result<()> {
+    let p = dir.join("summary.json");
+    let text =
+        std::fs::read_to_string(&p).with_context(|| format!("cannot read {}", p.display()))?;
+    let s: serde_json::Value = serde_json::from_str(&text)?;
+    let best = &s["lqr_best"];
+    println!(
+        "lqr_best = {} (Q x {}): {}",
+        best["rows"].as_str().unwrap_or("-"),
+        best["q_scale"],
+        best["rule"].as_str().unwrap_or("")
+    );
+    println!(
+        "held-out conditions: {}; paired differences against lqr_best (negative is better), 95 % bootstrap interval:",
+        s["conditions_held_out"]
+    );
+    println!(
+        "{:<18} {:<16} {:>5} {:>12} {:>26} {:>8} {:>14}  verdict",
+        "controller", "metric", "n", "mean diff", "95 % CI", "median%", "win/tie/loss"
+    );
+    let empty = Vec::new();
+    for p in s["paired"].as_array().unwrap_or(&empty) {
+        if p["split"] != "held_out"
+            || p["controller"]
+                .as_str()
+                .is_some_and(|c| c.starts_with("lqr_q"))
+        {
+            continue;
+        }
+        if ![
+            "iae",
+            "max_error_pct",
+            "recovery_time_s",
+            "peak_pwm",
+            "pwm_jitter",
+        ]
+        .contains(&p["metric"].as_str().unwrap_or(""))
+        {
+            continue;
+        }
+        let f = |v: &serde_json::Value| v.as_f64().map(|x| format!("{x:.4}")).unwrap_or("-".into());
+        let ci = match p["ci95"].as_array() {
+            Some(a) if a.len() == 2 => format!("[{}, {}]", f(&a[0]), f(&a[1])),
+            _ => "-".into(),
+        };
+        println!(
+            "{:<18} {:<16} {:>5} {:>12} {:>26} {:>8} {:>14}  {}",
+            p["controller"].as_str().unwrap_or(""),
+            p["metric"].as_str().unwrap_or(""),
+            p["n"],
+            f(&p["mean_diff"]),
+            ci,
+            p["median_rel_pct"]
+                .as_f64()
+                .map(|x| format!("{x:+.1}"))
+                .unwrap_or("-".into()),
+            format!("{}/{}/{}", p["wins"], p["ties"], p["losses"]),
+            p["verdict"].as_str().unwrap_or("")
+        );
+    }
+    Ok(())
 }
 
 fn design(cfg: &Config, json: bool) -> Result<()> {

@@ -133,6 +133,12 @@ pub struct AltOptions {
 pub struct AltitudeController {
     /// the learning EKF's configured measurement noise [m^2]
     r_base: f64,
+    /// scale factors on the fuzzy inputs (e, e_dot) before Eq. 4-9
+    input_scale: [f64; 2],
+    /// c of the EKF's effort row c u = 0: sqrt(rho R / Q_11), the LQR's own
+    /// exchange rate of feedback thrust u [N] against height error [m],
+    /// times sqrt(ekf.effort_weight); 0 turns the row off
+    effort_scale: f64,
     pub opts: AltOptions,
     pub gains: GainSet,
     dk: [f64; 4],
@@ -180,6 +186,8 @@ impl AltitudeController {
         let dk = gains.dk();
         AltitudeController {
             r_base: cfg.ekf.measurement_noise_m2,
+            input_scale: cfg.fuzzy.input_scale,
+            effort_scale: (cfg.ekf.effort_weight * cfg.lqr.r / cfg.lqr.q_diag[0].max(1e-12)).sqrt(),
             opts,
             dk,
             schedule: cfg.controller.schedule,
@@ -278,7 +286,7 @@ impl AltitudeController {
     pub fn prime(&mut self, r: f64, z: f64) {
         let t = match self.opts.mode {
             ControllerMode::Lqr => 0.0,
-            ControllerMode::FuzzyLqr => self.fuzzy.output(r - z, 0.0).t,
+            ControllerMode::FuzzyLqr => self.fuzzy.output((r - z) * self.input_scale[0], 0.0).t,
         };
         let k = match self.opts.mode {
             ControllerMode::Lqr => self.gains.k0,
@@ -318,9 +326,11 @@ impl AltitudeController {
         let r_fuzzy = if inp.rate.is_some() { z_ref } else { inp.r };
         let e = r_fuzzy - inp.z;
         let e_dot = -inp.z_dot;
+        // the fuzzy inputs, scaled to the operating region
+        let (es, eds) = (e * self.input_scale[0], e_dot * self.input_scale[1]);
         let t = match self.opts.mode {
             ControllerMode::Lqr => 0.0,
-            ControllerMode::FuzzyLqr => self.fuzzy.output(e, e_dot).t,
+            ControllerMode::FuzzyLqr => self.fuzzy.output(es, eds).t,
         };
         let (k, dkdt) = match self.opts.mode {
             ControllerMode::Lqr => (self.gains.k0, self.dk),
@@ -360,7 +370,12 @@ impl AltitudeController {
             // the innovation is measured on the estimated height: its noise
             // is at least the estimate's, so the EKF does not learn from it
             self.tuner.ekf.r = self.r_base.max(inp.z_var);
-            self.tuner.learn(&mut self.fuzzy, e, e_dot, eps);
+            let effort = (self.effort_scale > 0.0).then(|| {
+                let du_dt = -(0..4).map(|i| dkdt[i] * x[i]).sum::<f64>();
+                (self.effort_scale * u, self.effort_scale * du_dt)
+            });
+            self.tuner
+                .learn_with_effort(&mut self.fuzzy, es, eds, eps, effort);
         }
         self.last = AltOutput {
             pwm,

@@ -125,6 +125,22 @@ impl Tuner {
     /// (e, e_dot). Updates `fuzzy.theta` in place. Returns true if an update
     /// was applied.
     pub fn learn(&mut self, fuzzy: &mut FuzzySystem, e: f64, ed: f64, eps: f64) -> bool {
+        self.learn_with_effort(fuzzy, e, ed, eps, None)
+    }
+
+    /// [`Tuner::learn`] with a second row of the pseudo-measurement:
+    /// `effort = (v, dv/dT)`, the weighted effort v = c u and its slope in
+    /// T, with target 0: the two-row measurement [eps; c u] = 0, applied as
+    /// two sequential scalar updates, so that more gain is not free and
+    /// T = 1 is no longer absorbing.
+    pub fn learn_with_effort(
+        &mut self,
+        fuzzy: &mut FuzzySystem,
+        e: f64,
+        ed: f64,
+        eps: f64,
+        effort: Option<(f64, f64)>,
+    ) -> bool {
         self.count += 1;
         if self.count < self.every {
             return false;
@@ -148,8 +164,17 @@ impl Tuner {
         }
         self.ekf.x = fuzzy.theta;
         let before = fuzzy.theta;
-        // innovation: d - h(x) = 0 - eps
-        match self.ekf.update(-eps, &h, &nz[..n]) {
+        // innovation: d - h(x) = 0 - eps, then 0 - v for the effort row
+        let mut res = self.ekf.update(-eps, &h, &nz[..n]);
+        if let (Ok(()), Some((v, dv_dt))) = (&res, effort) {
+            if dv_dt != 0.0 && v.is_finite() {
+                for &j in &nz[..n] {
+                    h[j] = dv_dt * self.grad[j];
+                }
+                res = self.ekf.update(-v, &h, &nz[..n]);
+            }
+        }
+        match res {
             Ok(()) => {
                 let mut theta = self.ekf.x;
                 self.project(&mut theta);

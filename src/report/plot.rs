@@ -28,6 +28,7 @@ pub fn all(
     let resp_name = match scenario {
         Scenario::Step => "step_comparison.svg",
         Scenario::Fault => "fault_comparison.svg",
+        Scenario::Climb => "climb_comparison.svg",
     };
     out.push((
         resp_name.to_string(),
@@ -91,6 +92,7 @@ fn response(scenario: Scenario, runs: &[RunResult]) -> Result<String, String> {
         let title = match scenario {
             Scenario::Step => "Step response (Fig. 8)",
             Scenario::Fault => "Loss of control effectiveness (Fig. 9)",
+            Scenario::Climb => "Step with a loss of effectiveness",
         };
         let mut chart = ChartBuilder::on(&root)
             .caption(title, ("sans-serif", 22))

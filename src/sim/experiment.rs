@@ -16,6 +16,9 @@ pub enum Scenario {
     Step,
     /// hovering at `step_m`, fault at `fault.time_s`
     Fault,
+    /// the step of `Step`, and the fault of `Fault` at `fault.time_s`
+    /// (during the climb when early): the campaign's conditions
+    Climb,
 }
 
 impl Scenario {
@@ -23,6 +26,7 @@ impl Scenario {
         match self {
             Scenario::Step => "step",
             Scenario::Fault => "fault",
+            Scenario::Climb => "climb",
         }
     }
 }
@@ -388,7 +392,7 @@ pub fn run_episode_with(
 ) -> Result<(Vehicle, Trace), LqrError> {
     let r = cfg.scenario.step_m;
     let z0 = match scenario {
-        Scenario::Step => 0.0,
+        Scenario::Step | Scenario::Climb => 0.0,
         Scenario::Fault => r,
     };
     let mut v = Vehicle::new_airborne(cfg, opts, z0)?;
@@ -445,7 +449,9 @@ pub fn run_episode_with(
     };
     push(&v, &mut tr);
     for i in 0..n {
-        if scenario == Scenario::Fault && i == fault_tick {
+        let faulted = scenario == Scenario::Fault
+            || (scenario == Scenario::Climb && cfg.scenario.fault.effectiveness < 1.0);
+        if faulted && i == fault_tick {
             for &m in &cfg.scenario.fault.motors {
                 // validated: motors in 1..=4, effectiveness in [0, 1]
                 let _ = v.apply(Command::SetEffectiveness {
@@ -477,11 +483,11 @@ pub fn metrics(cfg: &Config, scenario: Scenario, tr: &Trace) -> Metrics {
     let r = cfg.scenario.step_m;
     let dt = cfg.plant.dt_s;
     let n = tr.t.len();
+    let fault_tick = ((cfg.scenario.fault.time_s / dt).round() as usize).min(n - 1);
     let start = match scenario {
-        Scenario::Step => 0,
-        Scenario::Fault => ((cfg.scenario.fault.time_s / dt).round() as usize).min(n - 1),
+        Scenario::Step | Scenario::Climb => 0,
+        Scenario::Fault => fault_tick,
     };
-    let t0 = tr.t[start];
     let mut over: f64 = 0.0;
     let mut iae = 0.0;
     let mut max_err: f64 = 0.0;
@@ -494,7 +500,7 @@ pub fn metrics(cfg: &Config, scenario: Scenario, tr: &Trace) -> Metrics {
         }
     }
     let rise = match scenario {
-        Scenario::Step => {
+        Scenario::Step | Scenario::Climb => {
             let t10 = tr.z.iter().position(|z| *z >= 0.1 * r);
             let t90 = tr.z.iter().position(|z| *z >= 0.9 * r);
             match (t10, t90) {
@@ -504,23 +510,38 @@ pub fn metrics(cfg: &Config, scenario: Scenario, tr: &Trace) -> Metrics {
         }
         Scenario::Fault => None,
     };
-    let last_outside = |band: f64| -> Option<f64> {
+    // time from sample `from` until z stays within `band` of r
+    let last_outside = |from: usize, band: f64| -> Option<f64> {
         let mut last = None;
-        for i in start..n {
+        for i in from..n {
             if (tr.z[i] - r).abs() > band {
                 last = Some(i);
             }
         }
         match last {
             None => Some(0.0),
-            Some(i) if i + 1 < n => Some(tr.t[i + 1] - t0),
+            Some(i) if i + 1 < n => Some(tr.t[i + 1] - tr.t[from]),
             Some(_) => None,
         }
     };
-    let settling = last_outside(0.02 * r);
+    let settling = last_outside(start, 0.02 * r);
     let (max_error_pct, recovery) = match scenario {
         Scenario::Step => (None, None),
-        Scenario::Fault => (Some(100.0 * max_err / r), last_outside(0.01 * r)),
+        Scenario::Fault => (Some(100.0 * max_err / r), last_outside(start, 0.01 * r)),
+        Scenario::Climb if cfg.scenario.fault.effectiveness < 1.0 => {
+            // the largest error after the fault is the fault's only when the
+            // climb is over; during the climb it is the distance still to go
+            let m = if cfg.scenario.fault.time_s >= climb_end_s(cfg) {
+                let m = tr.z[fault_tick..]
+                    .iter()
+                    .fold(0.0f64, |m, z| m.max((z - r).abs()));
+                Some(100.0 * m / r)
+            } else {
+                None
+            };
+            (m, last_outside(fault_tick, 0.01 * r))
+        }
+        Scenario::Climb => (None, None),
     };
     let peak_pwm = tr
         .pwm
@@ -540,7 +561,7 @@ pub fn metrics(cfg: &Config, scenario: Scenario, tr: &Trace) -> Metrics {
     // the hover window: the last 5 s of the step test, the 5 s before the fault
     let w = (HOVER_WINDOW_S / dt).round() as usize;
     let (a, b) = match scenario {
-        Scenario::Step => (n.saturating_sub(w), n),
+        Scenario::Step | Scenario::Climb => (n.saturating_sub(w), n),
         Scenario::Fault => (start.saturating_sub(w), start),
     };
     let pwm_jitter = pwm_rms_about_mean(&tr.pwm[a.min(n)..b.min(n)]);
@@ -563,6 +584,34 @@ pub fn metrics(cfg: &Config, scenario: Scenario, tr: &Trace) -> Metrics {
         q_scale: None,
     }
 }
+
+/// When a climb of `scenario.step_m` is over, for every controller: the
+/// time the rate- and acceleration-limited reference takes (accelerate,
+/// cruise at `max_climb_m_s`, brake) plus [`SETTLE_MARGIN_S`]. It depends on
+/// the condition only, so the faults of a campaign split into faults during
+/// the climb and faults in hover the same way for every controller.
+pub fn climb_end_s(cfg: &Config) -> f64 {
+    let c = &cfg.controller;
+    let (v, a, d) = (
+        c.max_climb_m_s.max(1e-6),
+        c.max_accel_up_m_s2.max(1e-6),
+        c.max_accel_down_m_s2.max(1e-6),
+    );
+    let h = cfg.scenario.step_m.abs();
+    // distance used by accelerating to v and braking from it
+    let ramp = 0.5 * v * v / a + 0.5 * v * v / d;
+    let t = if h >= ramp {
+        v / a + v / d + (h - ramp) / v
+    } else {
+        // triangular profile: peak speed sqrt(2 h a d / (a + d))
+        let vp = (2.0 * h * a * d / (a + d)).sqrt();
+        vp / a + vp / d
+    };
+    t + SETTLE_MARGIN_S
+}
+
+/// Settling allowance after the reference reaches the setpoint [s].
+pub const SETTLE_MARGIN_S: f64 = 3.0;
 
 /// Length of the hover window of the PWM jitter [s].
 pub const HOVER_WINDOW_S: f64 = 5.0;

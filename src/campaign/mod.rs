@@ -1,0 +1,500 @@
+//! Paired Monte-Carlo campaigns: every controller flies every sampled
+//! condition (the same condition and sensor seed for each, so differences
+//! are paired), rows stream to `runs.csv` in run order, and `summary.json`
+//! and the plots are computed from the rows alone, so a merge of shards
+//! writes the same bytes as one unsharded run.
+
+pub mod plot;
+pub mod spec;
+pub mod summary;
+
+use crate::config::{Config, ControllerMode, Schedule};
+use crate::control::altitude::AltOptions;
+use crate::sim::experiment::{metrics, run_episode_with, variants_with, Gain, Scenario, Trace};
+use rayon::prelude::*;
+use serde::{Deserialize, Serialize};
+use spec::{Condition, RowController, Spec};
+use std::io::Write;
+use std::path::{Path, PathBuf};
+
+/// Schema tag of `spec.json`.
+pub const SPEC_SCHEMA: &str = "fuzzy-lqr-sitl/campaign-spec-v1";
+
+/// Conditions flown per parallel batch: rows are written after each batch,
+/// so memory stays bounded whatever the campaign's size.
+pub const BATCH: usize = 32;
+
+#[derive(Debug, thiserror::Error)]
+pub enum CampaignError {
+    #[error(transparent)]
+    Config(#[from] crate::config::ConfigError),
+    #[error("condition {condition}, {controller}: {source}")]
+    Run {
+        condition: u32,
+        controller: String,
+        source: crate::control::lqr::LqrError,
+    },
+    #[error("{path}: {msg}")]
+    Io { path: String, msg: String },
+    #[error("merge: {0}")]
+    Merge(String),
+    #[error("shard: {0}")]
+    Shard(String),
+}
+
+fn io_err(path: &Path, e: impl std::fmt::Display) -> CampaignError {
+    CampaignError::Io {
+        path: path.display().to_string(),
+        msg: e.to_string(),
+    }
+}
+
+/// One run: a condition, a controller, its metrics. The columns of
+/// `runs.csv` in order (empty: undefined, e.g. never settled).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Row {
+    pub run: u64,
+    pub condition: u32,
+    pub split: String,
+    pub seed: u64,
+    pub controller: String,
+    pub q_scale: Option<f64>,
+    pub mass_kg: f64,
+    pub step_m: f64,
+    pub fault_effectiveness: f64,
+    pub fault_motors: String,
+    pub fault_time_s: f64,
+    pub fault_phase: String,
+    pub wind_m_s: f64,
+    pub gust_m_s: f64,
+    pub turbulence_m_s: f64,
+    pub overshoot_pct: f64,
+    pub rise_time_s: Option<f64>,
+    pub settling_time_s: Option<f64>,
+    pub iae: f64,
+    pub max_error_pct: Option<f64>,
+    pub recovery_time_s: Option<f64>,
+    pub peak_pwm: f64,
+    pub saturated: bool,
+    pub mean_t: f64,
+    pub est_error_rms_m: f64,
+    pub pwm_jitter: f64,
+    /// total variation of the motor commands per second, mean over motors
+    /// [PWM/s]: how hard the controller works the motors
+    pub effort_tv: f64,
+    pub ekf_cost_first: Option<f64>,
+    pub ekf_cost_last: Option<f64>,
+    pub ekf_resets: Option<u32>,
+}
+
+/// The options, gain and configuration of a row's controller on `cfg`.
+pub fn controller_setup(
+    spec: &Spec,
+    rc: &RowController,
+    cfg: &Config,
+) -> (AltOptions, Gain, Config) {
+    let vars = variants_with(cfg, 1.0);
+    let find = |n: &str| {
+        vars.iter()
+            .find(|v| v.name == n)
+            .map(|v| (v.opts, v.gain))
+            .unwrap_or_else(|| unreachable!("variant {n}"))
+    };
+    match rc {
+        RowController::Sweep(s) => (find("lqr_aug").0, Gain::QScale(*s), cfg.clone()),
+        RowController::Named(n) => match n.as_str() {
+            "fuzzy_lqr_sym" => {
+                let mut c = cfg.clone();
+                c.controller.schedule = Schedule::Symmetric;
+                let (o, g) = find("fuzzy_lqr");
+                (o, g, c)
+            }
+            "fuzzy_lqr_scaled" => {
+                let mut c = cfg.clone();
+                c.fuzzy.input_scale = spec.scaled_inputs;
+                let (o, g) = find("fuzzy_lqr");
+                (o, g, c)
+            }
+            "fuzzy_lqr_effort" => {
+                let mut c = cfg.clone();
+                c.fuzzy.input_scale = spec.scaled_inputs;
+                c.ekf.effort_weight = spec.effort_weight;
+                let (o, g) = find("fuzzy_lqr");
+                (o, g, c)
+            }
+            other => {
+                let (o, g) = find(other);
+                (o, g, cfg.clone())
+            }
+        },
+    }
+}
+
+fn effort_tv(tr: &Trace, duration: f64) -> f64 {
+    if tr.pwm.len() < 2 || duration <= 0.0 {
+        return 0.0;
+    }
+    let mut s = 0.0;
+    for w in tr.pwm.windows(2) {
+        for m in 0..4 {
+            s += (w[1][m] - w[0][m]).abs();
+        }
+    }
+    s / 4.0 / duration
+}
+
+fn mean_cost(eps: &[f64]) -> f64 {
+    if eps.is_empty() {
+        return 0.0;
+    }
+    eps.iter().map(|e| 0.5 * e * e).sum::<f64>() / eps.len() as f64
+}
+
+/// Flies one condition with one controller.
+pub fn run_one(
+    spec: &Spec,
+    base: &Config,
+    cond: &Condition,
+    rc: &RowController,
+    run: u64,
+) -> Result<Row, CampaignError> {
+    let ccfg = cond.config(base, spec.duration_s);
+    let (opts, gain, cfg) = controller_setup(spec, rc, &ccfg);
+    let (v, tr) = run_episode_with(&cfg, Scenario::Climb, opts, None, true, gain).map_err(|e| {
+        CampaignError::Run {
+            condition: cond.index,
+            controller: rc.name(),
+            source: e,
+        }
+    })?;
+    let m = metrics(&cfg, Scenario::Climb, &tr);
+    let learning = opts.mode == ControllerMode::FuzzyLqr && opts.learning;
+    let tenth = (tr.eps.len() / 10).max(1);
+    Ok(Row {
+        run,
+        condition: cond.index,
+        split: cond.split.name().into(),
+        seed: cond.seed,
+        controller: rc.name(),
+        q_scale: match rc {
+            RowController::Sweep(s) => Some(*s),
+            _ => None,
+        },
+        mass_kg: cond.mass_kg,
+        step_m: cond.step_m,
+        fault_effectiveness: cond.fault_effectiveness,
+        fault_motors: cond.fault_motors.name(),
+        fault_time_s: cond.fault_time_s,
+        fault_phase: cond.fault_phase(&cfg).into(),
+        wind_m_s: cond.wind_m_s,
+        gust_m_s: cond.gust_m_s,
+        turbulence_m_s: cond.turbulence_m_s,
+        overshoot_pct: m.overshoot_pct,
+        rise_time_s: m.rise_time_s,
+        settling_time_s: m.settling_time_s,
+        iae: m.iae,
+        max_error_pct: m.max_error_pct,
+        recovery_time_s: m.recovery_time_s,
+        peak_pwm: m.peak_pwm,
+        saturated: m.saturated,
+        mean_t: m.mean_t,
+        est_error_rms_m: m.est_error_rms_m,
+        pwm_jitter: m.pwm_jitter,
+        effort_tv: effort_tv(&tr, spec.duration_s),
+        ekf_cost_first: learning.then(|| mean_cost(&tr.eps[..tenth])),
+        ekf_cost_last: learning.then(|| mean_cost(&tr.eps[tr.eps.len() - tenth..])),
+        ekf_resets: learning.then_some(v.autopilot.alt.tuner.resets),
+    })
+}
+
+/// A slice of the conditions: shard `index` of `count` (0-based) flies
+/// conditions [index n / count, (index + 1) n / count).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+pub struct Shard {
+    pub index: u32,
+    pub count: u32,
+}
+
+impl Shard {
+    pub const WHOLE: Shard = Shard { index: 0, count: 1 };
+
+    /// Parses `I/N`.
+    pub fn parse(s: &str) -> Result<Shard, CampaignError> {
+        let (i, n) = s
+            .split_once('/')
+            .ok_or_else(|| CampaignError::Shard(format!("`{s}`: expected I/N, e.g. 0/4")))?;
+        let i: u32 = i
+            .trim()
+            .parse()
+            .map_err(|_| CampaignError::Shard(format!("`{s}`: index `{i}` is not an integer")))?;
+        let n: u32 = n
+            .trim()
+            .parse()
+            .map_err(|_| CampaignError::Shard(format!("`{s}`: count `{n}` is not an integer")))?;
+        Shard::new(i, n)
+    }
+
+    pub fn new(index: u32, count: u32) -> Result<Shard, CampaignError> {
+        if count == 0 || count > 100_000 {
+            return Err(CampaignError::Shard(format!(
+                "count {count}: must be in [1, 100000]"
+            )));
+        }
+        if index >= count {
+            return Err(CampaignError::Shard(format!(
+                "index {index}: must be in [0, {}] for {count} shards (0-based)",
+                count - 1
+            )));
+        }
+        Ok(Shard { index, count })
+    }
+
+    /// This shard's conditions among `n`.
+    pub fn range(self, n: usize) -> std::ops::Range<usize> {
+        let a = (self.index as u64 * n as u64 / self.count as u64) as usize;
+        let b = ((self.index as u64 + 1) * n as u64 / self.count as u64) as usize;
+        a..b
+    }
+}
+
+/// What `spec.json` holds: the spec and the resolved base configuration.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct SpecFile {
+    pub schema: String,
+    pub spec: Spec,
+    pub config: serde_json::Value,
+}
+
+/// What `shard.json` holds in a shard's folder.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct ShardFile {
+    pub shard: Shard,
+    pub conditions: [usize; 2],
+    pub runs: u64,
+}
+
+fn write_file(path: &Path, bytes: &[u8]) -> Result<(), CampaignError> {
+    std::fs::write(path, bytes).map_err(|e| io_err(path, e))
+}
+
+fn json_pretty<T: Serialize>(v: &T) -> Vec<u8> {
+    let mut s = serde_json::to_vec_pretty(v).unwrap_or_default();
+    s.push(b'\n');
+    s
+}
+
+/// Runs the campaign's slice `shard` into `out` with `threads` worker
+/// threads (0: one per core). Writes `runs.csv` and `spec.json`; the whole
+/// campaign (one shard) also `summary.json` and the plots, a slice
+/// `shard.json`. `progress` gets the number of runs done so far.
+pub fn run(
+    spec: &Spec,
+    base: &Config,
+    out: &Path,
+    shard: Shard,
+    threads: usize,
+    mut progress: impl FnMut(u64, u64),
+) -> Result<Vec<PathBuf>, CampaignError> {
+    spec.validate()?;
+    std::fs::create_dir_all(out).map_err(|e| io_err(out, e))?;
+    let conds = spec.conditions();
+    let range = shard.range(conds.len());
+    let ctrls = spec.row_controllers();
+    let per = ctrls.len() as u64;
+    let total = range.len() as u64 * per;
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(threads)
+        .build()
+        .map_err(|e| CampaignError::Shard(format!("thread pool: {e}")))?;
+    let csv_path = out.join("runs.csv");
+    let file = std::fs::File::create(&csv_path).map_err(|e| io_err(&csv_path, e))?;
+    let mut w = csv::Writer::from_writer(std::io::BufWriter::new(file));
+    let mut rows: Vec<Row> = Vec::new();
+    let whole = shard.count == 1;
+    let mut done = 0u64;
+    for batch in conds[range.clone()].chunks(BATCH) {
+        let jobs: Vec<(&Condition, &RowController)> = batch
+            .iter()
+            .flat_map(|c| ctrls.iter().map(move |r| (c, r)))
+            .collect();
+        let got: Vec<Result<Row, CampaignError>> = pool.install(|| {
+            jobs.par_iter()
+                .map(|(c, rc)| {
+                    let k = ctrls.iter().position(|x| x == *rc).unwrap_or(0) as u64;
+                    run_one(spec, base, c, rc, c.index as u64 * per + k)
+                })
+                .collect()
+        });
+        for r in got {
+            let r = r?;
+            w.serialize(&r).map_err(|e| io_err(&csv_path, e))?;
+            if whole {
+                rows.push(r);
+            }
+        }
+        w.flush().map_err(|e| io_err(&csv_path, e))?;
+        done += jobs.len() as u64;
+        progress(done, total);
+    }
+    drop(w);
+    let mut files = vec![csv_path];
+    let sf = SpecFile {
+        schema: SPEC_SCHEMA.into(),
+        spec: spec.clone(),
+        config: serde_json::to_value(base).unwrap_or_default(),
+    };
+    let p = out.join("spec.json");
+    write_file(&p, &json_pretty(&sf))?;
+    files.push(p);
+    if whole {
+        files.extend(write_results(&sf, &rows, out)?);
+    } else {
+        let p = out.join("shard.json");
+        write_file(
+            &p,
+            &json_pretty(&ShardFile {
+                shard,
+                conditions: [range.start, range.end],
+                runs: total,
+            }),
+        )?;
+        files.push(p);
+    }
+    Ok(files)
+}
+
+/// Writes `summary.json` and the plots of the whole campaign's rows.
+fn write_results(sf: &SpecFile, rows: &[Row], out: &Path) -> Result<Vec<PathBuf>, CampaignError> {
+    let s = summary::summarize(&sf.spec, rows);
+    let mut files = Vec::new();
+    let p = out.join("summary.json");
+    write_file(&p, &json_pretty(&s))?;
+    files.push(p);
+    for (name, svg) in plot::all(&sf.spec, rows, &s) {
+        let p = out.join(name);
+        write_file(&p, svg.as_bytes())?;
+        files.push(p);
+    }
+    Ok(files)
+}
+
+/// Reads the rows of a `runs.csv`.
+pub fn read_rows(path: &Path) -> Result<Vec<Row>, CampaignError> {
+    let mut r = csv::Reader::from_path(path).map_err(|e| io_err(path, e))?;
+    let mut rows = Vec::new();
+    for rec in r.deserialize() {
+        rows.push(rec.map_err(|e| io_err(path, e))?);
+    }
+    Ok(rows)
+}
+
+/// Joins shard folders into `out`: the same `runs.csv`, `spec.json`,
+/// `summary.json` and plots one unsharded run writes. Every shard of the
+/// same spec and configuration must be there exactly once.
+pub fn merge(dirs: &[PathBuf], out: &Path) -> Result<Vec<PathBuf>, CampaignError> {
+    if dirs.is_empty() {
+        return Err(CampaignError::Merge("no shard folders given".into()));
+    }
+    let mut shards: Vec<(ShardFile, PathBuf)> = Vec::new();
+    let mut spec_text: Option<(String, PathBuf)> = None;
+    for d in dirs {
+        let sp = d.join("spec.json");
+        let text = std::fs::read_to_string(&sp).map_err(|e| io_err(&sp, e))?;
+        match &spec_text {
+            None => spec_text = Some((text, d.clone())),
+            Some((t, first)) if *t != text => {
+                return Err(CampaignError::Merge(format!(
+                    "{} and {} were run from different specs or configurations",
+                    first.display(),
+                    d.display()
+                )))
+            }
+            _ => {}
+        }
+        let shp = d.join("shard.json");
+        let sh: ShardFile = match std::fs::read_to_string(&shp) {
+            Ok(t) => serde_json::from_str(&t).map_err(|e| io_err(&shp, e))?,
+            Err(_) => {
+                return Err(CampaignError::Merge(format!(
+                    "{}: no shard.json (not a shard folder)",
+                    d.display()
+                )))
+            }
+        };
+        shards.push((sh, d.clone()));
+    }
+    let (text, _) = spec_text.unwrap_or_default();
+    let sf: SpecFile =
+        serde_json::from_str(&text).map_err(|e| CampaignError::Merge(format!("spec.json: {e}")))?;
+    sf.spec.validate()?;
+    let count = shards[0].0.shard.count;
+    shards.sort_by_key(|(s, _)| s.shard.index);
+    for (k, (s, d)) in shards.iter().enumerate() {
+        if s.shard.count != count {
+            return Err(CampaignError::Merge(format!(
+                "{}: shard {}/{}, others are of {count}",
+                d.display(),
+                s.shard.index,
+                s.shard.count
+            )));
+        }
+        if s.shard.index as usize != k {
+            let missing = k as u32;
+            return Err(CampaignError::Merge(format!(
+                "shard {missing}/{count} is missing or given twice"
+            )));
+        }
+    }
+    if shards.len() != count as usize {
+        return Err(CampaignError::Merge(format!(
+            "{} of {count} shards given; missing {:?}",
+            shards.len(),
+            (shards.len() as u32..count).collect::<Vec<_>>()
+        )));
+    }
+    std::fs::create_dir_all(out).map_err(|e| io_err(out, e))?;
+    let csv_path = out.join("runs.csv");
+    let mut outf = std::io::BufWriter::new(
+        std::fs::File::create(&csv_path).map_err(|e| io_err(&csv_path, e))?,
+    );
+    let mut rows = Vec::new();
+    let mut header: Option<String> = None;
+    for (s, d) in &shards {
+        let p = d.join("runs.csv");
+        let text = std::fs::read_to_string(&p).map_err(|e| io_err(&p, e))?;
+        let (h, body) = text.split_once('\n').unwrap_or((&text, ""));
+        match &header {
+            None => {
+                header = Some(h.to_string());
+                writeln!(outf, "{h}").map_err(|e| io_err(&csv_path, e))?;
+            }
+            Some(h0) if h0 != h => {
+                return Err(CampaignError::Merge(format!(
+                    "{}: other columns than the first shard's",
+                    p.display()
+                )))
+            }
+            _ => {}
+        }
+        let got = read_rows(&p)?;
+        if got.len() as u64 != s.runs {
+            return Err(CampaignError::Merge(format!(
+                "{}: {} rows, shard.json says {} (an unfinished shard?)",
+                p.display(),
+                got.len(),
+                s.runs
+            )));
+        }
+        outf.write_all(body.as_bytes())
+            .map_err(|e| io_err(&csv_path, e))?;
+        rows.extend(got);
+    }
+    outf.flush().map_err(|e| io_err(&csv_path, e))?;
+    drop(outf);
+    let mut files = vec![csv_path];
+    let p = out.join("spec.json");
+    write_file(&p, text.as_bytes())?;
+    files.push(p);
+    files.extend(write_results(&sf, &rows, out)?);
+    Ok(files)
+}

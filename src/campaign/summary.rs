@@ -1,0 +1,464 @@
+//! `summary.json`: per controller and split the mean and quantiles of each
+//! metric; `lqr_best` chosen on the training rows; paired differences
+//! against it with percentile-bootstrap 95 % intervals, win rates and a
+//! verdict. Computed from the rows alone (so a merge gives the same bytes).
+
+use super::spec::{sweep_name, Spec};
+use super::Row;
+use rand::{RngExt, SeedableRng};
+use rand_pcg::Pcg64Mcg;
+use rayon::prelude::*;
+use serde::Serialize;
+use std::collections::BTreeMap;
+
+/// Schema tag of `summary.json`.
+pub const SUMMARY_SCHEMA: &str = "fuzzy-lqr-sitl/campaign-summary-v1";
+
+/// A metric of the rows: name and accessor (lower is better for all).
+pub struct MetricDef {
+    pub name: &'static str,
+    pub get: fn(&Row) -> Option<f64>,
+}
+
+/// The metrics the summary reports.
+pub const METRICS: [MetricDef; 9] = [
+    MetricDef {
+        name: "iae",
+        get: |r| Some(r.iae),
+    },
+    MetricDef {
+        name: "max_error_pct",
+        get: |r| r.max_error_pct,
+    },
+    MetricDef {
+        name: "recovery_time_s",
+        get: |r| r.recovery_time_s,
+    },
+    MetricDef {
+        name: "settling_time_s",
+        get: |r| r.settling_time_s,
+    },
+    MetricDef {
+        name: "overshoot_pct",
+        get: |r| Some(r.overshoot_pct),
+    },
+    MetricDef {
+        name: "peak_pwm",
+        get: |r| Some(r.peak_pwm),
+    },
+    MetricDef {
+        name: "effort_tv",
+        get: |r| Some(r.effort_tv),
+    },
+    MetricDef {
+        name: "pwm_jitter",
+        get: |r| Some(r.pwm_jitter),
+    },
+    MetricDef {
+        name: "est_error_rms_m",
+        get: |r| Some(r.est_error_rms_m),
+    },
+];
+
+/// The accessor of metric `name`.
+pub fn metric(name: &str) -> Option<fn(&Row) -> Option<f64>> {
+    METRICS.iter().find(|m| m.name == name).map(|m| m.get)
+}
+
+/// Mean and quantiles of one metric.
+#[derive(Debug, Clone, Serialize, PartialEq)]
+pub struct Stats {
+    /// runs where the metric is defined
+    pub n: usize,
+    /// runs where it is not (never settled, no fault in hover, ...)
+    pub undefined: usize,
+    pub mean: Option<f64>,
+    pub sd: Option<f64>,
+    pub q05: Option<f64>,
+    pub q25: Option<f64>,
+    pub q50: Option<f64>,
+    pub q75: Option<f64>,
+    pub q95: Option<f64>,
+}
+
+/// Quantile `p` of sorted `v` (linear interpolation).
+pub fn quantile(v: &[f64], p: f64) -> f64 {
+    if v.is_empty() {
+        return f64::NAN;
+    }
+    let h = p * (v.len() - 1) as f64;
+    let i = h.floor() as usize;
+    let j = (i + 1).min(v.len() - 1);
+    v[i] + (h - i as f64) * (v[j] - v[i])
+}
+
+fn stats(xs: &[Option<f64>]) -> Stats {
+    let mut v: Vec<f64> = xs.iter().flatten().copied().collect();
+    v.sort_by(f64::total_cmp);
+    let n = v.len();
+    let some = |x: f64| (n > 0).then_some(x);
+    let mean = v.iter().sum::<f64>() / n.max(1) as f64;
+    let sd = if n > 1 {
+        (v.iter().map(|x| (x - mean).powi(2)).sum::<f64>() / (n - 1) as f64).sqrt()
+    } else {
+        0.0
+    };
+    Stats {
+        n,
+        undefined: xs.len() - n,
+        mean: some(mean),
+        sd: some(sd),
+        q05: some(quantile(&v, 0.05)),
+        q25: some(quantile(&v, 0.25)),
+        q50: some(quantile(&v, 0.5)),
+        q75: some(quantile(&v, 0.75)),
+        q95: some(quantile(&v, 0.95)),
+    }
+}
+
+/// Percentile-bootstrap 95 % interval of the mean of `d`: `b` resamples
+/// with replacement from a generator seeded with `seed`.
+pub fn bootstrap_ci(d: &[f64], b: u32, seed: u64) -> [f64; 2] {
+    if d.is_empty() {
+        return [f64::NAN, f64::NAN];
+    }
+    let n = d.len();
+    let mut rng = Pcg64Mcg::seed_from_u64(seed);
+    let mut means: Vec<f64> = (0..b)
+        .map(|_| {
+            let mut s = 0.0;
+            for _ in 0..n {
+                s += d[rng.random_range(0..n)];
+            }
+            s / n as f64
+        })
+        .collect();
+    means.sort_by(f64::total_cmp);
+    [quantile(&means, 0.025), quantile(&means, 0.975)]
+}
+
+/// One point of the fixed-gain sweep on the training rows.
+#[derive(Debug, Clone, Serialize, PartialEq)]
+pub struct SweepPoint {
+    pub q_scale: f64,
+    /// mean of the choice metric over the training conditions
+    pub metric_mean: Option<f64>,
+    pub peak_pwm_mean: f64,
+    /// within the budget (no budget: always)
+    pub allowed: bool,
+}
+
+/// How `lqr_best` was chosen, and what it is.
+#[derive(Debug, Clone, Serialize, PartialEq)]
+pub struct LqrBest {
+    /// the chosen Q scale (none without a sweep)
+    pub q_scale: Option<f64>,
+    /// its rows' controller name (`lqr_q<s>`)
+    pub rows: Option<String>,
+    pub rule: String,
+    /// the budget controller's mean peak PWM on the training conditions
+    pub budget_peak_pwm: Option<f64>,
+    pub sweep: Vec<SweepPoint>,
+}
+
+/// One controller's statistics, per split and metric.
+#[derive(Debug, Clone, Serialize, PartialEq)]
+pub struct ControllerStats {
+    pub controller: String,
+    pub training: BTreeMap<String, Stats>,
+    pub held_out: BTreeMap<String, Stats>,
+}
+
+/// A paired comparison against `lqr_best` on one split and metric.
+#[derive(Debug, Clone, Serialize, PartialEq)]
+pub struct Paired {
+    pub controller: String,
+    pub split: String,
+    pub metric: String,
+    /// conditions where both are defined
+    pub n: usize,
+    /// conditions where only `lqr_best`'s (only this controller's) value is
+    /// defined: e.g. this controller never settled
+    pub undefined_controller: usize,
+    pub undefined_baseline: usize,
+    pub baseline_mean: Option<f64>,
+    /// mean of (controller - lqr_best): negative is better
+    pub mean_diff: Option<f64>,
+    pub ci95: Option<[f64; 2]>,
+    /// median of 100 (controller - lqr_best) / lqr_best [%]
+    pub median_rel_pct: Option<f64>,
+    /// better / within 0.5 % of lqr_best / worse
+    pub wins: usize,
+    pub ties: usize,
+    pub losses: usize,
+    /// `better` (the interval below 0), `worse` (above 0) or `no difference`
+    pub verdict: String,
+}
+
+#[derive(Debug, Clone, Serialize, PartialEq)]
+pub struct Summary {
+    pub schema: String,
+    pub conditions_training: usize,
+    pub conditions_held_out: usize,
+    pub runs: usize,
+    pub lqr_best: LqrBest,
+    pub controllers: Vec<ControllerStats>,
+    pub paired: Vec<Paired>,
+}
+
+/// Relative tolerance of a tie.
+pub const TIE_REL: f64 = 0.005;
+
+/// Index of rows by (controller, condition).
+struct Index<'a> {
+    by: BTreeMap<(&'a str, u32), &'a Row>,
+}
+
+impl<'a> Index<'a> {
+    fn new(rows: &'a [Row]) -> Self {
+        Index {
+            by: rows
+                .iter()
+                .map(|r| ((r.controller.as_str(), r.condition), r))
+                .collect(),
+        }
+    }
+    fn get(&self, c: &str, cond: u32) -> Option<&'a Row> {
+        self.by.get(&(c, cond)).copied()
+    }
+}
+
+/// Chooses `lqr_best` on the training rows of `rows`.
+pub fn choose_lqr_best(spec: &Spec, rows: &[Row]) -> LqrBest {
+    let get = metric(&spec.choose.metric).unwrap_or(|r| Some(r.iae));
+    let train: Vec<&Row> = rows.iter().filter(|r| r.split == "training").collect();
+    let mean_of = |name: &str, f: &dyn Fn(&Row) -> Option<f64>| -> Option<f64> {
+        let v: Vec<f64> = train
+            .iter()
+            .filter(|r| r.controller == name)
+            .filter_map(|r| f(r))
+            .collect();
+        (!v.is_empty()).then(|| v.iter().sum::<f64>() / v.len() as f64)
+    };
+    let budget = spec
+        .choose
+        .budget
+        .as_ref()
+        .and_then(|b| mean_of(b, &|r| Some(r.peak_pwm)));
+    let sweep: Vec<SweepPoint> = spec
+        .sweep
+        .iter()
+        .map(|&s| {
+            let name = sweep_name(s);
+            let peak = mean_of(&name, &|r| Some(r.peak_pwm)).unwrap_or(f64::NAN);
+            SweepPoint {
+                q_scale: s,
+                metric_mean: mean_of(&name, &get),
+                peak_pwm_mean: peak,
+                allowed: match budget {
+                    Some(b) => peak <= b + 1e-12,
+                    None => spec.choose.budget.is_none(),
+                },
+            }
+        })
+        .collect();
+    let best = sweep
+        .iter()
+        .filter(|p| p.allowed && p.metric_mean.is_some())
+        .min_by(|a, b| {
+            a.metric_mean
+                .unwrap_or(f64::INFINITY)
+                .total_cmp(&b.metric_mean.unwrap_or(f64::INFINITY))
+        })
+        .map(|p| p.q_scale)
+        .or_else(|| spec.sweep.iter().copied().min_by(f64::total_cmp));
+    let rule = match &spec.choose.budget {
+        Some(b) => format!(
+            "the sweep scale with the lowest mean {} over the training conditions among those whose mean peak PWM there is no higher than {b}'s (the smallest scale if none is)",
+            spec.choose.metric
+        ),
+        None => format!(
+            "the sweep scale with the lowest mean {} over the training conditions",
+            spec.choose.metric
+        ),
+    };
+    LqrBest {
+        q_scale: best,
+        rows: best.map(sweep_name),
+        rule,
+        budget_peak_pwm: budget,
+        sweep,
+    }
+}
+
+/// The whole summary.
+pub fn summarize(spec: &Spec, rows: &[Row]) -> Summary {
+    let idx = Index::new(rows);
+    let mut conds: BTreeMap<u32, &str> = BTreeMap::new();
+    for r in rows {
+        conds.insert(r.condition, r.split.as_str());
+    }
+    let conds_of = |split: &str| -> Vec<u32> {
+        conds
+            .iter()
+            .filter(|(_, s)| **s == split)
+            .map(|(c, _)| *c)
+            .collect()
+    };
+    let splits = [
+        ("training", conds_of("training")),
+        ("held_out", conds_of("held_out")),
+    ];
+    let names: Vec<String> = spec.row_controllers().iter().map(|c| c.name()).collect();
+    let best = choose_lqr_best(spec, rows);
+    let controllers = names
+        .iter()
+        .map(|c| {
+            let per = |cs: &[u32]| -> BTreeMap<String, Stats> {
+                METRICS
+                    .iter()
+                    .map(|m| {
+                        let xs: Vec<Option<f64>> = cs
+                            .iter()
+                            .filter_map(|k| idx.get(c, *k))
+                            .map(|r| (m.get)(r))
+                            .collect();
+                        (m.name.to_string(), stats(&xs))
+                    })
+                    .collect()
+            };
+            ControllerStats {
+                controller: c.clone(),
+                training: per(&splits[0].1),
+                held_out: per(&splits[1].1),
+            }
+        })
+        .collect();
+    let mut tasks = Vec::new();
+    if let Some(base) = &best.rows {
+        for (ci, c) in names.iter().enumerate() {
+            if c == base {
+                continue;
+            }
+            for (si, (split, cs)) in splits.iter().enumerate() {
+                for (mi, m) in METRICS.iter().enumerate() {
+                    let seed = spec
+                        .seed
+                        .wrapping_mul(1_000_003)
+                        .wrapping_add(((ci * 2 + si) * METRICS.len() + mi) as u64);
+                    tasks.push((c.clone(), *split, cs, m, seed));
+                }
+            }
+        }
+    }
+    let paired = tasks
+        .par_iter()
+        .map(|(c, split, cs, m, seed)| {
+            let base = best.rows.as_deref().unwrap_or_default();
+            let mut d = Vec::new();
+            let mut rel = Vec::new();
+            let mut base_vals = Vec::new();
+            let (mut uc, mut ub, mut wins, mut ties, mut losses) = (0, 0, 0, 0, 0);
+            for k in cs.iter() {
+                let (Some(a), Some(b)) = (idx.get(c, *k), idx.get(base, *k)) else {
+                    continue;
+                };
+                match ((m.get)(a), (m.get)(b)) {
+                    (Some(x), Some(y)) => {
+                        let diff = x - y;
+                        d.push(diff);
+                        base_vals.push(y);
+                        if y != 0.0 {
+                            rel.push(100.0 * diff / y.abs());
+                        }
+                        if diff.abs() <= TIE_REL * y.abs() + 1e-12 {
+                            ties += 1;
+                        } else if diff < 0.0 {
+                            wins += 1;
+                        } else {
+                            losses += 1;
+                        }
+                    }
+                    (None, Some(_)) => uc += 1,
+                    (Some(_), None) => ub += 1,
+                    (None, None) => {}
+                }
+            }
+            rel.sort_by(f64::total_cmp);
+            let n = d.len();
+            let mean = (n > 0).then(|| d.iter().sum::<f64>() / n as f64);
+            let ci = (n > 1).then(|| bootstrap_ci(&d, spec.bootstrap, *seed));
+            let verdict = match ci {
+                Some([lo, _]) if lo > 0.0 => "worse",
+                Some([_, hi]) if hi < 0.0 => "better",
+                _ => "no difference",
+            };
+            Paired {
+                controller: c.clone(),
+                split: split.to_string(),
+                metric: m.name.to_string(),
+                n,
+                undefined_controller: uc,
+                undefined_baseline: ub,
+                baseline_mean: (n > 0).then(|| base_vals.iter().sum::<f64>() / n as f64),
+                mean_diff: mean,
+                ci95: ci,
+                median_rel_pct: (!rel.is_empty()).then(|| quantile(&rel, 0.5)),
+                wins,
+                ties,
+                losses,
+                verdict: verdict.into(),
+            }
+        })
+        .collect();
+    Summary {
+        schema: SUMMARY_SCHEMA.into(),
+        conditions_training: splits[0].1.len(),
+        conditions_held_out: splits[1].1.len(),
+        runs: rows.len(),
+        lqr_best: best,
+        controllers,
+        paired,
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use rand_distr::{Distribution, Normal};
+
+    #[test]
+    fn bootstrap_interval_covers_a_known_mean_at_the_nominal_rate() {
+        // 400 samples of 60 draws from N(0.3, 1): the 95 % interval should
+        // cover 0.3 in about 95 % of them (percentile bootstrap slightly
+        // under-covers at this size); a binomial 99.9 % band around 0.95
+        // is 0.915..0.975, widened a little for the method's own bias
+        let mut rng = Pcg64Mcg::seed_from_u64(42);
+        let dist = Normal::new(0.3, 1.0).unwrap_or_else(|_| unreachable!());
+        let reps = 400;
+        let mut covered = 0;
+        for k in 0..reps {
+            let d: Vec<f64> = (0..60).map(|_| dist.sample(&mut rng)).collect();
+            let [lo, hi] = bootstrap_ci(&d, 1000, 1000 + k);
+            assert!(lo < hi);
+            if lo <= 0.3 && 0.3 <= hi {
+                covered += 1;
+            }
+        }
+        let rate = covered as f64 / reps as f64;
+        assert!((0.90..=0.98).contains(&rate), "coverage {rate}");
+        // a shifted mean is not covered: the interval is not just wide
+        let d: Vec<f64> = (0..60).map(|_| dist.sample(&mut rng)).collect();
+        let [lo, hi] = bootstrap_ci(&d, 1000, 7);
+        assert!(hi - lo < 0.7, "width {}", hi - lo);
+    }
+
+    #[test]
+    fn quantiles_interpolate() {
+        let v = [1.0, 2.0, 3.0, 4.0, 5.0];
+        assert_eq!(quantile(&v, 0.5), 3.0);
+        assert_eq!(quantile(&v, 0.25), 2.0);
+        assert_eq!(quantile(&v, 0.1), 1.4);
+        assert_eq!(quantile(&v, 1.0), 5.0);
+    }
+}
