@@ -6,6 +6,9 @@ use super::estimator::Estimate;
 /// Tilt beyond which the vehicle counts as flipped [rad] (PX4's land
 /// detector and failure detector use 60 deg).
 pub const CRASH_TILT_RAD: f64 = std::f64::consts::FRAC_PI_3;
+
+/// cos([`CRASH_TILT_RAD`]), as `f64::cos` gives it (unit-tested).
+const COS_CRASH_TILT: f64 = 0.4999999999999999;
 /// How long a flip must last to count as a crash [s].
 pub const CRASH_TILT_S: f64 = 0.3;
 /// Touching the ground faster than this is an impact, not a landing [m/s].
@@ -95,11 +98,11 @@ impl LandDetector {
         self.prev_vz = e.vel[2];
         // flips count only in flight; cos(tilt) = cos(roll) cos(pitch)
         let cos_tilt = if flying {
-            e.att[0].cos() * e.att[1].cos()
+            crate::model::cos(e.att[0]) * crate::model::cos(e.att[1])
         } else {
             1.0
         };
-        self.flipped_s = if flying && cos_tilt < CRASH_TILT_RAD.cos() {
+        self.flipped_s = if flying && cos_tilt < COS_CRASH_TILT {
             self.flipped_s + dt
         } else {
             0.0
@@ -126,6 +129,11 @@ impl LandDetector {
 
 #[cfg(test)]
 mod tests {
+    #[test]
+    fn the_crash_tilt_cosine_is_the_library_s() {
+        assert_eq!(super::COS_CRASH_TILT, super::CRASH_TILT_RAD.cos());
+    }
+
     use super::*;
 
     fn at(z: f64, vz: f64, roll: f64) -> Estimate {

@@ -10,7 +10,7 @@ pub mod summary;
 
 use crate::config::{Config, ControllerMode, Schedule};
 use crate::control::altitude::AltOptions;
-use crate::sim::experiment::{metrics, run_episode_with, variants_with, Gain, Scenario, Trace};
+use crate::sim::experiment::{metrics, run_episode_into, variants_with, Gain, Scenario, Trace};
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 use spec::{Condition, RowController, Spec};
@@ -160,14 +160,35 @@ pub fn run_one(
 ) -> Result<Row, CampaignError> {
     let ccfg = cond.config(base, spec.duration_s);
     let (opts, gain, cfg) = controller_setup(spec, rc, &ccfg);
-    let (v, tr) = run_episode_with(&cfg, Scenario::Climb, opts, None, true, gain).map_err(|e| {
+    thread_local! {
+        static TRACE: std::cell::RefCell<Trace> = std::cell::RefCell::new(Trace::default());
+    }
+    TRACE.with(|cell| {
+        let mut tr = cell.borrow_mut();
+        run_with_trace(spec, cond, rc, run, &cfg, opts, gain, &mut tr)
+    })
+}
+
+#[allow(clippy::too_many_arguments)]
+fn run_with_trace(
+    spec: &Spec,
+    cond: &Condition,
+    rc: &RowController,
+    run: u64,
+    cfg: &Config,
+    opts: AltOptions,
+    gain: Gain,
+    tr: &mut Trace,
+) -> Result<Row, CampaignError> {
+    let v = run_episode_into(cfg, Scenario::Climb, opts, None, true, gain, tr).map_err(|e| {
         CampaignError::Run {
             condition: cond.index,
             controller: rc.name(),
             source: e,
         }
     })?;
-    let m = metrics(&cfg, Scenario::Climb, &tr);
+    let tr = &*tr;
+    let m = metrics(cfg, Scenario::Climb, tr);
     let learning = opts.mode == ControllerMode::FuzzyLqr && opts.learning;
     let tenth = (tr.eps.len() / 10).max(1);
     Ok(Row {
@@ -185,7 +206,7 @@ pub fn run_one(
         fault_effectiveness: cond.fault_effectiveness,
         fault_motors: cond.fault_motors.name(),
         fault_time_s: cond.fault_time_s,
-        fault_phase: cond.fault_phase(&cfg).into(),
+        fault_phase: cond.fault_phase(cfg).into(),
         wind_m_s: cond.wind_m_s,
         gust_m_s: cond.gust_m_s,
         turbulence_m_s: cond.turbulence_m_s,
@@ -200,7 +221,7 @@ pub fn run_one(
         mean_t: m.mean_t,
         est_error_rms_m: m.est_error_rms_m,
         pwm_jitter: m.pwm_jitter,
-        effort_tv: effort_tv(&tr, spec.duration_s),
+        effort_tv: effort_tv(tr, spec.duration_s),
         ekf_cost_first: learning.then(|| mean_cost(&tr.eps[..tenth])),
         ekf_cost_last: learning.then(|| mean_cost(&tr.eps[tr.eps.len() - tenth..])),
         ekf_resets: learning.then_some(v.autopilot.alt.tuner.resets),

@@ -29,6 +29,11 @@ pub fn all(spec: &Spec, rows: &[Row], s: &Summary) -> Vec<(String, String)> {
     out
 }
 
+/// A mean and the half-width of its 95 % interval.
+type MeanCi = (f64, f64);
+/// Binned means per (fault size, mass) cell.
+type Grid = Vec<Vec<Option<f64>>>;
+
 fn mean_ci(st: &Stats) -> Option<(f64, f64)> {
     let (m, sd) = (st.mean?, st.sd?);
     Some((m, 1.96 * sd / (st.n.max(1) as f64).sqrt()))
@@ -49,19 +54,19 @@ const PALETTE: [RGBColor; 9] = [
 /// Held-out means of IAE against metric `x`: the sweep as a line, the
 /// others as points with 95 % intervals of the mean (1.96 sd / sqrt(n)).
 fn pareto(spec: &Spec, s: &Summary, x: &str, xlabel: &str) -> Result<String, String> {
-    let pt = |c: &str| -> Option<((f64, f64), (f64, f64))> {
+    let pt = |c: &str| -> Option<(MeanCi, MeanCi)> {
         let cs = s.controllers.iter().find(|k| k.controller == c)?;
         Some((
             mean_ci(cs.held_out.get(x)?)?,
             mean_ci(cs.held_out.get("iae")?)?,
         ))
     };
-    let sweep: Vec<(f64, (f64, f64), (f64, f64))> = spec
+    let sweep: Vec<(f64, MeanCi, MeanCi)> = spec
         .sweep
         .iter()
         .filter_map(|q| pt(&super::spec::sweep_name(*q)).map(|(a, b)| (*q, a, b)))
         .collect();
-    let others: Vec<(String, (f64, f64), (f64, f64))> = spec
+    let others: Vec<(String, MeanCi, MeanCi)> = spec
         .controllers
         .iter()
         .filter_map(|c| pt(c).map(|(a, b)| (c.clone(), a, b)))
@@ -234,7 +239,7 @@ fn robustness(rows: &[Row], s: &Summary) -> Result<String, String> {
         let j = (((r.mass_kg - m0) / (m1 - m0)) * BINS as f64) as usize;
         (i.min(BINS - 1), j.min(BINS - 1))
     };
-    let grid = |c: &str| -> Vec<Vec<Option<f64>>> {
+    let grid = |c: &str| -> Grid {
         let mut sum = vec![vec![(0.0, 0usize); BINS]; BINS];
         for r in hov.iter().filter(|r| r.controller == c) {
             let (i, j) = bin(r);
@@ -249,7 +254,7 @@ fn robustness(rows: &[Row], s: &Summary) -> Result<String, String> {
             })
             .collect()
     };
-    let mut panels: Vec<(String, Vec<Vec<Option<f64>>>)> = Vec::new();
+    let mut panels: Vec<(String, Grid)> = Vec::new();
     for c in [best.as_str(), "fuzzy_lqr", "fuzzy_lqr_t1"] {
         if hov.iter().any(|r| r.controller == c) {
             let label = if c == best {
@@ -294,7 +299,7 @@ fn robustness(rows: &[Row], s: &Summary) -> Result<String, String> {
             SVGBackend::with_string(&mut svg, (330 * n_panels as u32, 380)).into_drawing_area();
         root.fill(&WHITE).map_err(|e| e.to_string())?;
         let areas = root.split_evenly((1, n_panels));
-        let mut all: Vec<(String, Vec<Vec<Option<f64>>>, bool)> =
+        let mut all: Vec<(String, Grid, bool)> =
             panels.into_iter().map(|(n, g)| (n, g, false)).collect();
         if let Some(d) = diff {
             all.push(("fuzzy_lqr - lqr_best".to_string(), d, true));

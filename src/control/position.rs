@@ -221,12 +221,12 @@ impl PositionController {
 pub fn tilt_for_accel(a: [f64; 2], psi: f64, g: f64, max_tilt: f64) -> [f64; 2] {
     // the largest horizontal acceleration the tilt limit allows
     let a = clamp_norm(a, g * max_tilt.tan());
-    let (s, c) = psi.sin_cos();
+    let (s, c) = crate::model::sin_cos(psi);
     // acceleration in the yaw-aligned frame: forward (pitch), left (roll)
     let fwd = c * a[0] + s * a[1];
     let lat = s * a[0] - c * a[1];
-    let theta = (fwd / g).atan();
-    let phi = (lat * theta.cos() / g).atan();
+    let theta = crate::model::atan(fwd / g);
+    let phi = crate::model::atan(lat * crate::model::cos(theta) / g);
     [
         phi.clamp(-max_tilt, max_tilt),
         theta.clamp(-max_tilt, max_tilt),

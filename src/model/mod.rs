@@ -105,21 +105,52 @@ pub fn ground_effect_gain(r: f64, z: f64) -> f64 {
     1.0 / (1.0 - q * q)
 }
 
+/// `x.sin_cos()`, without the library call at exactly 0 (level flight in
+/// still air, where every angle is 0): the same bits either way.
+#[inline]
+pub fn sin_cos(x: f64) -> (f64, f64) {
+    if x == 0.0 {
+        (x, 1.0)
+    } else {
+        x.sin_cos()
+    }
+}
+
+/// `x.atan()`, without the library call at exactly 0.
+#[inline]
+pub fn atan(x: f64) -> f64 {
+    if x == 0.0 {
+        x
+    } else {
+        x.atan()
+    }
+}
+
+/// `x.cos()`, without the library call at exactly 0.
+#[inline]
+pub fn cos(x: f64) -> f64 {
+    if x == 0.0 {
+        1.0
+    } else {
+        x.cos()
+    }
+}
+
 /// Body z axis expressed in the world frame (third column of R).
 #[inline]
 pub fn body_z(att: &[f64; 3]) -> [f64; 3] {
-    let (sf, cf) = att[0].sin_cos();
-    let (st, ct) = att[1].sin_cos();
-    let (sp, cp) = att[2].sin_cos();
+    let (sf, cf) = sin_cos(att[0]);
+    let (st, ct) = sin_cos(att[1]);
+    let (sp, cp) = sin_cos(att[2]);
     [sp * sf + cp * st * cf, sp * st * cf - cp * sf, ct * cf]
 }
 
 /// Body-to-world rotation R = Rz(psi) Ry(theta) Rx(phi) of `att`; its
 /// third column is [`body_z`].
 pub fn rotation(att: &[f64; 3]) -> [[f64; 3]; 3] {
-    let (sf, cf) = att[0].sin_cos();
-    let (st, ct) = att[1].sin_cos();
-    let (sp, cp) = att[2].sin_cos();
+    let (sf, cf) = sin_cos(att[0]);
+    let (st, ct) = sin_cos(att[1]);
+    let (sp, cp) = sin_cos(att[2]);
     [
         [cp * ct, cp * st * sf - sp * cf, cp * st * cf + sp * sf],
         [sp * ct, sp * st * sf + cp * cf, sp * st * cf - cp * sf],

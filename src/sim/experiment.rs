@@ -390,6 +390,39 @@ pub fn run_episode_with(
     record: bool,
     gain: Gain,
 ) -> Result<(Vehicle, Trace), LqrError> {
+    let mut tr = Trace::default();
+    let v = run_episode_into(cfg, scenario, opts, theta, record, gain, &mut tr)?;
+    Ok((v, tr))
+}
+
+impl Trace {
+    fn clear(&mut self) {
+        self.t.clear();
+        self.setpoint.clear();
+        self.z.clear();
+        self.z_est.clear();
+        self.z_dot.clear();
+        self.pwm.clear();
+        self.tt.clear();
+        self.k.clear();
+        self.eps.clear();
+        self.saturated.clear();
+    }
+}
+
+/// [`run_episode_with`] into `tr`, cleared first: a campaign reuses one
+/// trace per thread instead of allocating (and page-faulting) megabytes per
+/// run.
+pub fn run_episode_into(
+    cfg: &Config,
+    scenario: Scenario,
+    opts: AltOptions,
+    theta: Option<&[f64; N_PARAMS]>,
+    record: bool,
+    gain: Gain,
+    tr: &mut Trace,
+) -> Result<Vehicle, LqrError> {
+    tr.clear();
     let r = cfg.scenario.step_m;
     let z0 = match scenario {
         Scenario::Step | Scenario::Climb => 0.0,
@@ -429,9 +462,18 @@ pub fn run_episode_with(
     let dt = v.dt();
     let n = (cfg.scenario.duration_s / dt).round() as usize;
     let fault_tick = (cfg.scenario.fault.time_s / dt).round() as usize;
-    let mut tr = Trace::default();
     if record {
-        tr.t.reserve(n + 1);
+        let m = n + 1;
+        tr.t.reserve(m);
+        tr.setpoint.reserve(m);
+        tr.z.reserve(m);
+        tr.z_est.reserve(m);
+        tr.z_dot.reserve(m);
+        tr.pwm.reserve(m);
+        tr.tt.reserve(m);
+        tr.k.reserve(m);
+        tr.eps.reserve(m);
+        tr.saturated.reserve(m);
     }
     let push = |v: &Vehicle, tr: &mut Trace| {
         let s = &v.world.plant().state;
@@ -447,7 +489,7 @@ pub fn run_episode_with(
         tr.eps.push(a.eps);
         tr.saturated.push(a.saturated);
     };
-    push(&v, &mut tr);
+    push(&v, tr);
     for i in 0..n {
         let faulted = scenario == Scenario::Fault
             || (scenario == Scenario::Climb && cfg.scenario.fault.effectiveness < 1.0);
@@ -462,13 +504,13 @@ pub fn run_episode_with(
         }
         v.step();
         if record {
-            push(&v, &mut tr);
+            push(&v, tr);
         }
     }
     if !record {
-        push(&v, &mut tr);
+        push(&v, tr);
     }
-    Ok((v, tr))
+    Ok(v)
 }
 
 fn mean_cost(eps: &[f64]) -> f64 {

@@ -255,6 +255,47 @@ def test_the_experiments_run_in_a_container_into_a_mounted_folder(tmp_path):
         assert any(p.suffix == ".svg" for p in (out / sc).iterdir())
 
 
+def test_the_kubernetes_indexed_job_runs_its_shards_and_merges_like_one_run(tmp_path):
+    """Every pod of docker/campaign-job.yaml's Indexed Job, run with docker as
+    the cluster would (JOB_COMPLETION_INDEX set, $(VAR) expanded, /results
+    mounted), then the merge Job's wait and merge: the same bytes as one
+    unsharded campaign in the same image."""
+    import yaml
+
+    docs = list(yaml.safe_load_all(open(os.path.join(ROOT, "docker", "campaign-job.yaml"))))
+    shards, merge = docs
+    assert shards["kind"] == "Job" and shards["spec"]["completionMode"] == "Indexed"
+    n = shards["spec"]["completions"]
+    pod = shards["spec"]["template"]["spec"]["containers"][0]
+    args = list(pod["args"])
+    assert args[args.index("--shards") + 1] == str(n), "completions and --shards differ"
+    # a small campaign: fewer conditions than the manifest's, same shape
+    args[args.index("--conditions") + 1] = "6"
+    res = tmp_path / "results"
+    res.mkdir()
+    os.chmod(res, 0o777)
+    user = ["--user", "%d:%d" % (os.getuid(), os.getgid())]
+    for i in range(n):
+        a = [x.replace("$(JOB_COMPLETION_INDEX)", str(i)) for x in args]
+        sh("docker", "run", "--rm", *user, "-e", "JOB_COMPLETION_INDEX=%d" % i,
+           "-v", "%s:/results" % res, IMAGE, *a)
+    mspec = merge["spec"]["template"]["spec"]
+    for c in mspec["initContainers"] + mspec["containers"]:
+        sh("docker", "run", "--rm", *user, "-v", "%s:/results" % res,
+           "--entrypoint", c["command"][0], IMAGE, *c["command"][1:], timeout=120)
+    one = tmp_path / "one"
+    one.mkdir()
+    os.chmod(one, 0o777)
+    sh("docker", "run", "--rm", *user, "-v", "%s:/one" % one, IMAGE,
+       "campaign", "--threads", "1", "--conditions", "6", "--out", "/one")
+    merged = res / "merged"
+    names = sorted(p.name for p in one.iterdir())
+    assert {"runs.csv", "summary.json", "spec.json", "pareto.svg"} <= set(names)
+    assert names == sorted(p.name for p in merged.iterdir())
+    for name in names:
+        assert (one / name).read_bytes() == (merged / name).read_bytes(), name
+
+
 def compose_cmd():
     """docker-compose (Debian's) or the compose plugin (docker compose)."""
     if shutil.which("docker-compose"):
