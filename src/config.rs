@@ -115,6 +115,21 @@ pub struct FuzzyConfig {
     /// factors on (e, e_dot) before they meet the MFs (1, 1: the paper):
     /// 20 spreads errors of centimetres over the sets of [-4, 4] m
     pub input_scale: [f64; 2],
+    /// what the fuzzy error e is measured from
+    pub error_from: ErrorFrom,
+}
+
+/// The fuzzy input e = (this) - z.
+#[derive(Debug, Clone, Copy, Serialize, Deserialize, PartialEq, Eq, Default)]
+#[serde(rename_all = "snake_case")]
+pub enum ErrorFrom {
+    /// the setpoint r (the paper): a step is a large error until the
+    /// vehicle gets there
+    #[default]
+    Setpoint,
+    /// the prefiltered reference z_ref the loop tracks: e is the tracking
+    /// error, centimetres in a climb as in hover
+    Reference,
 }
 
 /// EKF tuner (Eq. 11-15).

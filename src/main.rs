@@ -159,6 +159,12 @@ enum Cmd {
 
 #[derive(Subcommand, Debug)]
 enum CampaignCmd {
+    /// Rewrite summary.json and the plots of a campaign folder from its
+    /// runs.csv and spec.json
+    Report {
+        /// the campaign's folder
+        dir: PathBuf,
+    },
     /// Join shard folders into the files one unsharded run writes
     Merge {
         /// output folder
@@ -293,6 +299,15 @@ fn run(common: Common, cmd: Cmd) -> Result<()> {
             Ok(())
         }
         Cmd::Design { json, .. } => design(&cfg, json),
+        Cmd::Campaign {
+            action: Some(CampaignCmd::Report { dir }),
+            ..
+        } => {
+            let files = fuzzy_lqr_sitl::campaign::report(&dir)?;
+            println!("wrote {} files to {}", files.len(), dir.display());
+            print_campaign_verdict(&dir)?;
+            Ok(())
+        }
         Cmd::Campaign {
             action: Some(CampaignCmd::Merge { out, dirs }),
             ..
@@ -502,25 +517,41 @@ fn run(common: Common, cmd: Cmd) -> Result<()> {
 
 /// Prints the held-out paired differences of `summary.json` in `dir`.
 fn print_campaign_verdict(dir: &std::path::Path) -> Result<()> {
+    match write_campaign_verdict(dir, &mut std::io::stdout().lock()) {
+        // a closed pipe (`| head`) ends the table, not the program
+        Err(e)
+            if e.downcast_ref::<std::io::Error>()
+                .is_some_and(|e| e.kind() == std::io::ErrorKind::BrokenPipe) =>
+        {
+            Ok(())
+        }
+        r => r,
+    }
+}
+
+fn write_campaign_verdict(dir: &std::path::Path, out: &mut impl std::io::Write) -> Result<()> {
     let p = dir.join("summary.json");
     let text =
         std::fs::read_to_string(&p).with_context(|| format!("cannot read {}", p.display()))?;
     let s: serde_json::Value = serde_json::from_str(&text)?;
     let best = &s["lqr_best"];
-    println!(
+    writeln!(
+        out,
         "lqr_best = {} (Q x {}): {}",
         best["rows"].as_str().unwrap_or("-"),
         best["q_scale"],
         best["rule"].as_str().unwrap_or("")
-    );
-    println!(
+    )?;
+    writeln!(
+        out,
         "held-out conditions: {}; paired differences against lqr_best (negative is better), 95 % bootstrap interval:",
         s["conditions_held_out"]
-    );
-    println!(
+    )?;
+    writeln!(
+        out,
         "{:<18} {:<16} {:>5} {:>12} {:>26} {:>8} {:>14}  verdict",
         "controller", "metric", "n", "mean diff", "95 % CI", "median%", "win/tie/loss"
-    );
+    )?;
     let empty = Vec::new();
     for p in s["paired"].as_array().unwrap_or(&empty) {
         if p["split"] != "held_out"
@@ -546,7 +577,8 @@ fn print_campaign_verdict(dir: &std::path::Path) -> Result<()> {
             Some(a) if a.len() == 2 => format!("[{}, {}]", f(&a[0]), f(&a[1])),
             _ => "-".into(),
         };
-        println!(
+        writeln!(
+            out,
             "{:<18} {:<16} {:>5} {:>12} {:>26} {:>8} {:>14}  {}",
             p["controller"].as_str().unwrap_or(""),
             p["metric"].as_str().unwrap_or(""),
@@ -559,7 +591,7 @@ fn print_campaign_verdict(dir: &std::path::Path) -> Result<()> {
                 .unwrap_or("-".into()),
             format!("{}/{}/{}", p["wins"], p["ties"], p["losses"]),
             p["verdict"].as_str().unwrap_or("")
-        );
+        )?;
     }
     Ok(())
 }

@@ -113,6 +113,11 @@ fn shards_merge_to_the_bytes_of_one_run_whatever_the_threads() {
         assert!(a.contains_key(f), "{f} missing: {:?}", a.keys());
     }
     assert_eq!(a, files(&two), "the thread count changed a byte");
+    // `campaign report` rewrites the summary and plots from the rows alone
+    std::fs::remove_file(two.join("summary.json")).unwrap();
+    std::fs::remove_file(two.join("pareto.svg")).unwrap();
+    ok(&run(&["campaign", "report", two.to_str().unwrap()], &[]));
+    assert_eq!(a, files(&two), "report differs from the run");
 
     // three shards: two by --shard, one by --shards with the Kubernetes index
     let s: Vec<PathBuf> = (0..3).map(|i| d.join(format!("s{i}"))).collect();
@@ -170,6 +175,28 @@ fn shards_merge_to_the_bytes_of_one_run_whatever_the_threads() {
         &[],
     ));
     assert_eq!(a, files(&merged), "merged shards differ from one run");
+
+    // more shards than conditions: the empty ones merge too
+    let many: Vec<PathBuf> = (0..9).map(|i| d.join(format!("n{i}"))).collect();
+    for (i, dir) in many.iter().enumerate() {
+        ok(&run(
+            &[
+                "campaign",
+                "--spec",
+                spec,
+                "--shard",
+                &format!("{i}/9"),
+                "--out",
+                dir.to_str().unwrap(),
+            ],
+            &[],
+        ));
+    }
+    let merged9 = d.join("merged9");
+    let mut args = vec!["campaign", "merge", "--out", merged9.to_str().unwrap()];
+    args.extend(many.iter().map(|p| p.to_str().unwrap()));
+    ok(&run(&args, &[]));
+    assert_eq!(a, files(&merged9), "nine shards differ from one run");
 
     // the rows: every controller on every condition, paired by seed
     let rows = read_rows(&one.join("runs.csv")).unwrap();
@@ -342,7 +369,7 @@ fn lqr_best_is_the_sweep_minimum_of_the_cost_on_the_training_rows_only() {
             let b = rows
                 .iter()
                 .find(|r| r.condition == c && r.controller == base)?;
-            (a.split == "held_out").then(|| a.iae - b.iae)
+            (a.split == "held_out").then_some(a.iae - b.iae)
         })
         .collect();
     assert_eq!(p["n"].as_u64(), Some(diffs.len() as u64));

@@ -115,9 +115,22 @@ pub fn controller_setup(
                 let (o, g) = find("fuzzy_lqr");
                 (o, g, c)
             }
+            "fuzzy_lqr_ref" | "fuzzy_lqr_ref_frozen" => {
+                let mut c = cfg.clone();
+                c.fuzzy.input_scale = spec.scaled_inputs;
+                c.fuzzy.error_from = crate::config::ErrorFrom::Reference;
+                let base = if n == "fuzzy_lqr_ref" {
+                    "fuzzy_lqr"
+                } else {
+                    "fuzzy_lqr_frozen"
+                };
+                let (o, g) = find(base);
+                (o, g, c)
+            }
             "fuzzy_lqr_effort" => {
                 let mut c = cfg.clone();
                 c.fuzzy.input_scale = spec.scaled_inputs;
+                c.fuzzy.error_from = crate::config::ErrorFrom::Reference;
                 c.ekf.effort_weight = spec.effort_weight;
                 let (o, g) = find("fuzzy_lqr");
                 (o, g, c)
@@ -399,6 +412,32 @@ fn write_results(sf: &SpecFile, rows: &[Row], out: &Path) -> Result<Vec<PathBuf>
     Ok(files)
 }
 
+/// Rewrites `summary.json` and the plots of a whole campaign's folder from
+/// its `runs.csv` and `spec.json` (after an upgrade, say): the same bytes
+/// the run wrote, if nothing changed.
+pub fn report(dir: &Path) -> Result<Vec<PathBuf>, CampaignError> {
+    let sp = dir.join("spec.json");
+    let text = std::fs::read_to_string(&sp).map_err(|e| io_err(&sp, e))?;
+    let sf: SpecFile = serde_json::from_str(&text).map_err(|e| io_err(&sp, e))?;
+    sf.spec.validate()?;
+    if dir.join("shard.json").exists() {
+        return Err(CampaignError::Merge(format!(
+            "{}: a shard's folder; merge the shards first",
+            dir.display()
+        )));
+    }
+    let rows = read_rows(&dir.join("runs.csv"))?;
+    let want = sf.spec.conditions as usize * sf.spec.row_controllers().len();
+    if rows.len() != want {
+        return Err(CampaignError::Merge(format!(
+            "{}: {} rows, the spec makes {want}",
+            dir.join("runs.csv").display(),
+            rows.len()
+        )));
+    }
+    write_results(&sf, &rows, dir)
+}
+
 /// Reads the rows of a `runs.csv`.
 pub fn read_rows(path: &Path) -> Result<Vec<Row>, CampaignError> {
     let mut r = csv::Reader::from_path(path).map_err(|e| io_err(path, e))?;
@@ -483,6 +522,17 @@ pub fn merge(dirs: &[PathBuf], out: &Path) -> Result<Vec<PathBuf>, CampaignError
     for (s, d) in &shards {
         let p = d.join("runs.csv");
         let text = std::fs::read_to_string(&p).map_err(|e| io_err(&p, e))?;
+        if text.is_empty() {
+            // a shard of no conditions (more shards than conditions)
+            if s.runs != 0 {
+                return Err(CampaignError::Merge(format!(
+                    "{}: empty, shard.json says {} rows (an unfinished shard?)",
+                    p.display(),
+                    s.runs
+                )));
+            }
+            continue;
+        }
         let (h, body) = text.split_once('\n').unwrap_or((&text, ""));
         match &header {
             None => {

@@ -3,7 +3,7 @@
 //! robustness maps of the maximum fault error over fault size x mass.
 
 use super::spec::Spec;
-use super::summary::{Stats, Summary};
+use super::summary::Summary;
 use super::Row;
 use plotters::prelude::*;
 
@@ -18,6 +18,11 @@ pub fn all(spec: &Spec, rows: &[Row], s: &Summary) -> Vec<(String, String)> {
             "effort_tv",
             "mean command total variation [PWM/s]",
         ),
+        (
+            "pareto_jitter.svg",
+            "pwm_jitter",
+            "mean PWM jitter in hover (RMS)",
+        ),
     ] {
         if let Ok(svg) = pareto(spec, s, x, label) {
             out.push((name.to_string(), svg));
@@ -29,18 +34,16 @@ pub fn all(spec: &Spec, rows: &[Row], s: &Summary) -> Vec<(String, String)> {
     out
 }
 
-/// A mean and the half-width of its 95 % interval.
-type MeanCi = (f64, f64);
+/// A mean and its 95 % interval (lo, hi).
+type MeanCi = (f64, f64, f64);
 /// Binned means per (fault size, mass) cell.
 type Grid = Vec<Vec<Option<f64>>>;
 
-fn mean_ci(st: &Stats) -> Option<(f64, f64)> {
-    let (m, sd) = (st.mean?, st.sd?);
-    Some((m, 1.96 * sd / (st.n.max(1) as f64).sqrt()))
-}
+/// Controllers without the mechanisms: far off the front, left out of the
+/// Pareto plots (their numbers are in summary.json).
+const OFF_FRONT: [&str; 2] = ["lqr", "fuzzy_lqr_paper"];
 
-const PALETTE: [RGBColor; 9] = [
-    RGBColor(120, 120, 120),
+const PALETTE: [RGBColor; 10] = [
     RGBColor(30, 80, 220),
     RGBColor(220, 30, 30),
     RGBColor(200, 130, 0),
@@ -49,18 +52,28 @@ const PALETTE: [RGBColor; 9] = [
     RGBColor(0, 160, 170),
     RGBColor(230, 90, 160),
     RGBColor(90, 60, 20),
+    RGBColor(120, 170, 0),
+    RGBColor(40, 40, 120),
 ];
 
-/// Held-out means of IAE against metric `x`: the sweep as a line, the
-/// others as points with 95 % intervals of the mean (1.96 sd / sqrt(n)).
+/// Held-out paired differences against `lqr_best` of IAE against metric
+/// `x`: the sweep as a line through lqr_best at (0, 0), every controller
+/// with the mechanisms as a point with its bootstrap 95 % intervals.
 fn pareto(spec: &Spec, s: &Summary, x: &str, xlabel: &str) -> Result<String, String> {
-    let pt = |c: &str| -> Option<(MeanCi, MeanCi)> {
-        let cs = s.controllers.iter().find(|k| k.controller == c)?;
-        Some((
-            mean_ci(cs.held_out.get(x)?)?,
-            mean_ci(cs.held_out.get("iae")?)?,
-        ))
+    let base = s.lqr_best.rows.clone().ok_or("no lqr_best")?;
+    let paired = |c: &str, m: &str| -> Option<MeanCi> {
+        if c == base {
+            return Some((0.0, 0.0, 0.0));
+        }
+        let p = s
+            .paired
+            .iter()
+            .find(|p| p.controller == c && p.split == "held_out" && p.metric == m)?;
+        let d = p.mean_diff?;
+        let [lo, hi] = p.ci95.unwrap_or([d, d]);
+        Some((d, lo, hi))
     };
+    let pt = |c: &str| -> Option<(MeanCi, MeanCi)> { Some((paired(c, x)?, paired(c, "iae")?)) };
     let sweep: Vec<(f64, MeanCi, MeanCi)> = spec
         .sweep
         .iter()
@@ -69,6 +82,7 @@ fn pareto(spec: &Spec, s: &Summary, x: &str, xlabel: &str) -> Result<String, Str
     let others: Vec<(String, MeanCi, MeanCi)> = spec
         .controllers
         .iter()
+        .filter(|c| !OFF_FRONT.contains(&c.as_str()))
         .filter_map(|c| pt(c).map(|(a, b)| (c.clone(), a, b)))
         .collect();
     if sweep.is_empty() && others.is_empty() {
@@ -80,20 +94,18 @@ fn pareto(spec: &Spec, s: &Summary, x: &str, xlabel: &str) -> Result<String, Str
         f64::INFINITY,
         f64::NEG_INFINITY,
     );
-    for (_, (mx, ex), (my, ey)) in sweep
+    for (_, (_, xl, xh), (_, yl, yh)) in sweep
         .iter()
         .map(|(_, a, b)| ((), *a, *b))
         .chain(others.iter().map(|(_, a, b)| ((), *a, *b)))
     {
-        x0 = x0.min(mx - ex);
-        x1 = x1.max(mx + ex);
-        y0 = y0.min(my - ey);
-        y1 = y1.max(my + ey);
+        x0 = x0.min(xl);
+        x1 = x1.max(xh);
+        y0 = y0.min(yl);
+        y1 = y1.max(yh);
     }
-    // the paper's LQR is far off the front: keep the axes on the rest
-    // unless it is all there is
-    let px = 0.08 * (x1 - x0).max(1e-9);
-    let py = 0.08 * (y1 - y0).max(1e-9);
+    let px = 0.08 * (x1 - x0).max(1e-12);
+    let py = 0.08 * (y1 - y0).max(1e-12);
     let mut svg = String::new();
     {
         let root = SVGBackend::with_string(&mut svg, (900, 600)).into_drawing_area();
@@ -105,7 +117,7 @@ fn pareto(spec: &Spec, s: &Summary, x: &str, xlabel: &str) -> Result<String, Str
             .unwrap_or_default();
         let mut chart = ChartBuilder::on(&root)
             .caption(
-                format!("Held-out conditions: tracking cost against effort{best}"),
+                format!("Held-out, paired against lqr_best{best}: tracking against effort"),
                 ("sans-serif", 20),
             )
             .margin(14)
@@ -115,14 +127,14 @@ fn pareto(spec: &Spec, s: &Summary, x: &str, xlabel: &str) -> Result<String, Str
             .map_err(|e| e.to_string())?;
         chart
             .configure_mesh()
-            .x_desc(xlabel)
-            .y_desc("mean IAE [m s]")
+            .x_desc(format!("{xlabel}, minus lqr_best's"))
+            .y_desc("mean IAE minus lqr_best's [m s]")
             .draw()
             .map_err(|e| e.to_string())?;
         let grey = RGBColor(90, 90, 90);
         chart
             .draw_series(LineSeries::new(
-                sweep.iter().map(|(_, (x, _), (y, _))| (*x, *y)),
+                sweep.iter().map(|(_, (x, _, _), (y, _, _))| (*x, *y)),
                 grey.stroke_width(2),
             ))
             .map_err(|e| e.to_string())?
@@ -130,7 +142,7 @@ fn pareto(spec: &Spec, s: &Summary, x: &str, xlabel: &str) -> Result<String, Str
             .legend(move |(x, y)| {
                 PathElement::new(vec![(x, y), (x + 20, y)], grey.stroke_width(2))
             });
-        for (q, (x, _), (y, _)) in &sweep {
+        for (q, (x, _, _), (y, _, _)) in &sweep {
             let chosen = s.lqr_best.q_scale == Some(*q);
             chart
                 .draw_series(std::iter::once(Circle::new(
@@ -151,12 +163,12 @@ fn pareto(spec: &Spec, s: &Summary, x: &str, xlabel: &str) -> Result<String, Str
                 )))
                 .map_err(|e| e.to_string())?;
         }
-        for (i, (name, (x, ex), (y, ey))) in others.iter().enumerate() {
+        for (i, (name, (x, xl, xh), (y, yl, yh))) in others.iter().enumerate() {
             let c = PALETTE[i % PALETTE.len()];
             chart
                 .draw_series([
-                    PathElement::new(vec![(x - ex, *y), (x + ex, *y)], c.stroke_width(1)),
-                    PathElement::new(vec![(*x, y - ey), (*x, y + ey)], c.stroke_width(1)),
+                    PathElement::new(vec![(*xl, *y), (*xh, *y)], c.stroke_width(1)),
+                    PathElement::new(vec![(*x, *yl), (*x, *yh)], c.stroke_width(1)),
                 ])
                 .map_err(|e| e.to_string())?;
             chart

@@ -127,7 +127,7 @@ pub struct Spec {
 }
 
 /// Every controller a campaign can fly (besides the sweep).
-pub const CONTROLLERS: [&str; 9] = [
+pub const CONTROLLERS: [&str; 11] = [
     "lqr",
     "lqr_aug",
     "fuzzy_lqr",
@@ -137,6 +137,8 @@ pub const CONTROLLERS: [&str; 9] = [
     "fuzzy_lqr_sym",
     "fuzzy_lqr_scaled",
     "fuzzy_lqr_effort",
+    "fuzzy_lqr_ref",
+    "fuzzy_lqr_ref_frozen",
 ];
 
 impl Default for Spec {
@@ -152,7 +154,7 @@ impl Default for Spec {
             choose: Choice::default(),
             bootstrap: 1000,
             scaled_inputs: [20.0, 20.0],
-            effort_weight: 0.01,
+            effort_weight: 1e-6,
             factors: Factors::default(),
         }
     }

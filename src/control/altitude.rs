@@ -135,6 +135,8 @@ pub struct AltitudeController {
     r_base: f64,
     /// scale factors on the fuzzy inputs (e, e_dot) before Eq. 4-9
     input_scale: [f64; 2],
+    /// e = z_ref - z (the prefiltered reference) instead of r - z
+    fuzzy_on_reference: bool,
     /// c of the EKF's effort row c u = 0: sqrt(rho R / Q_11), the LQR's own
     /// exchange rate of feedback thrust u [N] against height error [m],
     /// times sqrt(ekf.effort_weight); 0 turns the row off
@@ -187,6 +189,7 @@ impl AltitudeController {
         AltitudeController {
             r_base: cfg.ekf.measurement_noise_m2,
             input_scale: cfg.fuzzy.input_scale,
+            fuzzy_on_reference: cfg.fuzzy.error_from == crate::config::ErrorFrom::Reference,
             effort_scale: (cfg.ekf.effort_weight * cfg.lqr.r / cfg.lqr.q_diag[0].max(1e-12)).sqrt(),
             opts,
             dk,
@@ -323,7 +326,13 @@ impl AltitudeController {
         } else {
             (inp.r, 0.0, 0.0)
         };
-        let r_fuzzy = if inp.rate.is_some() { z_ref } else { inp.r };
+        // the fuzzy error: from the setpoint (the paper), or from the
+        // prefiltered reference the loop tracks (always in rate mode)
+        let r_fuzzy = if inp.rate.is_some() || self.fuzzy_on_reference {
+            z_ref
+        } else {
+            inp.r
+        };
         let e = r_fuzzy - inp.z;
         let e_dot = -inp.z_dot;
         // the fuzzy inputs, scaled to the operating region
