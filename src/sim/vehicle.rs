@@ -227,8 +227,7 @@ impl Vehicle {
     pub fn step(&mut self) {
         let pwm = self.autopilot.control();
         self.world.step(pwm);
-        let s = self.world.sensors();
-        self.autopilot.update(&s);
+        self.autopilot.update(self.world.sensors_ref());
         if !self.autopilot.events.is_empty() {
             self.events.append(&mut self.autopilot.events);
         }

@@ -203,6 +203,11 @@ impl World {
         self.last
     }
 
+    /// The latest readings, borrowed (no copy).
+    pub fn sensors_ref(&self) -> &SensorData {
+        &self.last
+    }
+
     /// Ground truth.
     pub fn truth(&self) -> Truth {
         let p = &self.plant;
