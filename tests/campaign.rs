@@ -286,6 +286,23 @@ fn shards_merge_to_the_bytes_of_one_run_whatever_the_threads() {
     );
     assert!(!o.status.success());
     assert!(String::from_utf8_lossy(&o.stderr).contains("different specs"));
+    // merging into a shard's own folder is refused, and the shard keeps its rows
+    let before = std::fs::read(s[0].join("runs.csv")).unwrap();
+    let o = run(
+        &[
+            "campaign",
+            "merge",
+            "--out",
+            s[0].to_str().unwrap(),
+            s[0].to_str().unwrap(),
+            s[1].to_str().unwrap(),
+            s[2].to_str().unwrap(),
+        ],
+        &[],
+    );
+    assert!(!o.status.success());
+    assert!(String::from_utf8_lossy(&o.stderr).contains("one of the shard folders"));
+    assert_eq!(before, std::fs::read(s[0].join("runs.csv")).unwrap());
 }
 
 #[test]

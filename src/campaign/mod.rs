@@ -455,6 +455,18 @@ pub fn merge(dirs: &[PathBuf], out: &Path) -> Result<Vec<PathBuf>, CampaignError
     if dirs.is_empty() {
         return Err(CampaignError::Merge("no shard folders given".into()));
     }
+    // writing into a shard's own folder would truncate its rows before
+    // they are read
+    if let Ok(o) = out.canonicalize() {
+        for d in dirs {
+            if d.canonicalize().is_ok_and(|d| d == o) {
+                return Err(CampaignError::Merge(format!(
+                    "--out {} is one of the shard folders; merge into another folder",
+                    out.display()
+                )));
+            }
+        }
+    }
     let mut shards: Vec<(ShardFile, PathBuf)> = Vec::new();
     let mut spec_text: Option<(String, PathBuf)> = None;
     for d in dirs {
@@ -476,7 +488,7 @@ pub fn merge(dirs: &[PathBuf], out: &Path) -> Result<Vec<PathBuf>, CampaignError
             Ok(t) => serde_json::from_str(&t).map_err(|e| io_err(&shp, e))?,
             Err(_) => {
                 return Err(CampaignError::Merge(format!(
-                    "{}: no shard.json (not a shard folder)",
+                    "{}: no shard.json (an unfinished shard, or not a shard folder)",
                     d.display()
                 )))
             }
