@@ -17,7 +17,7 @@ fuzz_target!(|data: &[u8]| {
         Ok(s) => {
             assert!(s.validate().is_ok());
             if s.conditions <= 2_000 {
-                let cs = s.conditions();
+                let cs = s.conditions(1.4);
                 assert_eq!(cs.len(), s.conditions as usize);
             }
         }

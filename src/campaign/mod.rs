@@ -331,7 +331,7 @@ pub fn run(
 ) -> Result<Vec<PathBuf>, CampaignError> {
     spec.validate()?;
     std::fs::create_dir_all(out).map_err(|e| io_err(out, e))?;
-    let conds = spec.conditions();
+    let conds = spec.conditions(base.lqr.design_mass_kg);
     let range = shard.range(conds.len());
     let ctrls = spec.row_controllers();
     let per = ctrls.len() as u64;

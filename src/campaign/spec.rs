@@ -47,8 +47,11 @@ pub enum Sampling {
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct Factors {
-    /// true vehicle mass [kg] (the controllers know only lqr.design_mass_kg)
-    pub mass_kg: Factor,
+    /// true vehicle mass [kg] (the controllers know only lqr.design_mass_kg);
+    /// null: `mass_ratio` times the design mass
+    pub mass_kg: Option<Factor>,
+    /// true mass over lqr.design_mass_kg, when `mass_kg` is null
+    pub mass_ratio: Factor,
     /// setpoint step from hover at 0 m [m]
     pub step_m: Factor,
     /// remaining effectiveness of the faulted motors (1: no fault)
@@ -69,7 +72,8 @@ pub struct Factors {
 impl Default for Factors {
     fn default() -> Self {
         Factors {
-            mass_kg: Factor::Range([1.12, 1.68]),
+            mass_kg: None,
+            mass_ratio: Factor::Range([0.8, 1.2]),
             step_m: Factor::Range([0.5, 5.0]),
             fault_effectiveness: Factor::Range([0.5, 1.0]),
             fault_one_motor: 0.5,
@@ -290,8 +294,15 @@ impl Spec {
         }
         let f = &self.factors;
         let d = self.duration_s;
-        let checks: [(&str, Factor, f64, f64, &str); 7] = [
-            ("mass_kg", f.mass_kg, 0.05, 100.0, "[0.05, 100] kg"),
+        let checks: [(&str, Factor, f64, f64, &str); 8] = [
+            (
+                "mass_kg",
+                f.mass_kg.unwrap_or(Factor::Fixed(1.0)),
+                0.05,
+                100.0,
+                "[0.05, 100] kg",
+            ),
+            ("mass_ratio", f.mass_ratio, 0.1, 10.0, "[0.1, 10]"),
             ("step_m", f.step_m, 0.05, 100.0, "[0.05, 100] m"),
             (
                 "fault_effectiveness",
@@ -364,8 +375,9 @@ impl Spec {
         v
     }
 
-    /// Every condition, sampled from the seed alone.
-    pub fn conditions(&self) -> Vec<Condition> {
+    /// Every condition, sampled from the seed alone, for a vehicle designed
+    /// for `design_mass_kg` (the base of `mass_ratio`).
+    pub fn conditions(&self, design_mass_kg: f64) -> Vec<Condition> {
         const DIMS: usize = 10;
         let n = self.conditions as usize;
         let mut rng = Pcg64Mcg::seed_from_u64(self.seed ^ 0x5ca1_ab1e_0000_0001);
@@ -412,7 +424,10 @@ impl Spec {
                         Split::Training
                     },
                     seed: splitmix(self.seed.wrapping_mul(0x9e37_79b9).wrapping_add(i as u64)),
-                    mass_kg: f.mass_kg.at(x[0]),
+                    mass_kg: match f.mass_kg {
+                        Some(m) => m.at(x[0]),
+                        None => design_mass_kg * f.mass_ratio.at(x[0]),
+                    },
                     step_m: f.step_m.at(x[1]),
                     fault_effectiveness: eff,
                     fault_motors: if one { Motors::One(motor) } else { Motors::All },
@@ -557,8 +572,9 @@ mod tests {
             conditions: 50,
             ..Spec::default()
         };
-        let cs = s.conditions();
-        let (lo, hi) = s.factors.mass_kg.bounds();
+        let cs = s.conditions(1.4);
+        let (lo, hi) = s.factors.mass_ratio.bounds();
+        let (lo, hi) = (1.4 * lo, 1.4 * hi);
         let mut seen = vec![0; 50];
         for c in &cs {
             let k = (((c.mass_kg - lo) / (hi - lo)) * 50.0) as usize;
@@ -567,12 +583,24 @@ mod tests {
         assert!(seen.iter().all(|n| *n == 1), "{seen:?}");
         assert_eq!(cs.iter().filter(|c| c.split == Split::HeldOut).count(), 25);
         // the same seed gives the same conditions, another seed others
-        assert_eq!(cs, s.conditions());
+        assert_eq!(cs, s.conditions(1.4));
         let t = Spec {
             seed: 2,
             ..s.clone()
         };
-        assert_ne!(cs, t.conditions());
+        assert_ne!(cs, t.conditions(1.4));
+        // an absolute mass range replaces the ratio
+        let u = Spec {
+            factors: Factors {
+                mass_kg: Some(Factor::Range([3.0, 4.0])),
+                ..s.factors.clone()
+            },
+            ..s.clone()
+        };
+        assert!(u
+            .conditions(1.4)
+            .iter()
+            .all(|c| (3.0..4.0).contains(&c.mass_kg)));
     }
 
     #[test]
