@@ -349,6 +349,9 @@ fn run(common: Common, cmd: Cmd) -> Result<()> {
                 sp.seed = s;
             }
             sp.validate()?;
+            if threads > 1024 {
+                anyhow::bail!("--threads {threads}: must be 0 (one per core) to 1024");
+            }
             if print_spec {
                 println!("{}", serde_json::to_string_pretty(&sp)?);
                 return Ok(());

@@ -448,6 +448,11 @@ fn spec_and_shard_errors_name_what_is_wrong() {
     for (args, env, want) in [
         (vec!["--shard", "3/3"], vec![], "index 3: must be in [0, 2]"),
         (vec!["--shard", "x"], vec![], "expected I/N"),
+        (
+            vec!["--threads", "5000"],
+            vec![],
+            "--threads 5000: must be 0",
+        ),
         (vec!["--shards", "4"], vec![], "neither is set"),
         (
             vec!["--shards", "4"],
