@@ -10,7 +10,9 @@ pub mod summary;
 
 use crate::config::{Config, ControllerMode, Schedule};
 use crate::control::altitude::AltOptions;
-use crate::sim::experiment::{metrics, run_episode_into, variants_with, Gain, Scenario, Trace};
+use crate::sim::experiment::{
+    ekf_cost_first_last, metrics, run_episode_into, variants_with, Gain, Scenario, Trace,
+};
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 use spec::{Condition, RowController, Spec};
@@ -156,13 +158,6 @@ fn effort_tv(tr: &Trace, duration: f64) -> f64 {
     s / 4.0 / duration
 }
 
-fn mean_cost(eps: &[f64]) -> f64 {
-    if eps.is_empty() {
-        return 0.0;
-    }
-    eps.iter().map(|e| 0.5 * e * e).sum::<f64>() / eps.len() as f64
-}
-
 /// Flies one condition with one controller.
 pub fn run_one(
     spec: &Spec,
@@ -203,7 +198,7 @@ fn run_with_trace(
     let tr = &*tr;
     let m = metrics(cfg, Scenario::Climb, tr);
     let learning = opts.mode == ControllerMode::FuzzyLqr && opts.learning;
-    let tenth = (tr.eps.len() / 10).max(1);
+    let ekf_costs = learning.then(|| ekf_cost_first_last(&tr.eps));
     Ok(Row {
         run,
         condition: cond.index,
@@ -235,8 +230,8 @@ fn run_with_trace(
         est_error_rms_m: m.est_error_rms_m,
         pwm_jitter: m.pwm_jitter,
         effort_tv: effort_tv(tr, spec.duration_s),
-        ekf_cost_first: learning.then(|| mean_cost(&tr.eps[..tenth])),
-        ekf_cost_last: learning.then(|| mean_cost(&tr.eps[tr.eps.len() - tenth..])),
+        ekf_cost_first: ekf_costs.map(|c| c.0),
+        ekf_cost_last: ekf_costs.map(|c| c.1),
         ekf_resets: learning.then_some(v.autopilot.alt.tuner.resets),
     })
 }
@@ -347,16 +342,20 @@ pub fn run(
     let whole = shard.count == 1;
     let mut done = 0u64;
     for batch in conds[range.clone()].chunks(BATCH) {
-        let jobs: Vec<(&Condition, &RowController)> = batch
+        // (condition, controller, run number): runs are numbered in
+        // condition-major order, the order they are written in
+        let jobs: Vec<(&Condition, &RowController, u64)> = batch
             .iter()
-            .flat_map(|c| ctrls.iter().map(move |r| (c, r)))
+            .flat_map(|c| {
+                ctrls
+                    .iter()
+                    .enumerate()
+                    .map(move |(k, r)| (c, r, c.index as u64 * per + k as u64))
+            })
             .collect();
         let got: Vec<Result<Row, CampaignError>> = pool.install(|| {
             jobs.par_iter()
-                .map(|(c, rc)| {
-                    let k = ctrls.iter().position(|x| x == *rc).unwrap_or(0) as u64;
-                    run_one(spec, base, c, rc, c.index as u64 * per + k)
-                })
+                .map(|(c, rc, run)| run_one(spec, base, c, rc, *run))
                 .collect()
         });
         for r in got {

@@ -520,6 +520,16 @@ fn mean_cost(eps: &[f64]) -> f64 {
     eps.iter().map(|e| 0.5 * e * e).sum::<f64>() / eps.len() as f64
 }
 
+/// The EKF's cost (1/2N) sum eps^2 (Eq. 11) over the first and the last
+/// tenth of a run's innovations.
+pub fn ekf_cost_first_last(eps: &[f64]) -> (f64, f64) {
+    let tenth = (eps.len() / 10).max(1).min(eps.len());
+    (
+        mean_cost(&eps[..tenth]),
+        mean_cost(&eps[eps.len() - tenth..]),
+    )
+}
+
 /// Computes the metrics of a trace.
 pub fn metrics(cfg: &Config, scenario: Scenario, tr: &Trace) -> Metrics {
     let r = cfg.scenario.step_m;
@@ -693,9 +703,9 @@ pub fn run_scenario(
         }
         let mut theta_final = v.autopilot.alt.fuzzy.theta;
         if var.opts.mode == ControllerMode::FuzzyLqr && var.opts.learning {
-            let tenth = (tr.eps.len() / 10).max(1);
-            m.ekf_cost_first = Some(mean_cost(&tr.eps[..tenth]));
-            m.ekf_cost_last = Some(mean_cost(&tr.eps[tr.eps.len() - tenth..]));
+            let (first, last) = ekf_cost_first_last(&tr.eps);
+            m.ekf_cost_first = Some(first);
+            m.ekf_cost_last = Some(last);
             m.ekf_resets = Some(v.autopilot.alt.tuner.resets);
             let mut by_ep = vec![mean_cost(&tr.eps)];
             let mut theta = v.autopilot.alt.fuzzy.theta;
