@@ -22,6 +22,9 @@
 //! - [`tlog`]: flight logs (.tlog) of every frame, with rotation.
 //! - [`dashboard`]: the live web view (HTTP, server-sent events) of the
 //!   simulation's snapshots; its controls take the service's request path.
+//! - [`explore`]: the random flight explorer: client inputs through the
+//!   links' pure translations, every promise of [`sim::invariants`] checked
+//!   at every tick, failing sequences shrunk to replayable JSON.
 //! - [`app`]: wires the links to the simulation.
 //!
 //! Dependency rule: `model`, `control` <- `world`, `autopilot` <- `sim` <-
@@ -38,6 +41,7 @@ pub mod campaign;
 pub mod config;
 pub mod control;
 pub mod dashboard;
+pub mod explore;
 pub mod mavlink;
 pub mod model;
 pub mod report;

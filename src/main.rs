@@ -130,6 +130,43 @@ enum Cmd {
         #[arg(long)]
         print_spec: bool,
     },
+    /// Fly random command sequences and check every promise of the vehicle
+    /// (fence, failsafes, ground, disarm, numbers, modes, messages,
+    /// commands, GPS loss) at every tick; shrink and write what breaks one
+    Explore {
+        #[command(flatten)]
+        common: Common,
+        /// sequences in the whole run (all shards)
+        #[arg(long, default_value_t = 200)]
+        sequences: u64,
+        /// the run's seed (sequence i is the same whatever the sharding)
+        #[arg(long, default_value_t = 1)]
+        seed: u64,
+        /// run only slice I of N (0-based), e.g. --shard 3/8
+        #[arg(long, value_name = "I/N", conflicts_with = "shards")]
+        shard: Option<String>,
+        /// run one slice of N; the index from JOB_COMPLETION_INDEX or SLURM_ARRAY_TASK_ID
+        #[arg(long, value_name = "N")]
+        shards: Option<u32>,
+        /// worker threads (0: one per core)
+        #[arg(long, default_value_t = 0)]
+        threads: usize,
+        /// inputs per sequence after the prologue
+        #[arg(long, default_value_t = 14)]
+        steps: usize,
+        /// simulated seconds a sequence may last
+        #[arg(long, default_value_t = 300.0)]
+        max_sim_s: f64,
+        /// folder for shrunk failing sequences (JSON)
+        #[arg(long, default_value = "explore")]
+        out: PathBuf,
+        /// fly one recorded sequence (JSON) instead
+        #[arg(long, value_name = "FILE")]
+        replay: Option<PathBuf>,
+        /// with --replay: print the state every half simulated second
+        #[arg(long, requires = "replay")]
+        trace: bool,
+    },
     /// Print the LQR design: model, K0, Kmin, Kmax, closed-loop poles
     Design {
         #[command(flatten)]
@@ -183,6 +220,7 @@ impl Cmd {
             | Cmd::Serve { common, .. }
             | Cmd::Experiment { common, .. }
             | Cmd::Design { common, .. }
+            | Cmd::Explore { common, .. }
             | Cmd::CheckConfig { common }
             | Cmd::Health { common, .. } => std::mem::take(common),
         }
@@ -233,6 +271,102 @@ fn load_theta(cfg: &Config) -> Result<Option<[f64; N_PARAMS]>> {
             let base = FuzzySystem::from_config(&cfg.fuzzy);
             Ok(Some(report::read_mf_file(path, &base)?))
         }
+    }
+}
+
+/// The slice a batch job runs: `--shard I/N`, or `--shards N` with the
+/// index from JOB_COMPLETION_INDEX or SLURM_ARRAY_TASK_ID, or everything.
+fn resolve_shard(
+    shard: Option<String>,
+    shards: Option<u32>,
+) -> Result<fuzzy_lqr_sitl::campaign::Shard> {
+    use fuzzy_lqr_sitl::campaign::Shard;
+    Ok(match (shard, shards) {
+        (Some(s), _) => Shard::parse(&s)?,
+        (None, Some(n)) => {
+            let (var, val) = ["JOB_COMPLETION_INDEX", "SLURM_ARRAY_TASK_ID"]
+                .iter()
+                .find_map(|v| std::env::var(v).ok().map(|x| (*v, x)))
+                .ok_or_else(|| {
+                    anyhow::anyhow!(
+                        "--shards {n}: the shard index comes from JOB_COMPLETION_INDEX or SLURM_ARRAY_TASK_ID, and neither is set (use --shard I/N)"
+                    )
+                })?;
+            let i: u32 = val.trim().parse().map_err(|_| {
+                anyhow::anyhow!("{var} = `{val}`: not a shard index (an integer from 0)")
+            })?;
+            Shard::new(i, n)?
+        }
+        (None, None) => Shard::WHOLE,
+    })
+}
+
+/// `explore`: random flights checked against every promise.
+fn explore(o: fuzzy_lqr_sitl::explore::batch::BatchOptions) -> Result<()> {
+    let r = fuzzy_lqr_sitl::explore::batch::run_batch(&o)?;
+    println!(
+        "explore: {} sequences (seed {}, shard {}/{}), {:.0} simulated s, {} commands ({} refused), {:.1} s on {} threads",
+        r.sequences, r.seed, r.shard.index, r.shard.count, r.sim_s, r.commands, r.refused, r.wall_s, r.threads
+    );
+    println!(
+        "explore: {:.2} sequences/s per core, {:.0} simulated s per second per core",
+        r.sequences_per_core_s(),
+        r.speed_per_core()
+    );
+    for (i, f) in &r.findings {
+        println!("explore: sequence {i} broke a promise: {}", f.note);
+    }
+    for p in &r.files {
+        println!("explore: wrote {}", p.display());
+    }
+    if r.findings.is_empty() {
+        println!("explore: no promise broken");
+        Ok(())
+    } else {
+        anyhow::bail!(
+            "{} of {} sequences broke a promise",
+            r.findings.len(),
+            r.sequences
+        )
+    }
+}
+
+/// `explore --replay FILE`: flies one recorded sequence and reports.
+fn replay(path: &std::path::Path, trace: bool) -> Result<()> {
+    let text =
+        std::fs::read_to_string(path).with_context(|| format!("reading {}", path.display()))?;
+    let f: fuzzy_lqr_sitl::explore::Finding = serde_json::from_str(&text)
+        .with_context(|| format!("{}: not an explorer sequence", path.display()))?;
+    let mut next = 0.0;
+    let mut show = |s: &fuzzy_lqr_sitl::sim::vehicle::Snapshot| {
+        if trace && s.time_s >= next {
+            next += 0.5;
+            let p = s.truth.state.pos;
+            let v = s.truth.state.vel;
+            let ex = s.fence.excess([p[0], p[1]], p[2]);
+            println!(
+                "t {:7.2} {:?} armed {} pos [{:.1} {:.1} {:.1}] vel [{:.1} {:.1} {:.1}] outside [{:.2} {:.2}]",
+                s.time_s, s.mode, s.armed, p[0], p[1], p[2], v[0], v[1], v[2], ex[0], ex[1]
+            );
+        }
+    };
+    let out = fuzzy_lqr_sitl::explore::run_observed(&f.sequence, Default::default(), &mut show)?;
+    println!(
+        "replay {}: {} inputs, {:.1} simulated s, {} commands ({} refused)",
+        path.display(),
+        f.sequence.steps.len(),
+        out.sim_s,
+        out.commands,
+        out.refused
+    );
+    for v in &out.violations {
+        println!("replay: {v}");
+    }
+    if out.violations.is_empty() {
+        println!("replay: no promise broken");
+        Ok(())
+    } else {
+        anyhow::bail!("{} promise(s) broken", out.violations.len())
     }
 }
 
@@ -299,6 +433,38 @@ fn run(common: Common, cmd: Cmd) -> Result<()> {
             Ok(())
         }
         Cmd::Design { json, .. } => design(&cfg, json),
+        Cmd::Explore {
+            sequences,
+            seed,
+            shard,
+            shards,
+            threads,
+            steps,
+            max_sim_s,
+            out,
+            replay: file,
+            trace,
+            ..
+        } => {
+            if let Some(f) = file {
+                return replay(&f, trace);
+            }
+            if !(max_sim_s.is_finite() && (1.0..=86_400.0).contains(&max_sim_s)) {
+                anyhow::bail!("--max-sim-s {max_sim_s}: must be in [1, 86400]");
+            }
+            if threads > 1024 || steps > 10_000 {
+                anyhow::bail!("--threads at most 1024, --steps at most 10000");
+            }
+            explore(fuzzy_lqr_sitl::explore::batch::BatchOptions {
+                sequences,
+                seed,
+                shard: resolve_shard(shard, shards)?,
+                threads,
+                shape: fuzzy_lqr_sitl::explore::generate::Shape { steps, max_sim_s },
+                out: Some(out),
+                ..Default::default()
+            })
+        }
         Cmd::Campaign {
             action: Some(CampaignCmd::Report { dir }),
             ..
@@ -333,7 +499,7 @@ fn run(common: Common, cmd: Cmd) -> Result<()> {
             print_spec,
             ..
         } => {
-            use fuzzy_lqr_sitl::campaign::{spec::Spec, Shard};
+            use fuzzy_lqr_sitl::campaign::spec::Spec;
             let mut sp = match &spec {
                 Some(p) => {
                     let text = std::fs::read_to_string(p)
@@ -356,24 +522,7 @@ fn run(common: Common, cmd: Cmd) -> Result<()> {
                 println!("{}", serde_json::to_string_pretty(&sp)?);
                 return Ok(());
             }
-            let shard = match (shard, shards) {
-                (Some(s), _) => Shard::parse(&s)?,
-                (None, Some(n)) => {
-                    let (var, val) = ["JOB_COMPLETION_INDEX", "SLURM_ARRAY_TASK_ID"]
-                        .iter()
-                        .find_map(|v| std::env::var(v).ok().map(|x| (*v, x)))
-                        .ok_or_else(|| {
-                            anyhow::anyhow!(
-                                "--shards {n}: the shard index comes from JOB_COMPLETION_INDEX or SLURM_ARRAY_TASK_ID, and neither is set (use --shard I/N)"
-                            )
-                        })?;
-                    let i: u32 = val.trim().parse().map_err(|_| {
-                        anyhow::anyhow!("{var} = `{val}`: not a shard index (an integer from 0)")
-                    })?;
-                    Shard::new(i, n)?
-                }
-                (None, None) => Shard::WHOLE,
-            };
+            let shard = resolve_shard(shard, shards)?;
             let per = sp.row_controllers().len() as u64;
             let range = shard.range(sp.conditions as usize);
             let total = range.len() as u64 * per;

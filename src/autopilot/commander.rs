@@ -39,6 +39,9 @@ impl Autopilot {
                 "refused: no position estimate (GPS lost)".into(),
             ));
         }
+        if let Some(why) = self.deepens_breach(&cmd) {
+            return Err(Reject::Denied(why));
+        }
         let saved = self.orbit;
         if ends_orbit {
             self.orbit = None;
@@ -179,7 +182,11 @@ impl Autopilot {
                     if far {
                         self.pos_ctl.brake();
                         let z = self.est.pos[2];
-                        self.setpoint_z = z.max(self.nav.rtl_return_alt_m.min(self.max_alt));
+                        // never above the fence's ceiling (PX4's RTL keeps
+                        // the return altitude below GF_MAX_VER_DIST)
+                        self.setpoint_z = z
+                            .max(self.nav.rtl_return_alt_m.min(self.max_alt))
+                            .min(self.fence_ceiling());
                     } else {
                         self.climb_rate = Some(-self.land_speed);
                     }

@@ -197,8 +197,125 @@ impl Autopilot {
         }
     }
 
+    /// The highest altitude the fence allows, a metre below
+    /// GF_MAX_VER_DIST (infinite without a ceiling) [m].
+    pub(super) fn fence_ceiling(&self) -> f64 {
+        if self.fence.max_ver_m > 0.0 {
+            (self.fence.max_ver_m - 1.0).max(0.0)
+        } else {
+            f64::INFINITY
+        }
+    }
+
+    /// Outside the fence with a GF_ACTION that acts (hold, RTL, land,
+    /// terminate): the vehicle is kept from going deeper.
+    fn fence_holds(&self) -> bool {
+        self.fence_enforced
+            && self.fence_breached
+            && self.armed
+            && self.airborne
+            && !matches!(self.fence.action, FenceAction::None | FenceAction::Warn)
+    }
+
+    /// How far a point is outside the fence [m]: horizontal, vertical.
+    fn fence_excess(&self, xy: [f64; 2], z: f64) -> [f64; 2] {
+        self.fence.excess(xy, z)
+    }
+
+    /// Whether heading from here toward `dir` (a horizontal direction)
+    /// takes the vehicle further outside the fence.
+    fn deeper_along(&self, dir: [f64; 2]) -> bool {
+        let n = dir[0].hypot(dir[1]);
+        if !(n > 1e-3) {
+            return false;
+        }
+        let p = self.est.pos;
+        let here = self.fence_excess([p[0], p[1]], p[2])[0];
+        let probe = [p[0] + dir[0] / n, p[1] + dir[1] / n];
+        self.fence_excess(probe, p[2])[0] > here + 1e-6
+    }
+
+    /// After a breach, a command that would take the vehicle further out
+    /// is refused (why), until the vehicle is back inside; a mode chosen
+    /// explicitly is accepted, and the fence still keeps it from going
+    /// deeper ([`Self::fence_guard`]).
+    pub(super) fn deepens_breach(&self, cmd: &Command) -> Option<String> {
+        if !self.fence_holds() {
+            return None;
+        }
+        let p = self.est.pos;
+        let e = self.fence_excess([p[0], p[1]], p[2]);
+        let up = |a: Option<f64>| e[1] > 0.0 && a.is_some_and(|a| a > p[2]);
+        let toward = |xy: Option<[f64; 2]>| {
+            e[0] > 0.0 && xy.is_some_and(|t| self.deeper_along([t[0] - p[0], t[1] - p[1]]))
+        };
+        let deeper = match cmd {
+            Command::SetAltitude(a) => up(Some(*a)),
+            Command::SetClimbRate(v) => e[1] > 0.0 && *v > 0.0,
+            Command::Takeoff { altitude_m } => up(Some(altitude_m.unwrap_or(self.takeoff_alt))),
+            Command::Setpoint {
+                altitude_m,
+                climb_rate,
+                xy,
+                ..
+            } => {
+                up(*altitude_m)
+                    || (e[1] > 0.0 && climb_rate.is_some_and(|v| v > 0.0))
+                    || match xy {
+                        Some(XySetpoint::Position(t)) => toward(Some(*t)),
+                        Some(XySetpoint::Velocity(v)) => e[0] > 0.0 && self.deeper_along(*v),
+                        None => false,
+                    }
+            }
+            Command::Goto { xy, altitude_m, .. } => up(*altitude_m) || toward(*xy),
+            Command::LandAt(xy) => toward(Some(*xy)),
+            // an orbit circles: outside, it would cross further out
+            Command::Orbit { altitude_m, .. } => up(*altitude_m) || e[0] > 0.0,
+            _ => false,
+        };
+        deeper.then(|| "refused: would take the vehicle further outside the geofence".to_string())
+    }
+
+    /// Outside the fence with an acting GF_ACTION, whatever flies the
+    /// vehicle (setpoints, sticks, missions, orbit, RTL), a goal that
+    /// leads further out is braked and a climb above the ceiling stopped.
+    pub(super) fn fence_guard(&mut self) {
+        if !self.fence_holds() {
+            return;
+        }
+        let p = self.est.pos;
+        let e = self.fence_excess([p[0], p[1]], p[2]);
+        if e[1] > 0.0 {
+            if self.climb_rate.is_some_and(|v| v > 0.0) {
+                self.climb_rate = Some(0.0);
+            }
+            if self.climb_rate.is_none() && self.setpoint_z > p[2] {
+                self.setpoint_z = p[2];
+            }
+        }
+        if e[0] > 0.0 {
+            let goal = self.pos_ctl.goal();
+            // a brake already under way is left to finish (braking again
+            // every tick would chase a stopping point that moves ahead)
+            let braking = self.fence_brake == Some(goal);
+            let deeper = match goal {
+                Goal::Position { xy, .. } => {
+                    self.distance_to(xy) > 0.5 && self.deeper_along([xy[0] - p[0], xy[1] - p[1]])
+                }
+                Goal::Velocity(v) => self.deeper_along(v),
+            };
+            if deeper && !braking {
+                self.pos_ctl.brake();
+                self.fence_brake = Some(self.pos_ctl.goal());
+            }
+        }
+    }
+
     /// Acts once on leaving the geofence (GF_ACTION); re-armed inside.
     pub(super) fn fence_failsafe(&mut self) {
+        if !self.fence_enforced {
+            return;
+        }
         if self.fence.is_open() {
             self.fence_breached = false;
             return;

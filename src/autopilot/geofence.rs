@@ -49,6 +49,16 @@ impl Zone {
         }
     }
 
+    /// Distance from `p` to the zone's boundary [m].
+    fn boundary_distance(&self, p: [f64; 2]) -> f64 {
+        match self {
+            Zone::InclusionPolygon(v) | Zone::ExclusionPolygon(v) => polygon_distance(v, p),
+            Zone::InclusionCircle { center, radius } | Zone::ExclusionCircle { center, radius } => {
+                ((p[0] - center[0]).hypot(p[1] - center[1]) - radius).abs()
+            }
+        }
+    }
+
     fn inclusion(&self) -> bool {
         matches!(
             self,
@@ -75,6 +85,30 @@ pub fn polygon_contains(v: &[[f64; 2]], p: [f64; 2]) -> bool {
         j = i;
     }
     inside
+}
+
+/// Distance from `p` to the nearest edge of a polygon [m] (infinite for
+/// fewer than 2 vertices).
+pub fn polygon_distance(v: &[[f64; 2]], p: [f64; 2]) -> f64 {
+    let mut best = f64::INFINITY;
+    if v.len() < 2 {
+        return best;
+    }
+    let mut j = v.len() - 1;
+    for i in 0..v.len() {
+        let (a, b) = (v[j], v[i]);
+        let (dx, dy) = (b[0] - a[0], b[1] - a[1]);
+        let l2 = dx * dx + dy * dy;
+        let t = if l2 > 0.0 {
+            (((p[0] - a[0]) * dx + (p[1] - a[1]) * dy) / l2).clamp(0.0, 1.0)
+        } else {
+            0.0
+        };
+        let d = (p[0] - a[0] - t * dx).hypot(p[1] - a[1] - t * dy);
+        best = best.min(d);
+        j = i;
+    }
+    best
 }
 
 /// The geofence: a cylinder around home (0 disables a limit) and zones.
@@ -124,6 +158,43 @@ impl Geofence {
             }
         }
         !any_inclusion || in_inclusion
+    }
+
+    /// How far a point is outside, horizontally and vertically [m] (0
+    /// inside): beyond the cylinder's radius or inside an exclusion zone
+    /// or short of the nearest inclusion zone (horizontal), above
+    /// GF_MAX_VER_DIST (vertical). `contains` is true exactly when both
+    /// are 0.
+    pub fn excess(&self, xy: [f64; 2], z: f64) -> [f64; 2] {
+        let mut hor = 0.0f64;
+        if self.max_hor_m > 0.0 {
+            hor = hor.max(xy[0].hypot(xy[1]) - self.max_hor_m);
+        }
+        let ver = if self.max_ver_m > 0.0 {
+            (z - self.max_ver_m).max(0.0)
+        } else {
+            0.0
+        };
+        let mut any_inclusion = false;
+        let mut to_inclusion = f64::INFINITY;
+        for zone in self.zones.iter() {
+            let inside = zone.covers(xy);
+            if zone.inclusion() {
+                any_inclusion = true;
+                to_inclusion = to_inclusion.min(if inside {
+                    0.0
+                } else {
+                    zone.boundary_distance(xy)
+                });
+            } else if inside {
+                // at least a millimetre: on the edge counts as inside the zone
+                hor = hor.max(zone.boundary_distance(xy).max(1e-3));
+            }
+        }
+        if any_inclusion && to_inclusion > 0.0 {
+            hor = hor.max(to_inclusion.max(1e-3));
+        }
+        [hor.max(0.0), ver]
     }
 
     /// Whether the straight segment from `a` to `b` stays inside, checked
@@ -210,6 +281,42 @@ mod tests {
         assert!(!f.contains([-5.0, -5.0], None), "exclusion polygon");
         assert!(!f.segment_inside([0.0, 0.0], [30.0, 0.0], None));
         assert!(f.segment_inside([-8.0, 0.0], [8.0, 0.0], None));
+    }
+
+    #[test]
+    fn excess_measures_how_far_outside() {
+        let f = Geofence {
+            max_hor_m: 50.0,
+            max_ver_m: 20.0,
+            zones: Arc::new(vec![
+                Zone::InclusionPolygon(square([0.0, 0.0], 30.0)),
+                Zone::ExclusionCircle {
+                    center: [10.0, 0.0],
+                    radius: 5.0,
+                },
+            ]),
+            ..Default::default()
+        };
+        assert_eq!(f.excess([0.0, 0.0], 10.0), [0.0, 0.0]);
+        assert!((f.excess([0.0, 0.0], 23.0)[1] - 3.0).abs() < 1e-12);
+        // 2 m into the exclusion circle
+        assert!((f.excess([7.0, 0.0], 5.0)[0] - 2.0).abs() < 1e-12);
+        // 4 m outside the inclusion square (the cylinder is further)
+        assert!((f.excess([0.0, 34.0], 5.0)[0] - 4.0).abs() < 1e-12);
+        // beyond the cylinder too: the larger counts
+        assert!((f.excess([0.0, 55.0], 5.0)[0] - 25.0).abs() < 1e-12);
+        for p in [
+            [7.0, 0.0],
+            [0.0, 34.0],
+            [0.0, 0.0],
+            [29.0, 29.0],
+            [31.0, 0.0],
+        ] {
+            for z in [0.0, 19.0, 21.0] {
+                let e = f.excess(p, z);
+                assert_eq!(f.contains(p, Some(z)), e == [0.0, 0.0], "{p:?} {z}");
+            }
+        }
     }
 
     #[test]

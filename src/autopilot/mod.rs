@@ -297,6 +297,12 @@ pub struct Autopilot {
     pub offboard_loss_action: OffboardLossAction,
     pub fence: Geofence,
     fence_breached: bool,
+    /// the fence is enforced (false only in the explorer's self-test,
+    /// which checks that a vehicle without it is caught)
+    #[doc(hidden)]
+    pub fence_enforced: bool,
+    /// the brake the fence guard began (left to finish)
+    fence_brake: Option<Goal>,
     /// home, horizontally (world x, y) [m]; RTL returns here (DO_SET_HOME)
     home_xy: [f64; 2],
     /// rally points (world x, y) [m]: RTL goes to the nearest of these and home
@@ -413,6 +419,8 @@ impl Autopilot {
             offboard_loss_action: OffboardLossAction::Hold,
             fence: Geofence::default(),
             fence_breached: false,
+            fence_enforced: true,
+            fence_brake: None,
             home_xy: [0.0; 2],
             rally: Arc::new(Vec::new()),
             fence_items: Arc::new(Vec::new()),
@@ -728,6 +736,7 @@ impl Autopilot {
         self.battery_failsafe();
         self.data_link_failsafe();
         self.fence_failsafe();
+        self.fence_guard();
     }
 
     /// A crash ends the flight: the motors stop, the flight is reported as

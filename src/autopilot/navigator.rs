@@ -200,7 +200,10 @@ impl Autopilot {
                     format!("Altitude limit {:.0} m reached: holding", self.max_alt),
                 );
             }
-        } else if self.est.pos[2] < self.max_alt - 1.0 {
+        } else if !self.climb_rate.is_some_and(|v| v > 0.0) && self.setpoint_z < self.max_alt - 1.0
+        {
+            // re-armed only once the climb is given up: a climb-rate
+            // stream that keeps asking is told once, not at its rate
             self.alt_limited = false;
         }
     }

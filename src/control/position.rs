@@ -124,6 +124,11 @@ impl PositionController {
         *self = PositionController::new(self.limits, xy);
     }
 
+    /// The deceleration a brake uses [m/s^2].
+    pub fn brake_accel(&self) -> f64 {
+        BRAKE_FRACTION * self.limits.accel_m_s2
+    }
+
     /// Brakes to a stop and holds where the reference stops.
     pub fn brake(&mut self) {
         let l = self.limits;

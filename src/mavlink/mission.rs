@@ -199,6 +199,59 @@ fn item_result(e: &ItemError) -> (MavMissionResult, &str) {
     }
 }
 
+/// Reads one uploaded item of a list (pure): a mission item is
+/// interpreted and checked, a fence or rally item checked and kept; a
+/// home marker is stored but not flown.
+pub fn read_item(kind: ListKind, it: &ItemIn, g: &Geometry) -> Result<MissionItem, ItemError> {
+    match kind {
+        ListKind::Mission => {
+            let mut item = MissionItem::new(
+                it.seq,
+                it.command,
+                it.frame,
+                it.params,
+                it.x,
+                it.y,
+                it.z,
+                it.autocontinue,
+                g,
+            )?;
+            if it.is_home_marker() {
+                item.step = crate::sim::mission::Step::Skip;
+            }
+            Ok(item)
+        }
+        _ => list_item(
+            kind, it.seq, it.command, it.frame, it.params, it.x, it.y, it.z, g,
+        ),
+    }
+}
+
+/// Why an item was refused, as the MISSION_ACK result and its text.
+pub fn item_refusal(e: &ItemError) -> (MavMissionResult, &str) {
+    item_result(e)
+}
+
+/// The command that replaces a whole uploaded list (pure): a mission as
+/// it is, a fence as its zones, rally points as positions.
+pub fn list_command(
+    kind: ListKind,
+    items: Vec<MissionItem>,
+    g: &Geometry,
+) -> Result<Command, String> {
+    Ok(match kind {
+        ListKind::Mission => Command::SetMission(items),
+        ListKind::Fence => match fence_zones(&items, g) {
+            Ok(zones) => Command::SetFence { zones, items },
+            Err(e) => return Err(item_result(&e).1.to_string()),
+        },
+        ListKind::Rally => match rally_points(&items, g) {
+            Ok(points) => Command::SetRally { points, items },
+            Err(e) => return Err(item_result(&e).1.to_string()),
+        },
+    })
+}
+
 impl Link {
     pub(super) async fn mission_ack(
         &self,
@@ -242,17 +295,7 @@ impl Link {
             max_alt_m: self.max_alt,
             to_world: &to_world,
         };
-        let cmd = match kind {
-            ListKind::Mission => Command::SetMission(items),
-            ListKind::Fence => match fence_zones(&items, &g) {
-                Ok(zones) => Command::SetFence { zones, items },
-                Err(e) => return Err(item_result(&e).1.to_string()),
-            },
-            ListKind::Rally => match rally_points(&items, &g) {
-                Ok(points) => Command::SetRally { points, items },
-                Err(e) => return Err(item_result(&e).1.to_string()),
-            },
-        };
+        let cmd = list_command(kind, items, &g)?;
         sim.command(cmd).await.map_err(|e| super::reject_text(&e))
     }
 
@@ -372,27 +415,8 @@ impl Link {
                             max_alt_m: self.max_alt,
                             to_world: &to_world,
                         };
-                        let read = match kind {
-                            ListKind::Mission => MissionItem::new(
-                                it.seq,
-                                it.command,
-                                it.frame,
-                                it.params,
-                                it.x,
-                                it.y,
-                                it.z,
-                                it.autocontinue,
-                                &g,
-                            ),
-                            _ => list_item(
-                                kind, it.seq, it.command, it.frame, it.params, it.x, it.y, it.z, &g,
-                            ),
-                        };
-                        match read {
-                            Ok(mut item) => {
-                                if kind == ListKind::Mission && it.is_home_marker() {
-                                    item.step = crate::sim::mission::Step::Skip;
-                                }
+                        match read_item(kind, &it, &g) {
+                            Ok(item) => {
                                 u.items.push(item);
                                 u.last_request = Instant::now();
                                 u.retries = 0;

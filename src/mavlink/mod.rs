@@ -444,6 +444,9 @@ impl Link {
                 self.broadcast(&m).await;
             }
         }
+        if e.text.is_empty() {
+            return;
+        }
         for m in codec::statustext(e.severity, &e.text) {
             self.broadcast(&m).await;
         }

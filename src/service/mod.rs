@@ -124,28 +124,12 @@ fn handle_request(v: &mut Vehicle, p: &mut ParamState, out: &Outputs, r: Request
     let publish = |v: &Vehicle, p: &ParamState| out.publish(v, p);
     match r {
         Request::Command(c, reply) => {
-            if matches!(c, Command::SensorFault { .. }) && !p.failure_enabled {
-                let _ = reply.send(Err(Reject::Denied(
-                    "failure injection disabled (SYS_FAILURE_EN = 0)".into(),
-                )));
-                return true;
-            }
-            let r = v.apply(c);
+            let r = apply_command(v, p, c);
             publish(v, p);
             let _ = reply.send(r);
         }
         Request::Fault { motor, lost, reply } => {
-            if !p.failure_enabled {
-                let _ = reply.send(Err(Reject::Denied(
-                    "failure injection disabled (SYS_FAILURE_EN = 0)".into(),
-                )));
-                return true;
-            }
-            let lost = lost.unwrap_or(p.fault_fraction);
-            let r = v.apply(Command::SetEffectiveness {
-                motor,
-                effectiveness: 1.0 - lost,
-            });
+            let r = apply_fault(v, p, motor, lost);
             publish(v, p);
             let _ = reply.send(r);
         }
@@ -157,6 +141,37 @@ fn handle_request(v: &mut Vehicle, p: &mut ParamState, out: &Outputs, r: Request
         Request::Shutdown => return false,
     }
     true
+}
+
+fn failure_disabled() -> Reject {
+    Reject::Denied("failure injection disabled (SYS_FAILURE_EN = 0)".into())
+}
+
+/// Applies a command as the simulation thread does: sensor faults only
+/// while SYS_FAILURE_EN is set.
+pub fn apply_command(v: &mut Vehicle, p: &ParamState, c: Command) -> Result<(), Reject> {
+    if matches!(c, Command::SensorFault { .. }) && !p.failure_enabled {
+        return Err(failure_disabled());
+    }
+    v.apply(c)
+}
+
+/// Injects a motor fault as the simulation thread does (motor 0 = all;
+/// `lost` None = SIM_FAULT_FRAC), only while SYS_FAILURE_EN is set.
+pub fn apply_fault(
+    v: &mut Vehicle,
+    p: &ParamState,
+    motor: u8,
+    lost: Option<f64>,
+) -> Result<(), Reject> {
+    if !p.failure_enabled {
+        return Err(failure_disabled());
+    }
+    let lost = lost.unwrap_or(p.fault_fraction);
+    v.apply(Command::SetEffectiveness {
+        motor,
+        effectiveness: 1.0 - lost,
+    })
 }
 
 /// Where the simulation thread publishes: snapshots and parameter values.

@@ -1,6 +1,8 @@
 //! The vehicle (plant + controllers + flight logic) and the paper's
-//! experiments with their metrics.
+//! experiments with their metrics, and the vehicle's promises as
+//! predicates ([`invariants`]).
 
 pub mod experiment;
+pub mod invariants;
 pub mod mission;
 pub mod vehicle;

@@ -72,6 +72,25 @@ pub struct Snapshot {
     pub sensors: SensorData,
     /// accelerometer vibration per body axis, RMS [m/s^2]
     pub vibration: [f64; 3],
+    /// the failsafe settings in force (what the invariants hold it to)
+    pub failsafe: FailsafeSettings,
+}
+
+/// The failsafe settings in force, as parameters set them.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct FailsafeSettings {
+    /// COM_DL_LOSS_T [s], NAV_DLL_ACT
+    pub dl_loss_s: f64,
+    pub dl_loss_action: DataLinkLossAction,
+    /// COM_OF_LOSS_T [s], COM_OBL_RC_ACT
+    pub offboard_loss_s: f64,
+    pub offboard_loss_action: OffboardLossAction,
+    /// COM_LOW_BAT_ACT
+    pub low_battery_action: LowBatteryAction,
+    /// decelerations of a horizontal brake and a vertical stop [m/s^2]
+    pub brake_accel: [f64; 2],
+    /// the fence is enforced (false only in the explorer's self-test)
+    pub fence_enforced: bool,
 }
 
 /// The battery as telemetry reports it.
@@ -88,6 +107,10 @@ pub struct BatteryState {
     pub level: BatteryLevel,
 }
 
+/// Shortest interval between two announcements of the same text [s]
+/// (the vehicle's promise: at most one STATUSTEXT per event per second).
+pub const EVENT_REPEAT_S: f64 = 1.0;
+
 /// World + autopilot.
 #[derive(Debug, Clone)]
 pub struct Vehicle {
@@ -95,6 +118,8 @@ pub struct Vehicle {
     pub autopilot: Autopilot,
     /// announcements of both (STATUSTEXT), drained by the service
     pub events: Vec<Event>,
+    /// texts announced within the last [`EVENT_REPEAT_S`], with their tick
+    recent: Vec<(String, u64)>,
 }
 
 impl Vehicle {
@@ -106,6 +131,7 @@ impl Vehicle {
             world,
             autopilot,
             events: Vec::new(),
+            recent: Vec::new(),
         })
     }
 
@@ -169,7 +195,7 @@ impl Vehicle {
                         format!("Sensor fault injected: {} {}", sensor.name(), fault.name()),
                     )
                 };
-                self.events.push(Event {
+                self.push_event(Event {
                     severity,
                     text,
                     reached: None,
@@ -178,8 +204,38 @@ impl Vehicle {
             }
             other => self.autopilot.apply(other),
         };
-        self.events.append(&mut self.autopilot.events);
+        self.take_autopilot_events();
         r
+    }
+
+    /// Moves the autopilot's announcements to [`Self::events`], dropping a
+    /// text announced less than [`EVENT_REPEAT_S`] ago (a mission item
+    /// reached keeps its MISSION_ITEM_REACHED, without the text).
+    fn take_autopilot_events(&mut self) {
+        if self.autopilot.events.is_empty() {
+            return;
+        }
+        let mut evs = std::mem::take(&mut self.autopilot.events);
+        for e in evs.drain(..) {
+            self.push_event(e);
+        }
+        self.autopilot.events = evs;
+    }
+
+    fn push_event(&mut self, mut e: Event) {
+        let tick = self.tick();
+        let window = (EVENT_REPEAT_S / self.dt()).round() as u64;
+        self.recent
+            .retain(|(_, t)| tick.saturating_sub(*t) < window);
+        if self.recent.iter().any(|(text, _)| *text == e.text) {
+            if e.reached.is_none() {
+                return;
+            }
+            e.text.clear();
+        } else if !e.text.is_empty() {
+            self.recent.push((e.text.clone(), tick));
+        }
+        self.events.push(e);
     }
 
     fn inject_fault(&mut self, motor: u8, effectiveness: f64) -> Result<(), Reject> {
@@ -214,7 +270,7 @@ impl Vehicle {
                 ),
             )
         };
-        self.events.push(Event {
+        self.push_event(Event {
             severity,
             text,
             reached: None,
@@ -228,9 +284,7 @@ impl Vehicle {
         let pwm = self.autopilot.control();
         self.world.step(pwm);
         self.autopilot.update(self.world.sensors_ref());
-        if !self.autopilot.events.is_empty() {
-            self.events.append(&mut self.autopilot.events);
-        }
+        self.take_autopilot_events();
     }
 
     /// Copies out the current state.
@@ -288,6 +342,18 @@ impl Vehicle {
             rally_items: ap.rally_items().clone(),
             sensors: self.world.sensors(),
             vibration: self.autopilot.vibration(),
+            failsafe: FailsafeSettings {
+                dl_loss_s: ap.dl_loss_s,
+                dl_loss_action: ap.dl_loss_action,
+                offboard_loss_s: ap.offboard_loss_s,
+                offboard_loss_action: ap.offboard_loss_action,
+                low_battery_action: ap.low_battery_action,
+                brake_accel: [
+                    ap.pos_ctl.brake_accel(),
+                    ap.alt.refm.a_up.min(ap.alt.refm.a_down),
+                ],
+                fence_enforced: ap.fence_enforced,
+            },
         }
     }
 }
