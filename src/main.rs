@@ -338,7 +338,13 @@ fn replay(path: &std::path::Path, trace: bool) -> Result<()> {
     let f: fuzzy_lqr_sitl::explore::Finding = serde_json::from_str(&text)
         .with_context(|| format!("{}: not an explorer sequence", path.display()))?;
     let mut next = 0.0;
-    let mut show = |s: &fuzzy_lqr_sitl::sim::vehicle::Snapshot| {
+    let mut show = |s: &fuzzy_lqr_sitl::sim::vehicle::Snapshot,
+                    ev: &[fuzzy_lqr_sitl::sim::vehicle::Event]| {
+        if trace {
+            for e in ev.iter().filter(|e| !e.text.is_empty()) {
+                println!("t {:7.2} STATUSTEXT {}", s.time_s, e.text);
+            }
+        }
         if trace && s.time_s >= next {
             next += 0.5;
             let p = s.truth.state.pos;

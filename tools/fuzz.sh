@@ -1,6 +1,7 @@
 #!/usr/bin/env bash
 # Coverage-guided fuzzing (cargo fuzz / libFuzzer) of every decoder: frames
-# and signing, commands, setpoints, mission items, parameters, config.
+# and signing, commands, setpoints, mission items, parameters, config; and
+# random flights (explore: a broken promise of sim::invariants is a crash).
 #   tools/fuzz.sh [SECONDS_PER_TARGET] [TARGET ...]     (default: 60 s, all)
 # Seeds are in fuzz/corpus/<target>/ (kept in the repo); a crash is written
 # to fuzz/artifacts/<target>/ and fails the run. New inputs found during a
@@ -10,7 +11,7 @@ cd "$(dirname "$0")/.."
 SECS="${1:-60}"
 shift || true
 TARGETS=("$@")
-[ ${#TARGETS[@]} -gt 0 ] || TARGETS=(frame command setpoint mission params config)
+[ ${#TARGETS[@]} -gt 0 ] || TARGETS=(frame command setpoint mission params config explore)
 if ! command -v cargo-fuzz >/dev/null 2>&1; then
   echo "installing cargo-fuzz from crates.io"
   cargo install --locked cargo-fuzz

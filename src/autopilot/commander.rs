@@ -49,6 +49,9 @@ impl Autopilot {
         let r = self.apply_inner(cmd);
         if r.is_err() {
             self.orbit = saved;
+        } else if ends_orbit {
+            // a mode chosen explicitly takes over from the fence's action
+            self.fence_hold = false;
         }
         r
     }

@@ -85,6 +85,9 @@ pub enum OffboardLossAction {
     Terminate,
 }
 
+/// Seconds back inside the fence before a new breach is announced and acted on.
+pub const FENCE_REARM_S: f64 = 1.0;
+
 impl Autopilot {
     /// A motor whose ESC reports it cannot carry its share is announced
     /// once, and the vehicle lands while the remaining thrust allows.
@@ -240,6 +243,12 @@ impl Autopilot {
     /// explicitly is accepted, and the fence still keeps it from going
     /// deeper ([`Self::fence_guard`]).
     pub(super) fn deepens_breach(&self, cmd: &Command) -> Option<String> {
+        if self.fence_hold && self.armed && matches!(cmd, Command::Setpoint { .. }) {
+            return Some(
+                "setpoint ignored: the geofence action holds the vehicle (choose a mode to take over)"
+                    .into(),
+            );
+        }
         if !self.fence_holds() {
             return None;
         }
@@ -323,11 +332,15 @@ impl Autopilot {
         let p = self.est.pos;
         let inside = self.fence.contains([p[0], p[1]], Some(p[2]));
         if inside || !(self.armed && self.airborne) {
-            if inside {
+            // re-armed after a second back inside, so that hovering on the
+            // boundary is one breach, not one per crossing
+            let since = *self.fence_inside_since.get_or_insert(self.tick);
+            if !inside || self.tick.saturating_sub(since) as f64 * self.dt >= FENCE_REARM_S {
                 self.fence_breached = false;
             }
             return;
         }
+        self.fence_inside_since = None;
         if self.fence_breached || self.fence.action == FenceAction::None {
             return;
         }
@@ -341,7 +354,15 @@ impl Autopilot {
         };
         self.event(Severity::Critical, format!("Geofence breached{what}"));
         if let Some(c) = cmd {
-            let _ = self.apply(c);
+            let hold = c == Command::SetMode(FlightMode::Hold);
+            if self.apply(c).is_ok() && self.fence_enforced {
+                // the action holds until a mode is chosen explicitly
+                self.fence_hold = true;
+                if hold && self.fence_excess([p[0], p[1]], p[2])[1] > 0.0 {
+                    // back under the ceiling, not hovering on it
+                    self.setpoint_z = self.setpoint_z.min(self.fence_ceiling());
+                }
+            }
         }
     }
 

@@ -303,6 +303,11 @@ pub struct Autopilot {
     pub fence_enforced: bool,
     /// the brake the fence guard began (left to finish)
     fence_brake: Option<Goal>,
+    /// the fence's action holds the vehicle: setpoints are ignored until a
+    /// mode is chosen explicitly
+    fence_hold: bool,
+    /// since when the vehicle is back inside (tick)
+    fence_inside_since: Option<u64>,
     /// home, horizontally (world x, y) [m]; RTL returns here (DO_SET_HOME)
     home_xy: [f64; 2],
     /// rally points (world x, y) [m]: RTL goes to the nearest of these and home
@@ -421,6 +426,8 @@ impl Autopilot {
             fence_breached: false,
             fence_enforced: true,
             fence_brake: None,
+            fence_hold: false,
+            fence_inside_since: None,
             home_xy: [0.0; 2],
             rally: Arc::new(Vec::new()),
             fence_items: Arc::new(Vec::new()),
@@ -632,6 +639,7 @@ impl Autopilot {
     fn disarm(&mut self, why: &str) {
         self.armed = false;
         self.launching = false;
+        self.fence_hold = false;
         self.mode = FlightMode::Hold;
         self.climb_rate = None;
         self.touchdown_tick = None;

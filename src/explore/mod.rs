@@ -22,7 +22,9 @@ use crate::mavlink::telemetry::{telemetry, Identity, STREAMS};
 use crate::service::params::ParamState;
 use crate::service::{apply_command, apply_fault};
 use crate::sim::invariants::{Answer, CommandKind, Invariant, Monitor, Promises, Violation};
-use crate::sim::vehicle::{options_from_config, Command, FlightMode, Reject, Snapshot, Vehicle};
+use crate::sim::vehicle::{
+    options_from_config, Command, Event, FlightMode, Reject, Snapshot, Vehicle,
+};
 use serde::{Deserialize, Serialize};
 
 /// One input of a sequence. Streams and waits last `secs` of simulated
@@ -233,7 +235,7 @@ pub fn config_for(seq: &Sequence) -> Result<Config, config::ConfigError> {
 
 /// Everything an input needs to reach the vehicle.
 struct Rig<'o> {
-    observe: &'o mut dyn FnMut(&Snapshot),
+    observe: &'o mut dyn FnMut(&Snapshot, &[Event]),
     v: Vehicle,
     params: ParamState,
     home: Home,
@@ -379,7 +381,7 @@ impl Rig<'_> {
         self.v.step();
         let snap = self.v.snapshot();
         let events = std::mem::take(&mut self.v.events);
-        (self.observe)(&snap);
+        (self.observe)(&snap, &events);
         let n = self.mon.tick(&snap, &events);
         if snap.time_s >= self.next_wire {
             self.next_wire += WIRE_CHECK_S;
@@ -459,14 +461,15 @@ pub fn run(seq: &Sequence) -> Result<Outcome, config::ConfigError> {
 }
 
 pub fn run_with(seq: &Sequence, promises: Promises) -> Result<Outcome, config::ConfigError> {
-    run_observed(seq, promises, &mut |_| {})
+    run_observed(seq, promises, &mut |_, _| {})
 }
 
-/// As [`run_with`], showing `observe` every tick's snapshot.
+/// As [`run_with`], showing `observe` every tick's snapshot and the
+/// announcements (STATUSTEXT) of that tick.
 pub fn run_observed(
     seq: &Sequence,
     promises: Promises,
-    observe: &mut dyn FnMut(&Snapshot),
+    observe: &mut dyn FnMut(&Snapshot, &[Event]),
 ) -> Result<Outcome, config::ConfigError> {
     let cfg = config_for(seq)?;
     let mut v = match Vehicle::new(&cfg, options_from_config(&cfg)) {

@@ -91,6 +91,9 @@ pub struct FailsafeSettings {
     pub brake_accel: [f64; 2],
     /// the fence is enforced (false only in the explorer's self-test)
     pub fence_enforced: bool,
+    /// the estimator fuses GNSS (a GPS fault can lose the position); the
+    /// `truth` estimator of ideal sensors never loses it
+    pub gps_fusion: bool,
 }
 
 /// The battery as telemetry reports it.
@@ -353,6 +356,7 @@ impl Vehicle {
                     ap.alt.refm.a_up.min(ap.alt.refm.a_down),
                 ],
                 fence_enforced: ap.fence_enforced,
+                gps_fusion: ap.estimator_name() != "truth",
             },
         }
     }
