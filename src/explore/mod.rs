@@ -218,7 +218,7 @@ impl Outcome {
 /// Longest stream or wait of one input [s].
 pub const MAX_STEP_S: f64 = 120.0;
 /// Telemetry is built and checked for NaN and infinity this often [s].
-const WIRE_CHECK_S: f64 = 0.25;
+const WIRE_CHECK_S: f64 = 1.0;
 /// The time a command's answer takes to come back, during which the
 /// vehicle flies on [s] (one telemetry period).
 const AFTER_COMMAND_S: f64 = 0.05;

@@ -144,13 +144,42 @@ struct Excursion {
     started_s: f64,
 }
 
+/// What the transitions need of the previous tick (a copy of the whole
+/// snapshot would cost more than the checks).
+#[derive(Debug, Clone, Copy)]
+struct Prev {
+    time_s: f64,
+    mode: FlightMode,
+    landed: LandedState,
+    armed: bool,
+    z: f64,
+    flyable: bool,
+    battery: BatteryLevel,
+    position_valid: bool,
+}
+
+impl Prev {
+    fn of(s: &Snapshot) -> Prev {
+        Prev {
+            time_s: s.time_s,
+            mode: s.mode,
+            landed: s.landed,
+            armed: s.armed,
+            z: s.truth.state.pos[2],
+            flyable: s.flyable,
+            battery: s.battery.level,
+            position_valid: s.estimate.position_valid,
+        }
+    }
+}
+
 /// Checks every promise tick by tick. Feed it each command's answer with
 /// [`Monitor::command`], then each tick's snapshot and the events
 /// announced since the previous tick with [`Monitor::tick`].
 #[derive(Debug, Clone)]
 pub struct Monitor {
     pub promises: Promises,
-    prev: Option<Snapshot>,
+    prev: Option<Prev>,
     violations: Vec<Violation>,
     /// commands given since the last tick: (kind, answer count, answer)
     pending: Vec<(CommandKind, u32, Option<Answer>)>,
@@ -325,18 +354,14 @@ impl Monitor {
         self.check_numbers(s);
         self.check_ground(s);
         self.check_fence(s);
-        if let Some(p) = self.prev.take() {
+        if let Some(p) = self.prev {
             self.check_transitions(&p, s, events);
-            self.prev = Some(p);
         }
         self.check_failsafes(s, events);
         self.check_sensors(s);
         self.accepted_since_tick = false;
         self.forced_disarm_since_tick = false;
-        match &mut self.prev {
-            Some(p) => p.clone_from(s),
-            None => self.prev = Some(s.clone()),
-        }
+        self.prev = Some(Prev::of(s));
         self.violations.len()
     }
 
@@ -459,7 +484,7 @@ impl Monitor {
         events.iter().any(|e| !e.text.is_empty()) || !self.recent.is_empty()
     }
 
-    fn check_transitions(&mut self, p: &Snapshot, s: &Snapshot, events: &[Event]) {
+    fn check_transitions(&mut self, p: &Prev, s: &Snapshot, events: &[Event]) {
         let t = s.time_s;
         let announced = self.announced(events);
         if p.mode != s.mode && !self.accepted_since_tick && !announced {
@@ -469,7 +494,7 @@ impl Monitor {
             );
             self.violate(Invariant::Modes, t, d);
         }
-        let in_air = p.landed != LandedState::OnGround && p.truth.state.pos[2] > 0.3;
+        let in_air = p.landed != LandedState::OnGround && p.z > 0.3;
         if p.armed && !s.armed && in_air {
             let terminated = events
                 .iter()
@@ -477,7 +502,7 @@ impl Monitor {
             if s.crashed.is_none() && !self.forced_disarm_since_tick && !terminated {
                 let d = format!(
                     "disarmed {:.2} m up in {:?} without a crash, force or termination",
-                    p.truth.state.pos[2], p.mode
+                    p.z, p.mode
                 );
                 self.violate(Invariant::Disarm, t, d);
             }
@@ -488,7 +513,7 @@ impl Monitor {
         if flying && p.flyable && !s.flyable {
             self.expect.push((t + dt, Expect::Landing("motor failure")));
         }
-        if flying && s.battery.level > p.battery.level {
+        if flying && s.battery.level > p.battery {
             let act = s.failsafe.low_battery_action;
             let lands = match s.battery.level {
                 BatteryLevel::Critical => act != LowBatteryAction::Warn,
@@ -499,7 +524,7 @@ impl Monitor {
                 self.expect.push((t + dt, Expect::Landing("battery")));
             }
         }
-        if flying && p.estimate.position_valid && !s.estimate.position_valid {
+        if flying && p.position_valid && !s.estimate.position_valid {
             self.expect.push((t + dt, Expect::Landing("position lost")));
             self.lost_at = Some([s.truth.state.pos[0], s.truth.state.pos[1]]);
         }
