@@ -174,10 +174,16 @@ enum Cmd {
         #[arg(long)]
         json: bool,
     },
-    /// Validate the configuration and print it
+    /// Validate the configuration and print it (or its parameters)
     CheckConfig {
         #[command(flatten)]
         common: Common,
+        /// list the MAVLink parameters instead: name, type, default, range, unit
+        #[arg(long, conflicts_with = "params_json")]
+        params: bool,
+        /// print the parameters' metadata as PX4's parameters.json
+        #[arg(long)]
+        params_json: bool,
     },
     /// Exit 0 if the service of this configuration answers on its own link
     /// on this machine (a HEARTBEAT within the timeout), else 1: the
@@ -221,7 +227,7 @@ impl Cmd {
             | Cmd::Experiment { common, .. }
             | Cmd::Design { common, .. }
             | Cmd::Explore { common, .. }
-            | Cmd::CheckConfig { common }
+            | Cmd::CheckConfig { common, .. }
             | Cmd::Health { common, .. } => std::mem::take(common),
         }
     }
@@ -416,7 +422,13 @@ fn run(common: Common, cmd: Cmd) -> Result<()> {
     // `serve` flies the x500-class airframe on typical sensors unless told
     // otherwise; every other command starts from the paper's Table I, ideal
     let defaults = match cmd {
-        Cmd::Serve { .. } | Cmd::Health { .. } => config::Defaults::serve(),
+        // the parameters are those of the vehicle `serve` flies
+        Cmd::Serve { .. }
+        | Cmd::Health { .. }
+        | Cmd::CheckConfig { params: true, .. }
+        | Cmd::CheckConfig {
+            params_json: true, ..
+        } => config::Defaults::serve(),
         _ => config::Defaults::default(),
     };
     let cfg = config::load_with(defaults, common.config.as_deref(), &sets)?;
@@ -424,6 +436,19 @@ fn run(common: Common, cmd: Cmd) -> Result<()> {
         Cmd::Serve { .. } => {
             let theta = load_theta(&cfg)?;
             fuzzy_lqr_sitl::app::run_blocking(cfg, theta)
+        }
+        Cmd::CheckConfig { params: true, .. } => {
+            let meta = fuzzy_lqr_sitl::service::params::metadata(&cfg)?;
+            print!("{}", fuzzy_lqr_sitl::service::params::markdown(&meta));
+            Ok(())
+        }
+        Cmd::CheckConfig {
+            params_json: true, ..
+        } => {
+            let meta = fuzzy_lqr_sitl::service::params::metadata(&cfg)?;
+            let j = fuzzy_lqr_sitl::service::params::px4_json(&meta);
+            println!("{}", serde_json::to_string_pretty(&j)?);
+            Ok(())
         }
         Cmd::CheckConfig { .. } => {
             let mut shown = cfg.clone();

@@ -1,0 +1,639 @@
+//! The parameter table: every parameter declared once, PX4's name where
+//! PX4 has the parameter, with its range, unit, description and how it
+//! reads from and writes to the live vehicle.
+
+use super::ParamDef;
+use crate::autopilot::navigator::YawMode;
+use crate::config::ControllerMode;
+use crate::sim::vehicle::{
+    Command, DataLinkLossAction, FenceAction, LowBatteryAction, OffboardLossAction, Vehicle,
+};
+
+fn b(x: bool) -> f64 {
+    if x {
+        1.0
+    } else {
+        0.0
+    }
+}
+
+fn set_motor(v: &mut Vehicle, motor: u8, x: f64) -> Result<(), String> {
+    v.apply(Command::SetEffectiveness {
+        motor,
+        effectiveness: x,
+    })
+    .map_err(|e| format!("{e:?}"))
+}
+
+/// All parameters, in index order.
+pub const PARAMS: &[ParamDef] = &[
+    ParamDef::int(
+        "FLQR_MODE",
+        [0.0, 1.0],
+        "",
+        "altitude controller: 0 LQR, 1 fuzzy-LQR",
+    )
+    .get(|_, v| b(v.autopilot.alt.opts.mode == ControllerMode::FuzzyLqr))
+    .set(|_, v, x| {
+        let m = if x >= 0.5 {
+            ControllerMode::FuzzyLqr
+        } else {
+            ControllerMode::Lqr
+        };
+        v.apply(Command::SetController(m))
+            .map_err(|e| format!("{e:?}"))
+    }),
+    ParamDef::int(
+        "FLQR_LEARN",
+        [0.0, 1.0],
+        "",
+        "EKF learning of the MFs on (1) or frozen (0)",
+    )
+    .get(|_, v| b(v.autopilot.alt.opts.learning))
+    .set(|_, v, x| {
+        v.apply(Command::SetLearning(x >= 0.5))
+            .map_err(|e| format!("{e:?}"))
+    }),
+    ParamDef::int(
+        "FLQR_RESET",
+        [0.0, 1.0],
+        "",
+        "write 1 to restore the initial MFs",
+    )
+    .get(|_, _| 0.0)
+    .set(|_, v, x| {
+        if x >= 0.5 {
+            let _ = v.apply(Command::ResetLearning);
+        }
+        Ok(())
+    }),
+    ParamDef::int("FLQR_PREFILT", [0.0, 1.0], "", "reference prefilter on/off")
+        .get(|_, v| b(v.autopilot.alt.opts.prefilter))
+        .set(|_, v, x| {
+            v.autopilot.alt.opts.prefilter = x >= 0.5;
+            Ok(())
+        }),
+    ParamDef::int(
+        "FLQR_OBSERVER",
+        [0.0, 1.0],
+        "",
+        "effectiveness observer on/off",
+    )
+    .get(|_, v| b(v.autopilot.alt.opts.observer))
+    .set(|_, v, x| {
+        v.autopilot.alt.opts.observer = x >= 0.5;
+        Ok(())
+    }),
+    ParamDef::int("FLQR_AWU", [0.0, 1.0], "", "anti-windup on/off")
+        .get(|_, v| b(v.autopilot.alt.opts.anti_windup))
+        .set(|_, v, x| {
+            v.autopilot.alt.opts.anti_windup = x >= 0.5;
+            Ok(())
+        }),
+    ParamDef::float(
+        "FLQR_Q_SCALE",
+        [0.01, 100.0],
+        "",
+        "scale on Q (redesigns K0, Kmin, Kmax)",
+    )
+    .get(|p, _| p.q_scale)
+    .set(|p, v, x| p.redesign(v, x, p.r_scale)),
+    ParamDef::float(
+        "FLQR_R_SCALE",
+        [0.01, 100.0],
+        "",
+        "scale on R (redesigns K0, Kmin, Kmax)",
+    )
+    .get(|p, _| p.r_scale)
+    .set(|p, v, x| p.redesign(v, p.q_scale, x)),
+    ParamDef::float(
+        "MIS_TAKEOFF_ALT",
+        [0.5, 10_000.0],
+        "m",
+        "default takeoff altitude [m]",
+    )
+    .get(|_, v| v.autopilot.takeoff_alt())
+    .set(|_, v, x| {
+        v.autopilot.set_takeoff_alt(x);
+        Ok(())
+    }),
+    ParamDef::float(
+        "MPC_LAND_SPEED",
+        [0.1, 5.0],
+        "m/s",
+        "landing descent speed [m/s]",
+    )
+    .get(|_, v| v.autopilot.land_speed())
+    .set(|_, v, x| {
+        v.autopilot.set_land_speed(x);
+        Ok(())
+    }),
+    ParamDef::float(
+        "MPC_Z_VEL_MAX_UP",
+        [0.2, 20.0],
+        "m/s",
+        "maximum climb rate [m/s]",
+    )
+    .get(|_, v| v.autopilot.alt.refm.v_up)
+    .set(|_, v, x| {
+        v.autopilot.alt.refm.v_up = x;
+        Ok(())
+    }),
+    ParamDef::float(
+        "MPC_Z_VEL_MAX_DN",
+        [0.2, 10.0],
+        "m/s",
+        "maximum descent rate [m/s]",
+    )
+    .get(|_, v| v.autopilot.alt.refm.v_down)
+    .set(|_, v, x| {
+        v.autopilot.alt.refm.v_down = x;
+        Ok(())
+    }),
+    ParamDef::float(
+        "COM_DISARM_LAND",
+        [0.0, 60.0],
+        "s",
+        "auto-disarm delay after touchdown [s]",
+    )
+    .get(|_, v| v.autopilot.disarm_delay())
+    .set(|_, v, x| {
+        v.autopilot.set_disarm_delay(x);
+        Ok(())
+    }),
+    ParamDef::float(
+        "MPC_XY_CRUISE",
+        [0.5, 20.0],
+        "m/s",
+        "horizontal cruise speed of goto, missions and RTL [m/s]",
+    )
+    .get(|_, v| v.autopilot.pos_ctl.limits.cruise_m_s)
+    .set(|_, v, x| {
+        let l = &mut v.autopilot.pos_ctl.limits;
+        if x > l.max_speed_m_s {
+            return Err(format!("{x} above MPC_XY_VEL_MAX"));
+        }
+        l.cruise_m_s = x;
+        Ok(())
+    }),
+    ParamDef::float(
+        "MPC_XY_VEL_MAX",
+        [0.5, 20.0],
+        "m/s",
+        "largest horizontal speed any mode may ask for [m/s]",
+    )
+    .get(|_, v| v.autopilot.pos_ctl.limits.max_speed_m_s)
+    .set(|_, v, x| {
+        let l = &mut v.autopilot.pos_ctl.limits;
+        if x < l.cruise_m_s {
+            return Err(format!("{x} below MPC_XY_CRUISE"));
+        }
+        l.max_speed_m_s = x;
+        Ok(())
+    }),
+    ParamDef::float(
+        "MPC_ACC_HOR",
+        [0.5, 15.0],
+        "m/s^2",
+        "horizontal acceleration [m/s^2]",
+    )
+    .get(|_, v| v.autopilot.pos_ctl.limits.accel_m_s2)
+    .set(|_, v, x| {
+        v.autopilot.pos_ctl.limits.accel_m_s2 = x;
+        Ok(())
+    }),
+    ParamDef::float(
+        "MPC_TILTMAX_AIR",
+        [5.0, 60.0],
+        "deg",
+        "largest tilt in flight [deg]",
+    )
+    .get(|_, v| v.autopilot.nav.max_tilt.to_degrees())
+    .set(|_, v, x| {
+        v.autopilot.nav.max_tilt = x.to_radians();
+        Ok(())
+    }),
+    ParamDef::float(
+        "NAV_ACC_RAD",
+        [0.1, 200.0],
+        "m",
+        "waypoint acceptance radius [m]",
+    )
+    .get(|_, v| v.autopilot.nav.acceptance_radius_m)
+    .set(|_, v, x| {
+        v.autopilot.nav.acceptance_radius_m = x;
+        Ok(())
+    }),
+    ParamDef::float(
+        "RTL_RETURN_ALT",
+        [0.0, 10_000.0],
+        "m above home",
+        "altitude RTL climbs to before returning [m above home]",
+    )
+    .get(|_, v| v.autopilot.nav.rtl_return_alt_m)
+    .set(|_, v, x| {
+        v.autopilot.nav.rtl_return_alt_m = x;
+        Ok(())
+    }),
+    ParamDef::float(
+        "COM_OF_LOSS_T",
+        [0.1, 60.0],
+        "s",
+        "offboard setpoints older than this are lost [s]",
+    )
+    .get(|_, v| v.autopilot.offboard_loss_s)
+    .set(|_, v, x| {
+        v.autopilot.offboard_loss_s = x;
+        Ok(())
+    }),
+    ParamDef::int(
+        "COM_OBL_RC_ACT",
+        [0.0, 6.0],
+        "",
+        "on offboard loss: 0 position, 1 altitude, 3 return, 4 land, 5 hold \
+         (default), 6 terminate (2 is taken as 5)",
+    )
+    .get(|_, v| match v.autopilot.offboard_loss_action {
+        OffboardLossAction::Position => 0.0,
+        OffboardLossAction::Altitude => 1.0,
+        OffboardLossAction::ReturnToLaunch => 3.0,
+        OffboardLossAction::Land => 4.0,
+        OffboardLossAction::Hold => 5.0,
+        OffboardLossAction::Terminate => 6.0,
+    })
+    .set(|_, v, x| {
+        v.autopilot.offboard_loss_action = match x as i32 {
+            0 => OffboardLossAction::Position,
+            1 => OffboardLossAction::Altitude,
+            3 => OffboardLossAction::ReturnToLaunch,
+            4 => OffboardLossAction::Land,
+            6 => OffboardLossAction::Terminate,
+            _ => OffboardLossAction::Hold,
+        };
+        Ok(())
+    }),
+    ParamDef::float(
+        "RTL_DESCEND_ALT",
+        [0.0, 10000.0],
+        "m",
+        "RTL descends to this height above home before landing [m]",
+    )
+    .get(|_, v| v.autopilot.nav.rtl_descend_alt_m)
+    .set(|_, v, x| {
+        v.autopilot.nav.rtl_descend_alt_m = x;
+        Ok(())
+    }),
+    ParamDef::float(
+        "MPC_JERK_AUTO",
+        [1.0, 80.0],
+        "m/s^3",
+        "jerk limit of the auto trajectory [m/s^3]",
+    )
+    .get(|_, v| v.autopilot.pos_ctl.limits.jerk_m_s3)
+    .set(|_, v, x| {
+        v.autopilot.pos_ctl.limits.jerk_m_s3 = x;
+        Ok(())
+    }),
+    ParamDef::float(
+        "MPC_YAWRAUTO_MAX",
+        [5.0, 360.0],
+        "deg/s",
+        "auto-mode yaw rate limit [deg/s]",
+    )
+    .get(|_, v| v.autopilot.nav.yaw_rate_max.to_degrees())
+    .set(|_, v, x| {
+        v.autopilot.nav.yaw_rate_max = x.to_radians();
+        Ok(())
+    }),
+    ParamDef::int(
+        "MPC_YAW_MODE",
+        [0.0, 4.0],
+        "",
+        "heading in auto modes: 0 toward the waypoint (default), 3 along the \
+         trajectory (same here), 4 hold (1, 2 taken as 0)",
+    )
+    .get(|_, v| v.autopilot.nav.yaw_mode as u8 as f64)
+    .set(|_, v, x| {
+        v.autopilot.nav.yaw_mode = if x as i32 == 4 {
+            YawMode::Hold
+        } else {
+            YawMode::TowardWaypoint
+        };
+        Ok(())
+    }),
+    ParamDef::float(
+        "MPC_LAND_ALT1",
+        [0.0, 122.0],
+        "m",
+        "below this height landing slows to MPC_LAND_SPEED [m]",
+    )
+    .get(|_, v| v.autopilot.nav.land_alt1_m)
+    .set(|_, v, x| {
+        v.autopilot.nav.land_alt1_m = x;
+        Ok(())
+    }),
+    ParamDef::float(
+        "BAT1_CAPACITY",
+        [1.0, 100_000.0],
+        "",
+        "battery capacity [mAh] (4S LiPo model)",
+    )
+    .get(|_, v| v.world.battery_capacity())
+    .set(|_, v, x| {
+        v.world.set_battery_capacity(x);
+        Ok(())
+    }),
+    ParamDef::float(
+        "BAT_LOW_THR",
+        [0.12, 0.5],
+        "",
+        "low-battery warning at this remaining fraction",
+    )
+    .get(|_, v| v.autopilot.battery_thr.low)
+    .set(|_, v, x| {
+        v.autopilot.battery_thr.low = x;
+        Ok(())
+    }),
+    ParamDef::float(
+        "BAT_CRIT_THR",
+        [0.05, 0.5],
+        "",
+        "critical level: COM_LOW_BAT_ACT acts",
+    )
+    .get(|_, v| v.autopilot.battery_thr.critical)
+    .set(|_, v, x| {
+        v.autopilot.battery_thr.critical = x;
+        Ok(())
+    }),
+    ParamDef::float("BAT_EMERGEN_THR", [0.03, 0.5], "", "emergency level: lands")
+        .get(|_, v| v.autopilot.battery_thr.emergency)
+        .set(|_, v, x| {
+            v.autopilot.battery_thr.emergency = x;
+            Ok(())
+        }),
+    ParamDef::int(
+        "COM_LOW_BAT_ACT",
+        [0.0, 3.0],
+        "",
+        "0 warn, 2 land at critical, 3 return at critical and land at emergency (1 is\
+          taken as 3)",
+    )
+    .get(|_, v| match v.autopilot.low_battery_action {
+        LowBatteryAction::Warn => 0.0,
+        LowBatteryAction::Land => 2.0,
+        LowBatteryAction::ReturnThenLand => 3.0,
+    })
+    .set(|_, v, x| {
+        v.autopilot.low_battery_action = match x as i32 {
+            0 => LowBatteryAction::Warn,
+            2 => LowBatteryAction::Land,
+            _ => LowBatteryAction::ReturnThenLand,
+        };
+        Ok(())
+    }),
+    ParamDef::int(
+        "COM_DL_LOSS_T",
+        [1.0, 300.0],
+        "s",
+        "ground-station silence that counts as a lost link [s]",
+    )
+    .get(|_, v| v.autopilot.dl_loss_s)
+    .set(|_, v, x| {
+        v.autopilot.dl_loss_s = x;
+        Ok(())
+    }),
+    ParamDef::int(
+        "NAV_DLL_ACT",
+        [0.0, 3.0],
+        "",
+        "on a lost link: 0 nothing (default), 1 hold, 2 return, 3 land",
+    )
+    .get(|_, v| match v.autopilot.dl_loss_action {
+        DataLinkLossAction::Disabled => 0.0,
+        DataLinkLossAction::Hold => 1.0,
+        DataLinkLossAction::ReturnToLaunch => 2.0,
+        DataLinkLossAction::Land => 3.0,
+    })
+    .set(|_, v, x| {
+        v.autopilot.dl_loss_action = match x as i32 {
+            1 => DataLinkLossAction::Hold,
+            2 => DataLinkLossAction::ReturnToLaunch,
+            3 => DataLinkLossAction::Land,
+            _ => DataLinkLossAction::Disabled,
+        };
+        Ok(())
+    }),
+    ParamDef::float(
+        "GF_MAX_HOR_DIST",
+        [0.0, 100_000.0],
+        "",
+        "geofence radius around home [m] (0: off)",
+    )
+    .get(|_, v| v.autopilot.fence.max_hor_m)
+    .set(|_, v, x| {
+        v.autopilot.fence.max_hor_m = x;
+        Ok(())
+    }),
+    ParamDef::float(
+        "GF_MAX_VER_DIST",
+        [0.0, 10_000.0],
+        "",
+        "geofence height above home [m] (0: off)",
+    )
+    .get(|_, v| v.autopilot.fence.max_ver_m)
+    .set(|_, v, x| {
+        v.autopilot.fence.max_ver_m = x;
+        Ok(())
+    }),
+    ParamDef::int(
+        "GF_ACTION",
+        [0.0, 5.0],
+        "",
+        "on a breach: 0 none, 1 warn, 2 hold, 3 return, 4 terminate, 5 land",
+    )
+    .get(|_, v| match v.autopilot.fence.action {
+        FenceAction::None => 0.0,
+        FenceAction::Warn => 1.0,
+        FenceAction::Hold => 2.0,
+        FenceAction::ReturnToLaunch => 3.0,
+        FenceAction::Terminate => 4.0,
+        FenceAction::Land => 5.0,
+    })
+    .set(|_, v, x| {
+        v.autopilot.fence.action = match x as i32 {
+            0 => FenceAction::None,
+            1 => FenceAction::Warn,
+            3 => FenceAction::ReturnToLaunch,
+            4 => FenceAction::Terminate,
+            5 => FenceAction::Land,
+            _ => FenceAction::Hold,
+        };
+        Ok(())
+    }),
+    ParamDef::float(
+        "SIM_FAULT_FRAC",
+        [0.01, 0.99],
+        "",
+        "lost fraction for INJECT_FAILURE SLOW without param4",
+    )
+    .get(|p, _| p.fault_fraction)
+    .set(|p, _, x| {
+        p.fault_fraction = x;
+        Ok(())
+    }),
+    ParamDef::float(
+        "SIM_MOT1_EFF",
+        [0.0, 1.0],
+        "",
+        "motor 1 effectiveness (1 healthy)",
+    )
+    .get(|_, v| v.world.effectiveness()[0])
+    .set(|_, v, x| set_motor(v, 1, x)),
+    ParamDef::float("SIM_MOT2_EFF", [0.0, 1.0], "", "motor 2 effectiveness")
+        .get(|_, v| v.world.effectiveness()[1])
+        .set(|_, v, x| set_motor(v, 2, x)),
+    ParamDef::float("SIM_MOT3_EFF", [0.0, 1.0], "", "motor 3 effectiveness")
+        .get(|_, v| v.world.effectiveness()[2])
+        .set(|_, v, x| set_motor(v, 3, x)),
+    ParamDef::float("SIM_MOT4_EFF", [0.0, 1.0], "", "motor 4 effectiveness")
+        .get(|_, v| v.world.effectiveness()[3])
+        .set(|_, v, x| set_motor(v, 4, x)),
+    ParamDef::float(
+        "SIM_WIND_SPD",
+        [0.0, 30.0],
+        "m/s",
+        "steady wind speed [m/s]",
+    )
+    .get(|_, v| v.world.wind_config().speed_m_s)
+    .set(|_, v, x| {
+        let d = v.world.wind_config().direction_deg;
+        v.world.environment().set_steady(x, d);
+        Ok(())
+    }),
+    ParamDef::float(
+        "SIM_WIND_DIR",
+        [-360.0, 360.0],
+        "deg, 0 north, 90 east",
+        "direction the wind blows from [deg, 0 north, 90 east]",
+    )
+    .get(|_, v| v.world.wind_config().direction_deg)
+    .set(|_, v, x| {
+        let s = v.world.wind_config().speed_m_s;
+        v.world.environment().set_steady(s, x);
+        Ok(())
+    }),
+    ParamDef::float(
+        "SIM_WIND_TURB",
+        [0.0, 10.0],
+        "m/s",
+        "turbulence intensity (Dryden, sigma) [m/s]",
+    )
+    .get(|_, v| v.world.wind_config().turbulence_m_s)
+    .set(|_, v, x| {
+        v.world.environment().set_turbulence(x);
+        Ok(())
+    }),
+    ParamDef::float(
+        "SIM_BARO_RND",
+        [0.0, 10.0],
+        "",
+        "barometer altitude noise [m] (the estimator keeps its own tuning)",
+    )
+    .get(|_, v| v.world.sensor_config().baro_noise_m)
+    .set(|_, v, x| {
+        let mut c = v.world.sensor_config().clone();
+        c.baro_noise_m = x;
+        v.world.set_sensor_config(&c);
+        Ok(())
+    }),
+    ParamDef::float(
+        "SIM_GPS_NOISE",
+        [0.0, 20.0],
+        "m",
+        "GNSS horizontal position noise [m]",
+    )
+    .get(|_, v| v.world.sensor_config().gps_noise_h_m)
+    .set(|_, v, x| {
+        let mut c = v.world.sensor_config().clone();
+        c.gps_noise_h_m = x;
+        v.world.set_sensor_config(&c);
+        Ok(())
+    }),
+    ParamDef::float(
+        "SIM_ACC_RND",
+        [0.0, 1.0],
+        "m/s^2/sqrt(Hz)",
+        "accelerometer noise density [m/s^2/sqrt(Hz)]",
+    )
+    .get(|_, v| v.world.sensor_config().accel_noise_density)
+    .set(|_, v, x| {
+        let mut c = v.world.sensor_config().clone();
+        c.accel_noise_density = x;
+        v.world.set_sensor_config(&c);
+        Ok(())
+    }),
+    ParamDef::float(
+        "SIM_ACC_VIB",
+        [0.0, 100.0],
+        "m/s^2",
+        "accelerometer vibration while the motors turn, RMS per axis [m/s^2]",
+    )
+    .get(|_, v| v.world.sensor_config().accel_vibration_m_s2)
+    .set(|_, v, x| {
+        let mut c = v.world.sensor_config().clone();
+        c.accel_vibration_m_s2 = x;
+        v.world.set_sensor_config(&c);
+        Ok(())
+    }),
+    ParamDef::float(
+        "SIM_GYR_RND",
+        [0.0, 0.1],
+        "rad/s/sqrt(Hz)",
+        "gyro noise density [rad/s/sqrt(Hz)]",
+    )
+    .get(|_, v| v.world.sensor_config().gyro_noise_density)
+    .set(|_, v, x| {
+        let mut c = v.world.sensor_config().clone();
+        c.gyro_noise_density = x;
+        v.world.set_sensor_config(&c);
+        Ok(())
+    }),
+    ParamDef::float(
+        "SIM_MAG_RND",
+        [0.0, 0.5],
+        "gauss",
+        "magnetometer noise [gauss]",
+    )
+    .get(|_, v| v.world.sensor_config().mag_noise_gauss)
+    .set(|_, v, x| {
+        let mut c = v.world.sensor_config().clone();
+        c.mag_noise_gauss = x;
+        v.world.set_sensor_config(&c);
+        Ok(())
+    }),
+    ParamDef::int(
+        "SYS_FAILURE_EN",
+        [0.0, 1.0],
+        "",
+        "failure injection (MAV_CMD_INJECT_FAILURE) enabled (1, the SITL default) or \
+         refused (0)",
+    )
+    .get(|p, _| b(p.failure_enabled))
+    .set(|p, _, x| {
+        p.failure_enabled = x >= 0.5;
+        Ok(())
+    }),
+    ParamDef::int(
+        "MAV_SYS_ID",
+        [1.0, 255.0],
+        "",
+        "system id (read-only while running)",
+    )
+    .get(|p, _| p.system_id as f64)
+    .set(|p, _, x| {
+        if x as u8 != p.system_id {
+            return Err("MAV_SYS_ID is read-only while running".into());
+        }
+        Ok(())
+    }),
+];
