@@ -24,6 +24,16 @@ pub enum ConfigError {
     Parse(String),
 }
 
+/// Output set names of the fuzzy rule base, in index order.
+pub const OUTPUT_SETS: [&str; 4] = ["Z", "S", "M", "B"];
+
+/// Index of an output set name (Z, S, M, B), any case.
+pub fn output_set_index(s: &str) -> Option<usize> {
+    OUTPUT_SETS
+        .iter()
+        .position(|n| n.eq_ignore_ascii_case(s.trim()))
+}
+
 /// Longest value or message echoed in an error [chars]; a 50 MB array in a
 /// config file must not come back as a 50 MB line.
 const ECHO_MAX: usize = 120;
@@ -973,7 +983,7 @@ impl Config {
         }
         for (r, row) in f.rules.iter().enumerate() {
             for (c, s) in row.iter().enumerate() {
-                if crate::control::fuzzy::output_set_index(s).is_none() {
+                if output_set_index(s).is_none() {
                     return Err(invalid(
                         &format!("fuzzy.rules.{r}.{c}"),
                         format!("{s:?}"),

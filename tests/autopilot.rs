@@ -3,8 +3,8 @@
 //! network, no wall clock), in the style of PX4's `TakeoffTest`.
 
 use fuzzy_lqr_sitl::autopilot::geofence::Zone;
+use fuzzy_lqr_sitl::autopilot::mission::{MissionItem, Step};
 use fuzzy_lqr_sitl::config::{self, Config};
-use fuzzy_lqr_sitl::sim::mission::{MissionItem, Step};
 use fuzzy_lqr_sitl::sim::vehicle::{
     options_from_config, Command, FenceAction, FlightMode, OffboardLossAction, OrbitYaw, Sticks,
     Vehicle, XySetpoint,

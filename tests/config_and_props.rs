@@ -262,7 +262,7 @@ proptest! {
     ) {
         use fuzzy_lqr_sitl::mavlink::mission::decode_item;
         use fuzzy_lqr_sitl::mavlink::items::Geometry;
-        use fuzzy_lqr_sitl::sim::mission::MissionItem;
+        use fuzzy_lqr_sitl::autopilot::mission::MissionItem;
         if let Some(it) = decode_item(msgid, &bytes) {
             let d = |lat: f64, lon: f64| [(lat - 47.4) * 1.1e5, -(lon - 8.5) * 7.5e4];
             let g = Geometry { home_alt_m: 488.0, max_alt_m: 100.0, to_world: &d };

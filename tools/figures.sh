@@ -1,5 +1,5 @@
 #!/usr/bin/env bash
-# Regenerates the figures and metrics shown in the README (tools/figures/).
+# Regenerates the figures and metrics shown in docs/controller.md (tools/figures/).
 set -euo pipefail
 cd "$(dirname "$0")/.."
 tmp="$(mktemp -d)"

@@ -5,7 +5,7 @@ use fuzzy_lqr_sitl::mavlink::items::{
     fence_zones, list_item, rally_points, Geometry, ListKind, MAX_DISTANCE_M, MAX_HOLD_S,
 };
 use fuzzy_lqr_sitl::mavlink::mission;
-use fuzzy_lqr_sitl::sim::mission::{Heading, MissionItem, Step};
+use fuzzy_lqr_sitl::autopilot::mission::{Heading, MissionItem, Step};
 use libfuzzer_sys::fuzz_target;
 
 fuzz_target!(|data: &[u8]| {

@@ -2,8 +2,8 @@
 //! (PX4's `Commander` with the command handling of its navigator).
 
 use super::*;
+use crate::autopilot::mission::{MissionState, Step};
 use crate::control::position::Goal;
-use crate::sim::mission::{MissionState, Step};
 
 impl Autopilot {
     /// Applies a command; on refusal nothing changes. A command that sends

@@ -25,6 +25,7 @@ pub mod mission;
 pub mod mixer;
 pub mod navigator;
 
+use crate::autopilot::mission::{MissionItem, MissionState};
 use crate::config::{Config, ControllerMode};
 use crate::control::altitude::{AltInput, AltOptions, AltitudeController};
 use crate::control::attitude::AttitudeController;
@@ -32,7 +33,6 @@ use crate::control::fuzzy::N_PARAMS;
 use crate::control::lqr::{design_gains, GainSet, LqrError};
 use crate::control::position::{tilt_for_accel, Goal, PositionController, PositionLimits};
 use crate::model::PlantParams;
-use crate::sim::mission::{MissionItem, MissionState};
 use crate::world::SensorData;
 use detector::LandDetector;
 use estimator::{Estimate, Estimator, TruthPassThrough};

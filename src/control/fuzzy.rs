@@ -17,17 +17,13 @@ pub const N_PARAMS: usize = 42;
 pub const OFF_D: usize = 3 * N_E;
 pub const OFF_OUT: usize = 3 * (N_E + N_D);
 
-/// Output set names, in index order.
-pub const OUTPUT_SETS: [&str; N_OUT] = ["Z", "S", "M", "B"];
+/// Output set names, in index order (the rule base's vocabulary, which
+/// the configuration owns).
+pub use crate::config::OUTPUT_SETS;
 /// Input set names, in index order.
 pub const INPUT_SETS: [&str; 5] = ["NL", "NS", "Z", "PS", "PL"];
 
-/// Index of an output set name (Z, S, M, B).
-pub fn output_set_index(s: &str) -> Option<usize> {
-    OUTPUT_SETS
-        .iter()
-        .position(|n| n.eq_ignore_ascii_case(s.trim()))
-}
+pub use crate::config::output_set_index;
 
 /// Triangle membership of Eq. 4/5 with half-widths `lo` (b-), `hi` (b+)
 /// and centre `c`.

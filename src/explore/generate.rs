@@ -4,6 +4,7 @@
 
 use super::{Input, Item, Sequence, UploadKind};
 use crate::mavlink::geo::Home;
+use crate::mavlink::ids::cmd::*;
 use rand::{RngExt, SeedableRng};
 use rand_pcg::Pcg64Mcg;
 
@@ -349,12 +350,15 @@ pub fn input(src: &mut impl Source, h: &Home) -> Input {
                 NAN,
             ],
         ),
-        8..=13 => cmd(22, [NAN, NAN, NAN, NAN, NAN, NAN, wild(src, 1.0, 60.0)]),
-        14..=16 => cmd(21, [NAN; 7]),
-        17..=19 => cmd(20, [NAN; 7]),
+        8..=13 => cmd(
+            MAV_CMD_NAV_TAKEOFF,
+            [NAN, NAN, NAN, NAN, NAN, NAN, wild(src, 1.0, 60.0)],
+        ),
+        14..=16 => cmd(MAV_CMD_NAV_LAND, [NAN; 7]),
+        17..=19 => cmd(MAV_CMD_NAV_RETURN_TO_LAUNCH, [NAN; 7]),
         20..=27 => {
             let (m, s) = MODES[src.pick(MODES.len())];
-            cmd(176, [1.0, m, s, NAN, NAN, NAN, NAN])
+            cmd(MAV_CMD_DO_SET_MODE, [1.0, m, s, NAN, NAN, NAN, NAN])
         }
         28..=34 => {
             let xy = deg_e7(h, src.range(-200.0, 200.0), src.range(-200.0, 200.0));
@@ -362,7 +366,7 @@ pub fn input(src: &mut impl Source, h: &Home) -> Input {
             let rel = src.range(2.0, 70.0);
             let z = if frame == 0 { h.alt_m + rel } else { rel };
             Input::Command {
-                id: 192,
+                id: MAV_CMD_DO_REPOSITION,
                 params: [-1.0, 1.0, 0.0, NAN, 0.0, 0.0, z as f32],
                 int: Some((xy.0, xy.1, frame)),
             }
@@ -375,7 +379,7 @@ pub fn input(src: &mut impl Source, h: &Home) -> Input {
             };
             let r = src.range(3.0, 60.0) * if src.chance(0.5) { 1.0 } else { -1.0 };
             Input::Command {
-                id: 34,
+                id: MAV_CMD_DO_ORBIT,
                 params: [
                     r as f32,
                     if src.chance(0.5) {
@@ -396,7 +400,10 @@ pub fn input(src: &mut impl Source, h: &Home) -> Input {
                 int: Some((xy.0, xy.1, 6)),
             }
         }
-        39..=40 => cmd(178, [1.0, wild(src, 0.5, 15.0), -1.0, 0.0, NAN, NAN, NAN]),
+        39..=40 => cmd(
+            MAV_CMD_DO_CHANGE_SPEED,
+            [1.0, wild(src, 0.5, 15.0), -1.0, 0.0, NAN, NAN, NAN],
+        ),
         41 => cmd(
             115,
             [
@@ -412,10 +419,13 @@ pub fn input(src: &mut impl Source, h: &Home) -> Input {
         42..=47 => {
             let unit = [0.0f32, 1.0, 2.0, 3.0, 4.0, 101.0, 101.0, 101.0, 7.0][src.pick(9)];
             let ty = src.pick(8) as f32;
-            cmd(420, [unit, ty, src.pick(5) as f32, NAN, NAN, NAN, NAN])
+            cmd(
+                MAV_CMD_INJECT_FAILURE,
+                [unit, ty, src.pick(5) as f32, NAN, NAN, NAN, NAN],
+            )
         }
-        48 => cmd(300, [0.0, 0.0, NAN, NAN, NAN, NAN, NAN]),
-        49 => cmd(179, [1.0, NAN, NAN, NAN, NAN, NAN, NAN]),
+        48 => cmd(MAV_CMD_MISSION_START, [0.0, 0.0, NAN, NAN, NAN, NAN, NAN]),
+        49 => cmd(MAV_CMD_DO_SET_HOME, [1.0, NAN, NAN, NAN, NAN, NAN, NAN]),
         50 => cmd(
             [31000u16, 2500, 183, 203, 511, 512][src.pick(6)],
             [wild(src, -10.0, 10.0); 7],
@@ -492,7 +502,10 @@ pub fn sequence(src: &mut impl Source, seed: u64, shape: Shape) -> Sequence {
         steps.extend(fence_params(src));
     }
     if src.chance(0.8) {
-        steps.push(cmd(400, [1.0, 0.0, NAN, NAN, NAN, NAN, NAN]));
+        steps.push(cmd(
+            MAV_CMD_COMPONENT_ARM_DISARM,
+            [1.0, 0.0, NAN, NAN, NAN, NAN, NAN],
+        ));
         steps.push(cmd(
             22,
             [NAN, NAN, NAN, NAN, NAN, NAN, src.range(2.0, 30.0) as f32],

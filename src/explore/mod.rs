@@ -636,15 +636,16 @@ fn frame_of(f: u8) -> mavlink::dialects::common::MavFrame {
 }
 
 fn known_frame(f: u8) -> Option<mavlink::dialects::common::MavFrame> {
+    use crate::mavlink::ids::frame as id;
     use mavlink::dialects::common::MavFrame::*;
     Some(match f {
-        0 => MAV_FRAME_GLOBAL,
-        1 => MAV_FRAME_LOCAL_NED,
-        3 => MAV_FRAME_GLOBAL_RELATIVE_ALT,
-        7 => MAV_FRAME_LOCAL_OFFSET_NED,
-        8 => MAV_FRAME_BODY_NED,
-        9 => MAV_FRAME_BODY_OFFSET_NED,
-        12 => MAV_FRAME_BODY_FRD,
+        id::MAV_FRAME_GLOBAL => MAV_FRAME_GLOBAL,
+        id::MAV_FRAME_LOCAL_NED => MAV_FRAME_LOCAL_NED,
+        id::MAV_FRAME_GLOBAL_RELATIVE_ALT => MAV_FRAME_GLOBAL_RELATIVE_ALT,
+        id::MAV_FRAME_LOCAL_OFFSET_NED => MAV_FRAME_LOCAL_OFFSET_NED,
+        id::MAV_FRAME_BODY_NED => MAV_FRAME_BODY_NED,
+        id::MAV_FRAME_BODY_OFFSET_NED => MAV_FRAME_BODY_OFFSET_NED,
+        id::MAV_FRAME_BODY_FRD => MAV_FRAME_BODY_FRD,
         _ => return None,
     })
 }

@@ -2,6 +2,7 @@
 //! vehicle action), COMMAND_ACK frames, and which messages change state.
 #![allow(deprecated)]
 
+use super::ids::{cmd::*, failure::*, frame::*};
 use super::{frame::*, geo::*, modes::*};
 use crate::sim::vehicle::{Command, FlightMode, OrbitYaw, Snapshot};
 use mavlink::dialects::common::*;
@@ -28,9 +29,9 @@ pub fn decode_command(msgid: u32, payload: &[u8]) -> Option<CommandIn> {
     // shared layout: param1-4 at 0..16, command at 28, targets at 30, 31
     let head = [f32_at(&p, 0), f32_at(&p, 4), f32_at(&p, 8), f32_at(&p, 12)];
     let (p5, p6, int) = match msgid {
-        76 => (f32_at(&p, 16), f32_at(&p, 20), None),
+        COMMAND_LONG_DATA::ID => (f32_at(&p, 16), f32_at(&p, 20), None),
         // COMMAND_INT: x, y are integers (degE7) and the frame follows the targets
-        75 => (
+        COMMAND_INT_DATA::ID => (
             f32::NAN,
             f32::NAN,
             Some((i32_at(&p, 16), i32_at(&p, 20), p[32])),
@@ -129,8 +130,12 @@ pub(crate) fn target_latlon(c: &CommandIn) -> Option<(f64, f64)> {
 /// Altitude above home from a command's altitude field and frame.
 pub(crate) fn rel_alt(home: &Home, alt: f64, frame: u8) -> Result<f64, String> {
     match frame {
-        3 | 6 | 10 | 11 => Ok(alt), // relative (terrain treated as home: flat ground)
-        0 | 5 => Ok(alt - home.alt_m), // AMSL
+        // relative (terrain treated as home: flat ground)
+        MAV_FRAME_GLOBAL_RELATIVE_ALT
+        | MAV_FRAME_GLOBAL_RELATIVE_ALT_INT
+        | MAV_FRAME_GLOBAL_TERRAIN_ALT
+        | MAV_FRAME_GLOBAL_TERRAIN_ALT_INT => Ok(alt),
+        MAV_FRAME_GLOBAL | MAV_FRAME_GLOBAL_INT => Ok(alt - home.alt_m), // AMSL
         f => Err(format!("frame {f} not supported for altitude")),
     }
 }
@@ -149,8 +154,7 @@ pub fn command_action(c: &CommandIn, snap: &Snapshot, home: &Home) -> Action {
         }
     };
     match c.command {
-        // COMPONENT_ARM_DISARM
-        400 => {
+        MAV_CMD_COMPONENT_ARM_DISARM => {
             let force = p[1] == 21196.0;
             if p[0] == 1.0 {
                 Action::Vehicle(Command::Arm { force })
@@ -161,7 +165,7 @@ pub fn command_action(c: &CommandIn, snap: &Snapshot, home: &Home) -> Action {
             }
         }
         // NAV_TAKEOFF (a vertical climb where the vehicle is; a lat/lon must be valid)
-        22 => {
+        MAV_CMD_NAV_TAKEOFF => {
             if let Err(e) = target_xy() {
                 return deny(e);
             }
@@ -180,18 +184,18 @@ pub fn command_action(c: &CommandIn, snap: &Snapshot, home: &Home) -> Action {
             }
         }
         // NAV_LAND (at a lat/lon when one is given)
-        21 => match target_xy() {
+        MAV_CMD_NAV_LAND => match target_xy() {
             Ok(Some(xy)) => Action::Vehicle(Command::LandAt(xy)),
             Ok(None) => Action::Vehicle(Command::Land),
             Err(e) => deny(e),
         },
         // NAV_RETURN_TO_LAUNCH (home is straight below)
-        20 => Action::Vehicle(Command::ReturnToLaunch),
+        MAV_CMD_NAV_RETURN_TO_LAUNCH => Action::Vehicle(Command::ReturnToLaunch),
         // DO_LAND_START (MAVProxy's `land`): a vertical flight's landing
         // sequence is to land where it is
-        189 => Action::Vehicle(Command::Land),
+        MAV_CMD_DO_LAND_START => Action::Vehicle(Command::Land),
         // NAV_LOITER_UNLIM (at a lat/lon when one is given)
-        17 => match target_xy() {
+        MAV_CMD_NAV_LOITER_UNLIM => match target_xy() {
             Ok(Some(xy)) => Action::Vehicle(Command::Goto {
                 xy: Some(xy),
                 altitude_m: None,
@@ -201,7 +205,7 @@ pub fn command_action(c: &CommandIn, snap: &Snapshot, home: &Home) -> Action {
             Err(e) => deny(e),
         },
         // DO_CHANGE_SPEED: p2 speed [m/s], -1 (or NaN) no change
-        178 => {
+        MAV_CMD_DO_CHANGE_SPEED => {
             let v = p[1];
             if v == -1.0 || v.is_nan() {
                 Action::Ack(Accepted, None)
@@ -211,7 +215,7 @@ pub fn command_action(c: &CommandIn, snap: &Snapshot, home: &Home) -> Action {
         }
         // CONDITION_YAW: p1 angle [deg], p2 rate [deg/s] (0: default),
         // p3 direction (-1 counter-clockwise, 1 clockwise), p4 1 relative
-        115 => {
+        MAV_CMD_CONDITION_YAW => {
             let (angle, rate, dir, rel) = (p[0] as f64, p[1] as f64, p[2], p[3]);
             if !angle.is_finite() || !(rate.is_finite() || rate.is_nan()) {
                 return deny("yaw angle or rate is not finite".into());
@@ -228,8 +232,7 @@ pub fn command_action(c: &CommandIn, snap: &Snapshot, home: &Home) -> Action {
                 rate,
             })
         }
-        // DO_SET_MODE
-        176 => {
+        MAV_CMD_DO_SET_MODE => {
             let (base, main, sub) = (p[0], p[1], p[2]);
             if !base.is_finite() || !main.is_finite() {
                 return deny("mode parameters are not finite".into());
@@ -244,7 +247,7 @@ pub fn command_action(c: &CommandIn, snap: &Snapshot, home: &Home) -> Action {
             }
         }
         // MISSION_START (p1 first item; the last item is the mission's end)
-        300 => {
+        MAV_CMD_MISSION_START => {
             let first = p[0];
             if first.is_finite() && first >= 1.0 {
                 if first.fract() != 0.0 {
@@ -255,8 +258,7 @@ pub fn command_action(c: &CommandIn, snap: &Snapshot, home: &Home) -> Action {
                 Action::Vehicle(Command::SetMode(FlightMode::Mission))
             }
         }
-        // DO_CHANGE_ALTITUDE
-        186 => {
+        MAV_CMD_DO_CHANGE_ALTITUDE => {
             let alt = p[0];
             if !alt.is_finite() {
                 return deny("altitude is not finite".into());
@@ -270,7 +272,7 @@ pub fn command_action(c: &CommandIn, snap: &Snapshot, home: &Home) -> Action {
         // DO_REPOSITION (MAVSDK goto_location): p1 ground speed (-1 or NaN:
         // default), p4 yaw [rad] (NaN: face the target), x/y lat/lon (0 or
         // NaN: here), z altitude (NaN: keep) in the command's frame
-        192 => {
+        MAV_CMD_DO_REPOSITION => {
             let xy = match target_xy() {
                 Ok(xy) => xy,
                 Err(e) => return deny(e),
@@ -316,7 +318,7 @@ pub fn command_action(c: &CommandIn, snap: &Snapshot, home: &Home) -> Action {
         // NaN face the centre, 1 keep the heading (2 and 4 too), 3 along the
         // circle), p4 orbits (NaN or 0: forever),
         // x/y centre (NaN/0/INT32_MAX: here), z altitude (NaN: keep)
-        34 => {
+        MAV_CMD_DO_ORBIT => {
             let xy = match target_xy() {
                 Ok(xy) => xy,
                 Err(e) => return deny(e),
@@ -365,7 +367,7 @@ pub fn command_action(c: &CommandIn, snap: &Snapshot, home: &Home) -> Action {
         }
         // DO_SET_HOME: p1 1 = where the vehicle is, else x/y lat/lon
         // (the altitude reference stays the launch point's)
-        179 => {
+        MAV_CMD_DO_SET_HOME => {
             if p[0] == 1.0 {
                 return Action::Vehicle(Command::SetHome(None));
             }
@@ -375,8 +377,7 @@ pub fn command_action(c: &CommandIn, snap: &Snapshot, home: &Home) -> Action {
                 Err(e) => deny(e),
             }
         }
-        // INJECT_FAILURE
-        420 => {
+        MAV_CMD_INJECT_FAILURE => {
             let (unit, kind, inst, frac) = (p[0], p[1], p[2], p[3]);
             if !unit.is_finite() || !kind.is_finite() || !inst.is_finite() {
                 return deny("failure parameters are not finite".into());
@@ -406,7 +407,7 @@ pub fn command_action(c: &CommandIn, snap: &Snapshot, home: &Home) -> Action {
                 };
                 return Action::Vehicle(Command::SensorFault { sensor, fault });
             }
-            if unit != 101.0 {
+            if unit != FAILURE_UNIT_SYSTEM_MOTOR as f32 {
                 return Action::Ack(
                     Unsupported,
                     Some(format!(
@@ -419,15 +420,15 @@ pub fn command_action(c: &CommandIn, snap: &Snapshot, home: &Home) -> Action {
             }
             let motor = inst as u8;
             match kind as i32 {
-                0 if kind == 0.0 => Action::Fault {
+                FAILURE_TYPE_OK if kind == 0.0 => Action::Fault {
                     motor,
                     lost: Some(0.0),
                 },
-                1 if kind == 1.0 => Action::Fault {
+                FAILURE_TYPE_OFF if kind == 1.0 => Action::Fault {
                     motor,
                     lost: Some(1.0),
                 },
-                5 if kind == 5.0 => {
+                FAILURE_TYPE_SLOW if kind == 5.0 => {
                     // param4 in (0, 1) is the lost fraction; unused (NaN) or any
                     // other finite value selects SIM_FAULT_FRAC; infinite is refused
                     if frac.is_infinite() {
@@ -449,8 +450,7 @@ pub fn command_action(c: &CommandIn, snap: &Snapshot, home: &Home) -> Action {
                 ),
             }
         }
-        // SET_MESSAGE_INTERVAL
-        511 => {
+        MAV_CMD_SET_MESSAGE_INTERVAL => {
             let (id, us) = (p[0], p[1]);
             if !id.is_finite() || id < 0.0 || id.fract() != 0.0 || !us.is_finite() || us < -1.0 {
                 return deny("bad message id or interval".into());
@@ -464,24 +464,20 @@ pub fn command_action(c: &CommandIn, snap: &Snapshot, home: &Home) -> Action {
             };
             Action::Interval(id as u32, iv)
         }
-        // REQUEST_MESSAGE
-        512 => {
+        MAV_CMD_REQUEST_MESSAGE => {
             let id = p[0];
             if !id.is_finite() || id < 0.0 || id.fract() != 0.0 {
                 return deny("bad message id".into());
             }
             Action::Request(id as u32)
         }
-        // REQUEST_AUTOPILOT_CAPABILITIES
-        520 => Action::Request(AUTOPILOT_VERSION_DATA::ID),
-        // GET_HOME_POSITION
-        410 => Action::Request(HOME_POSITION_DATA::ID),
-        // REQUEST_PROTOCOL_VERSION
-        519 => Action::Request(PROTOCOL_VERSION_DATA::ID),
+        MAV_CMD_REQUEST_AUTOPILOT_CAPABILITIES => Action::Request(AUTOPILOT_VERSION_DATA::ID),
+        MAV_CMD_GET_HOME_POSITION => Action::Request(HOME_POSITION_DATA::ID),
+        MAV_CMD_REQUEST_PROTOCOL_VERSION => Action::Request(PROTOCOL_VERSION_DATA::ID),
         // DO_FLIGHTTERMINATION: param1 is 0 or 1 (common.xml: minValue 0,
         // maxValue 1, increment 1); 0 is answered FAILED as the spec says,
         // anything else (9.91, NaN) is not a valid request
-        185 => {
+        MAV_CMD_DO_FLIGHTTERMINATION => {
             if p[0] == 1.0 {
                 Action::Vehicle(Command::Disarm { force: true })
             } else if p[0] == 0.0 {

@@ -2,6 +2,7 @@
 //! params of MISSION_ITEM_INT read into the autopilot's [`Step`]s and
 //! fence [`Zone`]s (the only place that knows those numbers).
 
+use super::ids::{cmd::*, frame::*, mission::*};
 use crate::autopilot::geofence::Zone;
 use crate::autopilot::mission::{Heading, MissionItem, Step};
 
@@ -63,7 +64,18 @@ impl MissionItem {
     ) -> Result<MissionItem, ItemError> {
         let nav = matches!(
             command,
-            16 | 17 | 18 | 19 | 21 | 22 | 179 | 5001..=5004 | 5100
+            MAV_CMD_NAV_WAYPOINT
+                | MAV_CMD_NAV_LOITER_UNLIM
+                | MAV_CMD_NAV_LOITER_TURNS
+                | MAV_CMD_NAV_LOITER_TIME
+                | MAV_CMD_NAV_LAND
+                | MAV_CMD_NAV_TAKEOFF
+                | MAV_CMD_DO_SET_HOME
+                | MAV_CMD_NAV_FENCE_POLYGON_VERTEX_INCLUSION
+                | MAV_CMD_NAV_FENCE_POLYGON_VERTEX_EXCLUSION
+                | MAV_CMD_NAV_FENCE_CIRCLE_INCLUSION
+                | MAV_CMD_NAV_FENCE_CIRCLE_EXCLUSION
+                | MAV_CMD_NAV_RALLY_POINT
         );
         // (0, 0) means "here" (MAVSDK, QGroundControl send it for items without a position)
         let xy = if nav && !(x == 0 && y == 0) {
@@ -91,8 +103,11 @@ impl MissionItem {
                 return Ok(None);
             }
             let a = match frame {
-                3 | 6 | 10 | 11 => z as f64,
-                0 | 5 => z as f64 - g.home_alt_m,
+                MAV_FRAME_GLOBAL_RELATIVE_ALT
+                | MAV_FRAME_GLOBAL_RELATIVE_ALT_INT
+                | MAV_FRAME_GLOBAL_TERRAIN_ALT
+                | MAV_FRAME_GLOBAL_TERRAIN_ALT_INT => z as f64,
+                MAV_FRAME_GLOBAL | MAV_FRAME_GLOBAL_INT => z as f64 - g.home_alt_m,
                 f => {
                     return Err(ItemError::UnsupportedFrame(format!(
                         "item {seq}: frame {f} not supported"
@@ -108,12 +123,13 @@ impl MissionItem {
             Ok(Some(a))
         };
         let step = match command {
-            16 | 19 => {
+            MAV_CMD_NAV_WAYPOINT | MAV_CMD_NAV_LOITER_TIME => {
                 // NAV_WAYPOINT param2 is the acceptance radius; NAV_LOITER_TIME param2 a heading flag
-                let radius = (command == 16 && params[1].is_finite() && params[1] > 0.0)
-                    .then(|| (params[1] as f64).min(1000.0));
+                let radius =
+                    (command == MAV_CMD_NAV_WAYPOINT && params[1].is_finite() && params[1] > 0.0)
+                        .then(|| (params[1] as f64).min(1000.0));
                 // NAV_WAYPOINT param4: heading at the waypoint [deg] (NaN: none)
-                let yaw = (command == 16 && params[3].is_finite())
+                let yaw = (command == MAV_CMD_NAV_WAYPOINT && params[3].is_finite())
                     .then(|| crate::mavlink::codec::plant_yaw(params[3] as f64));
                 Step::Waypoint {
                     xy,
@@ -126,7 +142,7 @@ impl MissionItem {
             // NAV_LOITER_TURNS: param1 turns, param3 radius [m] (negative:
             // counter-clockwise; 0 or NaN: NAV_ACC_RAD's default of 2 m is too
             // tight to circle, so 10 m)
-            18 => {
+            MAV_CMD_NAV_LOITER_TURNS => {
                 let turns = params[0];
                 if !turns.is_finite() || turns <= 0.0 || turns > 1000.0 {
                     return Err(ItemError::InvalidParam1(format!(
@@ -153,7 +169,7 @@ impl MissionItem {
             }
             // CONDITION_YAW: param1 angle [deg], param2 rate [deg/s], param3
             // direction (-1 counter-clockwise), param4 1 relative
-            115 => {
+            MAV_CMD_CONDITION_YAW => {
                 let (angle, rate) = (params[0] as f64, params[1] as f64);
                 if !angle.is_finite() {
                     return Err(ItemError::InvalidParam1(format!(
@@ -171,7 +187,7 @@ impl MissionItem {
                 Step::Yaw { heading, rate }
             }
             // DO_JUMP: param1 target item, param2 repeat count
-            177 => {
+            MAV_CMD_DO_JUMP => {
                 let (target, repeat) = (params[0], params[1]);
                 if !target.is_finite() || target < 0.0 || target.fract() != 0.0 || target > 65535.0
                 {
@@ -190,16 +206,16 @@ impl MissionItem {
                 }
             }
             // DO_SET_HOME: param1 1 = where the vehicle is, else x/y
-            179 => {
+            MAV_CMD_DO_SET_HOME => {
                 if params[0] == 1.0 || xy.is_none() {
                     Step::SetHome(None)
                 } else {
                     Step::SetHome(xy)
                 }
             }
-            17 => Step::LoiterUnlimited { xy, alt: alt()? },
+            MAV_CMD_NAV_LOITER_UNLIM => Step::LoiterUnlimited { xy, alt: alt()? },
             // NAV_DELAY (MAVSDK's loiter time): hold where it is for param1 seconds
-            93 => {
+            MAV_CMD_NAV_DELAY => {
                 if params[0].is_nan() || params[0] >= 0.0 {
                     Step::Waypoint {
                         xy: None,
@@ -214,7 +230,7 @@ impl MissionItem {
                     )));
                 }
             }
-            22 => match alt()? {
+            MAV_CMD_NAV_TAKEOFF => match alt()? {
                 Some(a) if a >= 0.5 => Step::Takeoff(a),
                 Some(a) => {
                     return Err(ItemError::InvalidAltitude(format!(
@@ -227,10 +243,10 @@ impl MissionItem {
                     )))
                 }
             },
-            21 => Step::Land(xy),
-            20 => Step::ReturnToLaunch,
+            MAV_CMD_NAV_LAND => Step::Land(xy),
+            MAV_CMD_NAV_RETURN_TO_LAUNCH => Step::ReturnToLaunch,
             // DO_CHANGE_SPEED: param2 speed [m/s] (-1 or NaN: no change)
-            178 => {
+            MAV_CMD_DO_CHANGE_SPEED => {
                 let v = params[1];
                 if v.is_finite() && v > 0.0 {
                     Step::Speed((v as f64).min(100.0))
@@ -239,7 +255,17 @@ impl MissionItem {
                 }
             }
             // DO_ items that change nothing on this vehicle (camera, gimbal, servo, ...)
-            206 | 2000 | 2500 | 2501 | 530 | 531 | 205 | 1000 | 1001 | 183 | 184 => Step::Skip,
+            MAV_CMD_DO_SET_CAM_TRIGG_DIST
+            | MAV_CMD_IMAGE_START_CAPTURE
+            | MAV_CMD_VIDEO_START_CAPTURE
+            | MAV_CMD_VIDEO_STOP_CAPTURE
+            | MAV_CMD_SET_CAMERA_MODE
+            | MAV_CMD_SET_CAMERA_ZOOM
+            | MAV_CMD_DO_MOUNT_CONTROL
+            | MAV_CMD_DO_GIMBAL_MANAGER_PITCHYAW
+            | MAV_CMD_DO_GIMBAL_MANAGER_CONFIGURE
+            | MAV_CMD_DO_SET_SERVO
+            | MAV_CMD_DO_REPEAT_SERVO => Step::Skip,
             c => {
                 return Err(ItemError::Unsupported(format!(
                     "item {seq}: command {c} not supported"
@@ -271,9 +297,9 @@ pub enum ListKind {
 impl ListKind {
     pub fn from_wire(t: u8) -> Option<ListKind> {
         match t {
-            0 => Some(ListKind::Mission),
-            1 => Some(ListKind::Fence),
-            2 => Some(ListKind::Rally),
+            MAV_MISSION_TYPE_MISSION => Some(ListKind::Mission),
+            MAV_MISSION_TYPE_FENCE => Some(ListKind::Fence),
+            MAV_MISSION_TYPE_RALLY => Some(ListKind::Rally),
             _ => None,
         }
     }
@@ -321,8 +347,15 @@ pub fn list_item(
 ) -> Result<MissionItem, ItemError> {
     let ok = match kind {
         ListKind::Mission => false,
-        ListKind::Fence => matches!(command, 5000..=5004),
-        ListKind::Rally => command == 5100,
+        ListKind::Fence => matches!(
+            command,
+            MAV_CMD_NAV_FENCE_RETURN_POINT
+                | MAV_CMD_NAV_FENCE_POLYGON_VERTEX_INCLUSION
+                | MAV_CMD_NAV_FENCE_POLYGON_VERTEX_EXCLUSION
+                | MAV_CMD_NAV_FENCE_CIRCLE_INCLUSION
+                | MAV_CMD_NAV_FENCE_CIRCLE_EXCLUSION
+        ),
+        ListKind::Rally => command == MAV_CMD_NAV_RALLY_POINT,
     };
     if !ok {
         return Err(ItemError::Unsupported(format!(
@@ -331,7 +364,7 @@ pub fn list_item(
     }
     fence_point(seq, x, y, g)?;
     match command {
-        5001 | 5002 => {
+        MAV_CMD_NAV_FENCE_POLYGON_VERTEX_INCLUSION | MAV_CMD_NAV_FENCE_POLYGON_VERTEX_EXCLUSION => {
             let n = params[0];
             if !n.is_finite() || n < 3.0 || n.fract() != 0.0 || n > 1000.0 {
                 return Err(ItemError::InvalidParam1(format!(
@@ -339,7 +372,7 @@ pub fn list_item(
                 )));
             }
         }
-        5003 | 5004 => {
+        MAV_CMD_NAV_FENCE_CIRCLE_INCLUSION | MAV_CMD_NAV_FENCE_CIRCLE_EXCLUSION => {
             let r = params[0];
             if !r.is_finite() || r <= 0.0 || r as f64 > MAX_DISTANCE_M {
                 return Err(ItemError::InvalidParam1(format!(
@@ -371,7 +404,8 @@ pub fn fence_zones(items: &[MissionItem], g: &Geometry) -> Result<Vec<Zone>, Ite
         let it = &items[i];
         let p = fence_point(it.seq, it.x, it.y, g)?;
         match it.command {
-            5001 | 5002 => {
+            MAV_CMD_NAV_FENCE_POLYGON_VERTEX_INCLUSION
+            | MAV_CMD_NAV_FENCE_POLYGON_VERTEX_EXCLUSION => {
                 let n = it.params[0] as usize;
                 let run = items.get(i..i + n).unwrap_or(&[]);
                 if run.len() != n
@@ -388,19 +422,21 @@ pub fn fence_zones(items: &[MissionItem], g: &Geometry) -> Result<Vec<Zone>, Ite
                 for v in run {
                     verts.push(fence_point(v.seq, v.x, v.y, g)?);
                 }
-                zones.push(if it.command == 5001 {
-                    Zone::InclusionPolygon(verts)
-                } else {
-                    Zone::ExclusionPolygon(verts)
-                });
+                zones.push(
+                    if it.command == MAV_CMD_NAV_FENCE_POLYGON_VERTEX_INCLUSION {
+                        Zone::InclusionPolygon(verts)
+                    } else {
+                        Zone::ExclusionPolygon(verts)
+                    },
+                );
                 i += n;
                 continue;
             }
-            5003 => zones.push(Zone::InclusionCircle {
+            MAV_CMD_NAV_FENCE_CIRCLE_INCLUSION => zones.push(Zone::InclusionCircle {
                 center: p,
                 radius: it.params[0] as f64,
             }),
-            5004 => zones.push(Zone::ExclusionCircle {
+            MAV_CMD_NAV_FENCE_CIRCLE_EXCLUSION => zones.push(Zone::ExclusionCircle {
                 center: p,
                 radius: it.params[0] as f64,
             }),

@@ -7,8 +7,8 @@
 use super::codec::{f32_at, i32_at, raw_v2_frame_flags};
 use super::items::{fence_zones, list_item, rally_points, Geometry, ItemError, ListKind};
 use super::Link;
+use crate::autopilot::mission::MissionItem;
 use crate::service::SimHandle;
-use crate::sim::mission::MissionItem;
 use crate::sim::vehicle::{Command, Severity};
 use mavlink::dialects::common::*;
 use mavlink::MessageData;
@@ -53,7 +53,10 @@ impl ItemIn {
     /// absolute frame flagged current. It is stored (and downloaded) but not
     /// flown: flying it would descend to home's altitude mid-mission.
     pub fn is_home_marker(&self) -> bool {
-        self.seq == 0 && self.command == 16 && self.frame == 0 && self.current
+        self.seq == 0
+            && self.command == super::ids::cmd::MAV_CMD_NAV_WAYPOINT
+            && self.frame == super::ids::frame::MAV_FRAME_GLOBAL
+            && self.current
     }
 }
 
@@ -63,8 +66,8 @@ pub fn decode_item(msgid: u32, payload: &[u8]) -> Option<ItemIn> {
     let n = payload.len().min(40);
     p[..n].copy_from_slice(&payload[..n]);
     let (x, y) = match msgid {
-        73 => (i32_at(&p, 16), i32_at(&p, 20)),
-        39 => {
+        MISSION_ITEM_INT_DATA::ID => (i32_at(&p, 16), i32_at(&p, 20)),
+        MISSION_ITEM_DATA::ID => {
             let to_e7 = |v: f32| {
                 let d = v as f64 * 1e7;
                 if d.is_finite() && d.abs() < i32::MAX as f64 {
@@ -184,7 +187,7 @@ fn mission_type(t: u8) -> MavMissionType {
     match t {
         1 => MavMissionType::MAV_MISSION_TYPE_FENCE,
         2 => MavMissionType::MAV_MISSION_TYPE_RALLY,
-        255 => MavMissionType::MAV_MISSION_TYPE_ALL,
+        super::ids::mission::MAV_MISSION_TYPE_ALL => MavMissionType::MAV_MISSION_TYPE_ALL,
         _ => MavMissionType::MAV_MISSION_TYPE_MISSION,
     }
 }
@@ -217,7 +220,7 @@ pub fn read_item(kind: ListKind, it: &ItemIn, g: &Geometry) -> Result<MissionIte
                 g,
             )?;
             if it.is_home_marker() {
-                item.step = crate::sim::mission::Step::Skip;
+                item.step = crate::autopilot::mission::Step::Skip;
             }
             Ok(item)
         }

@@ -7,6 +7,7 @@ pub mod codec;
 pub mod command;
 pub mod frame;
 pub mod geo;
+pub mod ids;
 pub mod items;
 mod logs;
 pub mod mission;

@@ -553,7 +553,7 @@ pub fn telemetry(id: u32, s: &Snapshot, home: &Home, ident: &Identity) -> Vec<Ma
             ..Default::default()
         })),
         MISSION_CURRENT_DATA::ID => {
-            use crate::sim::mission::MissionState as S;
+            use crate::autopilot::mission::MissionState as S;
             one(MavMessage::MISSION_CURRENT(MISSION_CURRENT_DATA {
                 seq: s.mission_seq,
                 total: s.mission.len() as u16,

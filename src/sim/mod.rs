@@ -4,5 +4,4 @@
 
 pub mod experiment;
 pub mod invariants;
-pub mod mission;
 pub mod vehicle;

@@ -3,12 +3,12 @@
 //! advances only when [`Vehicle::step`] is called (one tick of `plant.dt_s`).
 
 use crate::autopilot::estimator::Estimate;
+use crate::autopilot::mission::{MissionItem, MissionState};
 use crate::autopilot::Autopilot;
 use crate::config::{Config, ControllerMode};
 use crate::control::altitude::{AltOptions, AltOutput};
 use crate::control::fuzzy::N_PARAMS;
 use crate::control::lqr::LqrError;
-use crate::sim::mission::{MissionItem, MissionState};
 use crate::world::{SensorData, Truth, World};
 use std::sync::Arc;
 

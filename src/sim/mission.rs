@@ -1,3 +1,0 @@
-//! Missions (moved to [`crate::autopilot::mission`]; re-exported here).
-
-pub use crate::autopilot::mission::*;
