@@ -259,7 +259,7 @@ fn tlog(c: &mut Criterion) {
             n += 1;
             // the service's flusher ticks every 50 ms; at a few thousand
             // frames a second that is a flush per few hundred frames
-            if n % 256 == 0 {
+            if n.is_multiple_of(256) {
                 t.tick(false);
             }
         })

@@ -249,7 +249,8 @@ fn flooder(
             std::thread::sleep(Duration::from_micros(500));
             continue;
         }
-        for _ in sent..due.min(max) {
+        let upto = due.min(max);
+        while sent < upto {
             let _ = s.send_to(&mix[sent % mix.len()], to);
             sent += 1;
         }

@@ -166,3 +166,52 @@ fn the_layer_check_catches_an_inverted_import() {
         vec!["src/control/lqr.rs:2: control imports sim".to_string()]
     );
 }
+
+#[test]
+fn the_books_parameter_chapter_is_generated_from_the_declarations() {
+    use fuzzy_lqr_sitl::config::{load_with, Defaults};
+    use fuzzy_lqr_sitl::service::params::{markdown, metadata};
+    let cfg = load_with(Defaults::serve(), None, &[]).unwrap();
+    let table = markdown(&metadata(&cfg).unwrap());
+    let path = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("docs/parameters.md");
+    let text = std::fs::read_to_string(&path).unwrap();
+    let (begin, end) = (
+        "<!-- params:begin (generated: do not edit by hand) -->\n",
+        "<!-- params:end -->",
+    );
+    let a = text.find(begin).expect("no params:begin marker") + begin.len();
+    let b = text[a..].find(end).expect("no params:end marker") + a;
+    if std::env::var("FLQR_BLESS").is_ok_and(|v| v == "1") {
+        let new = format!("{}{}{}", &text[..a], table, &text[b..]);
+        std::fs::write(&path, new).unwrap();
+        return;
+    }
+    assert_eq!(
+        &text[a..b],
+        table,
+        "docs/parameters.md is stale: FLQR_BLESS=1 cargo test --release --test house rewrites it"
+    );
+}
+
+#[test]
+fn the_parameter_metadata_is_px4s_format_and_matches_the_live_list() {
+    use fuzzy_lqr_sitl::config::{load_with, Defaults};
+    use fuzzy_lqr_sitl::service::params::{metadata, px4_json, ParamState, PARAMS};
+    use fuzzy_lqr_sitl::sim::vehicle::{options_from_config, Vehicle};
+    let cfg = load_with(Defaults::serve(), None, &[]).unwrap();
+    let j = px4_json(&metadata(&cfg).unwrap());
+    assert_eq!(j["version"], 1);
+    let list = j["parameters"].as_array().unwrap();
+    let v = Vehicle::new(&cfg, options_from_config(&cfg)).unwrap();
+    let live = ParamState::new(&cfg, 1).list(&v);
+    assert_eq!(list.len(), live.len());
+    assert_eq!(list.len(), PARAMS.len());
+    for (m, p) in list.iter().zip(&live) {
+        assert_eq!(m["name"], p.name);
+        assert_eq!(m["default"].as_f64().unwrap(), p.value, "{}", p.name);
+        let ty = m["type"].as_str().unwrap();
+        assert!(ty == "Int32" || ty == "Float", "{ty}");
+        assert!(m["min"].as_f64().unwrap() <= m["max"].as_f64().unwrap());
+        assert!(!m["shortDesc"].as_str().unwrap().is_empty(), "{}", p.name);
+    }
+}

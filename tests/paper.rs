@@ -1,6 +1,8 @@
 //! The paper's design and experiments against PAPER.md's reference values
 //! (tests/data/reference-values.json, copied from shared/design) and the
 //! targets of the control-core issue.
+// Index loops read like the equations they check.
+#![allow(clippy::needless_range_loop)]
 
 use fuzzy_lqr_sitl::config::{self, Config};
 use fuzzy_lqr_sitl::control::fuzzy::{FuzzySystem, N_PARAMS};

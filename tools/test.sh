@@ -1,6 +1,8 @@
 #!/usr/bin/env bash
-# The project's test command (README quickstart, .ci/run): Rust unit,
-# integration, property, flood and soak tests; the client tests that fly the
+# The project's test command (README quickstart, .ci/run): rustfmt and
+# clippy with warnings as errors; Rust unit, integration, property, flood,
+# soak and random-flight (explore) tests; the book's links and examples;
+# the client tests that fly the
 # real service binary with pymavlink and MAVSDK-Python over UDP, and the
 # dashboard in headless Chromium (installed from Debian if missing); the Docker
 # image built offline and flown (docker/test.sh, where an engine answers); then a
@@ -23,8 +25,13 @@ if ! "$VENV/bin/python" -c "import pymavlink, mavsdk, pytest, selenium, ray, yam
   python3 -m venv "$VENV"
   "$VENV/bin/pip" install --quiet --disable-pip-version-check -r tests/python/requirements.txt
 fi
+# the house: formatted, no compiler or clippy warning
+cargo fmt --check
+cargo clippy --release --locked --all-targets -- -D warnings
 cargo test --release --locked
 cargo build --release --locked --bin fuzzy-lqr-sitl
+# the book: links and anchors resolve, its examples run (or name real flags)
+FLQR_BIN="$PWD/target/release/fuzzy-lqr-sitl" tools/doc_check.sh
 FLQR_BIN="$PWD/target/release/fuzzy-lqr-sitl" "$VENV/bin/python" -m pytest -q tests/python
 # the image as shipped, where a Docker engine answers (skipped, saying so, where not)
 FLQR_VENV="$VENV" docker/test.sh

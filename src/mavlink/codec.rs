@@ -48,7 +48,7 @@ mod tests {
 
     #[test]
     fn command_long_decodes_unknown_ids_and_truncation() {
-        let mut p = vec![0u8; 33];
+        let mut p = [0u8; 33];
         p[0..4].copy_from_slice(&1.0f32.to_le_bytes());
         p[28..30].copy_from_slice(&31000u16.to_le_bytes());
         p[30] = 1;

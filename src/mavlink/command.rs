@@ -59,6 +59,7 @@ pub enum AckResult {
 }
 
 /// Serialises a COMMAND_ACK frame by hand so any command id can be echoed.
+#[allow(clippy::too_many_arguments)]
 pub fn command_ack_frame(
     seq: u8,
     sysid: u8,
@@ -352,7 +353,7 @@ pub fn command_action(c: &CommandIn, snap: &Snapshot, home: &Home) -> Action {
                 }
             };
             let yaw = match p[2] {
-                y if y == 3.0 => OrbitYaw::Tangent,
+                3.0 => OrbitYaw::Tangent,
                 y if y == 1.0 || y == 2.0 || y == 4.0 => OrbitYaw::Initial,
                 _ => OrbitYaw::FaceCenter,
             };

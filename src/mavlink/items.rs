@@ -195,7 +195,7 @@ impl MissionItem {
                         "item {seq}: jump target {target} is not an item number"
                     )));
                 }
-                if !repeat.is_finite() || repeat < 0.0 || repeat > 10_000.0 {
+                if !repeat.is_finite() || !(0.0..=10_000.0).contains(&repeat) {
                     return Err(ItemError::Denied(format!(
                         "item {seq}: jump repeat {repeat} outside [0, 10000]"
                     )));

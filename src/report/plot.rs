@@ -199,7 +199,9 @@ fn mfs(
         let root = SVGBackend::with_string(&mut svg, (900, 900)).into_drawing_area();
         root.fill(&WHITE).map_err(|e| e.to_string())?;
         let panels = root.split_evenly((3, 1));
-        let groups: [(&str, usize, usize, [f64; 2], &[&str]); 3] = [
+        // (title, first parameter, sets, range, set names)
+        type Group<'a> = (&'a str, usize, usize, [f64; 2], &'a [&'a str]);
+        let groups: [Group; 3] = [
             (
                 "error e (Fig. 2 / Fig. 5)",
                 0,

@@ -111,7 +111,7 @@ impl World {
         }
         self.plant.set_pwm(pwm);
         self.plant.step();
-        if self.tick % BATTERY_EVERY == 0 {
+        if self.tick.is_multiple_of(BATTERY_EVERY) {
             let dt = dt * BATTERY_EVERY as f64;
             self.battery.step(&self.plant.state.thrust, dt);
         }

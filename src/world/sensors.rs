@@ -379,10 +379,10 @@ impl SensorModel {
             // the paper's sensors: the body-z specific force exactly as the
             // plant computes it
             accel[2] = p.specific_force_z;
-            if tick % self.baro_every == 0 {
+            if tick.is_multiple_of(self.baro_every) {
                 baro = Some(s.pos[2]);
             }
-            if tick % self.gps_every == 0 {
+            if tick.is_multiple_of(self.gps_every) {
                 gps = Some(GpsFix {
                     pos: s.pos,
                     vel: s.vel,
@@ -411,7 +411,7 @@ impl SensorModel {
             if let Some(h) = range.as_mut() {
                 *h = (*h + c.range_noise_m * normal(rng)).max(0.0);
             }
-            if tick % self.baro_every == 0 {
+            if tick.is_multiple_of(self.baro_every) {
                 let t = self.baro_every as f64 * dt;
                 self.baro_drift += c.baro_drift_m_per_sqrt_s * t.sqrt() * normal(rng);
                 let mut z = s.pos[2] + self.baro_drift + c.baro_noise_m * normal(rng);
@@ -420,7 +420,7 @@ impl SensorModel {
                 }
                 baro = Some(z);
             }
-            if tick % self.gps_every == 0 {
+            if tick.is_multiple_of(self.gps_every) {
                 let h = c.gps_noise_h_m;
                 let v = c.gps_noise_vel_m_s;
                 gps = Some(GpsFix {

@@ -189,7 +189,6 @@ impl Client {
                 }
             }
         }
-        None
     }
 
     /// Sends a COMMAND_LONG and returns (result, ack target system, ack target component).
