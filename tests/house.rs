@@ -93,7 +93,7 @@ const LAYERS: &[&[&str]] = &[
     &["sim"],
     &["report", "campaign", "service"],
     &["mavlink", "tlog", "dashboard", "explore"],
-    &["app"],
+    &["app", "cli"],
 ];
 
 fn layer(module: &str) -> Option<usize> {
