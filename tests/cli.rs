@@ -407,7 +407,6 @@ fn health_answers_0_for_a_running_service_and_1_without_one() {
 
 #[test]
 fn a_closed_pipe_ends_the_output_quietly() {
-    use std::io::Read;
     use std::process::{Command, Stdio};
     for args in [&["design"][..], &["check-config", "--params"][..]] {
         let mut child = Command::new(env!("CARGO_BIN_EXE_fuzzy-lqr-sitl"))
@@ -416,11 +415,9 @@ fn a_closed_pipe_ends_the_output_quietly() {
             .stderr(Stdio::piped())
             .spawn()
             .unwrap();
-        // read one byte, then close the pipe (as `| head -c1` does)
-        let mut out = child.stdout.take().unwrap();
-        let mut one = [0u8; 1];
-        out.read_exact(&mut one).unwrap();
-        drop(out);
+        // close the pipe before the child writes (it loads and designs
+        // first), as `| head` does once it has its lines
+        drop(child.stdout.take());
         let r = child.wait_with_output().unwrap();
         let err = String::from_utf8_lossy(&r.stderr);
         assert!(!err.contains("panicked"), "{args:?}: {err}");
