@@ -27,9 +27,11 @@
 //!   at every tick, failing sequences shrunk to replayable JSON.
 //! - [`app`]: wires the links to the simulation.
 //!
-//! Dependency rule: `model`, `control` <- `world`, `autopilot` <- `sim` <-
-//! `service` <- `mavlink`, `dashboard` <- `app`; `report` reads `sim`. The core (everything
-//! left of `service`) never reads a clock.
+//! Dependency rule (checked by `tests/house.rs` on the `use crate::` lines),
+//! lowest first: `config` <- `model` <- `control` <- `world`, `autopilot`
+//! <- `sim` <- `report`, `campaign`, `service` <- `mavlink`, `tlog`,
+//! `dashboard`, `explore` <- `app` (and the binary's `cli`). The core
+//! (everything left of `service`) never reads a clock.
 
 // Index loops read like the equations they implement, and `!(x > 0.0)`
 // deliberately treats NaN as failing the check.

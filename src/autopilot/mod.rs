@@ -2,7 +2,8 @@
 //! readings and typed [`Command`]s, and answering only with motor PWM.
 //!
 //! Parts, as PX4 splits them:
-//! - [`estimator`]: sensors -> estimated state (truth pass-through here);
+//! - [`estimator`]: sensors -> estimated state (the [`ins`] filter, or the
+//!   truth pass-through of ideal sensors);
 //! - [`commander`]: commands, arming and modes ([`Autopilot::apply`]);
 //! - [`failsafe`]: battery, data-link, offboard-loss, motor and fence failsafes;
 //! - [`detector`]: land and crash detection;
@@ -63,10 +64,11 @@ pub enum FlightMode {
     Altctl,
     /// position control (POSCTL): as Altctl (position is always held)
     Posctl,
-    /// return to launch (AUTO.RTL): home is straight below a vertical
-    /// flight, so it descends where it is and lands, reported as RTL
+    /// return to launch (AUTO.RTL): climb to RTL_RETURN_ALT (below the
+    /// fence ceiling), fly to the nearest of home and the rally points,
+    /// descend to RTL_DESCEND_ALT and land
     Rtl,
-    /// fly the uploaded vertical mission (AUTO.MISSION)
+    /// fly the uploaded mission (AUTO.MISSION)
     Mission,
 }
 

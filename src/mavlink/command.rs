@@ -190,10 +190,10 @@ pub fn command_action(c: &CommandIn, snap: &Snapshot, home: &Home) -> Action {
             Ok(None) => Action::Vehicle(Command::Land),
             Err(e) => deny(e),
         },
-        // NAV_RETURN_TO_LAUNCH (home is straight below)
+        // return to the nearest of home and the rally points, then land
         MAV_CMD_NAV_RETURN_TO_LAUNCH => Action::Vehicle(Command::ReturnToLaunch),
-        // DO_LAND_START (MAVProxy's `land`): a vertical flight's landing
-        // sequence is to land where it is
+        // DO_LAND_START (MAVProxy's `land`): without a mission landing
+        // sequence, land where the vehicle is
         MAV_CMD_DO_LAND_START => Action::Vehicle(Command::Land),
         // NAV_LOITER_UNLIM (at a lat/lon when one is given)
         MAV_CMD_NAV_LOITER_UNLIM => match target_xy() {
