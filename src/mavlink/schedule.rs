@@ -1,0 +1,224 @@
+//! Telemetry scheduling: which stream is due at what (simulated or wall)
+//! time, its rate as SET_MESSAGE_INTERVAL sets it, and to whom it goes.
+
+use super::*;
+
+/// The period of a stream at `hz` (None: disabled).
+pub(super) fn period(hz: f64) -> Option<Duration> {
+    (hz > 0.0).then(|| Duration::from_secs_f64(1.0 / hz))
+}
+
+/// A stream's new period under SET_MESSAGE_INTERVAL: None = back to its
+/// default, Some(None) = disabled, Some(Some(s)) = every `s` seconds
+/// (within 1 ms .. a day).
+pub(super) fn interval(default: Option<Duration>, iv: Option<Option<f64>>) -> Option<Duration> {
+    match iv {
+        None => default,
+        Some(None) => None,
+        Some(Some(secs)) => Some(Duration::from_secs_f64(secs.clamp(0.001, 86_400.0))),
+    }
+}
+
+impl Link {
+    /// What is due at `now`: state changes at once, retries, parameter and
+    /// log downloads, and the streams whose period has come.
+    pub(super) async fn telemetry_step(
+        &self,
+        sim: &SimHandle,
+        now: Instant,
+        last_state: &mut Option<(
+            bool,
+            crate::sim::vehicle::FlightMode,
+            crate::sim::vehicle::LandedState,
+        )>,
+    ) {
+        // state changes (arming, mode, landed state) go out at once, not at
+        // the next 1 Hz slot
+        let s = sim.snapshot();
+        let state = (s.armed, s.mode, s.landed);
+        if last_state.is_some_and(|l| l != state) {
+            for id in [HEARTBEAT_DATA::ID, EXTENDED_SYS_STATE_DATA::ID] {
+                for m in codec::telemetry(id, &s, &self.home, &self.ident()) {
+                    self.broadcast(&m).await;
+                }
+            }
+        }
+        *last_state = Some(state);
+        for p in self.params_changed(sim) {
+            self.broadcast(&codec::param_value_msg(&p)).await;
+        }
+        self.mission_retry().await;
+        self.param_jobs_tick().await;
+        self.log_jobs_tick().await;
+        let due: Vec<u32> = {
+            let mut st = self.lock_state();
+            st.streams
+                .iter_mut()
+                .filter_map(|s| {
+                    let p = s.period?;
+                    if now >= s.next {
+                        s.next = if now.duration_since(s.next) > p {
+                            now + p
+                        } else {
+                            s.next + p
+                        };
+                        Some(s.id)
+                    } else {
+                        None
+                    }
+                })
+                .collect()
+        };
+        if due.is_empty() {
+            return;
+        }
+        for id in due {
+            for m in self.messages(id, &s) {
+                self.broadcast(&m).await;
+            }
+        }
+    }
+
+    /// Telemetry on the wall clock: every 5 ms, and each event at once.
+    pub(super) async fn telemetry_loop(self: Arc<Self>, sim: SimHandle) {
+        let mut events = sim.events.subscribe();
+        let mut tick = tokio::time::interval(Duration::from_millis(5));
+        tick.set_missed_tick_behavior(tokio::time::MissedTickBehavior::Skip);
+        let mut last_state = None;
+        loop {
+            tokio::select! {
+                _ = tick.tick() => {
+                    self.telemetry_step(&sim, Instant::now(), &mut last_state).await;
+                }
+                ev = events.recv() => {
+                    match ev {
+                        Ok(e) => self.send_event(&sim, e).await,
+                        Err(tokio::sync::broadcast::error::RecvError::Lagged(_)) => {}
+                        Err(_) => break,
+                    }
+                }
+            }
+        }
+    }
+
+    /// Telemetry on a lockstep clock: each time the clock has moved, the
+    /// events of the steps taken, then what is due at the new simulated
+    /// time; then the link reports the tick handled. Nothing is sent in
+    /// between but answers to requests.
+    pub(super) async fn lockstep_telemetry_loop(self: Arc<Self>, sim: SimHandle) {
+        let Some(l) = &self.lockstep else { return };
+        let (handled, mut settle) = (l.handled.clone(), l.settle.clone());
+        let base = l.base;
+        let mut events = sim.events.subscribe();
+        let mut last_state = None;
+        while settle.changed().await.is_ok() {
+            let target = *settle.borrow_and_update();
+            loop {
+                match events.try_recv() {
+                    Ok(e) => self.send_event(&sim, e).await,
+                    Err(tokio::sync::broadcast::error::TryRecvError::Lagged(_)) => continue,
+                    Err(_) => break,
+                }
+            }
+            let now = base + Duration::from_secs_f64(sim.snapshot().time_s.max(0.0));
+            if let Ok(mut n) = l.now.lock() {
+                *n = now;
+            }
+            self.telemetry_step(&sim, now, &mut last_state).await;
+            handled.store(target, Ordering::Release);
+        }
+    }
+
+    pub(super) fn set_interval(&self, id: u32, iv: Option<Option<f64>>) -> bool {
+        let mut st = match self.state.lock() {
+            Ok(s) => s,
+            Err(p) => p.into_inner(),
+        };
+        match st.streams.iter_mut().find(|s| s.id == id) {
+            Some(s) => {
+                s.period = interval(s.default, iv);
+                s.next = self.clock_now();
+                true
+            }
+            None => false,
+        }
+    }
+
+    /// Telemetry message(s) `id` for a snapshot; SYSTEM_TIME carries the
+    /// host's Unix time (the only wall-clock value on the wire).
+    pub(super) fn messages(
+        &self,
+        id: u32,
+        snap: &crate::sim::vehicle::Snapshot,
+    ) -> Vec<MavMessage> {
+        if id == SYSTEM_TIME_DATA::ID {
+            // on a lockstep clock a fixed epoch plus simulated time, so that
+            // two runs send the same bytes
+            let unix_us = if self.lockstep.is_some() {
+                LOCKSTEP_EPOCH_US + (snap.time_s * 1e6) as u64
+            } else {
+                std::time::SystemTime::now()
+                    .duration_since(std::time::UNIX_EPOCH)
+                    .map(|d| d.as_micros() as u64)
+                    .unwrap_or(0)
+            };
+            return vec![codec::system_time(snap, unix_us)];
+        }
+        codec::telemetry(id, snap, &self.home, &self.ident())
+    }
+
+    /// The link's clock for stream schedules: the wall clock, or on a
+    /// lockstep clock the simulated time since the link started.
+    pub(super) fn clock_now(&self) -> Instant {
+        match &self.lockstep {
+            Some(l) => match l.now.lock() {
+                Ok(n) => *n,
+                Err(p) => *p.into_inner(),
+            },
+            None => Instant::now(),
+        }
+    }
+
+    /// Where message `id` is streamed: identified peers (HEARTBEAT: every
+    /// peer) and the default target.
+    pub(super) fn targets(&self, id: u32) -> Vec<SocketAddr> {
+        let mut v = self
+            .lock_state()
+            .peers
+            .targets(Instant::now(), id == HEARTBEAT_DATA::ID);
+        if let Some(d) = self.default_target {
+            if !v.contains(&d) {
+                v.push(d);
+            }
+        }
+        v
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn rates_become_periods_and_intervals_set_them() {
+        assert_eq!(period(10.0), Some(Duration::from_millis(100)));
+        assert_eq!(period(0.0), None);
+        let d = period(4.0);
+        assert_eq!(interval(d, None), d, "0 restores the default");
+        assert_eq!(interval(d, Some(None)), None, "-1 disables");
+        assert_eq!(
+            interval(d, Some(Some(0.5))),
+            Some(Duration::from_millis(500))
+        );
+        assert_eq!(interval(d, Some(Some(0.0))), Some(Duration::from_millis(1)));
+        assert_eq!(
+            interval(d, Some(Some(1e12))),
+            Some(Duration::from_secs(86_400))
+        );
+        // every stream PX4 sends by default has a rate here
+        for id in [0u32, 1, 30, 33, 245] {
+            let (_, hz) = STREAMS.iter().find(|(s, _)| *s == id).copied().unwrap();
+            assert!(period(hz).is_some(), "message {id}");
+        }
+    }
+}
