@@ -104,6 +104,10 @@ fn layer(module: &str) -> Option<usize> {
 fn inversions(files: &[(String, String)]) -> Vec<String> {
     let mut out = Vec::new();
     for (name, text) in files {
+        // test modules may reach up (they build whole vehicles)
+        if name.ends_with("/tests.rs") {
+            continue;
+        }
         let module = name.split(['/', '.']).next().unwrap_or("");
         let Some(own) = layer(module) else { continue };
         for (i, line) in text.lines().enumerate() {

@@ -1,0 +1,76 @@
+use crate::config::Config;
+use crate::sim::vehicle::{options_from_config, Command, FlightMode, Reject, Vehicle};
+
+fn vehicle() -> Vehicle {
+    let cfg = Config::default();
+    Vehicle::new(&cfg, options_from_config(&cfg)).unwrap()
+}
+
+fn denied(r: Result<(), Reject>) -> bool {
+    matches!(r, Err(Reject::Denied(_)))
+}
+
+#[test]
+fn arming_checks_refuse_and_change_nothing() {
+    let mut v = vehicle();
+    v.apply(Command::SetEffectiveness {
+        motor: 2,
+        effectiveness: 0.0,
+    })
+    .unwrap();
+    let before = v.snapshot();
+    assert!(denied(v.apply(Command::Arm { force: false })));
+    assert_eq!(v.snapshot(), before, "a refused arm changed the state");
+    // forced arming ignores the checks, as PX4's 21196
+    v.apply(Command::Arm { force: true }).unwrap();
+    assert!(v.snapshot().armed);
+}
+
+#[test]
+fn commands_that_need_flight_are_refused_on_the_ground() {
+    let mut v = vehicle();
+    assert!(denied(v.apply(Command::Takeoff { altitude_m: None })));
+    assert!(denied(v.apply(Command::Land)));
+    assert!(denied(v.apply(Command::SetMode(FlightMode::Mission))));
+    v.apply(Command::Arm { force: false }).unwrap();
+    assert!(denied(v.apply(Command::Goto {
+        xy: Some([5.0, 0.0]),
+        altitude_m: None,
+        yaw: None
+    })));
+    assert!(denied(v.apply(Command::SetMode(FlightMode::Offboard))));
+    assert!(denied(v.apply(Command::SetMode(FlightMode::Orbit))));
+    assert!(denied(v.apply(Command::Takeoff {
+        altitude_m: Some(0.2)
+    })));
+    assert!(denied(v.apply(Command::Takeoff {
+        altitude_m: Some(f64::NAN)
+    })));
+    assert_eq!(v.snapshot().mode, FlightMode::Hold);
+}
+
+#[test]
+fn in_the_air_disarm_needs_force_and_takeoff_then_holds() {
+    let mut v = vehicle();
+    v.apply(Command::Arm { force: false }).unwrap();
+    v.apply(Command::Takeoff {
+        altitude_m: Some(3.0),
+    })
+    .unwrap();
+    assert_eq!(v.snapshot().mode, FlightMode::Takeoff);
+    for _ in 0..10_000 {
+        v.step();
+    }
+    let s = v.snapshot();
+    assert_eq!(s.mode, FlightMode::Hold, "takeoff completes into Hold");
+    assert!((s.pos[2] - 3.0).abs() < 0.1);
+    assert!(denied(v.apply(Command::Disarm { force: false })));
+    assert!(v.snapshot().armed);
+    // the mode table: RTL and Land are modes of their own
+    v.apply(Command::SetMode(FlightMode::Rtl)).unwrap();
+    assert_eq!(v.snapshot().mode, FlightMode::Rtl);
+    v.apply(Command::SetMode(FlightMode::Land)).unwrap();
+    assert_eq!(v.snapshot().mode, FlightMode::Land);
+    v.apply(Command::Disarm { force: true }).unwrap();
+    assert!(!v.snapshot().armed);
+}
