@@ -113,6 +113,12 @@ impl Autopilot {
             }
             Command::Takeoff { altitude_m } => {
                 let a = self.check_alt(altitude_m.unwrap_or(self.takeoff_alt))?;
+                if self.fence.max_ver_m > 0.0 && a > self.fence.max_ver_m {
+                    return Err(Reject::Denied(format!(
+                        "takeoff altitude {a:.1} m above the geofence (GF_MAX_VER_DIST {} m)",
+                        self.fence.max_ver_m
+                    )));
+                }
                 if !self.armed {
                     return Err(Reject::Denied("takeoff refused: not armed".into()));
                 }

@@ -127,7 +127,8 @@ impl CommandKind {
                 sensor: Sensor::Gps,
                 fault,
             } => match fault {
-                SensorFault::Off | SensorFault::Stuck => k.gps_lost = true,
+                // no fixes at all; a stuck or wrong receiver still sends them
+                SensorFault::Off => k.gps_lost = true,
                 SensorFault::None => k.gps_back = true,
                 _ => {}
             },
@@ -137,10 +138,11 @@ impl CommandKind {
     }
 }
 
-/// An excursion outside the fence: the allowed depth was fixed when it began.
+/// An excursion outside the fence, horizontally or vertically: the
+/// allowed depth was fixed when it began.
 #[derive(Debug, Clone, Copy)]
 struct Excursion {
-    allowed: [f64; 2],
+    allowed: f64,
     started_s: f64,
 }
 
@@ -187,7 +189,8 @@ pub struct Monitor {
     forced_disarm_since_tick: bool,
     /// announcements of the last [`EVENT_REPEAT_S`] (time, text)
     recent: VecDeque<(f64, String)>,
-    excursion: Option<Excursion>,
+    /// horizontal and vertical excursions, each from its own crossing
+    excursion: [Option<Excursion>; 2],
     last_gcs_s: Option<f64>,
     dl_fired_since_gcs: bool,
     last_setpoint_s: Option<f64>,
@@ -229,7 +232,7 @@ impl Monitor {
             accepted_since_tick: false,
             forced_disarm_since_tick: false,
             recent: VecDeque::new(),
-            excursion: None,
+            excursion: [None; 2],
             last_gcs_s: None,
             dl_fired_since_gcs: false,
             last_setpoint_s: None,
@@ -440,39 +443,36 @@ impl Monitor {
         let acting = !matches!(s.fence.action, FenceAction::None | FenceAction::Warn);
         let flying = s.armed && s.landed != LandedState::OnGround;
         if !acting || !flying || s.fence.is_open() {
-            self.excursion = None;
+            self.excursion = [None; 2];
             return;
         }
         let p = s.truth.state.pos;
         let v = s.truth.state.vel;
         let ex = s.fence.excess([p[0], p[1]], p[2]);
-        if ex == [0.0, 0.0] {
-            self.excursion = None;
-            return;
-        }
         let pr = self.promises;
-        // a fence that comes into force (or moves) with the vehicle
-        // outside starts the excursion where the vehicle is
-        let ex_allowed = self.excursion.get_or_insert_with(|| {
-            let vh = v[0].hypot(v[1]);
-            let vz = v[2].max(0.0);
-            let brake = |v: f64, a: f64, tol: f64| {
-                tol + v * pr.fence_reaction_s + v * v / (2.0 * a.max(0.1))
-            };
-            Excursion {
-                allowed: [
-                    ex[0] + brake(vh, s.failsafe.brake_accel[0], pr.fence_tolerance_m[0]),
-                    ex[1] + brake(vz, s.failsafe.brake_accel[1], pr.fence_tolerance_m[1]),
-                ],
-                started_s: s.time_s,
-            }
-        });
-        let x = *ex_allowed;
+        // speed toward the outside on each axis, and its braking deceleration
+        let speed = [v[0].hypot(v[1]), v[2].max(0.0)];
         for (i, what) in [(0, "horizontally"), (1, "above the ceiling")] {
-            if ex[i] > x.allowed[i] {
+            if ex[i] <= 0.0 {
+                self.excursion[i] = None;
+                continue;
+            }
+            // a fence that comes into force (or moves) with the vehicle
+            // outside starts the excursion where the vehicle is
+            let x = *self.excursion[i].get_or_insert_with(|| {
+                let (u, a) = (speed[i], s.failsafe.brake_accel[i].max(0.1));
+                Excursion {
+                    allowed: ex[i]
+                        + pr.fence_tolerance_m[i]
+                        + u * pr.fence_reaction_s
+                        + u * u / (2.0 * a),
+                    started_s: s.time_s,
+                }
+            });
+            if ex[i] > x.allowed {
                 let d = format!(
                     "{:.2} m outside the fence {what} (allowed {:.2} m from the excursion at {:.2} s)",
-                    ex[i], x.allowed[i], x.started_s
+                    ex[i], x.allowed, x.started_s
                 );
                 self.violate(Invariant::Fence, s.time_s, d);
             }
