@@ -160,12 +160,18 @@ fn a_vehicle_without_its_fence_is_caught_and_shrunk_to_a_few_inputs() {
         seq.sabotage_fence = true;
         let out = run(&seq).unwrap();
         if out.broke(Invariant::Fence) {
+            println!("fence switched off: sequence {i} of seed 99 breaks the fence promise");
             found = Some(seq);
             break;
         }
     }
     let seq = found.expect("400 random flights never crossed a disabled fence");
     let small = shrink(&seq, Invariant::Fence, 400);
+    println!(
+        "fence switched off: caught, {} inputs shrunk to {}",
+        seq.steps.len(),
+        small.steps.len()
+    );
     let out = run(&small).unwrap();
     assert!(
         out.broke(Invariant::Fence),
