@@ -173,7 +173,9 @@ fn benches(c: &mut Criterion) {
 /// read, decoded and mapped to actions (unsigned), and one signed frame
 /// verified. Frames per second per core = 64 / time per datagram.
 fn ingress(c: &mut Criterion) {
-    use fuzzy_lqr_sitl::mavlink::codec::{self, raw_v2_frame, Home};
+    use fuzzy_lqr_sitl::mavlink::command;
+    use fuzzy_lqr_sitl::mavlink::frame::raw_v2_frame;
+    use fuzzy_lqr_sitl::mavlink::geo::Home;
     use fuzzy_lqr_sitl::mavlink::signing::Signer;
     use mavlink::dialects::common::{MavMessage, COMMAND_LONG_DATA};
     use mavlink::MessageData;
@@ -206,8 +208,8 @@ fn ingress(c: &mut Criterion) {
             let mut r = mavlink::MavlinkReader::new(black_box(&dgram[..]));
             let mut n = 0;
             while let Ok(raw) = r.read_any_raw_message::<MavMessage>() {
-                if let Some(cmd) = codec::decode_command(raw.message_id(), raw.payload()) {
-                    black_box(codec::command_action(&cmd, &snap, &home));
+                if let Some(cmd) = command::decode_command(raw.message_id(), raw.payload()) {
+                    black_box(command::command_action(&cmd, &snap, &home));
                     n += 1;
                 }
             }
@@ -251,7 +253,7 @@ fn tlog(c: &mut Criterion) {
         max_files: 4,
     })
     .unwrap();
-    let frame = fuzzy_lqr_sitl::mavlink::codec::raw_v2_frame(0, 1, 1, 30, &[7u8; 28], 39);
+    let frame = fuzzy_lqr_sitl::mavlink::frame::raw_v2_frame(0, 1, 1, 30, &[7u8; 28], 39);
     let mut n = 0u64;
     c.bench_function("tlog_record_frame", |b| {
         b.iter(|| {

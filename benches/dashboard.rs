@@ -6,7 +6,7 @@
 //! from the dashboard's own state endpoint), the service's CPU use and what
 //! each reading page received.
 
-use fuzzy_lqr_sitl::mavlink::codec::raw_v2_frame;
+use fuzzy_lqr_sitl::mavlink::frame::raw_v2_frame;
 use mavlink::dialects::common::COMMAND_LONG_DATA;
 use mavlink::MessageData;
 use std::io::{BufRead, BufReader, Read, Write};

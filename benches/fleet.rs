@@ -15,7 +15,7 @@ use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
 
 fn heartbeat() -> Vec<u8> {
-    fuzzy_lqr_sitl::mavlink::codec::raw_v2_frame(0, 255, 190, 0, &[0, 0, 0, 0, 6, 8, 0, 0, 3], 50)
+    fuzzy_lqr_sitl::mavlink::frame::raw_v2_frame(0, 255, 190, 0, &[0, 0, 0, 0, 6, 8, 0, 0, 3], 50)
 }
 
 fn cpu_ticks(pid: u32) -> u64 {

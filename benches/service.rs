@@ -6,7 +6,7 @@
 //! 4. ingress: a same-link flood of commands at several offered rates, the
 //!    share answered, and frames handled per CPU-second of the service.
 
-use fuzzy_lqr_sitl::mavlink::codec::raw_v2_frame;
+use fuzzy_lqr_sitl::mavlink::frame::raw_v2_frame;
 use mavlink::dialects::common::COMMAND_LONG_DATA;
 use mavlink::MessageData;
 use std::io::{BufRead, BufReader};

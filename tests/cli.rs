@@ -342,7 +342,7 @@ fn sighup_is_ignored_and_sigterm_stops_cleanly() {
     let sock = std::net::UdpSocket::bind("127.0.0.1:0").unwrap();
     sock.set_read_timeout(Some(std::time::Duration::from_secs(5)))
         .unwrap();
-    let ping = fuzzy_lqr_sitl::mavlink::codec::raw_v2_frame(
+    let ping = fuzzy_lqr_sitl::mavlink::frame::raw_v2_frame(
         0,
         255,
         190,

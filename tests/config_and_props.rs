@@ -236,7 +236,8 @@ proptest! {
         cmd in prop::sample::select(vec![16u16, 17, 20, 21, 22, 176, 185, 186, 192, 300, 400, 420, 511, 512, 9999]),
         params in prop::collection::vec(prop::num::f32::ANY, 7),
     ) {
-        use fuzzy_lqr_sitl::mavlink::codec::{command_action, decode_command, Home};
+        use fuzzy_lqr_sitl::mavlink::command::{command_action, decode_command};
+        use fuzzy_lqr_sitl::mavlink::geo::Home;
         let cfg = Config::default();
         let v = Vehicle::new(&cfg, options_from_config(&cfg)).unwrap();
         let snap = v.snapshot();

@@ -12,7 +12,7 @@
 //! wall-clock load. Cargo runs test binaries one after another, and the two
 //! tests here take a lock, so nothing else competes for the CPU.
 
-use fuzzy_lqr_sitl::mavlink::codec::raw_v2_frame;
+use fuzzy_lqr_sitl::mavlink::frame::raw_v2_frame;
 
 use mavlink::dialects::common::*;
 use mavlink::MessageData;

@@ -9,7 +9,7 @@ mod common;
 use common::Client;
 use fuzzy_lqr_sitl::app::Service;
 use fuzzy_lqr_sitl::config::{self, Defaults};
-use fuzzy_lqr_sitl::mavlink::codec::raw_v2_frame;
+use fuzzy_lqr_sitl::mavlink::frame::raw_v2_frame;
 use fuzzy_lqr_sitl::service::{Clock, Lockstep};
 use mavlink::dialects::common::*;
 use mavlink::{MavlinkVersion, Message, MessageData};

@@ -5,7 +5,7 @@
 mod common;
 
 use common::*;
-use fuzzy_lqr_sitl::mavlink::codec::raw_v2_frame;
+use fuzzy_lqr_sitl::mavlink::frame::raw_v2_frame;
 use mavlink::dialects::common::*;
 use mavlink::MessageData;
 use std::time::{Duration, Instant};

@@ -2,7 +2,7 @@
 //! no panic, and no command makes the vehicle's state non-finite.
 #![no_main]
 use fuzz_common::{flying_vehicle, HOME};
-use fuzzy_lqr_sitl::mavlink::codec::{self, Action};
+use fuzzy_lqr_sitl::mavlink::command::{self, Action};
 use libfuzzer_sys::fuzz_target;
 
 fuzz_target!(|data: &[u8]| {
@@ -10,11 +10,11 @@ fuzz_target!(|data: &[u8]| {
         return;
     };
     let msgid = if kind & 1 == 0 { 76 } else { 75 };
-    let Some(c) = codec::decode_command(msgid, payload) else {
+    let Some(c) = command::decode_command(msgid, payload) else {
         return;
     };
     let mut v = flying_vehicle().clone();
-    let action = codec::command_action(&c, &v.snapshot(), &HOME);
+    let action = command::command_action(&c, &v.snapshot(), &HOME);
     match action {
         Action::Vehicle(cmd) => {
             let _ = v.apply(cmd);

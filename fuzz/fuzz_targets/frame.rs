@@ -1,7 +1,7 @@
 //! A datagram as the link receives it: frame parsing (MAVLink 1 and 2),
 //! signature checks on a signed link, typed parsing and the raw decoders.
 #![no_main]
-use fuzzy_lqr_sitl::mavlink::{codec, mission, signing::Signer};
+use fuzzy_lqr_sitl::mavlink::{command, mission, params, signing::Signer};
 use libfuzzer_sys::fuzz_target;
 use mavlink::dialects::common::MavMessage;
 use mavlink::{MavlinkVersion, Message};
@@ -17,12 +17,12 @@ fuzz_target!(|data: &[u8]| {
         let id = raw.message_id();
         let p = raw.payload();
         let _ = MavMessage::parse(MavlinkVersion::V2, id, p);
-        let _ = codec::decode_command(id, p);
+        let _ = command::decode_command(id, p);
         let _ = mission::decode_item(id, p);
         let _ = mission::raw_mission_type(id, p);
         if id == 23 {
-            let m = codec::decode_param_set(p);
-            let _ = codec::param_name(&m.param_id);
+            let m = params::decode_param_set(p);
+            let _ = params::param_name(&m.param_id);
         }
         let _ = fuzzy_lqr_sitl::mavlink::peers::identifies(p);
     }

@@ -2,7 +2,7 @@
 //! panic, and an accepted value is always inside its range.
 #![no_main]
 use fuzzy_lqr_sitl::config::Config;
-use fuzzy_lqr_sitl::mavlink::codec;
+use fuzzy_lqr_sitl::mavlink::params;
 use fuzzy_lqr_sitl::service::params::{ParamState, PARAMS};
 use fuzzy_lqr_sitl::sim::vehicle::{options_from_config, Vehicle};
 use libfuzzer_sys::fuzz_target;
@@ -18,21 +18,21 @@ fn base() -> &'static (Vehicle, ParamState) {
 }
 
 fuzz_target!(|data: &[u8]| {
-    let m = codec::decode_param_set(data);
+    let m = params::decode_param_set(data);
     // half of the inputs address a real parameter by index, so the setters run
     let name = match data.last() {
         Some(b) if b & 1 == 1 => PARAMS[*b as usize % PARAMS.len()].name.to_string(),
-        _ => codec::param_name(&m.param_id),
+        _ => params::param_name(&m.param_id),
     };
     let (v0, p0) = base();
     let (mut v, mut p) = (v0.clone(), p0.clone());
     let Some(def) = PARAMS.iter().find(|d| d.name == name) else {
         return;
     };
-    if !codec::valid_param_type(m.param_type) {
+    if !params::valid_param_type(m.param_type) {
         return;
     }
-    let value = codec::param_set_value(m.param_value, m.param_type, def.kind);
+    let value = params::param_set_value(m.param_value, m.param_type, def.kind);
     if let Ok(pv) = p.set(&mut v, &name, value) {
         assert!(pv.value.is_finite());
         assert!(pv.value >= def.min, "{name} = {}", pv.value);

@@ -2,7 +2,7 @@
 //! flown: no panic, no NaN reaches a motor.
 #![no_main]
 use fuzz_common::{flying_vehicle, HOME};
-use fuzzy_lqr_sitl::mavlink::codec;
+use fuzzy_lqr_sitl::mavlink::setpoint;
 use libfuzzer_sys::fuzz_target;
 use mavlink::dialects::common::MavMessage;
 use mavlink::{MavlinkVersion, Message};
@@ -18,9 +18,9 @@ fuzz_target!(|data: &[u8]| {
         if kind & 1 == 0 { 84 } else { 86 },
         payload,
     ) {
-        Ok(MavMessage::SET_POSITION_TARGET_LOCAL_NED(m)) => codec::setpoint_local(&m, &snap),
+        Ok(MavMessage::SET_POSITION_TARGET_LOCAL_NED(m)) => setpoint::setpoint_local(&m, &snap),
         Ok(MavMessage::SET_POSITION_TARGET_GLOBAL_INT(m)) => {
-            codec::setpoint_global(&m, &snap, &HOME)
+            setpoint::setpoint_global(&m, &snap, &HOME)
         }
         _ => return,
     };

@@ -1,7 +1,7 @@
 //! Shared by the fuzz targets: a vehicle hovering at 3 m (built once and
 //! cloned per input) and the default home.
 use fuzzy_lqr_sitl::config::Config;
-use fuzzy_lqr_sitl::mavlink::codec::Home;
+use fuzzy_lqr_sitl::mavlink::geo::Home;
 use fuzzy_lqr_sitl::sim::vehicle::{options_from_config, Vehicle};
 use std::sync::OnceLock;
 

@@ -97,9 +97,9 @@ impl Link {
         tracing::trace!(link = self.name, msgid, src_sys, src_comp, %from, "frame in");
         let obeyed = self.obeys(src_sys);
         if msgid == COMMAND_LONG_DATA::ID || msgid == COMMAND_INT_DATA::ID {
-            if let Some(c) = codec::decode_command(msgid, raw.payload()) {
+            if let Some(c) = command::decode_command(msgid, raw.payload()) {
                 if self.for_us(c.target_system, c.target_component) {
-                    if obeyed || codec::is_read_only_command(c.command) {
+                    if obeyed || command::is_read_only_command(c.command) {
                         self.handle_command(sim, c, src_sys, src_comp, from).await;
                     } else {
                         self.filtered(msgid, src_sys);
@@ -117,7 +117,7 @@ impl Link {
             }
             return;
         }
-        if !obeyed && codec::is_state_changing(msgid) {
+        if !obeyed && command::is_state_changing(msgid) {
             self.filtered(msgid, src_sys);
             self.refuse_filtered(msgid, raw.payload(), src_sys, src_comp, from)
                 .await;
@@ -173,7 +173,7 @@ impl Link {
         }
         if msgid == PARAM_SET_DATA::ID {
             // raw: a param_type outside MAV_PARAM_TYPE must still be answered
-            let m = codec::decode_param_set(raw.payload());
+            let m = params::decode_param_set(raw.payload());
             if self.for_us(m.target_system, m.target_component) {
                 self.param_set(sim, m, src_sys, src_comp, from).await;
             }
@@ -211,12 +211,13 @@ impl Link {
                 let p = if m.param_index >= 0 {
                     sim.param_by_index(m.param_index as usize).await
                 } else {
-                    sim.param_by_name(&codec::param_name(&m.param_id[..])).await
+                    sim.param_by_name(&params::param_name(&m.param_id[..]))
+                        .await
                 };
                 match p {
-                    Some(p) => self.reply(&codec::param_value_msg(&p), from).await,
+                    Some(p) => self.reply(&params::param_value_msg(&p), from).await,
                     None => {
-                        let e = codec::param_error(
+                        let e = params::param_error(
                             m.param_index,
                             &m.param_id[..],
                             MavParamError::MAV_PARAM_ERROR_DOES_NOT_EXIST,
@@ -233,7 +234,7 @@ impl Link {
                 }
                 let main = (m.custom_mode >> 16) & 0xff;
                 let sub = m.custom_mode >> 24;
-                let result = match codec::mode_from_px4(main, sub) {
+                let result = match modes::mode_from_px4(main, sub) {
                     Some(mode) => ack_of(
                         sim.command(crate::sim::vehicle::Command::SetMode(mode))
                             .await,
@@ -250,7 +251,7 @@ impl Link {
                     return;
                 }
                 let snap = sim.snapshot();
-                let r = codec::setpoint_local(&m, &snap);
+                let r = setpoint::setpoint_local(&m, &snap);
                 self.apply_setpoint(sim, r, from).await;
             }
             MavMessage::SET_POSITION_TARGET_GLOBAL_INT(m) => {
@@ -258,14 +259,14 @@ impl Link {
                     return;
                 }
                 let snap = sim.snapshot();
-                let r = codec::setpoint_global(&m, &snap, &self.home);
+                let r = setpoint::setpoint_global(&m, &snap, &self.home);
                 self.apply_setpoint(sim, r, from).await;
             }
             MavMessage::MANUAL_CONTROL(m) => {
                 if m.target != self.sysid {
                     return;
                 }
-                let s = codec::sticks(&m);
+                let s = setpoint::sticks(&m);
                 if let Err(e) = sim.command(crate::sim::vehicle::Command::Sticks(s)).await {
                     tracing::debug!(link = self.name, ?e, "sticks refused");
                 }
@@ -358,9 +359,9 @@ impl Link {
         from: SocketAddr,
     ) {
         if msgid == PARAM_SET_DATA::ID {
-            let m = codec::decode_param_set(payload);
+            let m = params::decode_param_set(payload);
             if self.for_us(m.target_system, m.target_component) {
-                let e = codec::param_error(
+                let e = params::param_error(
                     -1,
                     &m.param_id,
                     MavParamError::MAV_PARAM_ERROR_PERMISSION_DENIED,
@@ -426,7 +427,7 @@ impl Link {
         text: &str,
         to: SocketAddr,
     ) {
-        for m in codec::statustext(sev, text) {
+        for m in telemetry::statustext(sev, text) {
             self.reply(&m, to).await;
         }
     }
@@ -434,14 +435,14 @@ impl Link {
     pub(super) async fn handle_command(
         &self,
         sim: &SimHandle,
-        c: codec::CommandIn,
+        c: command::CommandIn,
         ss: u8,
         sc: u8,
         from: SocketAddr,
     ) {
         let snap = sim.snapshot();
         tracing::debug!(link = self.name, command = c.command, params = ?c.params, int = ?c.int, "command in");
-        let action = codec::command_action(&c, &snap, &self.home);
+        let action = command::command_action(&c, &snap, &self.home);
         let mut then_send: Option<u32> = None;
         let result = match action {
             Action::Ack(r, why) => (r, why),

@@ -130,7 +130,7 @@ impl MissionItem {
                         .then(|| (params[1] as f64).min(1000.0));
                 // NAV_WAYPOINT param4: heading at the waypoint [deg] (NaN: none)
                 let yaw = (command == MAV_CMD_NAV_WAYPOINT && params[3].is_finite())
-                    .then(|| crate::mavlink::codec::plant_yaw(params[3] as f64));
+                    .then(|| crate::mavlink::geo::plant_yaw(params[3] as f64));
                 Step::Waypoint {
                     xy,
                     alt: alt()?,
@@ -182,7 +182,7 @@ impl MissionItem {
                     // NED clockwise degrees -> yaw (counter-clockwise) radians
                     Heading::Relative(-(sign * angle).to_radians())
                 } else {
-                    Heading::Absolute(crate::mavlink::codec::plant_yaw(angle))
+                    Heading::Absolute(crate::mavlink::geo::plant_yaw(angle))
                 };
                 Step::Yaw { heading, rate }
             }

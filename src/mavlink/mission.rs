@@ -4,7 +4,7 @@
 //! current, and progress (MISSION_CURRENT, MISSION_ITEM_REACHED). Items are
 //! read and validated by [`super::items`].
 
-use super::codec::{f32_at, i32_at, raw_v2_frame_flags};
+use super::frame::{f32_at, i32_at, raw_v2_frame_flags};
 use super::items::{fence_zones, list_item, rally_points, Geometry, ItemError, ListKind};
 use super::Link;
 use crate::autopilot::mission::MissionItem;
@@ -585,7 +585,8 @@ impl Link {
                 .await;
         }
         let snap = sim.snapshot();
-        for m in super::codec::telemetry(MISSION_CURRENT_DATA::ID, &snap, &self.home, &self.ident())
+        for m in
+            super::telemetry::telemetry(MISSION_CURRENT_DATA::ID, &snap, &self.home, &self.ident())
         {
             self.reply(&m, from).await;
         }

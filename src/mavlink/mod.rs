@@ -3,7 +3,6 @@
 //! a peer table (every client that sends is answered at its own address,
 //! several at once), inbound handling and outbound telemetry streams.
 
-pub mod codec;
 pub mod command;
 mod dispatch;
 pub mod frame;
@@ -21,15 +20,19 @@ mod schedule;
 pub mod setpoint;
 pub mod signing;
 pub mod telemetry;
+#[cfg(test)]
+mod wire_tests;
 
 use crate::service::params::{ParamError, PARAMS};
 use crate::service::SimHandle;
-use codec::{AckResult, Action, Home, STREAMS};
+use command::{AckResult, Action};
+use geo::Home;
 use mavlink::dialects::common::*;
 use mavlink::{MAVLinkMessageRaw, MavlinkVersion, Message, MessageData};
 use reply::ack_of;
 pub(crate) use reply::reject_text;
 use schedule::period;
+use telemetry::STREAMS;
 
 use std::net::SocketAddr;
 use std::sync::atomic::{AtomicU64, AtomicU8, Ordering};
@@ -299,8 +302,8 @@ impl Link {
         self.seq.fetch_add(1, Ordering::Relaxed)
     }
 
-    fn ident(&self) -> codec::Identity {
-        codec::Identity {
+    fn ident(&self) -> telemetry::Identity {
+        telemetry::Identity {
             sysid: self.sysid,
             autopilot: self.autopilot,
         }

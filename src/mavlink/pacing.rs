@@ -43,12 +43,12 @@ impl Link {
     pub(super) async fn param_set(
         &self,
         sim: &SimHandle,
-        m: codec::ParamSetIn,
+        m: params::ParamSetIn,
         src_sys: u8,
         src_comp: u8,
         from: SocketAddr,
     ) {
-        let name = codec::param_name(&m.param_id);
+        let name = params::param_name(&m.param_id);
         let Some(def) = PARAMS.iter().find(|d| d.name == name) else {
             self.text(
                 crate::sim::vehicle::Severity::Warning,
@@ -56,7 +56,7 @@ impl Link {
                 from,
             )
             .await;
-            let e = codec::param_error(
+            let e = params::param_error(
                 -1,
                 &m.param_id,
                 MavParamError::MAV_PARAM_ERROR_DOES_NOT_EXIST,
@@ -67,9 +67,9 @@ impl Link {
             return;
         };
         let refused = |cur: &crate::service::params::ParamValue, kind| {
-            codec::param_error(cur.index as i16, &m.param_id, kind, src_sys, src_comp)
+            params::param_error(cur.index as i16, &m.param_id, kind, src_sys, src_comp)
         };
-        if !codec::valid_param_type(m.param_type) {
+        if !params::valid_param_type(m.param_type) {
             if let Some(cur) = sim.param_by_name(&name).await {
                 self.text(
                     crate::sim::vehicle::Severity::Warning,
@@ -80,22 +80,22 @@ impl Link {
                     from,
                 )
                 .await;
-                self.reply(&codec::param_value_msg(&cur), from).await;
+                self.reply(&params::param_value_msg(&cur), from).await;
                 let e = refused(&cur, MavParamError::MAV_PARAM_ERROR_TYPE_UNSUPPORTED);
                 self.reply(&e, from).await;
             }
             return;
         }
-        let v = codec::param_set_value(m.param_value, m.param_type, def.kind);
+        let v = params::param_set_value(m.param_value, m.param_type, def.kind);
         match sim.param_set(&name, v).await {
             Ok(p) => {
                 self.lock_state().params_echoed.push((p.name, p.value));
-                self.broadcast(&codec::param_value_msg(&p)).await
+                self.broadcast(&params::param_value_msg(&p)).await
             }
             Err(ParamError::Refused(cur, why)) => {
                 self.text(crate::sim::vehicle::Severity::Warning, &why, from)
                     .await;
-                self.reply(&codec::param_value_msg(&cur), from).await;
+                self.reply(&params::param_value_msg(&cur), from).await;
                 let kind = if cur.name == "MAV_SYS_ID" {
                     MavParamError::MAV_PARAM_ERROR_READ_ONLY
                 } else {
@@ -157,7 +157,7 @@ impl Link {
         };
         for (to, values) in batch {
             for p in values {
-                self.reply(&codec::param_value_msg(&p), to).await;
+                self.reply(&params::param_value_msg(&p), to).await;
             }
         }
     }

@@ -7,7 +7,7 @@ impl Link {
     /// One outgoing frame (recorded in the flight log once, however many
     /// peers it goes to).
     pub(super) fn encode(&self, m: &MavMessage) -> Vec<u8> {
-        let f = codec::encode_signed(
+        let f = frame::encode_signed(
             self.next_seq(),
             self.sysid,
             self.compid,
@@ -48,14 +48,14 @@ impl Link {
             let m = MavMessage::MISSION_ITEM_REACHED(MISSION_ITEM_REACHED_DATA { seq });
             self.broadcast(&m).await;
             let s = sim.snapshot();
-            for m in codec::telemetry(MISSION_CURRENT_DATA::ID, &s, &self.home, &self.ident()) {
+            for m in telemetry::telemetry(MISSION_CURRENT_DATA::ID, &s, &self.home, &self.ident()) {
                 self.broadcast(&m).await;
             }
         }
         if e.text.is_empty() {
             return;
         }
-        for m in codec::statustext(e.severity, &e.text) {
+        for m in telemetry::statustext(e.severity, &e.text) {
             self.broadcast(&m).await;
         }
     }
@@ -68,7 +68,7 @@ impl Link {
         tc: u8,
         to: SocketAddr,
     ) {
-        let f = codec::command_ack_frame(
+        let f = command::command_ack_frame(
             self.next_seq(),
             self.sysid,
             self.compid,

@@ -38,14 +38,14 @@ impl Link {
         let state = (s.armed, s.mode, s.landed);
         if last_state.is_some_and(|l| l != state) {
             for id in [HEARTBEAT_DATA::ID, EXTENDED_SYS_STATE_DATA::ID] {
-                for m in codec::telemetry(id, &s, &self.home, &self.ident()) {
+                for m in telemetry::telemetry(id, &s, &self.home, &self.ident()) {
                     self.broadcast(&m).await;
                 }
             }
         }
         *last_state = Some(state);
         for p in self.params_changed(sim) {
-            self.broadcast(&codec::param_value_msg(&p)).await;
+            self.broadcast(&params::param_value_msg(&p)).await;
         }
         self.mission_retry().await;
         self.param_jobs_tick().await;
@@ -162,9 +162,9 @@ impl Link {
                     .map(|d| d.as_micros() as u64)
                     .unwrap_or(0)
             };
-            return vec![codec::system_time(snap, unix_us)];
+            return vec![telemetry::system_time(snap, unix_us)];
         }
-        codec::telemetry(id, snap, &self.home, &self.ident())
+        telemetry::telemetry(id, snap, &self.home, &self.ident())
     }
 
     /// The link's clock for stream schedules: the wall clock, or on a

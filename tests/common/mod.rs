@@ -5,7 +5,7 @@
 
 use fuzzy_lqr_sitl::app::Service;
 use fuzzy_lqr_sitl::config;
-use fuzzy_lqr_sitl::mavlink::codec::raw_v2_frame;
+use fuzzy_lqr_sitl::mavlink::frame::raw_v2_frame;
 use mavlink::dialects::common::*;
 use mavlink::{MavHeader, MavlinkVersion, Message, MessageData};
 use std::net::SocketAddr;
