@@ -129,8 +129,8 @@ impl CommandKind {
             } => match fault {
                 // no fixes at all; a stuck or wrong receiver still sends them
                 SensorFault::Off => k.gps_lost = true,
-                SensorFault::None => k.gps_back = true,
-                _ => {}
+                // any other fault replaces OFF: fixes come again
+                _ => k.gps_back = true,
             },
             _ => {}
         }
