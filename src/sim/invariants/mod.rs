@@ -191,6 +191,8 @@ pub struct Monitor {
     recent: VecDeque<(f64, String)>,
     /// horizontal and vertical excursions, each from its own crossing
     excursion: [Option<Excursion>; 2],
+    /// the fence the excursions are measured against (limits, zones)
+    fence_key: (f64, f64, usize),
     last_gcs_s: Option<f64>,
     dl_fired_since_gcs: bool,
     last_setpoint_s: Option<f64>,
@@ -233,6 +235,7 @@ impl Monitor {
             forced_disarm_since_tick: false,
             recent: VecDeque::new(),
             excursion: [None; 2],
+            fence_key: (0.0, 0.0, 0),
             last_gcs_s: None,
             dl_fired_since_gcs: false,
             last_setpoint_s: None,
@@ -445,6 +448,16 @@ impl Monitor {
         if !acting || !flying || s.fence.is_open() {
             self.excursion = [None; 2];
             return;
+        }
+        // a new fence (an upload, a new GF_MAX_*_DIST) starts new excursions
+        let key = (
+            s.fence.max_hor_m,
+            s.fence.max_ver_m,
+            std::sync::Arc::as_ptr(&s.fence.zones) as usize,
+        );
+        if key != self.fence_key {
+            self.fence_key = key;
+            self.excursion = [None; 2];
         }
         let p = s.truth.state.pos;
         let v = s.truth.state.vel;
