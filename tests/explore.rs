@@ -129,7 +129,8 @@ fn random_flights_keep_every_promise() {
     assert_eq!(r.sequences, o.sequences, "not every sequence flew");
     // the sequences really fly: enough simulated time and commands
     assert!(r.sim_s > 30.0 * r.sequences as f64, "{} s in all", r.sim_s);
-    assert!(r.commands > 20 * r.sequences, "{} commands", r.commands);
+    // (heartbeats are not counted: these are the commands and uploads given)
+    assert!(r.commands > 5 * r.sequences, "{} commands", r.commands);
     assert!(r.refused > 0, "nothing refused: the alphabet is too tame");
     let shown: Vec<String> = r
         .findings

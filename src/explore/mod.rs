@@ -373,9 +373,13 @@ impl Rig<'_> {
         if t >= self.next_heartbeat {
             self.next_heartbeat += 1.0;
             if t >= self.silent_until {
+                // a heartbeat, not a command: the monitor times the data
+                // link by it, the statistics do not count it
                 let r = self.apply(Command::GroundStationAlive);
-                let k = CommandKind::of(&Command::GroundStationAlive);
-                self.answered(k, Answer::of(&r));
+                let slot = self
+                    .mon
+                    .command(CommandKind::of(&Command::GroundStationAlive));
+                self.mon.answer(slot, t, Answer::of(&r));
             }
         }
         self.v.step();
