@@ -2,6 +2,7 @@
 //! time: accuracy against the truth, consistency (NIS), determinism,
 //! outages and failsafes.
 
+use fuzzy_lqr_sitl::autopilot::ins::ALIGN_S;
 use fuzzy_lqr_sitl::config::{self, Config, Defaults};
 use fuzzy_lqr_sitl::sim::vehicle::{options_from_config, Command, FlightMode, Vehicle};
 
@@ -10,8 +11,18 @@ fn serve_cfg(extra: &[&str]) -> Config {
     config::load_with(Defaults::serve(), None, &sets).unwrap()
 }
 
+/// Steps a vehicle standing on the ground through its stationary
+/// alignment (arming waits for it).
+fn boot(v: &mut Vehicle) {
+    for _ in 0..((ALIGN_S + 0.1) / v.dt()) as usize {
+        v.step();
+        v.events.clear();
+    }
+}
+
 fn fly(cfg: &Config, alt: f64) -> Vehicle {
     let mut v = Vehicle::new(cfg, options_from_config(cfg)).unwrap();
+    boot(&mut v);
     v.apply(Command::Arm { force: false }).unwrap();
     v.apply(Command::Takeoff {
         altitude_m: Some(alt),
@@ -246,12 +257,8 @@ fn the_learning_ekf_takes_the_height_estimates_noise_as_its_own() {
     // the height estimate it learns from), so it does not learn from noise
     let cfg = serve_cfg(&["sensors.seed=2"]);
     let base = cfg.ekf.measurement_noise_m2;
-    let mut v = Vehicle::new(&cfg, options_from_config(&cfg)).unwrap();
-    v.apply(Command::Arm { force: false }).unwrap();
-    v.apply(Command::Takeoff {
-        altitude_m: Some(5.0),
-    })
-    .unwrap();
+    // an airborne start: the filter begins unsure of its height
+    let mut v = Vehicle::new_airborne(&cfg, options_from_config(&cfg), 5.0).unwrap();
     let mut above = 0;
     for _ in 0..(10.0 / v.dt()) as usize {
         let var = v.snapshot().estimate.pos_var[2];
@@ -458,4 +465,95 @@ fn with_the_ground_effect_on_the_vehicle_still_takes_off_hovers_and_lands() {
     assert!(!s.armed, "still armed: {texts:?}");
     assert!(s.crashed.is_none(), "{:?}", s.crashed);
     assert!(texts.iter().any(|t| t == "Landed"), "{texts:?}");
+}
+
+#[test]
+fn arming_waits_for_the_stationary_alignment_which_keeps_a_blind_landing_level() {
+    use fuzzy_lqr_sitl::world::{Sensor, SensorFault};
+    for seed in [3, 11, 29] {
+        let cfg = serve_cfg(&[&format!("sensors.seed={seed}")]);
+        let mut v = Vehicle::new(&cfg, options_from_config(&cfg)).unwrap();
+        // at boot the gyro biases are unknown: PX4 waits for EKF2 as well
+        let e = v.apply(Command::Arm { force: false }).unwrap_err();
+        assert!(format!("{e:?}").contains("aligning"), "{e:?}");
+        assert!(!v.snapshot().estimate.attitude_aligned);
+        boot(&mut v);
+        assert!(v.snapshot().estimate.attitude_aligned);
+        v.apply(Command::Arm { force: false }).unwrap();
+        v.apply(Command::Takeoff {
+            altitude_m: Some(15.0),
+        })
+        .unwrap();
+        // the GPS goes at once, before the flight taught the filter anything
+        for _ in 0..(0.3 / v.dt()) as usize {
+            v.step();
+        }
+        fault(&mut v, Sensor::Gps, SensorFault::Off);
+        let start = v.snapshot().truth.state.pos;
+        let (mut tilt, mut drift, mut t) = (0.0f64, 0.0f64, 0.0);
+        while v.snapshot().armed && t < 60.0 {
+            v.step();
+            v.events.clear();
+            t += v.dt();
+            let s = v.snapshot();
+            let (e, a) = (s.estimate.att, s.truth.state.att);
+            tilt = tilt.max((e[0] - a[0]).abs().max((e[1] - a[1]).abs()).to_degrees());
+            let p = s.truth.state.pos;
+            drift = drift.max((p[0] - start[0]).hypot(p[1] - start[1]));
+        }
+        eprintln!("seed {seed}: tilt error at most {tilt:.2} deg, drift {drift:.1} m in {t:.0} s");
+        assert!(
+            !v.snapshot().armed,
+            "seed {seed}: still flying after {t:.0} s"
+        );
+        // the biases learnt at rest hold the attitude: without alignment the
+        // tilt error grew by the gyro bias (up to 0.5 deg/s) all the way down
+        assert!(tilt < 2.0, "seed {seed}: tilt error {tilt:.2} deg");
+        assert!(drift < 30.0, "seed {seed}: drifted {drift:.1} m");
+    }
+}
+
+#[test]
+fn garbage_fixes_are_refused_from_the_first_and_a_flipped_compass_never_turns_the_yaw() {
+    use fuzzy_lqr_sitl::world::{Sensor, SensorFault};
+    let cfg = serve_cfg(&["sensors.seed=5"]);
+    let mut v = fly(&cfg, 10.0);
+    fault(&mut v, Sensor::Gps, SensorFault::Garbage);
+    let mut worst: f64 = 0.0;
+    let mut lost_after = None;
+    for k in 0..(5.0 / v.dt()) as usize {
+        v.step();
+        v.events.clear();
+        let s = v.snapshot();
+        if s.estimate.position_valid {
+            // until the position is declared lost it stays the true one:
+            // not one garbage fix (500 m, 50 m/s of noise) got in
+            let (p, e) = (s.truth.state.pos, s.estimate.pos);
+            worst = worst.max((p[0] - e[0]).hypot(p[1] - e[1]));
+        } else if lost_after.is_none() {
+            lost_after = Some(k as f64 * v.dt());
+        }
+    }
+    let lost_after = lost_after.expect("the position was never declared lost");
+    eprintln!("garbage GPS: estimate within {worst:.2} m, lost after {lost_after:.2} s");
+    assert!(worst < 1.0, "the estimate moved {worst:.2} m on garbage");
+    assert!(lost_after < 1.2, "lost only after {lost_after:.2} s");
+
+    // a compass reading the field turned by 180 degrees
+    let mut v = fly(&serve_cfg(&["sensors.seed=6"]), 10.0);
+    let start = v.snapshot().truth.state.pos;
+    fault(&mut v, Sensor::Mag, SensorFault::Wrong);
+    let (mut yaw, mut off) = (0.0f64, 0.0f64);
+    for _ in 0..(30.0 / v.dt()) as usize {
+        v.step();
+        v.events.clear();
+        let s = v.snapshot();
+        let e = fuzzy_lqr_sitl::model::wrap_pi(s.estimate.att[2] - s.truth.state.att[2]);
+        yaw = yaw.max(e.abs().to_degrees());
+        let p = s.truth.state.pos;
+        off = off.max((p[0] - start[0]).hypot(p[1] - start[1]));
+    }
+    eprintln!("wrong compass: yaw error at most {yaw:.2} deg, {off:.2} m off the hold point");
+    assert!(yaw < 5.0, "yaw error {yaw:.1} deg");
+    assert!(off < 2.0, "{off:.2} m off the hold point");
 }

@@ -187,11 +187,19 @@ impl Telemetry {
 fn take_off(c: &mut Client, alt: f32) -> Telemetry {
     let mut t = Telemetry::default();
     let nan = f32::NAN;
-    assert_eq!(
-        c.cmd(400, [1.0, 0., 0., 0., 0., 0., 0.], &mut t)
-            .map(|r| r.1),
-        Some(0)
-    );
+    // as a PX4 script does: an arm refused while the estimator aligns
+    // (TEMPORARILY_REJECTED) is tried again, a bounded number of times
+    let mut arm = None;
+    for _ in 0..100 {
+        arm = c
+            .cmd(400, [1.0, 0., 0., 0., 0., 0., 0.], &mut t)
+            .map(|r| r.1);
+        if arm != Some(1) {
+            break;
+        }
+        std::thread::sleep(Duration::from_millis(100));
+    }
+    assert_eq!(arm, Some(0));
     assert_eq!(
         c.cmd(22, [nan, nan, nan, nan, nan, nan, alt], &mut t)
             .map(|r| r.1),

@@ -182,10 +182,15 @@ impl Fleet {
 }
 
 /// The whole flight; returns each vehicle's received bytes.
+/// Simulated time on the ground before the first command: the estimators
+/// align (`ins::ALIGN_S`), and arming waits for them [ms].
+const BOOT_MS: u32 = 2_500;
+
 async fn flight(seed: u64) -> Vec<Vec<u8>> {
     let mut f = Fleet::start(seed).await;
     let nan = f32::NAN;
-    f.run(1.0).await;
+    // booted: the estimators have aligned, so arming is accepted
+    f.run(BOOT_MS as f64 / 1000.0).await;
     f.command_all(400, [1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0])
         .await;
     f.command_all(22, [nan, nan, nan, nan, nan, nan, 5.0]).await;
@@ -196,7 +201,7 @@ async fn flight(seed: u64) -> Vec<Vec<u8>> {
     f.run(5.0).await;
     f.command_all(21, [nan; 7]).await;
     f.run(15.0).await;
-    assert_eq!(f.clock.ticks(), 31_000);
+    assert_eq!(f.clock.ticks(), BOOT_MS as u64 + 30_000);
     // what each vehicle did, read from its own telemetry
     for (i, rec) in f.record.iter().enumerate() {
         let fr = frames(rec);
@@ -211,9 +216,9 @@ async fn flight(seed: u64) -> Vec<Vec<u8>> {
                 },
             )
             .collect();
-        // 10 Hz on simulated time: about 310 samples over 31 s
+        // 10 Hz on simulated time: about 325 samples over 32.5 s
         assert!(
-            (300..=320).contains(&alt.len()),
+            (315..=335).contains(&alt.len()),
             "vehicle {i}: {} positions",
             alt.len()
         );
@@ -223,7 +228,7 @@ async fn flight(seed: u64) -> Vec<Vec<u8>> {
                 .map(|(_, a)| *a)
                 .unwrap()
         };
-        let (before, after) = (at(10_500), at(15_500));
+        let (before, after) = (at(BOOT_MS + 9_500), at(BOOT_MS + 14_500));
         assert!(
             (before - 5.0).abs() < 0.3,
             "vehicle {i}: {before:.2} m before the fault"

@@ -27,6 +27,9 @@ pub struct Estimate {
     pub position_valid: bool,
     /// the height is tracked (barometer or GNSS healthy)
     pub height_valid: bool,
+    /// the attitude filter has learnt its gyro biases at rest (arming
+    /// waits for it, as PX4 waits for EKF2's alignment)
+    pub attitude_aligned: bool,
 }
 
 impl Default for Estimate {
@@ -42,6 +45,7 @@ impl Default for Estimate {
             vel_var: [0.0; 3],
             position_valid: true,
             height_valid: true,
+            attitude_aligned: true,
         }
     }
 }
@@ -88,6 +92,7 @@ impl Estimator for TruthPassThrough {
             vel_var: [0.0; 3],
             position_valid: true,
             height_valid: true,
+            attitude_aligned: true,
         }
     }
     fn box_clone(&self) -> Box<dyn Estimator> {

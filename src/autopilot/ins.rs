@@ -36,11 +36,28 @@ const R_SCALE_RATE: f64 = 0.3;
 const R_SCALE_NIS_CAP: f64 = 25.0;
 /// Longest GNSS delay the history covers [s].
 const HISTORY_S: f64 = 0.5;
+/// Time at rest over which the gyro biases are averaged (a stationary
+/// alignment) before the attitude counts as aligned [s].
+pub const ALIGN_S: f64 = 2.0;
+/// The largest acceleration a multicopter's fixes may show from one to the
+/// next [m/s^2]: fixes further apart than that are not of one trajectory.
+const FIX_ACCEL_MAX: f64 = 20.0;
+/// Fixes further apart than this are not compared with each other [s].
+const FIX_COMPARE_S: f64 = 2.0;
+/// Magnetometer plausibility: field strength within this fraction of the
+/// expected one, inclination within MAG_INCL_TOL [rad], heading innovation
+/// under MAG_GATE [rad]. A flipped, garbage or wrong field never steers
+/// the yaw (the gyro carries it), as EKF2 stops fusing an inconsistent one.
+const MAG_NORM_TOL: f64 = 0.5;
+const MAG_INCL_TOL: f64 = 0.35;
+const MAG_GATE: f64 = 0.5;
 
 /// Attitude-filter gains [1/s].
 const K_TILT: f64 = 0.5;
-/// Smoothing of the GNSS acceleration per fix.
-const GPS_ACCEL_ALPHA: f64 = 0.1;
+/// Time constant of the GNSS acceleration's smoothing, and of the same
+/// smoothing of the accelerometer it is compared with (equal lags: a
+/// manoeuvre must not read as a tilt) [s].
+const REFERENCE_TAU_S: f64 = 1.0;
 const KI_TILT: f64 = 0.05;
 const K_YAW: f64 = 0.5;
 const KI_YAW: f64 = 0.02;
@@ -75,6 +92,17 @@ impl<const N: usize> Kf<N> {
             }
             self.p[i][i] += q[i];
         }
+    }
+
+    /// Sets state `i` to `value` with variance `var`, uncorrelated with the
+    /// others (a reset, when a measurement the state failed is trusted).
+    fn reset_state(&mut self, i: usize, value: f64, var: f64) {
+        self.x[i] = value;
+        for j in 0..N {
+            self.p[i][j] = 0.0;
+            self.p[j][i] = 0.0;
+        }
+        self.p[i][i] = var;
     }
 
     /// A scalar measurement `z = h x + noise(r)` with innovation `y` (already
@@ -122,6 +150,19 @@ pub struct Ins {
     att: [f64; 3],
     gyro_bias: [f64; 3],
     aligned: bool,
+    /// gyro sums and time at rest, for the stationary alignment
+    rest_sum: [f64; 3],
+    rest_n: u32,
+    rest_s: f64,
+    /// the gyro biases were learnt at rest
+    bias_aligned: bool,
+    /// on the ground and still (range finder at zero, gravity alone)
+    resting: bool,
+    /// the last fix received (accepted or not), for the fix-to-fix check
+    last_fix_seen: Option<(crate::world::GpsFix, u64)>,
+    /// fixes refused as implausible, and magnetometer samples refused
+    pub implausible_fixes: u64,
+    pub mag_rejected: u64,
     hor: [Kf<3>; 2],
     ver: Kf<4>,
     /// past (x, y, z, vx, vy, vz) estimates, newest last, for delayed fixes
@@ -141,6 +182,10 @@ pub struct Ins {
     field: [f64; 3],
     /// GNSS acceleration (from successive velocities), low-passed
     gps_accel: [f64; 3],
+    /// the accelerometer's world-frame specific force, delayed as the
+    /// receiver is and low-passed as `gps_accel` is
+    fw_line: std::collections::VecDeque<[f64; 3]>,
+    fw_lp: [f64; 3],
     last_gps_vel: Option<([f64; 3], u64)>,
     /// fresh fixes give the acceleration reference
     gps_reference: bool,
@@ -170,6 +215,14 @@ impl Ins {
             att: [0.0; 3],
             gyro_bias: [0.0; 3],
             aligned: false,
+            rest_sum: [0.0; 3],
+            rest_n: 0,
+            rest_s: 0.0,
+            bias_aligned: false,
+            resting: false,
+            last_fix_seen: None,
+            implausible_fixes: 0,
+            mag_rejected: 0,
             hor: [Kf::new([1.0, 0.25, 0.1]); 2],
             ver: Kf::new([1.0, 0.25, 0.1, 1.0]),
             history: std::collections::VecDeque::with_capacity(hist + 1),
@@ -183,6 +236,8 @@ impl Ins {
             q_accel: (cfg.accel_noise_density.powi(2) + 0.02).max(0.02),
             field: cfg.earth_field(),
             gps_accel: [0.0; 3],
+            fw_line: std::collections::VecDeque::with_capacity(hist + 1),
+            fw_lp: [0.0, 0.0, 9.81],
             last_gps_vel: None,
             gps_reference: false,
             prev_fix: None,
@@ -237,18 +292,63 @@ impl Ins {
         let f_w: [f64; 3] =
             std::array::from_fn(|i| r[i][0] * f_b[0] + r[i][1] * f_b[1] + r[i][2] * f_b[2]);
         let g = 9.81;
+        self.fw_line.push_back(f_w);
+        while self.fw_line.len() > self.delay_ticks + 1 {
+            self.fw_line.pop_front();
+        }
+        let f_late = self.fw_line.front().copied().unwrap_or(f_w);
+        let k_lp = (dt / REFERENCE_TAU_S).min(1.0);
+        for i in 0..3 {
+            self.fw_lp[i] += k_lp * (f_late[i] - self.fw_lp[i]);
+        }
         let exp = [self.gps_accel[0], self.gps_accel[1], self.gps_accel[2] + g];
-        let (nf, ne) = (norm(f_w), norm(exp));
+        let nf = norm(f_w);
         // A multirotor's accelerometer reads its thrust direction, so it
         // levels the attitude only against a known acceleration: GNSS
         // measures it in flight, and at rest on the ground it is zero.
         // Without either the gyro alone carries the attitude (with the
         // biases learnt while it could). Never in a hard manoeuvre or on a
         // failing accelerometer.
-        let resting = s.range_m.is_some_and(|h| h < 0.02) && (nf - g).abs() < 0.3;
+        let resting = s.range_m.is_some_and(|h| h < 0.02) && (nf - g).abs() < 0.15 * g;
+        self.resting = resting;
+        // stationary alignment: at rest the gyros read their biases (the
+        // earth's rotation is below their noise); each ALIGN_S of rest sets
+        // them to the mean, and the first makes the attitude aligned
+        // (the range finder's noise may read a few centimetres at rest)
+        let still = s.range_m.is_some_and(|h| h < 0.1) && (nf - g).abs() < 0.15 * g;
+        if still {
+            for i in 0..3 {
+                self.rest_sum[i] += s.gyro[i];
+            }
+            self.rest_n += 1;
+            self.rest_s += dt;
+            if self.rest_s >= ALIGN_S {
+                let n = f64::from(self.rest_n);
+                self.gyro_bias = std::array::from_fn(|i| self.rest_sum[i] / n);
+                self.bias_aligned = true;
+                self.rest_sum = [0.0; 3];
+                self.rest_n = 0;
+                self.rest_s = 0.0;
+            }
+        } else if s.range_m.is_none_or(|h| h > 0.1) {
+            self.rest_sum = [0.0; 3];
+            self.rest_n = 0;
+            self.rest_s = 0.0;
+        }
         let reference = self.gps_reference || resting;
-        if reference && nf > 0.5 * g && nf < 1.5 * g && ne > 0.0 {
-            let e_w = cross(f_w, exp);
+        // in flight the smoothed, delayed specific force is compared with
+        // the GNSS acceleration smoothed alike; at rest the instant one
+        // with gravity
+        let (f_cmp, exp) = if self.gps_reference {
+            (self.fw_lp, exp)
+        } else {
+            (f_w, [0.0, 0.0, g])
+        };
+        let (nc, ne) = (norm(f_cmp), norm(exp));
+        let sane = |n: f64| n > 0.5 * g && n < 1.5 * g;
+        if reference && sane(nf) && sane(nc) && ne > 0.0 {
+            let nf = nc;
+            let e_w = cross(f_cmp, exp);
             let e_w = [e_w[0] / (nf * ne), e_w[1] / (nf * ne), e_w[2] / (nf * ne)];
             let e_b: [f64; 3] =
                 std::array::from_fn(|i| r[0][i] * e_w[0] + r[1][i] * e_w[1] + r[2][i] * e_w[2]);
@@ -260,8 +360,17 @@ impl Ins {
         let m = self.mag_world(s.mag);
         if norm([m[0], m[1], 0.0]) > 0.05 {
             let e = heading_error(m, self.field);
-            self.att[2] += K_YAW * e * dt;
-            self.gyro_bias[2] -= KI_YAW * e * dt;
+            let (nm, nfield) = (norm(m), norm(self.field));
+            let incl = |v: [f64; 3]| v[2].atan2(norm([v[0], v[1], 0.0]));
+            let plausible = (nm - nfield).abs() <= MAG_NORM_TOL * nfield
+                && (incl(m) - incl(self.field)).abs() <= MAG_INCL_TOL
+                && e.abs() <= MAG_GATE;
+            if plausible {
+                self.att[2] += K_YAW * e * dt;
+                self.gyro_bias[2] -= KI_YAW * e * dt;
+            } else {
+                self.mag_rejected += 1;
+            }
         }
         self.att[2] = wrap_pi(self.att[2]);
     }
@@ -386,7 +495,38 @@ impl Estimator for Ins {
             self.prev_fix = Some(g);
         }
         let frozen = self.frozen_fixes >= 2;
-        if let Some(g) = s.gps.filter(|g| g.fix_type >= 3 && !frozen) {
+        // fix to fix: a fix must follow from the one before it (its
+        // position moved as their velocities say, its velocity changed no
+        // faster than the vehicle can accelerate), within the receiver's
+        // stated accuracy. Garbage fixes never follow from each other, so
+        // they are refused however wide the filter's own gate has grown.
+        let mut plausible = true;
+        if let Some(g) = s.gps.filter(|g| g.fix_type >= 3) {
+            if let Some((g0, t0)) = self.last_fix_seen {
+                let t = (s.tick - t0) as f64 * dt;
+                if t <= FIX_COMPARE_S {
+                    let sig_h = self.r_gps_h.max(g.eph.max(g0.eph) / 1.5);
+                    let sig_v = self.r_gps_v.max(g.epv.max(g0.epv) / 1.5);
+                    let sig_vel = self.r_gps_vel;
+                    let slack = 0.5 * FIX_ACCEL_MAX * t * t;
+                    plausible = (0..3).all(|i| {
+                        let sig = if i < 2 { sig_h } else { sig_v };
+                        let moved = g.pos[i] - g0.pos[i] - 0.5 * (g.vel[i] + g0.vel[i]) * t;
+                        let dv = g.vel[i] - g0.vel[i];
+                        moved.abs() <= 5.0 * std::f64::consts::SQRT_2 * sig + slack
+                            && dv.abs()
+                                <= 5.0 * std::f64::consts::SQRT_2 * sig_vel + FIX_ACCEL_MAX * t
+                    });
+                }
+            }
+            self.last_fix_seen = Some((g, s.tick));
+            if !plausible {
+                self.implausible_fixes += 1;
+                self.rejected += 1;
+                self.last_gps_vel = None;
+            }
+        }
+        if let Some(g) = s.gps.filter(|g| g.fix_type >= 3 && !frozen && plausible) {
             // the whole fix passes its gates or none of it is used: one
             // wild component marks the receiver as wrong (a fix whose
             // velocity slips through alone would pull the estimate away)
@@ -505,11 +645,13 @@ impl Estimator for Ins {
             } else if let Some((v0, t0)) = self.last_gps_vel {
                 let t = (s.tick - t0) as f64 * dt;
                 if t > 0.0 {
+                    // differentiated GNSS velocity is noisy: averaged over
+                    // about a second, by time (an intermittent receiver's
+                    // average lags no more than a steady one's)
+                    let k = 1.0 - (-t / REFERENCE_TAU_S).exp();
                     for i in 0..3 {
-                        // differentiated GNSS velocity is noisy: averaged
-                        // over about a second
                         let a = (g.vel[i] - v0[i]) / t;
-                        self.gps_accel[i] += GPS_ACCEL_ALPHA * (a - self.gps_accel[i]);
+                        self.gps_accel[i] += k * (a - self.gps_accel[i]);
                     }
                 }
             }
@@ -528,6 +670,8 @@ impl Estimator for Ins {
             || self.gps_r_scale[1] >= 10.0
         {
             self.gps_accel = [0.0; 3];
+            // both averages start again from rest together
+            self.fw_lp = [0.0, 0.0, 9.81];
             self.last_gps_vel = None;
             self.gps_reference = false;
         } else {
@@ -549,9 +693,29 @@ impl Estimator for Ins {
         }
         if let Some(h) = s.range_m.filter(|h| *h < 5.0) {
             let y = h - self.ver.x[0];
-            let _ = self
+            let (_, ok) = self
                 .ver
                 .update(&[1.0, 0.0, 0.0, 0.0], y, self.r_range.powi(2));
+            if !ok && self.resting {
+                // standing on the ground the height is the range finder's,
+                // whatever the filter made of a fall or an impact
+                self.ver.reset_state(0, h, self.r_range.powi(2));
+            }
+        }
+        if self.resting {
+            // at rest the velocity is zero (EKF2's zero-velocity update on
+            // the ground); a filter that disagrees by more than the gate
+            // (after a crash, clipped accelerometer) is reset to it
+            const R_ZUPT: f64 = 0.05;
+            for k in self.hor.iter_mut() {
+                if !k.update(&[0.0, 1.0, 0.0], -k.x[1], R_ZUPT * R_ZUPT).1 {
+                    k.reset_state(1, 0.0, R_ZUPT * R_ZUPT);
+                }
+            }
+            let k = &mut self.ver;
+            if !k.update(&[0.0, 1.0, 0.0, 0.0], -k.x[1], R_ZUPT * R_ZUPT).1 {
+                k.reset_state(1, 0.0, R_ZUPT * R_ZUPT);
+            }
         }
         // the altitude loop's thrust measurement: the body-z specific force,
         // low-passed at about 30 Hz against the accelerometer's noise
@@ -570,6 +734,7 @@ impl Estimator for Ins {
             vel_var: [self.hor[0].p[1][1], self.hor[1].p[1][1], self.ver.p[1][1]],
             position_valid: gps_ok,
             height_valid: fresh(self.last_baro_ok) || gps_ok,
+            attitude_aligned: self.bias_aligned,
         }
     }
 
@@ -586,6 +751,11 @@ impl Estimator for Ins {
             self.r_range,
         );
         self.aligned = false;
+        self.bias_aligned = false;
+        self.rest_sum = [0.0; 3];
+        self.rest_n = 0;
+        self.rest_s = 0.0;
+        self.last_fix_seen = None;
         self.att = [0.0; 3];
         self.gyro_bias = [0.0; 3];
         self.hor = [Kf::new([1.0, 0.25, 0.1]); 2];

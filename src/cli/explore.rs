@@ -95,9 +95,14 @@ pub fn replay(path: &std::path::Path, trace: bool) -> Result<()> {
             let p = s.truth.state.pos;
             let v = s.truth.state.vel;
             let ex = s.fence.excess([p[0], p[1]], p[2]);
+            let (ev, ea, ta) = (s.estimate.vel, s.estimate.att, s.truth.state.att);
+            let deg = |a: f64| a.to_degrees();
             println!(
-                "t {:7.2} {:?} armed {} pos [{:.1} {:.1} {:.1}] vel [{:.1} {:.1} {:.1}] outside [{:.2} {:.2}]",
-                s.time_s, s.mode, s.armed, p[0], p[1], p[2], v[0], v[1], v[2], ex[0], ex[1]
+                "t {:7.2} {:?} armed {} pos [{:.1} {:.1} {:.1}] vel [{:.1} {:.1} {:.1}] outside [{:.2} {:.2}] \
+                 | est vel [{:.1} {:.1} {:.1}] att err [{:.1} {:.1} {:.1}] deg",
+                s.time_s, s.mode, s.armed, p[0], p[1], p[2], v[0], v[1], v[2], ex[0], ex[1],
+                ev[0], ev[1], ev[2],
+                deg(ea[0] - ta[0]), deg(ea[1] - ta[1]), deg(fuzzy_lqr_sitl::model::wrap_pi(ea[2] - ta[2]))
             );
         }
     };

@@ -129,6 +129,13 @@ impl PositionController {
         BRAKE_FRACTION * self.limits.accel_m_s2
     }
 
+    /// Time the jerk limit takes to turn the largest acceleration into the
+    /// braking deceleration [s] (the speed is still held meanwhile).
+    pub fn brake_ramp_s(&self) -> f64 {
+        let l = self.limits;
+        (1.0 + BRAKE_FRACTION) * l.accel_m_s2 / l.jerk_m_s3.max(1e-3)
+    }
+
     /// Brakes to a stop and holds where the reference stops.
     pub fn brake(&mut self) {
         let l = self.limits;

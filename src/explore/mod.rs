@@ -222,6 +222,10 @@ const WIRE_CHECK_S: f64 = 1.0;
 /// The time a command's answer takes to come back, during which the
 /// vehicle flies on [s] (one telemetry period).
 const AFTER_COMMAND_S: f64 = 0.05;
+/// Simulated time on the ground before the first input: the vehicle has
+/// booted and its estimator aligned, as a client finds it when it connects
+/// (PX4 arms only after EKF2's alignment; here after `ins::ALIGN_S`) [s].
+pub const BOOT_S: f64 = crate::autopilot::ins::ALIGN_S + 0.5;
 
 /// The vehicle the explorer flies: `serve`'s (x500) with the sequence's
 /// sensor profile and seed.
@@ -512,6 +516,7 @@ pub fn run_observed(
         wire: None,
         v,
     };
+    rig.fly(BOOT_S, |_, _| {});
     for step in &seq.steps {
         let ok = match step {
             Input::Command { id, params, int } => {

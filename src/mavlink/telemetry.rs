@@ -167,14 +167,18 @@ pub fn telemetry(id: u32, s: &Snapshot, home: &Home, ident: &Identity) -> Vec<Ma
             // bit 28: pre-arm checks pass
             let mut present = sensors();
             present |= MavSysStatusSensor::from_bits_truncate(0x1000_0000);
-            if s.flyable {
+            // pre-arm checks pass once the vehicle is flyable and its
+            // estimator has aligned (arming waits for both)
+            if s.flyable && s.estimate.attitude_aligned {
                 health |= MavSysStatusSensor::from_bits_truncate(0x1000_0000);
-            } else {
+            }
+            if !s.flyable {
                 health.remove(MavSysStatusSensor::from_bits_truncate(32768));
             }
-            // the estimator's health: GPS (32) with the position, the
+            // the estimator's health: GPS (32) with the position (as PX4,
+            // only once the estimator uses it: after its alignment), the
             // barometer (8) with the height
-            if !s.estimate.position_valid {
+            if !(s.estimate.position_valid && s.estimate.attitude_aligned) {
                 health.remove(MavSysStatusSensor::from_bits_truncate(32));
             }
             if !s.estimate.height_valid {

@@ -89,6 +89,13 @@ pub struct FailsafeSettings {
     pub low_battery_action: LowBatteryAction,
     /// decelerations of a horizontal brake and a vertical stop [m/s^2]
     pub brake_accel: [f64; 2],
+    /// time to ramp into that deceleration (the jerk limit) [s]
+    pub brake_ramp_s: [f64; 2],
+    /// what dead reckoning cannot see without GNSS, three sigma of the
+    /// sensors' specification: the horizontal acceleration error (the
+    /// accelerometer bias, which levelling hides in the attitude) [m/s^2]
+    /// and the residual gyro bias after the stationary alignment [rad/s]
+    pub blind_error: [f64; 2],
     /// the fence is enforced (false only in the explorer's self-test)
     pub fence_enforced: bool,
     /// the estimator fuses GNSS (a GPS fault can lose the position); the
@@ -355,6 +362,14 @@ impl Vehicle {
                     ap.pos_ctl.brake_accel(),
                     ap.alt.refm.a_up.min(ap.alt.refm.a_down),
                 ],
+                brake_ramp_s: [ap.pos_ctl.brake_ramp_s(), 0.0],
+                blind_error: {
+                    let c = self.world.sensor_config();
+                    [
+                        3.0 * std::f64::consts::SQRT_2 * c.accel_bias_sigma,
+                        3.0 * c.gyro_noise_density / crate::autopilot::ins::ALIGN_S.sqrt(),
+                    ]
+                },
                 fence_enforced: ap.fence_enforced,
                 gps_fusion: ap.estimator_name() != "truth",
             },

@@ -30,7 +30,20 @@ def connect(service):
     m.mav.heartbeat_send(mavutil.mavlink.MAV_TYPE_GCS, mavutil.mavlink.MAV_AUTOPILOT_INVALID, 0, 0, 0)
     hb = m.wait_heartbeat(timeout=5)
     assert hb is not None, "no heartbeat"
+    wait_armable(m)
     return m, hb
+
+
+def wait_armable(m, sim_s=10):
+    """As a script written for PX4 does before it arms: waits for SYS_STATUS
+    to report the pre-arm checks passed (bit 28; the estimator aligns for
+    about two simulated seconds after boot, and arming waits for it)."""
+    over = sim_deadline(sim_s)
+    while not over():
+        s = m.recv_match(type="SYS_STATUS", blocking=True, timeout=1)
+        if s is not None and s.onboard_control_sensors_health & (1 << 28):
+            return
+    raise AssertionError("the pre-arm checks never passed")
 
 
 def command(m, cmd, *params, timeout=3):

@@ -67,6 +67,15 @@ impl Autopilot {
                         "arming refused: a motor fault makes the vehicle unflyable".into(),
                     ));
                 }
+                // PX4 arms only once EKF2 has aligned (a refused arm is
+                // TEMPORARILY_REJECTED there): here, once the attitude
+                // filter has learnt its gyro biases at rest
+                if !force && !self.est.attitude_aligned {
+                    return Err(Reject::Temporarily(
+                        "arming refused: attitude estimate still aligning (keep the vehicle still)"
+                            .into(),
+                    ));
+                }
                 // the land detector's verdict, not one noisy range reading
                 if self.airborne && !force {
                     return Err(Reject::Denied("arming refused: not on the ground".into()));

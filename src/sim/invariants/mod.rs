@@ -13,7 +13,7 @@
 //! | [`Invariant::Modes`] | a mode is left only on an accepted command or with an announcement |
 //! | [`Invariant::Messages`] | at most one STATUSTEXT per distinct text per second |
 //! | [`Invariant::Commands`] | every command answered exactly once, every refusal with a reason |
-//! | [`Invariant::Sensors`] | after GPS loss, never further than [`Promises::gps_drift_m`] from where it was lost before landing |
+//! | [`Invariant::Sensors`] | after GPS loss, never further than [`Promises::gps_drift_m`] plus the sensors' dead-reckoning error ([`dead_reckoning_drift`]) from where it was lost before landing |
 
 use crate::autopilot::ins::TIMEOUT_S as GPS_TIMEOUT_S;
 use crate::sim::vehicle::{
@@ -66,7 +66,9 @@ pub struct Promises {
     pub fence_reaction_s: f64,
     /// ground: how far the truth may sink below the ground (contact model) [m]
     pub ground_tolerance_m: f64,
-    /// sensors: furthest horizontal drift after the position is lost [m]
+    /// sensors: furthest horizontal drift after the position is lost, on
+    /// top of what dead reckoning on the vehicle's sensors allows
+    /// ([`dead_reckoning_drift`]) [m]
     pub gps_drift_m: f64,
 }
 
@@ -199,7 +201,7 @@ pub struct Monitor {
     /// a GPS fault that stops the fixes, since when
     gps_fault_s: Option<f64>,
     /// where the position was lost (truth, x y) while flying
-    lost_at: Option<[f64; 2]>,
+    lost_at: Option<([f64; 2], f64)>,
     /// time of an expected failsafe reaction and what it is
     expect: Vec<(f64, Expect)>,
 }
@@ -477,7 +479,7 @@ impl Monitor {
                 Excursion {
                     allowed: ex[i]
                         + pr.fence_tolerance_m[i]
-                        + u * pr.fence_reaction_s
+                        + u * (pr.fence_reaction_s + s.failsafe.brake_ramp_s[i].max(0.0))
                         + u * u / (2.0 * a),
                     started_s: s.time_s,
                 }
@@ -539,7 +541,7 @@ impl Monitor {
         }
         if flying && p.position_valid && !s.estimate.position_valid {
             self.expect.push((t + dt, Expect::Landing("position lost")));
-            self.lost_at = Some([s.truth.state.pos[0], s.truth.state.pos[1]]);
+            self.lost_at = Some(([s.truth.state.pos[0], s.truth.state.pos[1]], s.time_s));
         }
     }
 
@@ -629,18 +631,29 @@ impl Monitor {
             self.lost_at = None;
             return;
         }
-        if let Some(a) = self.lost_at {
+        if let Some((a, t0)) = self.lost_at {
             let p = s.truth.state.pos;
             let d = (p[0] - a[0]).hypot(p[1] - a[1]);
-            if d > self.promises.gps_drift_m {
+            // dead reckoning began when the fixes stopped, a timeout earlier
+            let blind = s.time_s - t0 + GPS_TIMEOUT_S;
+            let allowed = self.promises.gps_drift_m + dead_reckoning_drift(s, blind);
+            if d > allowed {
                 let d = format!(
-                    "drifted {d:.1} m since the position was lost (promised {} m)",
-                    self.promises.gps_drift_m
+                    "drifted {d:.1} m in {blind:.1} s without GNSS (promised {allowed:.1} m)"
                 );
                 self.violate(Invariant::Sensors, s.time_s, d);
             }
         }
     }
+}
+
+/// How far dead reckoning can drift in `t` seconds without GNSS on the
+/// vehicle's sensors (three sigma): a constant acceleration error `a` and
+/// a tilt growing at the residual gyro bias `w`, d = a t^2 / 2 + g w t^3 / 6.
+pub fn dead_reckoning_drift(s: &Snapshot, t: f64) -> f64 {
+    let [a, w] = s.failsafe.blind_error;
+    let t = t.max(0.0);
+    0.5 * a * t * t + 9.81 * w * t * t * t / 6.0
 }
 
 impl Default for Monitor {
