@@ -41,6 +41,8 @@ pub struct Service {
     link_threads: Vec<std::thread::JoinHandle<()>>,
     stop: watch::Sender<bool>,
     core: Sim,
+    /// temporary storage folders (no `state_dir`), removed at shutdown
+    temp_dirs: Vec<std::path::PathBuf>,
 }
 
 /// One vehicle of a running service.
@@ -98,6 +100,14 @@ fn fleet_member(cfg: &Config, i: usize, n: usize) -> Result<Config> {
         }
     }
     if n > 1 {
+        if let Some(d) = &cfg.service.state_dir {
+            c.service.state_dir = Some(
+                std::path::Path::new(d)
+                    .join(format!("vehicle{}", c.service.system_id as usize + inst))
+                    .display()
+                    .to_string(),
+            );
+        }
         if let Some(d) = &cfg.tlog.dir {
             c.tlog.dir = Some(
                 std::path::Path::new(d)
@@ -144,6 +154,7 @@ impl Service {
         let core = spawn_sim(specs, theta, clock.clone())?;
         let (stop, stop_rx) = watch::channel(false);
         let mut link_threads = Vec::new();
+        let mut temp_dirs = Vec::new();
         let mut group = Vec::new();
         let mut out = Vec::new();
         for ((c, sim), sysid) in members.iter().zip(core.handles.iter()).zip(sysids) {
@@ -171,6 +182,31 @@ impl Service {
                     },
                 )?);
             }
+            // the vehicle's storage: its FTP tree with the parameter
+            // metadata (COMPONENT_METADATA points at it) and the logs
+            let state = match &s.state_dir {
+                Some(d) => std::path::PathBuf::from(d),
+                None => {
+                    let t = temp_state_dir(sysid);
+                    temp_dirs.push(t.clone());
+                    t
+                }
+            };
+            let ftp_root = state.join("rootfs");
+            let meta = crate::service::params::metadata(c)
+                .map_err(|e| anyhow::anyhow!("parameter metadata: {e}"))?;
+            let defaults: std::sync::Arc<Vec<(&'static str, f64)>> =
+                std::sync::Arc::new(meta.iter().map(|m| (m.name, m.default)).collect());
+            std::fs::create_dir_all(ftp_root.join(crate::mavlink::ftp::LOG_DIR))
+                .and_then(|_| {
+                    crate::mavlink::ftp_link::write_component_metadata(
+                        &ftp_root,
+                        &crate::service::params::px4_json(&meta),
+                    )
+                })
+                .with_context(|| {
+                    format!("cannot set up the vehicle's storage in {}", state.display())
+                })?;
             let mut links = Vec::new();
             for (link_id, (name, bind, target, key)) in [
                 ("gcs", &s.gcs_bind, &s.gcs_target, &s.signing.gcs_key_hex),
@@ -209,6 +245,8 @@ impl Service {
                         Clock::Lockstep(l) => Some(crate::mavlink::LinkLockstep::new(l)),
                         Clock::Wall => None,
                     },
+                    ftp_root: Some(ftp_root.clone()),
+                    param_defaults: defaults.clone(),
                 };
                 if vehicles == 1 {
                     link_threads.push(
@@ -267,6 +305,7 @@ impl Service {
             link_threads,
             stop,
             core,
+            temp_dirs,
         })
     }
 
@@ -287,7 +326,20 @@ impl Service {
             core.join();
         })
         .await;
+        for d in self.temp_dirs.drain(..) {
+            let _ = std::fs::remove_dir_all(d);
+        }
     }
+}
+
+/// A fresh temporary storage folder for a vehicle of this process.
+fn temp_state_dir(sysid: u8) -> std::path::PathBuf {
+    static N: std::sync::atomic::AtomicU32 = std::sync::atomic::AtomicU32::new(0);
+    let n = N.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
+    std::env::temp_dir().join(format!(
+        "fuzzy-lqr-sitl-{}-{n}-sys{sysid}",
+        std::process::id()
+    ))
 }
 
 /// Runs the service until SIGINT or SIGTERM.

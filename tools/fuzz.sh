@@ -11,7 +11,7 @@ cd "$(dirname "$0")/.."
 SECS="${1:-60}"
 shift || true
 TARGETS=("$@")
-[ ${#TARGETS[@]} -gt 0 ] || TARGETS=(frame command setpoint mission params config explore)
+[ ${#TARGETS[@]} -gt 0 ] || TARGETS=(frame command setpoint mission params config explore ftp)
 if ! command -v cargo-fuzz >/dev/null 2>&1; then
   echo "installing cargo-fuzz from crates.io"
   cargo install --locked cargo-fuzz

@@ -294,6 +294,10 @@ pub struct ServiceConfig {
     /// vehicles flown by one process (PX4's multi-instance scheme: vehicle
     /// i is instance + i); `serve --vehicles N`
     pub vehicles: u32,
+    /// the vehicle's storage (`serve --state DIR`): its FTP tree (`rootfs/`,
+    /// PX4's SD card with the flight logs); null: a temporary folder,
+    /// removed when the service stops, so every run starts clean
+    pub state_dir: Option<String>,
 }
 
 /// When a flight log file begins and ends.

@@ -321,28 +321,10 @@ impl Link {
                 self.mission_ack(r, m.mission_type, src_sys, src_comp, from)
                     .await;
             }
-            MavMessage::FILE_TRANSFER_PROTOCOL(m) => {
-                if m.target_system != self.sysid && m.target_system != 0 {
-                    return;
-                }
-                // No MAVLink FTP: NAK every request at once so clients fall
-                // back (to PARAM_REQUEST_LIST) instead of timing out.
-                let mut payload = [0u8; 251];
-                // a reply carries the request's sequence number + 1
-                let seq = u16::from_le_bytes([m.payload[0], m.payload[1]]).wrapping_add(1);
-                payload[0..2].copy_from_slice(&seq.to_le_bytes());
-                payload[2] = m.payload[2]; // session
-                payload[3] = 129; // NAK
-                payload[4] = 1; // size
-                payload[5] = m.payload[3]; // req opcode
-                payload[12] = 10; // FileNotFound
-                let r = MavMessage::FILE_TRANSFER_PROTOCOL(FILE_TRANSFER_PROTOCOL_DATA {
-                    target_network: 0,
-                    target_system: src_sys,
-                    target_component: src_comp,
-                    payload,
-                });
-                self.reply(&r, from).await;
+            MavMessage::FILE_TRANSFER_PROTOCOL(m)
+                if self.for_us(m.target_system, m.target_component) =>
+            {
+                self.ftp_request(sim, &m, src_sys, src_comp, from).await;
             }
             _ => {}
         }
@@ -444,6 +426,7 @@ impl Link {
         tracing::debug!(link = self.name, command = c.command, params = ?c.params, int = ?c.int, "command in");
         let action = command::command_action(&c, &snap, &self.home);
         let mut then_send: Option<u32> = None;
+        let mut then_meta: Option<MavMessage> = None;
         let result = match action {
             Action::Ack(r, why) => (r, why),
             Action::Vehicle(cmd) => ack_of(sim.command(cmd).await),
@@ -475,6 +458,15 @@ impl Link {
                     )
                 }
             }
+            Action::Request(id) if id == COMPONENT_METADATA_DATA::ID => {
+                match self.component_metadata(&snap) {
+                    Some(m) => {
+                        then_meta = Some(m);
+                        (AckResult::Accepted, None)
+                    }
+                    None => (AckResult::Unsupported, None),
+                }
+            }
             Action::Request(id) => {
                 if STREAMS.iter().any(|(s, _)| *s == id) {
                     then_send = Some(id);
@@ -485,6 +477,9 @@ impl Link {
             }
         };
         self.ack(c.command, result, ss, sc, from).await;
+        if let Some(m) = then_meta {
+            self.reply(&m, from).await;
+        }
         if let Some(id) = then_send {
             let snap = sim.snapshot();
             for m in self.messages(id, &snap) {

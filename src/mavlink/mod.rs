@@ -6,6 +6,8 @@
 pub mod command;
 mod dispatch;
 pub mod frame;
+pub mod ftp;
+pub mod ftp_link;
 pub mod geo;
 pub mod ids;
 pub mod items;
@@ -74,6 +76,8 @@ struct LinkState {
     params_seen: Option<Arc<Vec<crate::service::params::ParamValue>>>,
     /// values this link's own PARAM_SET already echoed
     params_echoed: Vec<(&'static str, f64)>,
+    /// the MAVLink FTP server over the vehicle's sandbox (None: FTP off)
+    ftp: Option<ftp::Server>,
 }
 
 /// Counters of one link.
@@ -113,6 +117,8 @@ pub struct Link {
     tlog: Option<Arc<crate::tlog::Tlog>>,
     /// on a lockstep clock: how the link keeps step (None: the wall clock)
     lockstep: Option<LinkLockstep>,
+    /// parameter defaults, for `@PARAM/param.pck?withdefaults=1`
+    param_defaults: Arc<Vec<(&'static str, f64)>>,
     pub stats: LinkStats,
 }
 
@@ -158,6 +164,9 @@ pub struct LinkConfig {
     pub autopilot: crate::config::Autopilot,
     pub tlog: Option<Arc<crate::tlog::Tlog>>,
     pub lockstep: Option<LinkLockstep>,
+    /// the vehicle's FTP sandbox (its `/`; None: FTP answers "not found")
+    pub ftp_root: Option<std::path::PathBuf>,
+    pub param_defaults: Arc<Vec<(&'static str, f64)>>,
 }
 
 impl Link {
@@ -191,6 +200,13 @@ impl Link {
                 log_jobs: Vec::new(),
                 params_seen: None,
                 params_echoed: Vec::new(),
+                ftp: c.ftp_root.as_deref().and_then(|r| match ftp::Server::new(r) {
+                    Ok(s) => Some(s),
+                    Err(e) => {
+                        tracing::warn!(link = c.name, root = %r.display(), error = %e, "MAVLink FTP off");
+                        None
+                    }
+                }),
             }),
             upload: Mutex::new(None),
             max_alt: c.max_alt_m,
@@ -204,6 +220,7 @@ impl Link {
             tlog: c.tlog,
             stats: LinkStats::default(),
             lockstep: c.lockstep,
+            param_defaults: c.param_defaults,
         })
     }
 

@@ -50,6 +50,7 @@ impl Link {
         self.mission_retry().await;
         self.param_jobs_tick().await;
         self.log_jobs_tick().await;
+        self.ftp_tick(now).await;
         let due: Vec<u32> = {
             let mut st = self.lock_state();
             st.streams

@@ -551,6 +551,7 @@ pub fn telemetry(id: u32, s: &Snapshot, home: &Home, ident: &Identity) -> Vec<Ma
                 | MavProtocolCapability::MAV_PROTOCOL_CAPABILITY_SET_POSITION_TARGET_LOCAL_NED
                 | MavProtocolCapability::MAV_PROTOCOL_CAPABILITY_SET_POSITION_TARGET_GLOBAL_INT
                 | MavProtocolCapability::MAV_PROTOCOL_CAPABILITY_FLIGHT_TERMINATION
+                | MavProtocolCapability::MAV_PROTOCOL_CAPABILITY_FTP
                 | MavProtocolCapability::MAV_PROTOCOL_CAPABILITY_MAVLINK2,
             uid: 0x464c_5152_0000_0000 | sysid as u64,
             flight_sw_version: sw_version(),
