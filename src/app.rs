@@ -207,6 +207,44 @@ impl Service {
                 .with_context(|| {
                     format!("cannot set up the vehicle's storage in {}", state.display())
                 })?;
+            let ulog = match c.ulog.mode {
+                crate::config::UlogMode::Off => None,
+                _ => {
+                    let home = crate::mavlink::geo::Home {
+                        lat_deg: s.home_lat_deg,
+                        lon_deg: s.home_lon_deg,
+                        alt_m: s.home_alt_m,
+                    };
+                    let u = crate::ulog::Ulog::new(
+                        &ftp_root.join(crate::mavlink::ftp::LOG_DIR),
+                        &c.ulog,
+                        home,
+                    )
+                    .context("cannot open the ULog folder")?;
+                    Some(std::sync::Arc::new(u))
+                }
+            };
+            if let Some(u) = &ulog {
+                // records on simulated time: each new snapshot is offered,
+                // with the parameters and the announcements since the last
+                let (u, sim, mut stop) = (u.clone(), sim.clone(), stop_rx.clone());
+                let mut events = sim.events.subscribe();
+                link_threads.push(std::thread::Builder::new().name("ulog".into()).spawn(
+                    move || loop {
+                        let mut texts = Vec::new();
+                        while let Ok(e) = events.try_recv() {
+                            texts.push((crate::ulog::severity(e.severity), e.text));
+                        }
+                        let params = sim.params.borrow().clone();
+                        u.tick(&sim.snapshot(), &params, &texts);
+                        if stop.has_changed().unwrap_or(true) && *stop.borrow_and_update() {
+                            u.close();
+                            return;
+                        }
+                        std::thread::sleep(std::time::Duration::from_millis(4));
+                    },
+                )?);
+            }
             let mut links = Vec::new();
             for (link_id, (name, bind, target, key)) in [
                 ("gcs", &s.gcs_bind, &s.gcs_target, &s.signing.gcs_key_hex),
@@ -241,6 +279,7 @@ impl Service {
                     command_sysids: s.command_sysids.clone(),
                     autopilot: s.autopilot,
                     tlog: tlog.clone(),
+                    ulog: ulog.clone(),
                     lockstep: match &clock {
                         Clock::Lockstep(l) => Some(crate::mavlink::LinkLockstep::new(l)),
                         Clock::Wall => None,

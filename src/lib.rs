@@ -50,4 +50,5 @@ pub mod report;
 pub mod service;
 pub mod sim;
 pub mod tlog;
+pub mod ulog;
 pub mod world;

@@ -74,7 +74,7 @@ fn now_us() -> u64 {
 
 /// `YYYY-MM-DD_HH-MM-SS` (UTC) of Unix seconds `t` (the civil calendar from
 /// days since 1970, Howard Hinnant's algorithm).
-fn stamp(t: u64) -> String {
+pub(crate) fn stamp(t: u64) -> String {
     let days = (t / 86_400) as i64;
     let secs = t % 86_400;
     let z = days + 719_468;

@@ -92,7 +92,7 @@ const LAYERS: &[&[&str]] = &[
     &["world", "autopilot"],
     &["sim"],
     &["report", "campaign", "service"],
-    &["mavlink", "tlog", "dashboard", "explore"],
+    &["mavlink", "tlog", "ulog", "dashboard", "explore"],
     &["app", "cli"],
 ];
 

@@ -158,6 +158,11 @@ pub struct Ins {
     bias_aligned: bool,
     /// on the ground and still (range finder at zero, gravity alone)
     resting: bool,
+    /// the barometer's last reading and how often in a row it repeated
+    /// exactly (a noisy barometer never does: it is stuck)
+    prev_baro: Option<f64>,
+    baro_repeats: u32,
+    baro_noisy: bool,
     /// the last fix received (accepted or not), for the fix-to-fix check
     last_fix_seen: Option<(crate::world::GpsFix, u64)>,
     /// fixes refused as implausible, and magnetometer samples refused
@@ -220,6 +225,9 @@ impl Ins {
             rest_s: 0.0,
             bias_aligned: false,
             resting: false,
+            prev_baro: None,
+            baro_repeats: 0,
+            baro_noisy: cfg.baro_noise_m >= 0.05,
             last_fix_seen: None,
             implausible_fixes: 0,
             mag_rejected: 0,
@@ -678,6 +686,18 @@ impl Estimator for Ins {
             self.gps_reference = true;
         }
         if let Some(b) = s.baro {
+            if self.prev_baro == Some(b) {
+                self.baro_repeats = self.baro_repeats.saturating_add(1);
+            } else {
+                self.baro_repeats = 0;
+            }
+            self.prev_baro = Some(b);
+        }
+        let stuck = self.baro_noisy && self.baro_repeats >= 4;
+        if stuck && s.baro.is_some() {
+            self.rejected += 1;
+        }
+        if let Some(b) = s.baro.filter(|_| !stuck) {
             let y = b - (self.ver.x[0] + self.ver.x[3]);
             let (nis, ok) = self
                 .ver

@@ -310,6 +310,29 @@ pub enum TlogSplit {
     Run,
 }
 
+/// When a ULog flight log is written (PX4's SDLOG_MODE).
+#[derive(Debug, Clone, Copy, Serialize, Deserialize, PartialEq, Eq)]
+#[serde(rename_all = "snake_case")]
+pub enum UlogMode {
+    /// from arming to disarming, one file per flight (SDLOG_MODE 0, PX4's default)
+    Armed,
+    /// the whole run of the service (SDLOG_MODE 2, boot to shutdown)
+    Run,
+    /// no ULog (SDLOG_MODE -1)
+    Off,
+}
+
+/// ULog flight logs, in the vehicle's storage under `/fs/microsd/log`.
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct UlogConfig {
+    pub mode: UlogMode,
+    /// a file this large continues in the next [MB]
+    pub max_file_mb: f64,
+    /// logs kept; the oldest are deleted
+    pub max_files: u32,
+}
+
 /// Flight logs (.tlog of every MAVLink frame sent and received).
 #[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
 #[serde(deny_unknown_fields)]
@@ -409,6 +432,7 @@ pub struct Config {
     pub sensors: SensorConfig,
     pub wind: WindConfig,
     pub tlog: TlogConfig,
+    pub ulog: UlogConfig,
     pub dashboard: DashboardConfig,
 }
 

@@ -253,6 +253,8 @@ impl Config {
         check("dashboard.max_clients", d.max_clients as f64, 1.0, 64.0)?;
         check("tlog.max_file_mb", self.tlog.max_file_mb, 0.001, 1.0e5)?;
         check("tlog.max_files", self.tlog.max_files as f64, 1.0, 10_000.0)?;
+        check("ulog.max_file_mb", self.ulog.max_file_mb, 0.01, 1.0e5)?;
+        check("ulog.max_files", self.ulog.max_files as f64, 1.0, 10_000.0)?;
         if self.tlog.dir.as_deref().is_some_and(str::is_empty) {
             return Err(invalid("tlog.dir", "\"\"", "a folder, or null for no logs"));
         }

@@ -33,10 +33,28 @@ pub(crate) struct LogJob {
 }
 
 impl Link {
+    /// The logs the protocol serves: the ULogs (PX4's), or the .tlogs when
+    /// ULog is off and a .tlog folder is set.
+    fn served_logs(&self) -> Vec<crate::tlog::LogInfo> {
+        match (&self.ulog, &self.tlog) {
+            (Some(u), _) => u.list(),
+            (None, Some(t)) => t.list(),
+            (None, None) => Vec::new(),
+        }
+    }
+
+    fn served_path(&self, id: usize) -> Option<std::path::PathBuf> {
+        match (&self.ulog, &self.tlog) {
+            (Some(u), _) => u.path(id),
+            (None, Some(t)) => t.path(id),
+            (None, None) => None,
+        }
+    }
+
     /// LOG_ENTRY for each log with an id in [start, end] (0xFFFF: the last);
     /// with no logs one LOG_ENTRY with num_logs 0, as PX4 answers.
     pub(crate) async fn log_list(&self, start: u16, end: u16, to: SocketAddr) {
-        let logs = self.tlog.as_ref().map(|t| t.list()).unwrap_or_default();
+        let logs = self.served_logs();
         let n = logs.len().min(u16::MAX as usize) as u16;
         if n == 0 {
             let m = MavMessage::LOG_ENTRY(LOG_ENTRY_DATA {
@@ -70,14 +88,10 @@ impl Link {
     /// download to the same peer). Past the end, or for a log that does not
     /// exist, one empty LOG_DATA answers.
     pub(crate) async fn log_request_data(&self, id: u16, ofs: u32, count: u32, to: SocketAddr) {
-        let file = self
-            .tlog
-            .as_ref()
-            .and_then(|t| t.path(id as usize))
-            .and_then(|p| {
-                let size = std::fs::metadata(&p).ok()?.len();
-                Some((p, size))
-            });
+        let file = self.served_path(id as usize).and_then(|p| {
+            let size = std::fs::metadata(&p).ok()?.len();
+            Some((p, size))
+        });
         let Some((path, size)) = file.filter(|(_, s)| (ofs as u64) < *s && count > 0) else {
             let m = MavMessage::LOG_DATA(LOG_DATA_DATA {
                 ofs,
@@ -109,7 +123,10 @@ impl Link {
     }
 
     pub(crate) fn log_erase(&self) {
-        if let Some(t) = &self.tlog {
+        if let Some(u) = &self.ulog {
+            let n = u.erase();
+            tracing::info!(link = self.name, erased = n, "LOG_ERASE");
+        } else if let Some(t) = &self.tlog {
             let n = t.erase();
             tracing::info!(link = self.name, erased = n, "LOG_ERASE");
         }

@@ -115,6 +115,8 @@ pub struct Link {
     last_gcs_forward: Mutex<Option<Instant>>,
     /// the vehicle's flight log: every frame in and out is recorded
     tlog: Option<Arc<crate::tlog::Tlog>>,
+    /// the vehicle's ULog flight logs (what LOG_* serves when present)
+    ulog: Option<Arc<crate::ulog::Ulog>>,
     /// on a lockstep clock: how the link keeps step (None: the wall clock)
     lockstep: Option<LinkLockstep>,
     /// parameter defaults, for `@PARAM/param.pck?withdefaults=1`
@@ -163,6 +165,7 @@ pub struct LinkConfig {
     pub command_sysids: Vec<u8>,
     pub autopilot: crate::config::Autopilot,
     pub tlog: Option<Arc<crate::tlog::Tlog>>,
+    pub ulog: Option<Arc<crate::ulog::Ulog>>,
     pub lockstep: Option<LinkLockstep>,
     /// the vehicle's FTP sandbox (its `/`; None: FTP answers "not found")
     pub ftp_root: Option<std::path::PathBuf>,
@@ -218,6 +221,7 @@ impl Link {
             },
             last_gcs_forward: Mutex::new(None),
             tlog: c.tlog,
+            ulog: c.ulog,
             stats: LinkStats::default(),
             lockstep: c.lockstep,
             param_defaults: c.param_defaults,

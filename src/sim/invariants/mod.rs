@@ -467,8 +467,13 @@ impl Monitor {
         let pr = self.promises;
         // speed toward the outside on each axis, and its braking deceleration
         let speed = [v[0].hypot(v[1]), v[2].max(0.0)];
+        // a fence is kept on the position the vehicle knows: without one
+        // (GNSS lost: the vehicle lands blind, the drift promise holds it)
+        // the horizontal fence cannot be, nor the ceiling without a height;
+        // when it is known again, an excursion starts from where it is
+        let known = [s.estimate.position_valid, s.estimate.height_valid];
         for (i, what) in [(0, "horizontally"), (1, "above the ceiling")] {
-            if ex[i] <= 0.0 {
+            if ex[i] <= 0.0 || !known[i] {
                 self.excursion[i] = None;
                 continue;
             }
