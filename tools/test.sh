@@ -20,7 +20,7 @@ if ! command -v chromium >/dev/null || ! command -v chromedriver >/dev/null; the
   $SUDO apt-get install -y --no-install-recommends chromium chromium-driver >/dev/null \
     || { $SUDO apt-get update >/dev/null && $SUDO apt-get install -y --no-install-recommends chromium chromium-driver >/dev/null; }
 fi
-if ! "$VENV/bin/python" -c "import pymavlink, mavsdk, pytest, selenium, ray, yaml" 2>/dev/null; then
+if ! "$VENV/bin/python" -c "import pymavlink, mavsdk, pytest, selenium, ray, yaml, pyulog" 2>/dev/null; then
   echo "setting up $VENV with the client libraries (tests/python/requirements.txt)"
   python3 -m venv "$VENV"
   "$VENV/bin/pip" install --quiet --disable-pip-version-check -r tests/python/requirements.txt

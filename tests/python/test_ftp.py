@@ -31,7 +31,7 @@ def entries(listing):
     out = []
     if hasattr(listing, "entries"):
         for e in listing.entries:
-            kind = str(e.entry_type).upper()
+            kind = e.entry_type.name
             out.append((e.name, "DIRECTORY" in kind, getattr(e, "size_bytes", getattr(e, "size", 0))))
     else:
         out += [(d, True, 0) for d in listing.dirs]

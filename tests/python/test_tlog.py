@@ -187,7 +187,8 @@ async def mavsdk_logs(url, speed, folder, tmp):
 
 def test_mavsdk_log_files_lists_downloads_and_erases_the_flight(tmp_path):
     folder = tmp_path / "logs"
-    svc = Service(["service.api_target=", 'tlog.dir="%s"' % folder])
+    # with ULog off, the log protocol serves the .tlogs
+    svc = Service(["service.api_target=", 'tlog.dir="%s"' % folder, "ulog.mode=off"])
     try:
         asyncio.run(asyncio.wait_for(
             mavsdk_logs("udpout://127.0.0.1:%d" % svc.api_port, svc.speed, str(folder), str(tmp_path)), 120))
