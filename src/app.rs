@@ -259,7 +259,10 @@ impl Service {
                 let Some(bind) = shift_port(bind, inst)? else {
                     continue;
                 };
-                let target = shift_port(target, inst)?;
+                // PX4's multi-instance SITL: every instance's ground-station
+                // link sends to the same port (14550, where one QGroundControl
+                // sees the fleet); the API link to 14540 + i
+                let target = shift_port(target, if name == "gcs" { 0 } else { inst })?;
                 let sock =
                     bind_udp(bind).with_context(|| format!("cannot bind {name} link on {bind}"))?;
                 let local = sock.local_addr()?;
