@@ -151,13 +151,41 @@ impl Service {
             })
             .collect::<Vec<_>>();
         let sysids: Vec<u8> = specs.iter().map(|s| s.system_id).collect();
+        // saved state, from explicit state folders only (a temporary one
+        // starts clean); a corrupt file is reported and set aside
+        let saved: Vec<Option<crate::state::Saved>> = members
+            .iter()
+            .map(|c| {
+                let d = c.service.state_dir.as_ref()?;
+                match crate::state::load(std::path::Path::new(d)) {
+                    Ok(s) => s,
+                    Err(e) => {
+                        tracing::warn!("{e}");
+                        None
+                    }
+                }
+            })
+            .collect();
+        let theta = match saved.first() {
+            Some(Some(s)) if vehicles == 1 && members[0].service.persist_learning => s
+                .theta
+                .as_ref()
+                .and_then(|t| <[f64; N_PARAMS]>::try_from(t.as_slice()).ok())
+                .or(theta),
+            _ => theta,
+        };
         let core = spawn_sim(specs, theta, clock.clone())?;
         let (stop, stop_rx) = watch::channel(false);
         let mut link_threads = Vec::new();
         let mut temp_dirs = Vec::new();
         let mut group = Vec::new();
         let mut out = Vec::new();
-        for ((c, sim), sysid) in members.iter().zip(core.handles.iter()).zip(sysids) {
+        for (k, ((c, sim), sysid)) in members
+            .iter()
+            .zip(core.handles.iter())
+            .zip(sysids)
+            .enumerate()
+        {
             let s = &c.service;
             let inst = s.instance;
             let tlog = match &c.tlog.dir {
@@ -207,14 +235,59 @@ impl Service {
                 .with_context(|| {
                     format!("cannot set up the vehicle's storage in {}", state.display())
                 })?;
+            let home = crate::mavlink::geo::Home {
+                lat_deg: s.home_lat_deg,
+                lon_deg: s.home_lon_deg,
+                alt_m: s.home_alt_m,
+            };
+            if let Some(sv) = &saved[k] {
+                let problems = crate::state::restore(sim, sv, home, s.max_alt_m).await;
+                for p in &problems {
+                    tracing::warn!(state = %state.display(), "not restored: {p}");
+                }
+                tracing::info!(
+                    state = %state.display(),
+                    params = sv.params.len(),
+                    mission = sv.mission.len(),
+                    fence = sv.fence.len(),
+                    rally = sv.rally.len(),
+                    "state restored"
+                );
+            }
+            {
+                // the saver: the state file follows every change
+                let (sim, dir, defaults, learn, mut stop) = (
+                    sim.clone(),
+                    state.clone(),
+                    defaults.clone(),
+                    s.persist_learning,
+                    stop_rx.clone(),
+                );
+                link_threads.push(std::thread::Builder::new().name("state".into()).spawn(
+                    move || {
+                        let mut last: Option<Vec<u8>> = None;
+                        loop {
+                            let params = sim.params.borrow().clone();
+                            let st = crate::state::capture(&sim.snapshot(), &params, &defaults, learn);
+                            if let Ok(b) = serde_json::to_vec_pretty(&st) {
+                                if last.as_ref() != Some(&b) {
+                                    match crate::state::write_atomic(&dir.join(crate::state::FILE), &b) {
+                                        Ok(()) => last = Some(b),
+                                        Err(e) => tracing::warn!(dir = %dir.display(), error = %e, "cannot save the state"),
+                                    }
+                                }
+                            }
+                            if stop.has_changed().unwrap_or(true) && *stop.borrow_and_update() {
+                                return;
+                            }
+                            std::thread::sleep(crate::state::SAVE_EVERY);
+                        }
+                    },
+                )?);
+            }
             let ulog = match c.ulog.mode {
                 crate::config::UlogMode::Off => None,
                 _ => {
-                    let home = crate::mavlink::geo::Home {
-                        lat_deg: s.home_lat_deg,
-                        lon_deg: s.home_lon_deg,
-                        alt_m: s.home_alt_m,
-                    };
                     let u = crate::ulog::Ulog::new(
                         &ftp_root.join(crate::mavlink::ftp::LOG_DIR),
                         &c.ulog,
@@ -289,6 +362,8 @@ impl Service {
                     },
                     ftp_root: Some(ftp_root.clone()),
                     param_defaults: defaults.clone(),
+                    state_dir: Some(state.clone()),
+                    persist_learning: s.persist_learning,
                 };
                 if vehicles == 1 {
                     link_threads.push(

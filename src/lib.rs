@@ -49,6 +49,7 @@ pub mod model;
 pub mod report;
 pub mod service;
 pub mod sim;
+pub mod state;
 pub mod tlog;
 pub mod ulog;
 pub mod world;

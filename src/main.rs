@@ -69,6 +69,12 @@ enum Cmd {
         /// write flight logs (.tlog) into this folder (config: tlog.dir)
         #[arg(long)]
         tlog: Option<String>,
+        /// keep the vehicle's state here across restarts: changed parameters,
+        /// mission, fence, rally, home, the signing key, and the SD card with
+        /// the ULog flight logs (config: service.state_dir; default: a
+        /// temporary folder, removed at exit)
+        #[arg(long, value_name = "DIR")]
+        state: Option<String>,
         /// fly N vehicles in one process, in lockstep on one clock (PX4's
         /// multi-instance ports and system ids: vehicle i is instance + i)
         #[arg(long)]
@@ -246,6 +252,7 @@ fn main() {
         speed: None,
         instance: None,
         tlog: None,
+        state: None,
         vehicles: None,
         dashboard: None,
     });
@@ -283,6 +290,7 @@ fn config_for(common: Common, cmd: &Cmd) -> Result<Config> {
         speed,
         instance,
         tlog,
+        state,
         vehicles,
         dashboard,
         ..
@@ -300,6 +308,12 @@ fn config_for(common: Common, cmd: &Cmd) -> Result<Config> {
         }
         if let Some(d) = tlog {
             sets.push(format!("tlog.dir={}", serde_json::Value::String(d.clone())));
+        }
+        if let Some(d) = state {
+            sets.push(format!(
+                "service.state_dir={}",
+                serde_json::Value::String(d.clone())
+            ));
         }
         if let Some(s) = speed {
             sets.push(format!("service.speed={s}"));

@@ -92,7 +92,7 @@ const LAYERS: &[&[&str]] = &[
     &["world", "autopilot"],
     &["sim"],
     &["report", "campaign", "service"],
-    &["mavlink", "tlog", "ulog", "dashboard", "explore"],
+    &["mavlink", "tlog", "ulog", "state", "dashboard", "explore"],
     &["app", "cli"],
 ];
 

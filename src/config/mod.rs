@@ -298,6 +298,10 @@ pub struct ServiceConfig {
     /// PX4's SD card with the flight logs); null: a temporary folder,
     /// removed when the service stops, so every run starts clean
     pub state_dir: Option<String>,
+    /// keep the learned membership functions in the state folder too (a
+    /// restart goes on learning from them); off: each run starts from the
+    /// configured ones
+    pub persist_learning: bool,
 }
 
 /// When a flight log file begins and ends.

@@ -314,6 +314,8 @@ impl Rig<'_> {
                     .apply(Command::SetMissionCurrent(seq))
                     .and_then(|_| self.apply(Command::SetMode(FlightMode::Mission))),
             ),
+            // in process there is no state folder: the link's answer then
+            Action::Storage(_) => Answer::Unsupported,
             Action::Interval(mid, _) | Action::Request(mid) => {
                 if STREAMS.iter().any(|(s, _)| *s == mid) {
                     Answer::Accepted

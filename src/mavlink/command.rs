@@ -105,6 +105,8 @@ pub enum Action {
     Interval(u32, Option<Option<f64>>),
     /// start the mission at an item
     Mission(u16),
+    /// MAV_CMD_PREFLIGHT_STORAGE: 0 read, 1 write, 2 reset to defaults
+    Storage(u8),
 }
 
 /// Reads the (lat, lon) of a command if one is set (NaN, 0 and INT32_MAX mean "here").
@@ -464,6 +466,21 @@ pub fn command_action(c: &CommandIn, snap: &Snapshot, home: &Home) -> Action {
                 Some(Some(us as f64 * 1e-6))
             };
             Action::Interval(id as u32, iv)
+        }
+        MAV_CMD_PREFLIGHT_STORAGE => {
+            // PX4: busy while armed; 0 read, 1 write, 2 (and 4) reset
+            if snap.armed {
+                return Action::Ack(
+                    AckResult::TemporarilyRejected,
+                    Some("storage refused while armed".into()),
+                );
+            }
+            match p[0] {
+                x if x == 0.0 => Action::Storage(0),
+                x if x == 1.0 => Action::Storage(1),
+                x if x == 2.0 || x == 4.0 => Action::Storage(2),
+                _ => return deny("param1 must be 0 (read), 1 (write), 2 or 4 (reset)".into()),
+            }
         }
         MAV_CMD_REQUEST_MESSAGE => {
             let id = p[0];

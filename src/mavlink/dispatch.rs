@@ -441,6 +441,7 @@ impl Link {
                 ack_of(r)
             }
             Action::Fault { motor, lost } => ack_of(sim.fault(motor, lost).await),
+            Action::Storage(op) => self.storage(sim, op).await,
             Action::Mission(seq) => {
                 use crate::sim::vehicle::{Command, FlightMode};
                 match sim.command(Command::SetMissionCurrent(seq)).await {

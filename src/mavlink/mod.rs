@@ -21,6 +21,7 @@ mod reply;
 mod schedule;
 pub mod setpoint;
 pub mod signing;
+mod storage;
 pub mod telemetry;
 #[cfg(test)]
 mod wire_tests;
@@ -121,6 +122,9 @@ pub struct Link {
     lockstep: Option<LinkLockstep>,
     /// parameter defaults, for `@PARAM/param.pck?withdefaults=1`
     param_defaults: Arc<Vec<(&'static str, f64)>>,
+    /// the vehicle's state folder (MAV_CMD_PREFLIGHT_STORAGE)
+    state_dir: Option<std::path::PathBuf>,
+    persist_learning: bool,
     pub stats: LinkStats,
 }
 
@@ -170,6 +174,8 @@ pub struct LinkConfig {
     /// the vehicle's FTP sandbox (its `/`; None: FTP answers "not found")
     pub ftp_root: Option<std::path::PathBuf>,
     pub param_defaults: Arc<Vec<(&'static str, f64)>>,
+    pub state_dir: Option<std::path::PathBuf>,
+    pub persist_learning: bool,
 }
 
 impl Link {
@@ -225,6 +231,8 @@ impl Link {
             stats: LinkStats::default(),
             lockstep: c.lockstep,
             param_defaults: c.param_defaults,
+            state_dir: c.state_dir,
+            persist_learning: c.persist_learning,
         })
     }
 
