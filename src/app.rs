@@ -318,6 +318,13 @@ impl Service {
                     },
                 )?);
             }
+            // the signing key SETUP_SIGNING stored, for every link (it wins
+            // over the configured keys: it was set later)
+            let key_slot = std::sync::Arc::new(crate::mavlink::signing::KeySlot::default());
+            if let Some(k) = crate::mavlink::signing_setup::load_key(&state) {
+                key_slot.set(Some(k));
+                tracing::info!(state = %state.display(), "signing key from the state folder");
+            }
             let mut links = Vec::new();
             for (link_id, (name, bind, target, key)) in [
                 ("gcs", &s.gcs_bind, &s.gcs_target, &s.signing.gcs_key_hex),
@@ -352,6 +359,9 @@ impl Service {
                     },
                     max_alt_m: s.max_alt_m,
                     signing,
+                    key_slot: key_slot.clone(),
+                    link_id: link_id as u8,
+                    allow_unsigned: s.signing.allow_unsigned,
                     command_sysids: s.command_sysids.clone(),
                     autopilot: s.autopilot,
                     tlog: tlog.clone(),

@@ -535,5 +535,6 @@ pub fn is_state_changing(msgid: u32) -> bool {
             | MISSION_CLEAR_ALL_DATA::ID
             | MISSION_SET_CURRENT_DATA::ID
             | MANUAL_CONTROL_DATA::ID
+            | SETUP_SIGNING_DATA::ID
     )
 }

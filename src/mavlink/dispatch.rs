@@ -51,12 +51,13 @@ impl Link {
         let mut frames = Vec::new();
         let mut any = false;
         let mut r = mavlink::MavlinkReader::new(bytes);
-        let now = self.signing.as_ref().map(|_| signing::wall_timestamp());
+        let signer = self.signer();
+        let now = signer.as_ref().map(|_| signing::wall_timestamp());
         for _ in 0..64 {
             match r.read_any_raw_message::<MavMessage>() {
                 Ok(raw) => {
                     any = true;
-                    match (&self.signing, now) {
+                    match (&signer, now) {
                         (Some(s), Some(now)) => match s.verify(&raw, now) {
                             Ok(()) => frames.push(raw),
                             Err(e) => {
@@ -94,6 +95,7 @@ impl Link {
         let src_sys = raw.system_id() as u8;
         let src_comp = raw.component_id();
         let msgid = raw.message_id();
+        let signed = signing::is_signed(raw);
         tracing::trace!(link = self.name, msgid, src_sys, src_comp, %from, "frame in");
         let obeyed = self.obeys(src_sys);
         if msgid == COMMAND_LONG_DATA::ID || msgid == COMMAND_INT_DATA::ID {
@@ -134,7 +136,7 @@ impl Link {
                         t,
                         src_sys,
                         src_comp,
-                        self.signing.is_some(),
+                        self.signer().is_some(),
                     );
                     self.send_to(&self.finish(f), from).await;
                 }
@@ -321,6 +323,9 @@ impl Link {
                 self.mission_ack(r, m.mission_type, src_sys, src_comp, from)
                     .await;
             }
+            MavMessage::SETUP_SIGNING(m) if self.for_us(m.target_system, m.target_component) => {
+                self.setup_signing(sim, &m, signed, from).await;
+            }
             MavMessage::FILE_TRANSFER_PROTOCOL(m)
                 if self.for_us(m.target_system, m.target_component) =>
             {
@@ -377,7 +382,7 @@ impl Link {
                     t,
                     ss,
                     sc,
-                    self.signing.is_some(),
+                    self.signer().is_some(),
                 );
                 self.send_to(&self.finish(f), from).await;
             }

@@ -561,7 +561,7 @@ impl Link {
                     ss,
                     sc,
                     t,
-                    self.signing.is_some(),
+                    self.signer().is_some(),
                 );
                 self.send_to(&self.finish(f), from).await;
             }

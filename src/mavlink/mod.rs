@@ -21,6 +21,7 @@ mod reply;
 mod schedule;
 pub mod setpoint;
 pub mod signing;
+pub mod signing_setup;
 mod storage;
 pub mod telemetry;
 #[cfg(test)]
@@ -107,8 +108,13 @@ pub struct Link {
     state: Mutex<LinkState>,
     upload: Mutex<Option<mission::Upload>>,
     max_alt: f64,
-    /// MAVLink 2 signing of this link (None: unsigned)
-    signing: Option<signing::Signer>,
+    /// MAVLink 2 signing of this link (None: unsigned), with the key
+    /// generation it was built for ([`Link::signer`])
+    signing: Mutex<(u64, Option<Arc<signing::Signer>>)>,
+    /// the vehicle's key as SETUP_SIGNING sets it (shared by its links)
+    key_slot: Arc<signing::KeySlot>,
+    link_id: u8,
+    allow_unsigned: bool,
     /// system ids obeyed for state-changing messages (empty: all)
     command_sysids: Vec<u8>,
     autopilot: MavAutopilot,
@@ -166,6 +172,9 @@ pub struct LinkConfig {
     pub home: Home,
     pub max_alt_m: f64,
     pub signing: Option<signing::Signer>,
+    pub key_slot: Arc<signing::KeySlot>,
+    pub link_id: u8,
+    pub allow_unsigned: bool,
     pub command_sysids: Vec<u8>,
     pub autopilot: crate::config::Autopilot,
     pub tlog: Option<Arc<crate::tlog::Tlog>>,
@@ -219,7 +228,10 @@ impl Link {
             }),
             upload: Mutex::new(None),
             max_alt: c.max_alt_m,
-            signing: c.signing,
+            signing: Mutex::new((0, c.signing.map(Arc::new))),
+            key_slot: c.key_slot,
+            link_id: c.link_id,
+            allow_unsigned: c.allow_unsigned,
             command_sysids: c.command_sysids,
             autopilot: match c.autopilot {
                 crate::config::Autopilot::Px4 => MavAutopilot::MAV_AUTOPILOT_PX4,
@@ -336,6 +348,24 @@ impl Link {
             sysid: self.sysid,
             autopilot: self.autopilot,
         }
+    }
+
+    /// This link's signer now: rebuilt from the vehicle's key when
+    /// SETUP_SIGNING changed it (an all-zero key: unsigned).
+    pub(crate) fn signer(&self) -> Option<Arc<signing::Signer>> {
+        let g = self.key_slot.generation();
+        let mut s = match self.signing.lock() {
+            Ok(s) => s,
+            Err(p) => p.into_inner(),
+        };
+        if s.0 != g {
+            s.1 = self
+                .key_slot
+                .key()
+                .map(|k| Arc::new(signing::Signer::new(k, self.link_id, self.allow_unsigned)));
+            s.0 = g;
+        }
+        s.1.clone()
     }
 
     fn lock_state(&self) -> std::sync::MutexGuard<'_, LinkState> {

@@ -12,7 +12,7 @@ impl Link {
             self.sysid,
             self.compid,
             m,
-            self.signing.as_ref(),
+            self.signer().as_deref(),
         );
         self.record(&f);
         f
@@ -20,7 +20,7 @@ impl Link {
 
     /// Signs a hand-built frame when this link signs (and records it).
     pub(crate) fn finish(&self, frame: Vec<u8>) -> Vec<u8> {
-        let f = match &self.signing {
+        let f = match self.signer() {
             Some(s) => s.sign_bytes(&frame, signing::wall_timestamp()),
             None => frame,
         };
@@ -76,7 +76,7 @@ impl Link {
             r.0,
             ts,
             tc,
-            self.signing.is_some(),
+            self.signer().is_some(),
         );
         self.send_to(&self.finish(f), to).await;
         if let Some(text) = r.1 {

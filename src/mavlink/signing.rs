@@ -74,7 +74,46 @@ pub fn wall_timestamp() -> u64 {
     (us.saturating_sub(EPOCH_2015_S * 1_000_000) / 10).min(TIMESTAMP_MAX)
 }
 
+/// A vehicle's signing key as SETUP_SIGNING sets it, shared by its links:
+/// each link rebuilds its [`Signer`] when the generation moves.
+#[derive(Debug, Default)]
+pub struct KeySlot {
+    gen: std::sync::atomic::AtomicU64,
+    key: Mutex<Option<[u8; 32]>>,
+}
+
+impl KeySlot {
+    /// The generation (0: never set; the links keep their configured keys).
+    pub fn generation(&self) -> u64 {
+        self.gen.load(std::sync::atomic::Ordering::Acquire)
+    }
+    pub fn key(&self) -> Option<[u8; 32]> {
+        match self.key.lock() {
+            Ok(k) => *k,
+            Err(p) => *p.into_inner(),
+        }
+    }
+    /// Sets (Some) or removes (None) the key of every link.
+    pub fn set(&self, key: Option<[u8; 32]>) {
+        match self.key.lock() {
+            Ok(mut k) => *k = key,
+            Err(p) => *p.into_inner() = key,
+        }
+        self.gen.fetch_add(1, std::sync::atomic::Ordering::AcqRel);
+    }
+}
+
+/// Whether a frame carries a signature.
+pub fn is_signed(raw: &MAVLinkMessageRaw) -> bool {
+    matches!(raw, MAVLinkMessageRaw::V2(m) if m.incompatibility_flags() & IFLAG_SIGNED != 0)
+}
+
 impl Signer {
+    /// The secret key (to compare a rebuilt signer with).
+    pub fn key(&self) -> [u8; 32] {
+        self.key
+    }
+
     pub fn new(key: [u8; 32], link_id: u8, allow_unsigned: bool) -> Signer {
         Signer {
             key,
