@@ -19,8 +19,8 @@ COPY --from=build /fuzzy-lqr-sitl /usr/local/bin/fuzzy-lqr-sitl
 # a non-root user; the default configuration is embedded in the binary, the
 # presets are here to read or to copy into a mounted config file
 RUN useradd --system --uid 10001 --home-dir /var/lib/sitl --create-home sitl \
- && mkdir -p /etc/fuzzy-lqr-sitl /out \
- && chown sitl /out
+ && mkdir -p /etc/fuzzy-lqr-sitl /out /state \
+ && chown sitl /out /state
 COPY config /etc/fuzzy-lqr-sitl
 USER sitl
 WORKDIR /var/lib/sitl
@@ -37,5 +37,9 @@ HEALTHCHECK --interval=5s --timeout=4s --start-period=2s --retries=3 \
   CMD ["fuzzy-lqr-sitl", "health", "--timeout", "3"]
 # the binary is PID 1 and ends cleanly (exit 0) on SIGTERM and SIGINT
 STOPSIGNAL SIGTERM
+# the vehicle's state across restarts (parameters, mission, fence, rally,
+# the signing key, the SD card with the ULog flight logs): mount a volume
+# here and run `serve --state /state`
+VOLUME ["/state"]
 ENTRYPOINT ["fuzzy-lqr-sitl"]
 CMD ["serve"]

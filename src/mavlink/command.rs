@@ -476,10 +476,10 @@ pub fn command_action(c: &CommandIn, snap: &Snapshot, home: &Home) -> Action {
                 );
             }
             match p[0] {
-                x if x == 0.0 => Action::Storage(0),
-                x if x == 1.0 => Action::Storage(1),
-                x if x == 2.0 || x == 4.0 => Action::Storage(2),
-                _ => return deny("param1 must be 0 (read), 1 (write), 2 or 4 (reset)".into()),
+                0.0 => Action::Storage(0),
+                1.0 => Action::Storage(1),
+                2.0 | 4.0 => Action::Storage(2),
+                _ => deny("param1 must be 0 (read), 1 (write), 2 or 4 (reset)".into()),
             }
         }
         MAV_CMD_REQUEST_MESSAGE => {

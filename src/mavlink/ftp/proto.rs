@@ -290,7 +290,10 @@ mod tests {
     }
 
     /// A reader as QGroundControl's: skips zeros, expands prefixes.
-    fn unpack(b: &[u8]) -> Vec<(String, u8, [u8; 4], Option<[u8; 4]>)> {
+    /// name, type, value, default
+    type Entry = (String, u8, [u8; 4], Option<[u8; 4]>);
+
+    fn unpack(b: &[u8]) -> Vec<Entry> {
         let n = u16::from_le_bytes([b[2], b[3]]) as usize;
         assert_eq!(n, u16::from_le_bytes([b[4], b[5]]) as usize);
         let mut i = 6;
