@@ -292,6 +292,7 @@ impl Service {
                         &ftp_root.join(crate::mavlink::ftp::LOG_DIR),
                         &c.ulog,
                         home,
+                        defaults.clone(),
                     )
                     .context("cannot open the ULog folder")?;
                     Some(std::sync::Arc::new(u))

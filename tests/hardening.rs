@@ -490,10 +490,14 @@ async fn silent_non_answers_now_get_answers() {
         upload(&mut c, &items).await,
         MavMissionResult::MAV_MISSION_INVALID_PARAM1
     );
-    // MAVLink FTP: a NAK carries the request's sequence number + 1
+    // MAVLink FTP: a NAK (a directory that is not there: FileNotFound)
+    // carries the request's sequence number + 1
     let mut payload = [0u8; 251];
     payload[0..2].copy_from_slice(&41u16.to_le_bytes());
     payload[3] = 3; // ListDirectory
+    let path = b"/no/such/dir";
+    payload[4] = path.len() as u8;
+    payload[12..12 + path.len()].copy_from_slice(path);
     c.send(&MavMessage::FILE_TRANSFER_PROTOCOL(
         FILE_TRANSFER_PROTOCOL_DATA {
             target_network: 0,
@@ -507,6 +511,7 @@ async fn silent_non_answers_now_get_answers() {
         Some(MavMessage::FILE_TRANSFER_PROTOCOL(f)) => {
             assert_eq!(u16::from_le_bytes([f.payload[0], f.payload[1]]), 42);
             assert_eq!(f.payload[3], 129, "NAK");
+            assert_eq!(f.payload[12], 10, "FileNotFound");
         }
         other => panic!("{other:?}"),
     }

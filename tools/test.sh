@@ -12,15 +12,16 @@ set -euo pipefail
 cd "$(dirname "$0")/.."
 VENV="${FLQR_VENV:-.venv}"
 # the dashboard's browser tests drive Debian's headless Chromium
-if ! command -v chromium >/dev/null || ! command -v chromedriver >/dev/null; then
-  echo "installing chromium and chromium-driver (Debian) for the dashboard's browser tests"
+# and MAVProxy's signing test drives MAVProxy in tmux
+if ! command -v chromium >/dev/null || ! command -v chromedriver >/dev/null || ! command -v tmux >/dev/null; then
+  echo "installing chromium, chromium-driver and tmux (Debian) for the browser and MAVProxy tests"
   SUDO=""
   [ "$(id -u)" = 0 ] || SUDO="sudo"
   export DEBIAN_FRONTEND=noninteractive
-  $SUDO apt-get install -y --no-install-recommends chromium chromium-driver >/dev/null \
-    || { $SUDO apt-get update >/dev/null && $SUDO apt-get install -y --no-install-recommends chromium chromium-driver >/dev/null; }
+  $SUDO apt-get install -y --no-install-recommends chromium chromium-driver tmux >/dev/null \
+    || { $SUDO apt-get update >/dev/null && $SUDO apt-get install -y --no-install-recommends chromium chromium-driver tmux >/dev/null; }
 fi
-if ! "$VENV/bin/python" -c "import pymavlink, mavsdk, pytest, selenium, ray, yaml, pyulog" 2>/dev/null; then
+if ! "$VENV/bin/python" -c "import pymavlink, mavsdk, pytest, selenium, ray, yaml, pyulog, MAVProxy" 2>/dev/null; then
   echo "setting up $VENV with the client libraries (tests/python/requirements.txt)"
   python3 -m venv "$VENV"
   "$VENV/bin/pip" install --quiet --disable-pip-version-check -r tests/python/requirements.txt

@@ -69,7 +69,7 @@ impl Link {
     /// defaults that differ from the values).
     async fn param_pck(&self, sim: &SimHandle, req: &Header) -> Vec<u8> {
         let values = sim.param_list().await;
-        let with = req.path().contains("withdefaults=1");
+        let with = req.path().to_ascii_lowercase().contains("withdefaults=1");
         let list: Vec<PackedParam> = values
             .iter()
             .map(|v| PackedParam {

@@ -115,14 +115,16 @@ pub struct Writer<W: Write> {
 }
 
 impl<W: Write> Writer<W> {
-    /// The header (version 1, `start_us`) and the flag bits (no default
-    /// parameters, nothing appended).
-    pub fn new(mut w: W, start_us: u64) -> io::Result<Writer<W>> {
+    /// The header (version 1, `start_us`) and the flag bits (compat bit 0:
+    /// the log has default parameters 'Q'; nothing appended).
+    pub fn new(mut w: W, start_us: u64, with_defaults: bool) -> io::Result<Writer<W>> {
         w.write_all(&MAGIC)?;
         w.write_all(&[1])?;
         w.write_all(&start_us.to_le_bytes())?;
         let mut s = Writer { w, bytes: 16 };
-        s.msg(b'B', &[0u8; 40])?;
+        let mut flags = [0u8; 40];
+        flags[0] = u8::from(with_defaults);
+        s.msg(b'B', &flags)?;
         Ok(s)
     }
 
@@ -176,6 +178,37 @@ impl<W: Write> Writer<W> {
                 &(value as f32).to_le_bytes(),
             )
         }
+    }
+    /// 'Q': a parameter's default (`types` bit 0: the system default,
+    /// bit 1: the airframe's), as 'P' lays out the value.
+    pub fn param_default(
+        &mut self,
+        types: u8,
+        name: &str,
+        int: bool,
+        value: f64,
+    ) -> io::Result<()> {
+        let (key, v) = if int {
+            let v = value.round().clamp(i32::MIN as f64, i32::MAX as f64) as i32;
+            (format!("int32_t {name}"), v.to_le_bytes())
+        } else {
+            (format!("float {name}"), (value as f32).to_le_bytes())
+        };
+        let key = &key.as_bytes()[..key.len().min(255)];
+        let mut p = vec![types, key.len() as u8];
+        p.extend_from_slice(key);
+        p.extend_from_slice(&v);
+        self.msg(b'Q', &p)
+    }
+    /// 'M': a piece of a multi-part string information (`continued`: it
+    /// goes on the last one with the same key).
+    pub fn info_multi(&mut self, key: &str, continued: bool, value: &str) -> io::Result<()> {
+        let key = format!("char[{}] {key}", value.len());
+        let key = &key.as_bytes()[..key.len().min(255)];
+        let mut p = vec![u8::from(continued), key.len() as u8];
+        p.extend_from_slice(key);
+        p.extend_from_slice(value.as_bytes());
+        self.msg(b'M', &p)
     }
     /// 'A': topic instance `multi_id` logged as `msg_id`.
     pub fn subscribe(&mut self, msg_id: u16, multi_id: u8, name: &str) -> io::Result<()> {

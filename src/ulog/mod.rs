@@ -57,6 +57,8 @@ pub struct Ulog {
     max_file_bytes: u64,
     max_files: usize,
     home: Home,
+    /// each parameter's default ('Q' for the ones changed)
+    defaults: std::sync::Arc<Vec<(&'static str, f64)>>,
     inner: Mutex<Inner>,
 }
 
@@ -87,7 +89,12 @@ pub fn severity(s: crate::autopilot::Severity) -> u8 {
 
 impl Ulog {
     /// A logger writing under `dir` (created).
-    pub fn new(dir: &Path, cfg: &UlogConfig, home: Home) -> std::io::Result<Ulog> {
+    pub fn new(
+        dir: &Path,
+        cfg: &UlogConfig,
+        home: Home,
+        defaults: std::sync::Arc<Vec<(&'static str, f64)>>,
+    ) -> std::io::Result<Ulog> {
         std::fs::create_dir_all(dir)?;
         Ok(Ulog {
             dir: dir.to_path_buf(),
@@ -95,6 +102,7 @@ impl Ulog {
             max_file_bytes: (cfg.max_file_mb * 1e6).max(4096.0) as u64,
             max_files: cfg.max_files.max(1) as usize,
             home,
+            defaults,
             inner: Mutex::new(Inner {
                 open: None,
                 errors: 0,
@@ -120,7 +128,7 @@ impl Ulog {
             k += 1;
         }
         let ts = (s.time_s.max(0.0) * 1e6) as u64;
-        let mut w = Writer::new(BufWriter::new(File::create(&path)?), ts)?;
+        let mut w = Writer::new(BufWriter::new(File::create(&path)?), ts, true)?;
         w.info_str("sys_name", "PX4")?;
         w.info_str("ver_hw", "PX4_SITL")?;
         w.info_str(
@@ -138,6 +146,28 @@ impl Ulog {
         for p in params {
             w.param(p.name, p.kind == ParamKind::Int, p.value)?;
         }
+        // the defaults of the parameters changed from them, as PX4 writes
+        for p in params {
+            if let Some((_, d)) = self.defaults.iter().find(|(n, _)| *n == p.name) {
+                if (*d as f32) != (p.value as f32) {
+                    w.param_default(0b11, p.name, p.kind == ParamKind::Int, *d)?;
+                }
+            }
+        }
+        w.info_multi(
+            "boot_console_output",
+            false,
+            concat!(
+                "fuzzy-lqr-sitl ",
+                env!("CARGO_PKG_VERSION"),
+                ": PX4 SITL-compatible vehicle\n"
+            ),
+        )?;
+        w.info_multi(
+            "boot_console_output",
+            true,
+            &format!("logging at {RECORD_HZ} Hz of simulated time\n"),
+        )?;
         for (id, t) in topics::TOPICS.iter().enumerate() {
             w.subscribe(id as u16, 0, t.name)?;
         }

@@ -46,6 +46,7 @@ fn a_flight_is_logged_from_arming_to_disarming_in_pxs_layout() {
             max_files: 5,
         },
         home(),
+        std::sync::Arc::new(vec![("MPC_XY_CRUISE", 4.0)]),
     )
     .unwrap();
     let mut v = Vehicle::new(&cfg, crate::sim::vehicle::options_from_config(&cfg)).unwrap();
@@ -97,7 +98,18 @@ fn a_flight_is_logged_from_arming_to_disarming_in_pxs_layout() {
     // every format and parameter before the first subscription
     assert!(m[..first_a]
         .iter()
-        .all(|(t, _)| matches!(t, b'B' | b'I' | b'F' | b'P')));
+        .all(|(t, _)| matches!(t, b'B' | b'I' | b'F' | b'P' | b'Q' | b'M')));
+    // compat flag: defaults present; the changed one has its default
+    assert_eq!(m[0].1[0], 1);
+    let q: Vec<&Vec<u8>> = m
+        .iter()
+        .filter(|(t, _)| *t == b'Q')
+        .map(|(_, p)| p)
+        .collect();
+    assert_eq!(q.len(), 1);
+    assert!(String::from_utf8_lossy(q[0]).contains("float MPC_XY_CRUISE"));
+    assert_eq!(&q[0][q[0].len() - 4..], &4.0f32.to_le_bytes());
+    assert_eq!(m.iter().filter(|(t, _)| *t == b'M').count(), 2);
     assert_eq!(
         m.iter().filter(|(t, _)| *t == b'F').count(),
         topics::TOPICS.len()
@@ -143,6 +155,7 @@ fn full_files_continue_in_new_ones_and_the_oldest_go() {
             max_files: 3,
         },
         home(),
+        std::sync::Arc::new(vec![("MPC_XY_CRUISE", 4.0)]),
     )
     .unwrap();
     let mut v =

@@ -120,3 +120,69 @@ def test_signing_set_up_from_the_ground_station_flies_signed_and_survives_a_rest
         assert not (state / "signing.key").exists()
     finally:
         svc.stop()
+
+
+def test_mavproxy_in_tmux_sets_up_signing_and_flies_a_takeoff_and_landing_signed(tmp_path):
+    """MAVProxy 1.8.75, driven in tmux as a user types: `signing setup`,
+    `signing key`, `arm throttle`, `takeoff 3`, `long NAV_LAND`; its parameter
+    download goes over MAVLink FTP (`@PARAM/param.pck`)."""
+    import shutil
+    import subprocess
+    import sys
+
+    tmux = shutil.which("tmux")
+    assert tmux, "tmux is missing (tools/test.sh installs it)"
+    mavproxy = os.path.join(os.path.dirname(sys.executable), "mavproxy.py")
+    assert os.path.exists(mavproxy), "MAVProxy is missing from the test venv"
+    state = tmp_path / "state"
+    svc = Service(["service.api_target=", 'service.state_dir="%s"' % state])
+    session = "flqr-mavproxy-%d" % os.getpid()
+    log = tmp_path / "mavproxy.out"
+
+    def pane():
+        return log.read_text(errors="replace") if log.exists() else ""
+
+    def until(needle, timeout=30):
+        t_end = time.time() + timeout
+        while time.time() < t_end:
+            if needle in pane():
+                return
+            time.sleep(0.2)
+        raise AssertionError("MAVProxy never printed %r:\n%s" % (needle, pane()[-3000:]))
+
+    def type_(line):
+        subprocess.run([tmux, "send-keys", "-t", session, line, "Enter"], check=True)
+
+    try:
+        cmd = "%s --master=udpout:127.0.0.1:%d --source-system=255 --mav20 --nowait --state-basedir=%s 2>&1 | tee %s" % (
+            mavproxy, svc.gcs_port, tmp_path, log)
+        subprocess.run([tmux, "new-session", "-d", "-s", session, "-x", "200", "-y", "50", cmd], check=True)
+        until("online system 1")
+        until("Received")  # the parameter list
+        assert "(ftp)" in pane(), pane()[-2000:]
+        type_("signing setup fuzzypass")
+        until("Signing key set")
+        type_("signing key fuzzypass")
+        # a signed observer with the same key: the vehicle signs now
+        key = hashlib.sha256(b"fuzzypass").digest()
+        obs = client(svc, 250, key)
+        hb = obs.wait_heartbeat(timeout=5)
+        assert hb is not None and hb.get_signed()
+        wait_armable(obs)
+        type_("arm throttle")
+        until("COMPONENT_ARM_DISARM: ACCEPTED")
+        type_("takeoff 3")
+        until("NAV_TAKEOFF: ACCEPTED")
+        wait_up(obs, 3.0)
+        until("Takeoff complete")
+        type_("long NAV_LAND")
+        until("NAV_LAND: ACCEPTED")
+        until("Landed", timeout=60)
+        assert "FTP: request timed out" not in pane(), pane()[-3000:]
+        # an unsigned client is refused
+        bad = client(svc, 254)
+        bad.mav.command_long_send(1, 1, 400, 0, 1, 0, 0, 0, 0, 0, 0)
+        assert bad.recv_match(type=["HEARTBEAT", "COMMAND_ACK"], blocking=True, timeout=2) is None
+    finally:
+        subprocess.run([tmux, "kill-session", "-t", session], capture_output=True)
+        svc.stop()

@@ -12,8 +12,10 @@
 //!   `@PARAM/param.pck` is PX4's packed parameter list, made at open.
 //! - At most [`MAX_SESSIONS`] sessions, each owned by the (system,
 //!   component) that opened it, closed after [`IDLE_S`] without a request.
-//!   The lowest free id is given out, so MAVSDK (which always sends
-//!   session 0) works whenever it is the only client.
+//!   An open takes the session id the request names when it is free (as
+//!   ArduPilot does: MAVProxy routes replies by the id it chose), else the
+//!   lowest free one; MAVSDK, which always sends 0, gets 0 whenever it is
+//!   the only client, and QGroundControl keeps the id the ACK gives.
 //! - A reply of at most 4 bytes is kept, and a request repeated with the
 //!   same sequence number (a client's retry) gets it again without being
 //!   carried out twice, as PX4 does.
@@ -97,7 +99,8 @@ struct Session {
 /// One vehicle's FTP server over its sandbox.
 pub struct Server {
     root: PathBuf,
-    sessions: [Option<Session>; MAX_SESSIONS],
+    /// open sessions by id (at most MAX_SESSIONS)
+    sessions: Vec<(u8, Session)>,
     /// the last short reply, and whom it went to (retries get it again)
     cached: Option<((u8, u8), Header)>,
 }
@@ -122,7 +125,7 @@ impl Server {
         fs::create_dir_all(root.join(LOG_DIR))?;
         Ok(Server {
             root: root.canonicalize()?,
-            sessions: Default::default(),
+            sessions: Vec::new(),
             cached: None,
         })
     }
@@ -133,7 +136,7 @@ impl Server {
 
     /// Sessions open now.
     pub fn open_sessions(&self) -> usize {
-        self.sessions.iter().filter(|s| s.is_some()).count()
+        self.sessions.len()
     }
 
     /// Whether `req` opens (or checksums) the packed parameter file: the
@@ -179,20 +182,21 @@ impl Server {
     }
 
     fn expire(&mut self, now: Instant) {
-        for s in self.sessions.iter_mut() {
-            if s.as_ref()
-                .is_some_and(|x| now.duration_since(x.last_used) > Duration::from_secs(IDLE_S))
-            {
-                *s = None;
-            }
-        }
+        self.sessions
+            .retain(|(_, s)| now.duration_since(s.last_used) <= Duration::from_secs(IDLE_S));
     }
 
     fn session(&mut self, req: &Header, who: &Requester) -> Option<&mut Session> {
         self.sessions
-            .get_mut(req.session as usize)
-            .and_then(|s| s.as_mut())
-            .filter(|s| (s.owner.sysid, s.owner.compid) == (who.sysid, who.compid))
+            .iter_mut()
+            .find(|(id, s)| {
+                *id == req.session && (s.owner.sysid, s.owner.compid) == (who.sysid, who.compid)
+            })
+            .map(|(_, s)| s)
+    }
+
+    fn close(&mut self, id: u8) {
+        self.sessions.retain(|(i, _)| *i != id);
     }
 
     fn open_session(
@@ -204,19 +208,28 @@ impl Server {
         writable: bool,
         now: Instant,
     ) -> Header {
-        let Some(id) = self.sessions.iter().position(|s| s.is_none()) else {
+        if self.sessions.len() >= MAX_SESSIONS {
             return req.nak(Nak::NoSessionsAvailable, 0);
+        }
+        let used = |id: u8| self.sessions.iter().any(|(i, _)| *i == id);
+        let id = if !used(req.session) {
+            req.session
+        } else {
+            (0..=u8::MAX).find(|i| !used(*i)).unwrap_or(0)
         };
-        self.sessions[id] = Some(Session {
-            owner: who,
-            content,
-            size,
-            writable,
-            last_used: now,
-            burst: None,
-        });
+        self.sessions.push((
+            id,
+            Session {
+                owner: who,
+                content,
+                size,
+                writable,
+                last_used: now,
+                burst: None,
+            },
+        ));
         let mut r = req.ack((size.min(u32::MAX as u64) as u32).to_le_bytes().to_vec());
-        r.session = id as u8;
+        r.session = id;
         r
     }
 
@@ -266,13 +279,13 @@ impl Server {
             op::NONE => req.ack(req.data.clone()),
             op::TERMINATE_SESSION => match self.session(req, &who) {
                 Some(_) => {
-                    self.sessions[req.session as usize] = None;
+                    self.close(req.session);
                     req.ack(Vec::new())
                 }
                 None => req.nak(Nak::InvalidSession, 0),
             },
             op::RESET_SESSIONS => {
-                self.sessions = Default::default();
+                self.sessions.clear();
                 req.ack(Vec::new())
             }
             op::LIST_DIRECTORY | op::LIST_DIRECTORY_WITH_TIME => self.list(req, &path),
@@ -513,8 +526,8 @@ impl Server {
     pub fn burst_tick(&mut self, now: Instant, budget: usize) -> Vec<(Requester, Header)> {
         self.expire(now);
         let mut out = Vec::new();
-        for (id, slot) in self.sessions.iter_mut().enumerate() {
-            let Some(s) = slot.as_mut() else { continue };
+        for (id, s) in self.sessions.iter_mut() {
+            let id = *id;
             while out.len() < budget {
                 let Some(b) = s.burst.as_mut() else { break };
                 let mut h = Header {

@@ -299,7 +299,7 @@ fn sessions_are_bounded_owned_and_closed_when_idle_and_retries_are_not_rerun() {
     fs::write(d.join("fs/microsd/f"), b"hello").unwrap();
     let t0 = Instant::now();
     let mut ids = Vec::new();
-    for i in 0..MAX_SESSIONS as u16 {
+    for i in 0..MAX_SESSIONS as u16 - 1 {
         let r = s
             .handle(
                 &req(10 * i, op::OPEN_FILE_RO, 0, 0, b"/fs/microsd/f"),
@@ -311,7 +311,18 @@ fn sessions_are_bounded_owned_and_closed_when_idle_and_retries_are_not_rerun() {
         assert_eq!(r.opcode, op::ACK);
         ids.push(r.session);
     }
-    assert_eq!(ids, vec![0, 1, 2]);
+    // 0 taken: the next free one; a free id the client names is its own
+    // (MAVProxy routes replies by the id it chose)
+    assert_eq!(ids, vec![0, 1]);
+    let r = s
+        .handle(
+            &req(50, op::OPEN_FILE_RO, 179, 0, b"/fs/microsd/f"),
+            who(1),
+            t0,
+            None,
+        )
+        .unwrap();
+    assert_eq!((r.opcode, r.session), (op::ACK, 179));
     let r = s
         .handle(
             &req(99, op::OPEN_FILE_RO, 0, 0, b"/fs/microsd/f"),
