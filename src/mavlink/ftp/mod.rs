@@ -532,7 +532,7 @@ impl Server {
                 let Some(b) = s.burst.as_mut() else { break };
                 let mut h = Header {
                     seq: b.seq,
-                    session: id as u8,
+                    session: id,
                     opcode: op::ACK,
                     size: 0,
                     req_opcode: op::BURST_READ_FILE,
