@@ -116,3 +116,44 @@ def test_a_corrupt_state_file_is_set_aside_with_a_clear_line(tmp_path):
     err = svc.proc.stderr.read()
     assert "vehicle-state.json" in err and "set aside as" in err, err
     assert len(glob.glob(str(state / "vehicle-state.json.corrupt-*"))) == 1
+
+
+def test_a_kill_9_during_writes_leaves_the_old_state_or_the_new_never_a_torn_one(tmp_path):
+    """Parameters change every few milliseconds (the saver rewrites the file
+    four times a second) and the service is killed at a random moment, five
+    times: the state file always parses, and holds one of the values sent."""
+    import json
+    import random
+    import threading
+
+    state = tmp_path / "state"
+    rng = random.Random(7)
+    sent = set()
+    for round_ in range(5):
+        svc = Service(["service.api_target=", 'service.state_dir="%s"' % state])
+        m, _ = connect(svc)
+        stop = threading.Event()
+
+        def spam():
+            k = 0
+            while not stop.is_set():
+                v = 4.0 + (round_ * 1000 + k) % 997 / 100.0
+                sent.add(round(v, 4))
+                try:
+                    m.mav.param_set_send(1, 1, b"MPC_XY_CRUISE", v, mavutil.mavlink.MAV_PARAM_TYPE_REAL32)
+                except OSError:
+                    return
+                k += 1
+                time.sleep(0.003)
+
+        th = threading.Thread(target=spam, daemon=True)
+        th.start()
+        time.sleep(rng.uniform(0.4, 1.5))
+        svc.proc.kill()
+        svc.proc.wait(timeout=10)
+        stop.set()
+        th.join(timeout=5)
+        saved = json.loads((state / "vehicle-state.json").read_text())
+        assert saved["version"] == 1
+        v = saved["params"].get("MPC_XY_CRUISE")
+        assert v is None or round(v, 4) in sent, v
