@@ -24,6 +24,10 @@ use crate::config::SensorConfig;
 use crate::model::{rotation, wrap_pi};
 use crate::world::SensorData;
 
+mod attitude;
+mod kf;
+use kf::{cross, heading_error, norm, Kf};
+
 /// A sensor silent or rejected this long is unhealthy [s].
 pub const TIMEOUT_S: f64 = 1.0;
 /// Innovation gate on the NIS (five sigma).
@@ -61,88 +65,6 @@ const REFERENCE_TAU_S: f64 = 1.0;
 const KI_TILT: f64 = 0.05;
 const K_YAW: f64 = 0.5;
 const KI_YAW: f64 = 0.02;
-
-/// A small Kalman filter on n states (n <= 4).
-#[derive(Debug, Clone, Copy)]
-struct Kf<const N: usize> {
-    x: [f64; N],
-    p: [[f64; N]; N],
-}
-
-impl<const N: usize> Kf<N> {
-    fn new(var: [f64; N]) -> Self {
-        let mut p = [[0.0; N]; N];
-        for i in 0..N {
-            p[i][i] = var[i];
-        }
-        Kf { x: [0.0; N], p }
-    }
-
-    /// P = F P F' + Q for a state transition applied by the caller.
-    fn propagate(&mut self, f: &[[f64; N]; N], q: &[f64; N]) {
-        let mut fp = [[0.0; N]; N];
-        for i in 0..N {
-            for j in 0..N {
-                fp[i][j] = (0..N).map(|k| f[i][k] * self.p[k][j]).sum();
-            }
-        }
-        for i in 0..N {
-            for j in 0..N {
-                self.p[i][j] = (0..N).map(|k| fp[i][k] * f[j][k]).sum::<f64>();
-            }
-            self.p[i][i] += q[i];
-        }
-    }
-
-    /// Sets state `i` to `value` with variance `var`, uncorrelated with the
-    /// others (a reset, when a measurement the state failed is trusted).
-    fn reset_state(&mut self, i: usize, value: f64, var: f64) {
-        self.x[i] = value;
-        for j in 0..N {
-            self.p[i][j] = 0.0;
-            self.p[j][i] = 0.0;
-        }
-        self.p[i][i] = var;
-    }
-
-    /// A scalar measurement `z = h x + noise(r)` with innovation `y` (already
-    /// computed, possibly against a delayed state). Returns the NIS, and
-    /// applies the update only if it passes the gate.
-    fn update(&mut self, h: &[f64; N], y: f64, r: f64) -> (f64, bool) {
-        let mut ph = [0.0; N];
-        for i in 0..N {
-            ph[i] = (0..N).map(|k| self.p[i][k] * h[k]).sum();
-        }
-        let s = (0..N).map(|k| h[k] * ph[k]).sum::<f64>() + r;
-        if !(s > 0.0) || !y.is_finite() {
-            return (f64::INFINITY, false);
-        }
-        let nis = y * y / s;
-        if nis > GATE {
-            return (nis, false);
-        }
-        let k: [f64; N] = std::array::from_fn(|i| ph[i] / s);
-        for i in 0..N {
-            self.x[i] += k[i] * y;
-        }
-        let mut p = self.p;
-        for i in 0..N {
-            for j in 0..N {
-                p[i][j] -= k[i] * ph[j];
-            }
-        }
-        // keep it symmetric
-        for i in 0..N {
-            for j in 0..i {
-                let m = 0.5 * (p[i][j] + p[j][i]);
-                p[i][j] = m;
-                p[j][i] = m;
-            }
-        }
-        self.p = p;
-        (nis, true)
-    }
-}
 
 /// The filter.
 #[derive(Debug, Clone)]
@@ -264,144 +186,6 @@ impl Ins {
             nis_n: [0; 2],
         }
     }
-
-    fn align(&mut self, s: &SensorData) {
-        let a = s.accel;
-        self.att[0] = a[1].atan2(a[2]);
-        self.att[1] = (-a[0]).atan2((a[1] * a[1] + a[2] * a[2]).sqrt());
-        self.att[2] = 0.0;
-        // yaw from the magnetometer at that tilt
-        let m = self.mag_world(s.mag);
-        self.att[2] = wrap_pi(heading_error(m, self.field));
-        // the height from the range finder near the ground, else the
-        // barometer (an airborne start, as the paper's experiments begin)
-        if let Some(h) = s.range_m.filter(|h| *h < 5.0).or(s.baro) {
-            self.ver.x[0] = h;
-        }
-        if let Some(g) = s.gps.filter(|g| g.fix_type >= 3) {
-            self.hor[0].x[0] = g.pos[0];
-            self.hor[1].x[0] = g.pos[1];
-        }
-        self.f_z = a[2];
-        self.aligned = true;
-    }
-
-    fn mag_world(&self, m: [f64; 3]) -> [f64; 3] {
-        let r = rotation(&self.att);
-        std::array::from_fn(|i| r[i][0] * m[0] + r[i][1] * m[1] + r[i][2] * m[2])
-    }
-
-    fn attitude(&mut self, s: &SensorData, dt: f64) {
-        for i in 0..3 {
-            self.att[i] += (s.gyro[i] - self.gyro_bias[i]) * dt;
-        }
-        let r = rotation(&self.att);
-        let f_b = s.accel;
-        let f_w: [f64; 3] =
-            std::array::from_fn(|i| r[i][0] * f_b[0] + r[i][1] * f_b[1] + r[i][2] * f_b[2]);
-        let g = 9.81;
-        self.fw_line.push_back(f_w);
-        while self.fw_line.len() > self.delay_ticks + 1 {
-            self.fw_line.pop_front();
-        }
-        let f_late = self.fw_line.front().copied().unwrap_or(f_w);
-        let k_lp = (dt / REFERENCE_TAU_S).min(1.0);
-        for i in 0..3 {
-            self.fw_lp[i] += k_lp * (f_late[i] - self.fw_lp[i]);
-        }
-        let exp = [self.gps_accel[0], self.gps_accel[1], self.gps_accel[2] + g];
-        let nf = norm(f_w);
-        // A multirotor's accelerometer reads its thrust direction, so it
-        // levels the attitude only against a known acceleration: GNSS
-        // measures it in flight, and at rest on the ground it is zero.
-        // Without either the gyro alone carries the attitude (with the
-        // biases learnt while it could). Never in a hard manoeuvre or on a
-        // failing accelerometer.
-        let resting = s.range_m.is_some_and(|h| h < 0.02) && (nf - g).abs() < 0.15 * g;
-        self.resting = resting;
-        // stationary alignment: at rest the gyros read their biases (the
-        // earth's rotation is below their noise); each ALIGN_S of rest sets
-        // them to the mean, and the first makes the attitude aligned
-        // (the range finder's noise may read a few centimetres at rest)
-        let still = s.range_m.is_some_and(|h| h < 0.1) && (nf - g).abs() < 0.15 * g;
-        if still {
-            for i in 0..3 {
-                self.rest_sum[i] += s.gyro[i];
-            }
-            self.rest_n += 1;
-            self.rest_s += dt;
-            if self.rest_s >= ALIGN_S {
-                let n = f64::from(self.rest_n);
-                self.gyro_bias = std::array::from_fn(|i| self.rest_sum[i] / n);
-                self.bias_aligned = true;
-                self.rest_sum = [0.0; 3];
-                self.rest_n = 0;
-                self.rest_s = 0.0;
-            }
-        } else if s.range_m.is_none_or(|h| h > 0.1) {
-            self.rest_sum = [0.0; 3];
-            self.rest_n = 0;
-            self.rest_s = 0.0;
-        }
-        let reference = self.gps_reference || resting;
-        // in flight the smoothed, delayed specific force is compared with
-        // the GNSS acceleration smoothed alike; at rest the instant one
-        // with gravity
-        let (f_cmp, exp) = if self.gps_reference {
-            (self.fw_lp, exp)
-        } else {
-            (f_w, [0.0, 0.0, g])
-        };
-        let (nc, ne) = (norm(f_cmp), norm(exp));
-        let sane = |n: f64| n > 0.5 * g && n < 1.5 * g;
-        if reference && sane(nf) && sane(nc) && ne > 0.0 {
-            let nf = nc;
-            let e_w = cross(f_cmp, exp);
-            let e_w = [e_w[0] / (nf * ne), e_w[1] / (nf * ne), e_w[2] / (nf * ne)];
-            let e_b: [f64; 3] =
-                std::array::from_fn(|i| r[0][i] * e_w[0] + r[1][i] * e_w[1] + r[2][i] * e_w[2]);
-            for i in 0..2 {
-                self.att[i] += K_TILT * e_b[i] * dt;
-                self.gyro_bias[i] -= KI_TILT * e_b[i] * dt;
-            }
-        }
-        let m = self.mag_world(s.mag);
-        if norm([m[0], m[1], 0.0]) > 0.05 {
-            let e = heading_error(m, self.field);
-            let (nm, nfield) = (norm(m), norm(self.field));
-            let incl = |v: [f64; 3]| v[2].atan2(norm([v[0], v[1], 0.0]));
-            let plausible = (nm - nfield).abs() <= MAG_NORM_TOL * nfield
-                && (incl(m) - incl(self.field)).abs() <= MAG_INCL_TOL
-                && e.abs() <= MAG_GATE;
-            if plausible {
-                self.att[2] += K_YAW * e * dt;
-                self.gyro_bias[2] -= KI_YAW * e * dt;
-            } else {
-                self.mag_rejected += 1;
-            }
-        }
-        self.att[2] = wrap_pi(self.att[2]);
-    }
-}
-
-fn norm(v: [f64; 3]) -> f64 {
-    (v[0] * v[0] + v[1] * v[1] + v[2] * v[2]).sqrt()
-}
-
-fn cross(a: [f64; 3], b: [f64; 3]) -> [f64; 3] {
-    [
-        a[1] * b[2] - a[2] * b[1],
-        a[2] * b[0] - a[0] * b[2],
-        a[0] * b[1] - a[1] * b[0],
-    ]
-}
-
-/// The horizontal angle from the measured field `m` to the expected `f`
-/// (positive counter-clockwise, as yaw).
-fn heading_error(m: [f64; 3], f: [f64; 3]) -> f64 {
-    let c = m[0] * f[1] - m[1] * f[0];
-    let d = m[0] * f[0] + m[1] * f[1];
-    c.atan2(d)
 }
 
 impl Ins {
