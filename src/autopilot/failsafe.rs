@@ -221,6 +221,16 @@ impl Autopilot {
     }
 
     /// How far a point is outside the fence [m]: horizontal, vertical.
+    /// Outside the fence with an acting GF_ACTION, a horizontal velocity
+    /// that leads further out is not flown (the pilot's sticks included).
+    pub(super) fn fence_refuses_velocity(&self, v: [f64; 2]) -> bool {
+        if !self.fence_holds() {
+            return false;
+        }
+        let p = self.est.pos;
+        self.fence_excess([p[0], p[1]], p[2])[0] > 0.0 && self.deeper_along(v)
+    }
+
     fn fence_excess(&self, xy: [f64; 2], z: f64) -> [f64; 2] {
         self.fence.excess(xy, z)
     }

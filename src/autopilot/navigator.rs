@@ -476,12 +476,19 @@ impl Autopilot {
             }
         };
         let (f, r) = (dead(s.forward), dead(s.right));
+        let vmax = MPC_VEL_MANUAL.min(self.pos_ctl.limits.max_speed_m_s);
+        let psi = self.est.att[2];
+        let (sn, cs) = psi.sin_cos();
+        // forward (cos, sin) and right (sin, -cos) in x north, y west
+        let v = [vmax * (f * cs + r * sn), vmax * (f * sn - r * cs)];
+        // outside the fence, sticks that lead further out count as centred
+        // (the brake holds), whatever manual mode flies them
+        let (f, r) = if self.fence_refuses_velocity(v) {
+            (0.0, 0.0)
+        } else {
+            (f, r)
+        };
         if f != 0.0 || r != 0.0 {
-            let vmax = MPC_VEL_MANUAL.min(self.pos_ctl.limits.max_speed_m_s);
-            let psi = self.est.att[2];
-            let (sn, cs) = psi.sin_cos();
-            // forward (cos, sin) and right (sin, -cos) in x north, y west
-            let v = [vmax * (f * cs + r * sn), vmax * (f * sn - r * cs)];
             self.pos_ctl.set_goal(Goal::Velocity(v));
             self.clear_heading();
             self.sticks_xy = true;
