@@ -25,23 +25,9 @@ pub fn load_key(dir: &std::path::Path) -> Option<[u8; 32]> {
 }
 
 fn store_key(dir: &std::path::Path, key: &[u8; 32], ts: u64) -> std::io::Result<()> {
-    use std::os::unix::fs::OpenOptionsExt;
     let mut b = key.to_vec();
     b.extend_from_slice(&ts.to_le_bytes());
-    std::fs::create_dir_all(dir)?;
-    let tmp = dir.join(".signing.key.tmp");
-    {
-        use std::io::Write;
-        let mut f = std::fs::OpenOptions::new()
-            .write(true)
-            .create(true)
-            .truncate(true)
-            .mode(0o600)
-            .open(&tmp)?;
-        f.write_all(&b)?;
-        f.sync_all()?;
-    }
-    std::fs::rename(&tmp, dir.join(KEY_FILE))
+    crate::state::write_atomic_mode(&dir.join(KEY_FILE), &b, 0o600)
 }
 
 impl Link {
