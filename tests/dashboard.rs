@@ -351,6 +351,15 @@ async fn controls_take_the_mavlink_path_and_bad_ones_are_refused_with_the_field(
         }
     }
     assert!(known, "the link never sent to the ground station");
+    // failure injection is off by default (SYS_FAILURE_EN 0, PX4's):
+    // refused with the parameter named, as INJECT_FAILURE is
+    let (code, v) = post(addr, r#"{"action":"fault","motor":3,"fraction":0.25}"#);
+    assert_eq!((code, v["ok"].as_bool()), (409, Some(false)), "{v}");
+    assert!(
+        v["error"].as_str().unwrap().contains("SYS_FAILURE_EN"),
+        "{v}"
+    );
+    svc.sim.param_set("SYS_FAILURE_EN", 1.0).await.unwrap();
     // a fault on motor 3: the ground station sees the same STATUSTEXT as
     // after INJECT_FAILURE, and the parameter it moved
     let (code, v) = post(addr, r#"{"action":"fault","motor":3,"fraction":0.25}"#);

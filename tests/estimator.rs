@@ -557,3 +557,63 @@ fn garbage_fixes_are_refused_from_the_first_and_a_flipped_compass_never_turns_th
     assert!(yaw < 5.0, "yaw error {yaw:.1} deg");
     assert!(off < 2.0, "{off:.2} m off the hold point");
 }
+
+#[test]
+fn a_failed_accelerometer_is_not_integrated_a_blind_landing_after_it_stays_near() {
+    use fuzzy_lqr_sitl::world::{Sensor, SensorFault};
+    for (seed, sensors) in [(7, "typical"), (8, "typical"), (9, "poor")] {
+        let cfg = serve_cfg(&[
+            &format!("sensors.seed={seed}"),
+            &format!("sensors.profile=\"{sensors}\""),
+        ]);
+        let mut v = fly(&cfg, 15.0);
+        assert!(
+            v.snapshot().estimate.accel_valid,
+            "seed {seed}: healthy accelerometer flagged"
+        );
+        fault(&mut v, Sensor::Accel, SensorFault::Garbage);
+        let mut flagged = None;
+        for k in 0..(1.0 / v.dt()) as usize {
+            v.step();
+            v.events.clear();
+            if flagged.is_none() && !v.snapshot().estimate.accel_valid {
+                flagged = Some(k as f64 * v.dt());
+            }
+        }
+        let flagged = flagged.unwrap_or_else(|| panic!("seed {seed}: garbage never flagged"));
+        // then the GPS goes: the landing is blind on a failed accelerometer
+        fault(&mut v, Sensor::Gps, SensorFault::Off);
+        let start = v.snapshot().truth.state.pos;
+        let (mut drift, mut t, mut est_v) = (0.0f64, 0.0, 0.0f64);
+        let mut promised = f64::INFINITY;
+        while v.snapshot().armed && t < 90.0 {
+            v.step();
+            v.events.clear();
+            t += v.dt();
+            let s = v.snapshot();
+            let p = s.truth.state.pos;
+            drift = drift.max((p[0] - start[0]).hypot(p[1] - start[1]));
+            est_v = est_v.max(s.estimate.vel[0].hypot(s.estimate.vel[1]));
+            promised = 30.0 + fuzzy_lqr_sitl::sim::invariants::dead_reckoning_drift(&s, t);
+        }
+        let s = v.snapshot();
+        eprintln!(
+            "seed {seed} ({sensors}): flagged after {flagged:.2} s, drift {drift:.1} m in {t:.0} s \
+             (promised {promised:.0} m), estimated speed at most {est_v:.2} m/s"
+        );
+        assert!(!s.armed, "seed {seed}: still flying after {t:.0} s");
+        assert!(s.crashed.is_none(), "seed {seed}: crashed: {:?}", s.crashed);
+        assert!(
+            flagged < 0.5,
+            "seed {seed}: flagged only after {flagged:.2} s"
+        );
+        // 20 m/s^2 of noise integrated reads metres per second within
+        // seconds; the thrust model's velocity holds near zero, and the
+        // drift is the tilt error's alone
+        assert!(est_v < 2.5, "seed {seed}: estimated speed {est_v:.2} m/s");
+        assert!(
+            drift < promised,
+            "seed {seed}: drifted {drift:.1} m, promised {promised:.0} m"
+        );
+    }
+}

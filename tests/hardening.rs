@@ -337,7 +337,7 @@ async fn parameter_list_requests_are_coalesced_and_paced() {
     assert_eq!(dgram.len(), 896);
     sock.send_to(&dgram, to).await.unwrap();
     let (bytes, frames) = collect(&sock, &[PARAM_VALUE_DATA::ID], 1.0).await;
-    let count = fuzzy_lqr_sitl::service::params::PARAMS.len();
+    let count = fuzzy_lqr_sitl::service::params::count();
     assert_eq!(frames, count, "one list, not 64");
     // one list's worth of bytes (a PARAM_VALUE is at most 37 bytes), not 64
     assert!(
@@ -607,7 +607,7 @@ async fn amplification_is_bounded_for_every_request_type() {
             ],
         ),
     ];
-    let count = fuzzy_lqr_sitl::service::params::PARAMS.len() as f64;
+    let count = fuzzy_lqr_sitl::service::params::count() as f64;
     let mut worst = (0.0f64, "");
     for (name, d, answers) in &requests {
         let (direct, stream) = answer_bytes(to, d, answers, Duration::from_millis(1500)).await;

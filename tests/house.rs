@@ -200,7 +200,7 @@ fn the_books_parameter_chapter_is_generated_from_the_declarations() {
 #[test]
 fn the_parameter_metadata_is_px4s_format_and_matches_the_live_list() {
     use fuzzy_lqr_sitl::config::{load_with, Defaults};
-    use fuzzy_lqr_sitl::service::params::{metadata, px4_json, ParamState, PARAMS};
+    use fuzzy_lqr_sitl::service::params::{metadata, px4_json, ParamState};
     use fuzzy_lqr_sitl::sim::vehicle::{options_from_config, Vehicle};
     let cfg = load_with(Defaults::serve(), None, &[]).unwrap();
     let j = px4_json(&metadata(&cfg).unwrap());
@@ -209,7 +209,7 @@ fn the_parameter_metadata_is_px4s_format_and_matches_the_live_list() {
     let v = Vehicle::new(&cfg, options_from_config(&cfg)).unwrap();
     let live = ParamState::new(&cfg, 1).list(&v);
     assert_eq!(list.len(), live.len());
-    assert_eq!(list.len(), PARAMS.len());
+    assert_eq!(list.len(), fuzzy_lqr_sitl::service::params::count());
     for (m, p) in list.iter().zip(&live) {
         assert_eq!(m["name"], p.name);
         assert_eq!(m["default"].as_f64().unwrap(), p.value, "{}", p.name);

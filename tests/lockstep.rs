@@ -44,6 +44,7 @@ impl Fleet {
             "service.api_bind=".into(),
             "service.gcs_target=".into(),
             "dashboard.bind=".into(),
+            "service.failure_injection=true".into(),
             format!("sensors.seed={seed}"),
         ];
         let cfg = config::load_with(Defaults::serve(), None, &sets).unwrap();

@@ -110,9 +110,11 @@ async fn takeoff_altitude_change_fault_land_and_auto_disarm() {
         c.landed_state().await,
         MavLandedState::MAV_LANDED_STATE_ON_GROUND
     );
+    // a takeoff while disarmed: PX4 takes the mode (any mode may be
+    // chosen disarmed) and starts it on arming
     assert_eq!(
         c.cmd(22, [NAN, NAN, NAN, NAN, NAN, NAN, 3.0]).await.0,
-        DENIED,
+        ACCEPTED,
         "takeoff while disarmed"
     );
     assert_eq!(c.cmd(400, [1.0, 0., 0., 0., 0., 0., 0.]).await.0, ACCEPTED);
@@ -745,7 +747,8 @@ async fn vertical_mission_upload_download_fly_and_refusals() {
         c.cmd(176, [1.0, 4.0, 4.0, 0., 0., 0., 0.]).await.0,
         ACCEPTED
     );
-    c.heartbeat_where(|h| h.custom_mode == 0x0404_0000).await;
+    // items are reached from now on (the heartbeat that shows Mission
+    // may come up to a second later: 1 Hz, as PX4's)
     let mut reached = Vec::new();
     let until = Instant::now() + Duration::from_secs(20);
     while reached.len() < 4 && Instant::now() < until {

@@ -30,6 +30,9 @@ pub struct Estimate {
     /// the attitude filter has learnt its gyro biases at rest (arming
     /// waits for it, as PX4 waits for EKF2's alignment)
     pub attitude_aligned: bool,
+    /// the accelerometer is healthy (a failed one is not integrated; the
+    /// thrust model takes its place)
+    pub accel_valid: bool,
 }
 
 impl Default for Estimate {
@@ -46,6 +49,7 @@ impl Default for Estimate {
             position_valid: true,
             height_valid: true,
             attitude_aligned: true,
+            accel_valid: true,
         }
     }
 }
@@ -93,6 +97,7 @@ impl Estimator for TruthPassThrough {
             position_valid: true,
             height_valid: true,
             attitude_aligned: true,
+            accel_valid: true,
         }
     }
     fn box_clone(&self) -> Box<dyn Estimator> {

@@ -169,7 +169,16 @@ impl Autopilot {
             return;
         }
         let t = self.offboard_loss_s;
-        let (what, cmd) = match self.offboard_loss_action {
+        // Position and Altitude need manual control; without it (no
+        // MANUAL_CONTROL lately) PX4 falls back to Hold
+        let sticks = self.fresh_sticks().is_some();
+        let action = match self.offboard_loss_action {
+            OffboardLossAction::Position | OffboardLossAction::Altitude if !sticks => {
+                OffboardLossAction::Hold
+            }
+            a => a,
+        };
+        let (what, cmd) = match action {
             OffboardLossAction::Hold => ("holding", Command::SetMode(FlightMode::Hold)),
             OffboardLossAction::Position => ("position mode", Command::SetMode(FlightMode::Posctl)),
             OffboardLossAction::Altitude => ("altitude mode", Command::SetMode(FlightMode::Altctl)),
@@ -404,6 +413,11 @@ impl Autopilot {
     /// emergency levels in flight (COM_LOW_BAT_ACT).
     pub(super) fn battery_failsafe(&mut self) {
         let level = self.battery_level();
+        if !self.armed && level < self.battery_level {
+            // the warning only rises in flight (PX4's battery warning); on
+            // the ground a recharged or reconfigured battery lowers it
+            self.battery_level = level;
+        }
         if level <= self.battery_level {
             return;
         }

@@ -239,7 +239,7 @@ impl Autopilot {
             dl_loss_action: DataLinkLossAction::Disabled,
             dl_lost: false,
             offboard_loss_s: 1.0,
-            offboard_loss_action: OffboardLossAction::Hold,
+            offboard_loss_action: OffboardLossAction::Position,
             fence: Geofence::default(),
             fence_breached: false,
             fence_enforced: true,
@@ -395,6 +395,13 @@ impl Autopilot {
         self.battery_thr.level(self.sens.battery.remaining)
     }
 
+    /// The battery warning as reported: the highest level reached in this
+    /// flight (a charge that reads higher again under less load does not
+    /// clear a warning that acted, as in PX4).
+    pub fn battery_warning(&self) -> BatteryLevel {
+        self.battery_level.max(self.battery_level())
+    }
+
     /// A motor set is flyable if the healthy thrust within the input limit
     /// can carry the weight and no motor is fully lost (ESC telemetry).
     pub fn flyable(&self) -> bool {
@@ -515,6 +522,7 @@ impl Autopilot {
             tilt: bz[2],
             pwm_applied: self.sens.esc.map(|e| e.pwm),
             z_var: s.pos_var[2],
+            force_measured: s.accel_valid,
         };
         let out = self.alt.step(&inp);
         if rate.is_some() {
@@ -610,7 +618,14 @@ impl Autopilot {
                     let p = self.est.pos;
                     self.pos_ctl.reset([p[0], p[1]]);
                     self.land_xy = None;
-                    self.mode = FlightMode::Hold;
+                    // a manual or offboard landing keeps its mode (PX4);
+                    // an automatic one ends in Hold
+                    if !matches!(
+                        self.mode,
+                        FlightMode::Posctl | FlightMode::Altctl | FlightMode::Offboard
+                    ) {
+                        self.mode = FlightMode::Hold;
+                    }
                     self.climb_rate = None;
                     self.setpoint_z = 0.0;
                 }
@@ -632,7 +647,10 @@ impl Autopilot {
         if self.mode == FlightMode::Mission && self.armed {
             self.run_mission();
         }
-        if self.armed && self.airborne {
+        if self.armed && !self.airborne {
+            self.sticks_launch();
+        }
+        if self.armed && (self.airborne || self.launching) {
             self.run_sticks();
             if self.mode == FlightMode::Orbit && self.orbit.is_none_or(|o| o.done()) {
                 self.orbit = None;

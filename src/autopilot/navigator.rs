@@ -134,6 +134,16 @@ impl Orbit {
 pub const STICKS_TIMEOUT_S: f64 = 0.5;
 /// Stick deadzone (PX4's MAN_DEADZONE is 0.1 on the throttle).
 pub const STICK_DEADZONE: f64 = 0.05;
+
+/// A stick deflection in [-1, 1] past the [`STICK_DEADZONE`], rescaled to
+/// [-1, 1] (0 inside it).
+fn deadzone(v: f64) -> f64 {
+    if v.abs() < STICK_DEADZONE {
+        0.0
+    } else {
+        (v - STICK_DEADZONE * v.signum()) / (1.0 - STICK_DEADZONE)
+    }
+}
 /// Largest stick velocity [m/s] (PX4's MPC_VEL_MANUAL).
 pub const MPC_VEL_MANUAL: f64 = 10.0;
 /// Largest stick yaw rate [deg/s] (PX4's MPC_MAN_Y_MAX).
@@ -451,12 +461,37 @@ impl Autopilot {
     /// yaw a rate up to MPC_MAN_Y_MAX. Centred sticks hold: Position mode
     /// brakes and locks the position, Altitude mode holds zero velocity.
     /// Sticks older than [`STICKS_TIMEOUT_S`] count as centred.
+    /// The sticks, if they came within [`STICKS_TIMEOUT_S`].
+    pub(super) fn fresh_sticks(&self) -> Option<Sticks> {
+        self.sticks
+            .filter(|(_, t)| (self.tick.saturating_sub(*t) as f64) * self.dt <= STICKS_TIMEOUT_S)
+            .map(|(s, _)| s)
+    }
+
+    /// Armed on the ground in Position or Altitude mode, a throttle stick
+    /// that asks to climb faster than 0.3 m/s takes off (PX4's manual
+    /// takeoff: FlightTaskManualAltitude's takeoff check).
+    pub(super) fn sticks_launch(&mut self) {
+        let manual = matches!(self.mode, FlightMode::Posctl | FlightMode::Altctl);
+        if !manual || self.launching || !self.flyable() {
+            return;
+        }
+        let Some(s) = self.fresh_sticks() else {
+            return;
+        };
+        if deadzone(2.0 * (s.throttle - 0.5)) * self.alt.refm.v_up > 0.3 {
+            let z = self.est.pos[2];
+            self.alt.reset(z);
+            self.att.reset();
+            self.setpoint_z = z;
+            self.launching = true;
+            self.touchdown_tick = None;
+        }
+    }
+
     pub(super) fn run_sticks(&mut self) {
         let manual = matches!(self.mode, FlightMode::Posctl | FlightMode::Altctl);
-        let fresh = self
-            .sticks
-            .filter(|(_, t)| (self.tick.saturating_sub(*t) as f64) * self.dt <= STICKS_TIMEOUT_S)
-            .map(|(s, _)| s);
+        let fresh = self.fresh_sticks();
         if !manual || fresh.is_none() && !self.sticks_xy && !self.sticks_z {
             if !manual {
                 self.sticks_xy = false;
@@ -468,13 +503,7 @@ impl Autopilot {
             throttle: 0.5,
             ..Default::default()
         });
-        let dead = |v: f64| {
-            if v.abs() < STICK_DEADZONE {
-                0.0
-            } else {
-                (v - STICK_DEADZONE * v.signum()) / (1.0 - STICK_DEADZONE)
-            }
-        };
+        let dead = deadzone;
         let (f, r) = (dead(s.forward), dead(s.right));
         let vmax = MPC_VEL_MANUAL.min(self.pos_ctl.limits.max_speed_m_s);
         let psi = self.est.att[2];

@@ -99,10 +99,11 @@ pub fn replay(path: &std::path::Path, trace: bool) -> Result<()> {
             let deg = |a: f64| a.to_degrees();
             println!(
                 "t {:7.2} {:?} armed {} pos [{:.1} {:.1} {:.1}] vel [{:.1} {:.1} {:.1}] outside [{:.2} {:.2}] \
-                 | est vel [{:.1} {:.1} {:.1}] att err [{:.1} {:.1} {:.1}] deg",
+                 | est vel [{:.1} {:.1} {:.1}] att err [{:.1} {:.1} {:.1}] deg | sp z {:.1} c {:.2} pwm [{:.2} {:.2} {:.2} {:.2}] att [{:.0} {:.0}] deg",
                 s.time_s, s.mode, s.armed, p[0], p[1], p[2], v[0], v[1], v[2], ex[0], ex[1],
                 ev[0], ev[1], ev[2],
-                deg(ea[0] - ta[0]), deg(ea[1] - ta[1]), deg(fuzzy_lqr_sitl::model::wrap_pi(ea[2] - ta[2]))
+                deg(ea[0] - ta[0]), deg(ea[1] - ta[1]), deg(fuzzy_lqr_sitl::model::wrap_pi(ea[2] - ta[2])),
+                s.setpoint_z, s.alt.pwm, s.pwm[0], s.pwm[1], s.pwm[2], s.pwm[3], deg(ta[0]), deg(ta[1])
             );
         }
     };

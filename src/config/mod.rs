@@ -284,6 +284,9 @@ pub struct ServiceConfig {
     pub max_alt_m: f64,
     /// default lost fraction for MAV_CMD_INJECT_FAILURE SLOW (paper: 20 %)
     pub fault_fraction: f64,
+    /// SYS_FAILURE_EN at start: failure injection (MAV_CMD_INJECT_FAILURE)
+    /// allowed; PX4's default is off
+    pub failure_injection: bool,
     pub land_speed_m_s: f64,
     pub disarm_delay_s: f64,
     /// System ids whose commands, setpoints, mode changes, parameter writes

@@ -86,6 +86,9 @@ pub struct AltInput {
     pub pwm_applied: [f64; 4],
     /// variance of the height estimate [m^2] (0: exact, the paper's case)
     pub z_var: f64,
+    /// `specific_force` is measured (false: the accelerometer failed, and
+    /// the motor model's thrust stands in for it)
+    pub force_measured: bool,
 }
 
 /// What the loop computed.
@@ -306,21 +309,45 @@ impl AltitudeController {
         };
     }
 
+    /// Anti-windup of the reference: a setpoint that turns back past the
+    /// vehicle while the reference leads it the other way by more than
+    /// half a metre (a reference that ran ahead of a vehicle that could not
+    /// follow: a weak motor, a full climb) rebases the reference onto the
+    /// vehicle, so the loop brakes from where the vehicle is. Without it a
+    /// ceiling lowered under a weakened, climbing vehicle met a command held
+    /// at full thrust, and it climbed on.
+    fn rebase_reversed_reference(&mut self, inp: &AltInput) {
+        let m = &mut self.refm;
+        let (lead, ask) = (m.z - inp.z, inp.r - inp.z);
+        if lead.abs() > 0.5 && lead * ask < 0.0 && inp.z.is_finite() && inp.z_dot.is_finite() {
+            m.z = inp.z;
+            m.v = inp.z_dot.clamp(-m.v_down, m.v_up);
+            m.a = 0.0;
+        }
+    }
+
     /// One control step of `dt`.
     pub fn step(&mut self, inp: &AltInput) -> AltOutput {
         let dt = self.dt;
         // Effectiveness observer: measured thrust (accelerometer times
         // design mass) over the thrust the nominal motor model predicts.
-        let f_meas = self.mass * inp.specific_force;
         let pwm_sum: f64 = inp.pwm_applied.iter().sum();
         self.f_model += dt * self.w_motor * (self.k_motor * pwm_sum - self.f_model);
-        if self.opts.observer && self.f_model > 0.2 * self.mass * self.g {
+        let f_meas = if inp.force_measured {
+            self.mass * inp.specific_force
+        } else {
+            self.f_model * self.eff_hat
+        };
+        if inp.force_measured && self.opts.observer && self.f_model > 0.2 * self.mass * self.g {
             let ratio = (f_meas / self.f_model).clamp(0.2, 2.0);
             self.eff_hat += dt * self.w_obs * (ratio - self.eff_hat);
             self.eff_hat = self.eff_hat.clamp(0.2, 2.0);
         }
 
         self.refm.step(inp.r, inp.rate, dt);
+        if self.opts.anti_windup && inp.rate.is_none() {
+            self.rebase_reversed_reference(inp);
+        }
         let (z_ref, v_ref, a_ref) = if self.opts.prefilter || inp.rate.is_some() {
             (self.refm.z, self.refm.v, self.refm.a)
         } else {

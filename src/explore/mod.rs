@@ -228,11 +228,13 @@ const AFTER_COMMAND_S: f64 = 0.05;
 pub const BOOT_S: f64 = crate::autopilot::ins::ALIGN_S + 0.5;
 
 /// The vehicle the explorer flies: `serve`'s (x500) with the sequence's
-/// sensor profile and seed.
+/// sensor profile and seed, failure injection enabled (SYS_FAILURE_EN 1,
+/// as a test bench sets it; a sequence may still switch it off).
 pub fn config_for(seq: &Sequence) -> Result<Config, config::ConfigError> {
     let sets = vec![
         format!("sensors.profile=\"{}\"", seq.sensors),
         format!("sensors.seed={}", seq.seed),
+        "service.failure_injection=true".to_string(),
     ];
     config::load_with(Defaults::serve(), None, &sets)
 }

@@ -349,7 +349,11 @@ pub fn command_action(c: &CommandIn, snap: &Snapshot, home: &Home) -> Action {
             } else if !alt.is_finite() {
                 return deny("altitude is not finite".into());
             } else {
-                match rel_alt(home, alt as f64, if c.int.is_some() { frame } else { 0 }) {
+                // AMSL whatever the frame: PX4's receiver passes COMMAND_INT's
+                // z on as param7 and FlightTaskOrbit takes it as AMSL
+                // (MAVSDK's do_orbit sends an AMSL altitude in frame 3)
+                let _ = frame;
+                match rel_alt(home, alt as f64, 0) {
                     Ok(a) => Some(a),
                     Err(e) => return deny(e),
                 }

@@ -362,7 +362,15 @@ pub fn list_item(
             "item {seq}: command {command} does not belong in a {kind:?} list"
         )));
     }
-    fence_point(seq, x, y, g)?;
+    // a circle of radius 0 covers nothing (MAVSDK sends one at 0, 0 as the
+    // placeholder of "no circle"); PX4 takes it wherever it is
+    let placeholder = matches!(
+        command,
+        MAV_CMD_NAV_FENCE_CIRCLE_INCLUSION | MAV_CMD_NAV_FENCE_CIRCLE_EXCLUSION
+    ) && params[0] == 0.0;
+    if !placeholder {
+        fence_point(seq, x, y, g)?;
+    }
     match command {
         MAV_CMD_NAV_FENCE_POLYGON_VERTEX_INCLUSION | MAV_CMD_NAV_FENCE_POLYGON_VERTEX_EXCLUSION => {
             let n = params[0];
@@ -374,9 +382,9 @@ pub fn list_item(
         }
         MAV_CMD_NAV_FENCE_CIRCLE_INCLUSION | MAV_CMD_NAV_FENCE_CIRCLE_EXCLUSION => {
             let r = params[0];
-            if !r.is_finite() || r <= 0.0 || r as f64 > MAX_DISTANCE_M {
+            if !r.is_finite() || r < 0.0 || r as f64 > MAX_DISTANCE_M {
                 return Err(ItemError::InvalidParam1(format!(
-                    "item {seq}: circle radius {r} m outside (0, {MAX_DISTANCE_M}]"
+                    "item {seq}: circle radius {r} m outside [0, {MAX_DISTANCE_M}]"
                 )));
             }
         }
@@ -402,6 +410,15 @@ pub fn fence_zones(items: &[MissionItem], g: &Geometry) -> Result<Vec<Zone>, Ite
     let mut i = 0;
     while i < items.len() {
         let it = &items[i];
+        let circle = matches!(
+            it.command,
+            MAV_CMD_NAV_FENCE_CIRCLE_INCLUSION | MAV_CMD_NAV_FENCE_CIRCLE_EXCLUSION
+        );
+        if circle && it.params[0] == 0.0 {
+            // radius 0: no zone (MAVSDK's placeholder for "no circle")
+            i += 1;
+            continue;
+        }
         let p = fence_point(it.seq, it.x, it.y, g)?;
         match it.command {
             MAV_CMD_NAV_FENCE_POLYGON_VERTEX_INCLUSION

@@ -27,7 +27,7 @@ pub mod telemetry;
 #[cfg(test)]
 mod wire_tests;
 
-use crate::service::params::{ParamError, PARAMS};
+use crate::service::params::ParamError;
 use crate::service::SimHandle;
 use command::{AckResult, Action};
 use geo::Home;

@@ -49,7 +49,7 @@ impl Link {
         from: SocketAddr,
     ) {
         let name = params::param_name(&m.param_id);
-        let Some(def) = PARAMS.iter().find(|d| d.name == name) else {
+        let Some(kind) = crate::service::params::kind_of(&name) else {
             self.text(
                 crate::sim::vehicle::Severity::Warning,
                 &format!("param {} unknown", name.escape_debug()),
@@ -86,7 +86,7 @@ impl Link {
             }
             return;
         }
-        let v = params::param_set_value(m.param_value, m.param_type, def.kind);
+        let v = params::param_set_value(m.param_value, m.param_type, kind);
         match sim.param_set(&name, v).await {
             Ok(p) => {
                 self.lock_state().params_echoed.push((p.name, p.value));

@@ -33,7 +33,9 @@ impl Link {
         )>,
     ) {
         // state changes (arming, mode, landed state) go out at once, not at
-        // the next 1 Hz slot
+        // the next 1 Hz slot (MAVSDK's offboard plugin drops its setpoints on
+        // a non-offboard heartbeat between its first setpoint and start():
+        // the extra one after arming makes its examples fail; open)
         let s = sim.snapshot();
         let state = (s.armed, s.mode, s.landed);
         if last_state.is_some_and(|l| l != state) {

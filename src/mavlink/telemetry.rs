@@ -14,6 +14,7 @@ pub const STREAMS: &[(u32, f64)] = &[
     (SYS_STATUS_DATA::ID, 1.0),
     (EXTENDED_SYS_STATE_DATA::ID, 1.0),
     (ATTITUDE_DATA::ID, 20.0),
+    (ATTITUDE_QUATERNION_DATA::ID, 10.0),
     (GLOBAL_POSITION_INT_DATA::ID, 10.0),
     (LOCAL_POSITION_NED_DATA::ID, 10.0),
     (ALTITUDE_DATA::ID, 10.0),
@@ -21,6 +22,7 @@ pub const STREAMS: &[(u32, f64)] = &[
     (GPS_RAW_INT_DATA::ID, 2.0),
     (BATTERY_STATUS_DATA::ID, 0.5),
     (SERVO_OUTPUT_RAW_DATA::ID, 10.0),
+    (ACTUATOR_OUTPUT_STATUS_DATA::ID, 0.0),
     (HOME_POSITION_DATA::ID, 0.5),
     (MISSION_CURRENT_DATA::ID, 1.0),
     (NAMED_VALUE_FLOAT_DATA::ID, 10.0),
@@ -184,6 +186,9 @@ pub fn telemetry(id: u32, s: &Snapshot, home: &Home, ident: &Identity) -> Vec<Ma
             if !s.estimate.height_valid {
                 health.remove(MavSysStatusSensor::from_bits_truncate(8));
             }
+            if !s.estimate.accel_valid {
+                health.remove(MavSysStatusSensor::MAV_SYS_STATUS_SENSOR_3D_ACCEL);
+            }
             one(MavMessage::SYS_STATUS(SYS_STATUS_DATA {
                 onboard_control_sensors_present: present,
                 onboard_control_sensors_enabled: present,
@@ -215,6 +220,20 @@ pub fn telemetry(id: u32, s: &Snapshot, home: &Home, ident: &Identity) -> Vec<Ma
             pitchspeed: rates[1],
             yawspeed: rates[2],
         })),
+        ATTITUDE_QUATERNION_DATA::ID => {
+            let q = quat_frd(s.att);
+            one(MavMessage::ATTITUDE_QUATERNION(ATTITUDE_QUATERNION_DATA {
+                time_boot_ms: ms(s),
+                q1: q[0],
+                q2: q[1],
+                q3: q[2],
+                q4: q[3],
+                rollspeed: rates[0],
+                pitchspeed: rates[1],
+                yawspeed: rates[2],
+                ..Default::default()
+            }))
+        }
         GLOBAL_POSITION_INT_DATA::ID => {
             one(MavMessage::GLOBAL_POSITION_INT(GLOBAL_POSITION_INT_DATA {
                 time_boot_ms: ms(s),
@@ -289,6 +308,9 @@ pub fn telemetry(id: u32, s: &Snapshot, home: &Home, ident: &Identity) -> Vec<Ma
                 h_acc: (g.eph / 1.5 * 1000.0) as u32,
                 v_acc: (g.epv / 1.5 * 1000.0) as u32,
                 vel_acc: 50,
+                // a simulated receiver without a geoid model: the
+                // ellipsoid height is the MSL one (as PX4's simulated GPS)
+                alt_ellipsoid: (galt * 1000.0).round() as i32,
                 ..Default::default()
             }))
         }
@@ -492,6 +514,21 @@ pub fn telemetry(id: u32, s: &Snapshot, home: &Home, ident: &Identity) -> Vec<Ma
                 servo4_raw: pw(s.pwm[3]),
                 ..Default::default()
             }))
+        }
+        ACTUATOR_OUTPUT_STATUS_DATA::ID => {
+            // PX4 sends its actuator_outputs: the output values (PWM [us]
+            // on a PWM output), and in `active` the number of outputs
+            let mut actuator = [0.0f32; 32];
+            for (a, p) in actuator.iter_mut().zip(s.pwm) {
+                *a = (1000.0 + 1000.0 * p) as f32;
+            }
+            one(MavMessage::ACTUATOR_OUTPUT_STATUS(
+                ACTUATOR_OUTPUT_STATUS_DATA {
+                    time_usec: us(s),
+                    active: 4,
+                    actuator,
+                },
+            ))
         }
         HOME_POSITION_DATA::ID => {
             let (lat, lon, alt) = home.to_global([s.home_xy[0], s.home_xy[1], 0.0]);

@@ -183,11 +183,12 @@ struct Outputs {
 impl Outputs {
     fn publish(&self, v: &Vehicle, p: &ParamState) {
         self.snapshots.send_replace(Arc::new(v.snapshot()));
-        let list = p.list(v);
+        // compared in place: the list is built only when a value changed
+        // (PX4's kept parameters make it over a thousand long)
         self.params.send_if_modified(|cur| {
-            let changed = cur.as_slice() != list.as_slice();
+            let changed = !p.lists_as(v, cur);
             if changed {
-                *cur = Arc::new(list);
+                *cur = Arc::new(p.list(v));
             }
             changed
         });

@@ -338,7 +338,7 @@ impl Vehicle {
                 consumed_j: b.consumed_j,
                 time_remaining_s: b.time_remaining_s,
                 cells: b.cells,
-                level: ap.battery_level(),
+                level: ap.battery_warning(),
             },
             estimate: e,
             truth: t,

@@ -22,6 +22,9 @@ pub async fn start(extra: &[&str]) -> Service {
         "service.api_target=".into(),
         format!("service.speed={SPEED}"),
         "dashboard.bind=".into(),
+        // a test bench: failure injection on (SYS_FAILURE_EN 1, as PX4
+        // SITL's rcS sets it); the parameter's own tests switch it off
+        "service.failure_injection=true".into(),
     ];
     sets.extend(extra.iter().map(|s| s.to_string()));
     let cfg = config::load(None, &sets).unwrap();

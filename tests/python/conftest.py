@@ -76,7 +76,9 @@ LAST = {"service": None}
 
 
 class Service:
-    def __init__(self, extra=()):
+    def __init__(self, extra=(), bench=True):
+        """`bench`: failure injection on (SYS_FAILURE_EN 1, as PX4 SITL's
+        rcS sets it for test benches); False: PX4's parameter default, 0."""
         args = [
             BIN,
             "serve",
@@ -93,6 +95,8 @@ class Service:
             "--set",
             "dashboard.bind=127.0.0.1:0",
         ]
+        if bench:
+            args += ["--set", "service.failure_injection=true"]
         for e in extra:
             args += ["--set", e]
         self.proc = subprocess.Popen(args, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)

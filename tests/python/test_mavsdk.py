@@ -52,6 +52,12 @@ async def fly(url, speed):
         assert await wait_for(healthy, 10), await tel.health()
         params = await param.get_all_params()
         assert any(p.name == "FLQR_MODE" for p in params.int_params)
+        # PX4's parameters exist with PX4's types, emulated or not
+        ints = {p.name: p.value for p in params.int_params}
+        floats = {p.name: p.value for p in params.float_params}
+        assert ints["COM_RCL_EXCEPT"] == 0 and ints["RTL_TYPE"] == 0 and ints["MC_AIRMODE"] == 0
+        assert abs(floats["MPC_XY_P"] - 0.95) < 1e-6 and ints["PWM_MAIN_FUNC1"] == 101
+        assert ints["SYS_FAILURE_EN"] == 1, "the bench starts with failure injection on"
         await action.set_takeoff_altitude(3.0)
         await action.arm()
         assert await wait_for(tel.armed, 3)
@@ -381,11 +387,50 @@ async def sensors_and_gps_failure(url, speed):
             return not await tel.armed()
         assert await wait_sim(disarmed, 60)
         assert await tel.landed_state() == LandedState.ON_GROUND
-        # without a position, commands that need one are refused
-        with pytest.raises(Exception):
-            await action.return_to_launch()
+        # landed and disarmed, PX4 takes any mode: the failsafe's land is
+        # accepted again (it raised DENIED "not armed" before)
+        await action.land()
         await failure.inject(FailureUnit.SENSOR_GPS, FailureType.OK, 0)
 
 
 def test_mavsdk_sensor_telemetry_and_gps_failure(service):
     asyncio.run(asyncio.wait_for(sensors_and_gps_failure("udpout://127.0.0.1:%d" % service.api_port, service.speed), 120))
+
+
+async def failure_disabled(url):
+    cfg = Configuration.create_with_component_type(ComponentType.GROUND_STATION)
+    async with Mavsdk(cfg) as mav:
+        await mav.add_any_connection(url)
+        system = await mav.first_autopilot(timeout_s=10.0)
+        assert system is not None
+        failure, param = FailureAsync(system), ParamAsync(system)
+        assert await param.get_param_int("SYS_FAILURE_EN") == 0
+        # MAVSDK reads SYS_FAILURE_EN and answers Disabled without asking,
+        # as it does with PX4 at PX4's default
+        await asyncio.sleep(1.0)
+        try:
+            await failure.inject(FailureUnit.SYSTEM_MOTOR, FailureType.OFF, 0)
+            raise AssertionError("a failure was injected with SYS_FAILURE_EN 0")
+        except AssertionError:
+            raise
+        except Exception as refused:
+            assert "DISABLED" in str(refused).upper(), refused
+
+
+def test_mavsdk_failure_injection_is_disabled_at_px4s_default():
+    from conftest import Service
+    s = Service(["service.api_target="], bench=False)
+    try:
+        asyncio.run(asyncio.wait_for(failure_disabled("udpout://127.0.0.1:%d" % s.api_port), 60))
+        # the same command from pymavlink gets PX4's DENIED
+        from pymavlink import mavutil
+        m = mavutil.mavlink_connection("udpout:127.0.0.1:%d" % s.gcs_port, source_system=255, source_component=190)
+        m.mav.heartbeat_send(mavutil.mavlink.MAV_TYPE_GCS, mavutil.mavlink.MAV_AUTOPILOT_INVALID, 0, 0, 0)
+        assert m.wait_heartbeat(timeout=5) is not None
+        m.mav.command_long_send(1, 1, 420, 0, 101, 1, 1, 0, 0, 0, 0)
+        ack = m.recv_match(type="COMMAND_ACK", blocking=True, timeout=5)
+        while ack is not None and ack.command != 420:
+            ack = m.recv_match(type="COMMAND_ACK", blocking=True, timeout=5)
+        assert ack is not None and ack.result == mavutil.mavlink.MAV_RESULT_DENIED, ack
+    finally:
+        s.stop()

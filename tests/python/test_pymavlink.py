@@ -134,7 +134,8 @@ def test_mode_changes_by_name(service):
     assert command(m, 400, 1) == 0
     m.set_mode("TAKEOFF")
     assert mode_ack(m) == 0
-    wait_mode(m, "TAKEOFF")
+    # the takeoff may be over before the next 1 Hz heartbeat (as on PX4):
+    # the climb to MIS_TAKEOFF_ALT shows it
     wait_altitude(m, 2.5, 0.1, 15, service)
     for name in ["LOITER", "ALTCTL", "POSCTL", "LOITER"]:
         m.set_mode(name)

@@ -80,6 +80,14 @@ impl Autopilot {
                 if self.airborne && !force {
                     return Err(Reject::Denied("arming refused: not on the ground".into()));
                 }
+                // PX4's modes that prevent arming (mode_requirements.cpp):
+                // choosing them on the ground is allowed, arming in them not
+                if !force && prevents_arming(self.mode) {
+                    return Err(Reject::Temporarily(format!(
+                        "arming refused: mode not suitable for arming ({:?})",
+                        self.mode
+                    )));
+                }
                 if !force && self.battery_level() >= BatteryLevel::Critical {
                     return Err(Reject::Denied(format!(
                         "arming refused: battery at {:.0} %",
@@ -95,13 +103,25 @@ impl Autopilot {
                     self.tick
                         .saturating_add(preflight.saturating_sub(self.disarm_delay_ticks)),
                 );
-                self.mode = FlightMode::Hold;
+                // arming keeps the mode (PX4's commander changes only the
+                // arming state); a takeoff or mission chosen on the ground
+                // starts now
+                let pending_takeoff = (self.mode == FlightMode::Takeoff).then_some(self.setpoint_z);
+                if force && prevents_arming(self.mode) {
+                    self.mode = FlightMode::Hold;
+                }
                 self.setpoint_z = 0.0;
                 self.climb_rate = None;
                 self.yaw_sp = self.est.att[2];
                 self.clear_heading();
                 self.pos_ctl.reset([self.est.pos[0], self.est.pos[1]]);
                 self.event(Severity::Info, "Armed");
+                if let Some(a) = pending_takeoff {
+                    // Hold unless the takeoff starts
+                    self.mode = FlightMode::Hold;
+                    let a = (a >= 0.5).then_some(a);
+                    let _ = self.apply_inner(Command::Takeoff { altitude_m: a });
+                }
                 Ok(())
             }
             Command::Disarm { force } => {
@@ -129,7 +149,12 @@ impl Autopilot {
                     )));
                 }
                 if !self.armed {
-                    return Err(Reject::Denied("takeoff refused: not armed".into()));
+                    // chosen on the ground (PX4 allows any mode while
+                    // disarmed): the takeoff starts on arming
+                    self.mode = FlightMode::Takeoff;
+                    self.setpoint_z = a;
+                    self.climb_rate = None;
+                    return Ok(());
                 }
                 if a < 0.5 {
                     return Err(Reject::Denied(format!(
@@ -170,8 +195,15 @@ impl Autopilot {
             Command::Land | Command::ReturnToLaunch => {
                 let rtl = cmd == Command::ReturnToLaunch;
                 if !self.armed {
-                    let what = if rtl { "return" } else { "land" };
-                    return Err(Reject::Denied(format!("{what} refused: not armed")));
+                    // PX4 accepts any mode while disarmed (and refuses to
+                    // arm in these two)
+                    self.mode = if rtl {
+                        FlightMode::Rtl
+                    } else {
+                        FlightMode::Land
+                    };
+                    self.climb_rate = None;
+                    return Ok(());
                 }
                 if self.mode == FlightMode::Mission {
                     self.mission_state = MissionState::Paused;
@@ -258,10 +290,7 @@ impl Autopilot {
                                 "mission refused: no mission uploaded".into(),
                             ));
                         }
-                        if !self.armed {
-                            return Err(Reject::Denied("mission refused: not armed".into()));
-                        }
-                        if !self.flyable() {
+                        if self.armed && !self.flyable() {
                             return Err(Reject::Denied(
                                 "mission refused: motor fault makes the vehicle unflyable".into(),
                             ));
@@ -431,7 +460,12 @@ impl Autopilot {
                 if let Some(a) = altitude_m {
                     self.check_alt(a)?;
                 }
-                if !self.armed || !self.airborne {
+                if !self.armed {
+                    // any mode may be chosen while disarmed (arming in it is refused)
+                    self.mode = FlightMode::Orbit;
+                    return Ok(());
+                }
+                if !self.airborne {
                     return Err(Reject::Denied("orbit refused: take off first".into()));
                 }
                 let here = [self.est.pos[0], self.est.pos[1]];
@@ -705,3 +739,9 @@ impl Autopilot {
 
 #[cfg(test)]
 mod tests;
+
+/// PX4's modes in which arming is refused (mode_requirements.cpp's
+/// `mode_req_prevent_arming`), as far as this vehicle has them.
+fn prevents_arming(m: FlightMode) -> bool {
+    matches!(m, FlightMode::Land | FlightMode::Rtl | FlightMode::Orbit)
+}

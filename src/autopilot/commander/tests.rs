@@ -29,9 +29,6 @@ fn arming_checks_refuse_and_change_nothing() {
 #[test]
 fn commands_that_need_flight_are_refused_on_the_ground() {
     let mut v = vehicle();
-    assert!(denied(v.apply(Command::Takeoff { altitude_m: None })));
-    assert!(denied(v.apply(Command::Land)));
-    assert!(denied(v.apply(Command::SetMode(FlightMode::Mission))));
     v.apply(Command::Arm { force: false }).unwrap();
     assert!(denied(v.apply(Command::Goto {
         xy: Some([5.0, 0.0]),
@@ -47,6 +44,45 @@ fn commands_that_need_flight_are_refused_on_the_ground() {
         altitude_m: Some(f64::NAN)
     })));
     assert_eq!(v.snapshot().mode, FlightMode::Hold);
+}
+
+/// PX4's commander: any mode may be chosen while disarmed; arming keeps
+/// the mode, and is refused in the modes that prevent it (Land, RTL,
+/// Orbit); a takeoff chosen on the ground starts on arming.
+#[test]
+fn modes_chosen_on_the_ground_are_kept_by_arming_as_px4_does() {
+    let mut v = vehicle();
+    v.apply(Command::Land).unwrap();
+    assert_eq!(v.snapshot().mode, FlightMode::Land);
+    assert!(!v.snapshot().armed);
+    match v.apply(Command::Arm { force: false }) {
+        Err(Reject::Temporarily(why)) => assert!(why.contains("not suitable"), "{why}"),
+        other => panic!("arming in Land: {other:?}"),
+    }
+    v.apply(Command::ReturnToLaunch).unwrap();
+    assert_eq!(v.snapshot().mode, FlightMode::Rtl);
+    assert!(v.apply(Command::Arm { force: false }).is_err());
+    for m in [FlightMode::Posctl, FlightMode::Altctl, FlightMode::Hold] {
+        v.apply(Command::SetMode(m)).unwrap();
+        v.apply(Command::Arm { force: false }).unwrap();
+        assert_eq!(v.snapshot().mode, m, "arming changed {m:?}");
+        v.apply(Command::Disarm { force: false }).unwrap();
+    }
+    // a takeoff chosen while disarmed waits for the arming, then climbs
+    v.apply(Command::Takeoff {
+        altitude_m: Some(4.0),
+    })
+    .unwrap();
+    assert_eq!(v.snapshot().mode, FlightMode::Takeoff);
+    assert!(!v.snapshot().armed);
+    v.apply(Command::Arm { force: false }).unwrap();
+    assert_eq!(v.snapshot().mode, FlightMode::Takeoff);
+    for _ in 0..10_000 {
+        v.step();
+    }
+    let s = v.snapshot();
+    assert_eq!(s.mode, FlightMode::Hold);
+    assert!((s.pos[2] - 4.0).abs() < 0.2, "height {:.2}", s.pos[2]);
 }
 
 #[test]

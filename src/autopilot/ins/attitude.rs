@@ -45,10 +45,12 @@ impl Ins {
             self.fw_line.pop_front();
         }
         let f_late = self.fw_line.front().copied().unwrap_or(f_w);
-        let k_lp = (dt / REFERENCE_TAU_S).min(1.0);
+        // summed until the next fix, whose velocity difference it is
+        // compared with (the same interval, so the same average)
         for i in 0..3 {
-            self.fw_lp[i] += k_lp * (f_late[i] - self.fw_lp[i]);
+            self.fw_sum[i] += f_late[i];
         }
+        self.fw_n += 1;
         let exp = [self.gps_accel[0], self.gps_accel[1], self.gps_accel[2] + g];
         let nf = norm(f_w);
         // A multirotor's accelerometer reads its thrust direction, so it

@@ -56,6 +56,14 @@ const MAG_NORM_TOL: f64 = 0.5;
 const MAG_INCL_TOL: f64 = 0.35;
 const MAG_GATE: f64 = 0.5;
 
+/// Time constant of the accelerometer's noise estimate [s].
+const ACCEL_NOISE_TAU_S: f64 = 0.2;
+/// An accelerometer whose sample-to-sample noise exceeds its specified
+/// noise and vibration by this factor, plus ACCEL_NOISE_SLACK [m/s^2], has
+/// failed (noise well beyond any vibration the airframe makes).
+const ACCEL_NOISE_FACTOR: f64 = 5.0;
+const ACCEL_NOISE_SLACK: f64 = 2.0;
+
 /// Attitude-filter gains [1/s].
 const K_TILT: f64 = 0.5;
 /// Time constant of the GNSS acceleration's smoothing, and of the same
@@ -113,6 +121,9 @@ pub struct Ins {
     /// receiver is and low-passed as `gps_accel` is
     fw_line: std::collections::VecDeque<[f64; 3]>,
     fw_lp: [f64; 3],
+    /// the delayed specific force summed since the last accepted fix
+    fw_sum: [f64; 3],
+    fw_n: u32,
     last_gps_vel: Option<([f64; 3], u64)>,
     /// fresh fixes give the acceleration reference
     gps_reference: bool,
@@ -133,6 +144,17 @@ pub struct Ins {
     /// running sums of the accepted GNSS-position and baro NIS, and counts
     pub nis_sum: [f64; 2],
     pub nis_n: [u64; 2],
+    /// mean interval between accepted fixes [s], and since when the GNSS
+    /// acceleration reference has run without a break
+    fix_interval: f64,
+    reference_since: Option<u64>,
+    /// the accelerometer's noise, as the mean of half the squared
+    /// sample-to-sample difference [m^2/s^4], its healthy limit, the last
+    /// sample, and whether it is now failed (then the thrust model predicts)
+    accel_noise2: f64,
+    accel_noise_lim2: f64,
+    accel_prev: Option<[f64; 3]>,
+    pub accel_failed: bool,
 }
 
 impl Ins {
@@ -168,6 +190,8 @@ impl Ins {
             gps_accel: [0.0; 3],
             fw_line: std::collections::VecDeque::with_capacity(hist + 1),
             fw_lp: [0.0, 0.0, 9.81],
+            fw_sum: [0.0; 3],
+            fw_n: 0,
             last_gps_vel: None,
             gps_reference: false,
             prev_fix: None,
@@ -184,6 +208,16 @@ impl Ins {
             rejected: 0,
             nis_sum: [0.0; 2],
             nis_n: [0; 2],
+            fix_interval: 1.0 / cfg.gps_rate_hz.max(0.1),
+            reference_since: None,
+            accel_noise2: 0.0,
+            accel_noise_lim2: {
+                let white = cfg.accel_noise_density / dt.sqrt();
+                let healthy = white.hypot(cfg.accel_vibration_m_s2);
+                (ACCEL_NOISE_FACTOR * healthy + ACCEL_NOISE_SLACK).powi(2)
+            },
+            accel_prev: None,
+            accel_failed: false,
         }
     }
 }
@@ -194,6 +228,25 @@ impl Ins {
         (0..3)
             .map(|i| (s.gyro[i] - self.gyro_bias[i]).powi(2))
             .sum()
+    }
+
+    /// Tracks the accelerometer's noise; one far noisier than its
+    /// specification and the airframe's vibration has failed, and recovers
+    /// once its noise is back under half the limit.
+    fn check_accel(&mut self, s: &SensorData, dt: f64) {
+        if let Some(p) = self.accel_prev {
+            let d2: f64 = (0..3).map(|i| (s.accel[i] - p[i]).powi(2)).sum::<f64>() / 6.0;
+            if d2.is_finite() {
+                let k = (dt / ACCEL_NOISE_TAU_S).min(1.0);
+                self.accel_noise2 += k * (d2 - self.accel_noise2);
+            }
+        }
+        self.accel_prev = Some(s.accel);
+        if self.accel_noise2 > self.accel_noise_lim2 {
+            self.accel_failed = true;
+        } else if self.accel_noise2 < 0.25 * self.accel_noise_lim2 {
+            self.accel_failed = false;
+        }
     }
 
     /// Resets the position and velocity to a fix (after a run of
@@ -227,16 +280,27 @@ impl Estimator for Ins {
             self.align(s);
         }
         self.attitude(s, dt);
+        self.check_accel(s, dt);
         let r = rotation(&self.att);
-        let a_w: [f64; 3] = std::array::from_fn(|i| {
-            r[i][0] * s.accel[0] + r[i][1] * s.accel[1] + r[i][2] * s.accel[2]
-        });
-        let a_w = [a_w[0], a_w[1], a_w[2] - 9.81];
+        let a_w: [f64; 3] = if self.accel_failed {
+            // a failed accelerometer is not integrated: a multicopter's
+            // thrust points along body z, so at constant height its
+            // horizontal acceleration is g tan(tilt) (drag neglected)
+            let c = r[2][2].clamp(0.5, 1.0);
+            [9.81 * r[0][2] / c, 9.81 * r[1][2] / c, 0.0]
+        } else {
+            let a: [f64; 3] = std::array::from_fn(|i| {
+                r[i][0] * s.accel[0] + r[i][1] * s.accel[1] + r[i][2] * s.accel[2]
+            });
+            [a[0], a[1], a[2] - 9.81]
+        };
         let dt2 = 0.5 * dt * dt;
         // attitude errors grow in manoeuvres: the acceleration's process
-        // noise grows with the acceleration (a tilt error of 2 % of it)
+        // noise grows with the acceleration (a tilt error of 2 % of it);
+        // the thrust model's errors (drag, climbs) are a few m/s^2
         let a_h2 = a_w[0] * a_w[0] + a_w[1] * a_w[1];
-        let q = self.q_accel + 0.05 * a_h2 + 0.05 * self.gyro_rate2(s);
+        let model = if self.accel_failed { 4.0 } else { 0.0 };
+        let q = self.q_accel + model + 0.05 * a_h2 + 0.05 * self.gyro_rate2(s);
         for i in 0..2 {
             let k = &mut self.hor[i];
             let a = a_w[i] - k.x[2];
@@ -398,6 +462,12 @@ impl Estimator for Ins {
                         .ver
                         .update(&[0.0, 1.0, 0.0, 0.0], g.vel[2] - then[5], rv);
                 }
+                if let Some(t0) = self.last_gps_ok {
+                    // the receiver's rate, as it delivers (a slow one
+                    // is not stale between its fixes)
+                    let gap = (s.tick - t0) as f64 * dt;
+                    self.fix_interval += 0.2 * (gap.min(1.0) - self.fix_interval);
+                }
                 self.last_gps_ok = Some(s.tick);
                 self.rejected_run = 0;
                 self.run_start = None;
@@ -436,18 +506,25 @@ impl Estimator for Ins {
                 self.last_gps_vel = None;
             } else if let Some((v0, t0)) = self.last_gps_vel {
                 let t = (s.tick - t0) as f64 * dt;
-                if t > 0.0 {
+                if t > 0.0 && self.fw_n > 0 {
                     // differentiated GNSS velocity is noisy: averaged over
                     // about a second, by time (an intermittent receiver's
-                    // average lags no more than a steady one's)
+                    // average lags no more than a steady one's); the
+                    // accelerometer's mean over the same interval is
+                    // averaged alike, so a slow receiver's coarse steps
+                    // do not read as a tilt
                     let k = 1.0 - (-t / REFERENCE_TAU_S).exp();
+                    let n = f64::from(self.fw_n);
                     for i in 0..3 {
                         let a = (g.vel[i] - v0[i]) / t;
                         self.gps_accel[i] += k * (a - self.gps_accel[i]);
+                        self.fw_lp[i] += k * (self.fw_sum[i] / n - self.fw_lp[i]);
                     }
                 }
             }
             if ok {
+                self.fw_sum = [0.0; 3];
+                self.fw_n = 0;
                 self.last_gps_vel = Some((g.vel, s.tick));
             }
         }
@@ -456,18 +533,26 @@ impl Estimator for Ins {
         // receiver whose velocities disagree with the IMU (a late one would
         // tilt the attitude with its lag and drive the position loop into
         // a growing oscillation)
+        let stale_s = (2.5 * self.fix_interval).clamp(0.3, 1.0);
         if self
             .last_gps_ok
-            .is_none_or(|t| (s.tick - t) as f64 * dt > 0.3)
+            .is_none_or(|t| (s.tick - t) as f64 * dt > stale_s)
             || self.gps_r_scale[1] >= 10.0
         {
             self.gps_accel = [0.0; 3];
             // both averages start again from rest together
             self.fw_lp = [0.0, 0.0, 9.81];
+            self.fw_sum = [0.0; 3];
+            self.fw_n = 0;
             self.last_gps_vel = None;
             self.gps_reference = false;
+            self.reference_since = None;
         } else {
-            self.gps_reference = true;
+            // a reference only once both averages have settled: freshly
+            // restarted, they would both read rest and level a turning
+            // vehicle against gravity alone
+            let t0 = *self.reference_since.get_or_insert(s.tick);
+            self.gps_reference = (s.tick - t0) as f64 * dt >= REFERENCE_TAU_S;
         }
         if let Some(b) = s.baro {
             if self.prev_baro == Some(b) {
@@ -524,7 +609,13 @@ impl Estimator for Ins {
         // the altitude loop's thrust measurement: the body-z specific force,
         // low-passed at about 30 Hz against the accelerometer's noise
         let alpha = 1.0 - (-2.0 * std::f64::consts::PI * 30.0 * dt).exp();
-        self.f_z += alpha * (s.accel[2] - self.f_z);
+        let f = if self.accel_failed {
+            // the thrust that holds the height at this tilt
+            9.81 / r[2][2].clamp(0.5, 1.0)
+        } else {
+            s.accel[2]
+        };
+        self.f_z += alpha * (f - self.f_z);
         let fresh = |t: Option<u64>| t.is_some_and(|t| (s.tick - t) as f64 * dt <= TIMEOUT_S);
         let gps_ok = fresh(self.last_gps_ok);
         Estimate {
@@ -539,6 +630,7 @@ impl Estimator for Ins {
             position_valid: gps_ok,
             height_valid: fresh(self.last_baro_ok) || gps_ok,
             attitude_aligned: self.bias_aligned,
+            accel_valid: !self.accel_failed,
         }
     }
 

@@ -215,7 +215,7 @@ pub const PARAMS: &[ParamDef] = &[
     }),
     ParamDef::float(
         "NAV_ACC_RAD",
-        [0.1, 200.0],
+        [0.05, 200.0],
         "m",
         "waypoint acceptance radius [m]",
     )
@@ -227,7 +227,7 @@ pub const PARAMS: &[ParamDef] = &[
     ParamDef::float(
         "RTL_RETURN_ALT",
         [0.0, 10_000.0],
-        "m above home",
+        "m",
         "altitude RTL climbs to before returning [m above home]",
     )
     .get(|_, v| v.autopilot.nav.rtl_return_alt_m)
@@ -250,8 +250,9 @@ pub const PARAMS: &[ParamDef] = &[
         "COM_OBL_RC_ACT",
         [0.0, 6.0],
         "",
-        "on offboard loss: 0 position, 1 altitude, 3 return, 4 land, 5 hold \
-         (default), 6 terminate (2 is taken as 5)",
+        "on offboard loss: 0 position (default; hold without manual control, as PX4 \
+         falls back), 1 altitude (likewise), 3 return, 4 land, 5 hold, 6 terminate \
+         (2 is taken as 5)",
     )
     .get(|_, v| match v.autopilot.offboard_loss_action {
         OffboardLossAction::Position => 0.0,
@@ -615,8 +616,8 @@ pub const PARAMS: &[ParamDef] = &[
         "SYS_FAILURE_EN",
         [0.0, 1.0],
         "",
-        "failure injection (MAV_CMD_INJECT_FAILURE) enabled (1, the SITL default) or \
-         refused (0)",
+        "failure injection (MAV_CMD_INJECT_FAILURE) enabled (1) or refused with DENIED \
+         (0, PX4's default; service.failure_injection sets the start value)",
     )
     .get(|p, _| b(p.failure_enabled))
     .set(|p, _, x| {
