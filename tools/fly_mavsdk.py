@@ -12,6 +12,7 @@ import asyncio
 from mavsdk.asyncio import ComponentType, Configuration, Mavsdk
 from mavsdk.asyncio.plugins.action import ActionAsync
 from mavsdk.asyncio.plugins.failure import FailureAsync, FailureType, FailureUnit
+from mavsdk.asyncio.plugins.param import ParamAsync
 from mavsdk.asyncio.plugins.telemetry import TelemetryAsync
 
 
@@ -31,6 +32,9 @@ async def run(url, takeoff, climb):
         system = await mav.first_autopilot(timeout_s=10.0)
         if system is None:
             raise SystemExit("no autopilot found: is `fuzzy-lqr-sitl serve` running?")
+        # failure injection is off at PX4's default (SYS_FAILURE_EN 0); MAVSDK's
+        # failure plugin reads the parameter when it starts, so set it first
+        await ParamAsync(system).set_param_int("SYS_FAILURE_EN", 1)
         action, tel, failure = ActionAsync(system), TelemetryAsync(system), FailureAsync(system)
         while not (await tel.health()).is_armable:
             await asyncio.sleep(0.2)

@@ -7,6 +7,7 @@
 """
 
 import argparse
+import struct
 import time
 
 from pymavlink import mavutil
@@ -64,6 +65,10 @@ def main():
     watch(6)
     print("climb:", command(186, args.climb, 3))  # MAV_CMD_DO_CHANGE_ALTITUDE, relative frame
     watch(5)
+    # failure injection is off at PX4's default: SYS_FAILURE_EN 1 (INT32, bytewise)
+    m.mav.param_set_send(m.target_system, m.target_component, b"SYS_FAILURE_EN",
+                         struct.unpack("<f", struct.pack("<i", 1))[0], mavutil.mavlink.MAV_PARAM_TYPE_INT32)
+    m.recv_match(type="PARAM_VALUE", blocking=True, timeout=3)
     # MAV_CMD_INJECT_FAILURE: unit 101 (motor), type 5 (SLOW), instance 0 (all), param4 lost fraction
     print("inject %.0f %% loss on all motors:" % (100 * args.fault), command(420, 101, 5, 0, args.fault))
     watch(5)

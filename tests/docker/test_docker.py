@@ -208,6 +208,10 @@ def test_a_containerised_vehicle_flies_the_fault_and_lands_then_stops_cleanly(co
     v = Vehicle("udpout:127.0.0.1:%d" % port)
     try:
         v.take_off(5.0)
+        # failure injection is off at PX4's default (SYS_FAILURE_EN 0):
+        # refused, then switched on over MAVLink as a PX4 script does
+        assert v.command(420, 101, 5, 0, 0.2) == 2  # MAV_RESULT_DENIED
+        v.param_set_int("SYS_FAILURE_EN", 1)
         # the paper's 20 % loss on every motor (MAV_CMD_INJECT_FAILURE, motor, SLOW)
         assert v.command(420, 101, 5, 0, 0.2) == 0
         lo, hi = v.hold_range(8.0)
