@@ -374,7 +374,10 @@ fn lqr_best_is_the_sweep_minimum_of_the_cost_on_the_training_rows_only() {
         .unwrap()
         .iter()
         .find(|p| {
-            p["controller"] == "fuzzy_lqr" && p["split"] == "held_out" && p["metric"] == "iae"
+            p["baseline"] == "lqr_best"
+                && p["controller"] == "fuzzy_lqr"
+                && p["split"] == "held_out"
+                && p["metric"] == "iae"
         })
         .unwrap();
     let base = format!("lqr_q{chosen}");

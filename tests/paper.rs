@@ -336,7 +336,11 @@ fn noisy_sensors_run_every_controller_over_seeds_with_mean_and_spread() {
     .unwrap();
     assert!(cfg.is_random());
     let runs = run_scenario(&cfg, Scenario::Fault, None, |_| {}).unwrap();
-    assert_eq!(runs.len(), 7);
+    assert_eq!(
+        runs.len(),
+        8,
+        "every controller, the PX4 baseline among them"
+    );
     for r in &runs {
         let o = r.over_seeds.as_ref().expect("spread over seeds");
         assert_eq!(

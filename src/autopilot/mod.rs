@@ -524,6 +524,7 @@ impl Autopilot {
             z_var: s.pos_var[2],
             force_measured: s.accel_valid,
         };
+        self.alt.in_air = self.airborne;
         let out = self.alt.step(&inp);
         if rate.is_some() {
             // a rate setpoint moves the altitude setpoint with the model

@@ -65,10 +65,9 @@ fn pareto(spec: &Spec, s: &Summary, x: &str, xlabel: &str) -> Result<String, Str
         if c == base {
             return Some((0.0, 0.0, 0.0));
         }
-        let p = s
-            .paired
-            .iter()
-            .find(|p| p.controller == c && p.split == "held_out" && p.metric == m)?;
+        let p = s.paired.iter().find(|p| {
+            p.baseline == "lqr_best" && p.controller == c && p.split == "held_out" && p.metric == m
+        })?;
         let d = p.mean_diff?;
         let [lo, hi] = p.ci95.unwrap_or([d, d]);
         Some((d, lo, hi))

@@ -131,7 +131,7 @@ pub struct Spec {
 }
 
 /// Every controller a campaign can fly (besides the sweep).
-pub const CONTROLLERS: [&str; 11] = [
+pub const CONTROLLERS: [&str; 12] = [
     "lqr",
     "lqr_aug",
     "fuzzy_lqr",
@@ -143,6 +143,7 @@ pub const CONTROLLERS: [&str; 11] = [
     "fuzzy_lqr_effort",
     "fuzzy_lqr_ref",
     "fuzzy_lqr_ref_frozen",
+    "px4",
 ];
 
 impl Default for Spec {

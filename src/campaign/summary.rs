@@ -12,7 +12,7 @@ use serde::Serialize;
 use std::collections::BTreeMap;
 
 /// Schema tag of `summary.json`.
-pub const SUMMARY_SCHEMA: &str = "fuzzy-lqr-sitl/campaign-summary-v1";
+pub const SUMMARY_SCHEMA: &str = "fuzzy-lqr-sitl/campaign-summary-v2";
 
 /// A metric of the rows: name and accessor (lower is better for all).
 pub struct MetricDef {
@@ -169,10 +169,17 @@ pub struct ControllerStats {
     pub held_out: BTreeMap<String, Stats>,
 }
 
-/// A paired comparison against `lqr_best` on one split and metric.
+/// Controllers from other projects that every controller is also paired
+/// against when the campaign flies them.
+pub const EXTERNAL_BASELINES: [&str; 1] = ["px4"];
+
+/// A paired comparison against a baseline (`lqr_best`, or an external one
+/// of [`EXTERNAL_BASELINES`]) on one split and metric.
 #[derive(Debug, Clone, Serialize, PartialEq)]
 pub struct Paired {
     pub controller: String,
+    /// `lqr_best` or the external baseline's name
+    pub baseline: String,
     pub split: String,
     pub metric: String,
     /// conditions where both are defined
@@ -334,27 +341,47 @@ pub fn summarize(spec: &Spec, rows: &[Row]) -> Summary {
             }
         })
         .collect();
+    // the baselines: (name in the summary, rows, who is paired with it):
+    // lqr_best against every row controller; an external baseline against
+    // the named controllers and lqr_best's rows (not the whole sweep)
+    let mut bases: Vec<(String, String, Vec<String>)> = Vec::new();
+    if let Some(b) = &best.rows {
+        bases.push(("lqr_best".into(), b.clone(), names.clone()));
+        for ext in EXTERNAL_BASELINES {
+            if spec.controllers.iter().any(|c| c == ext) {
+                let mut with = spec.controllers.clone();
+                with.push(b.clone());
+                bases.push((ext.to_string(), ext.to_string(), with));
+            }
+        }
+    }
     let mut tasks = Vec::new();
-    if let Some(base) = &best.rows {
+    for (bi, (label, base, with)) in bases.iter().enumerate() {
         for (ci, c) in names.iter().enumerate() {
-            if c == base {
+            if c == base || !with.contains(c) {
                 continue;
             }
             for (si, (split, cs)) in splits.iter().enumerate() {
                 for (mi, m) in METRICS.iter().enumerate() {
-                    let seed = spec
-                        .seed
-                        .wrapping_mul(1_000_003)
-                        .wrapping_add(((ci * 2 + si) * METRICS.len() + mi) as u64);
-                    tasks.push((c.clone(), *split, cs, m, seed));
+                    let k = ((bi * names.len() + ci) * 2 + si) * METRICS.len() + mi;
+                    let seed = spec.seed.wrapping_mul(1_000_003).wrapping_add(k as u64);
+                    tasks.push((
+                        c.clone(),
+                        label.as_str(),
+                        base.as_str(),
+                        *split,
+                        cs,
+                        m,
+                        seed,
+                    ));
                 }
             }
         }
     }
     let paired = tasks
         .par_iter()
-        .map(|(c, split, cs, m, seed)| {
-            let base = best.rows.as_deref().unwrap_or_default();
+        .map(|(c, label, base, split, cs, m, seed)| {
+            let base = *base;
             let mut d = Vec::new();
             let mut rel = Vec::new();
             let mut base_vals = Vec::new();
@@ -395,6 +422,7 @@ pub fn summarize(spec: &Spec, rows: &[Row]) -> Summary {
             };
             Paired {
                 controller: c.clone(),
+                baseline: label.to_string(),
                 split: split.to_string(),
                 metric: m.name.to_string(),
                 n,

@@ -142,56 +142,69 @@ fn write_verdict(dir: &Path, out: &mut impl std::io::Write) -> Result<()> {
         best["q_scale"],
         best["rule"].as_str().unwrap_or("")
     )?;
-    writeln!(
-        out,
-        "held-out conditions: {}; paired differences against lqr_best (negative is better), 95 % bootstrap interval:",
-        s["conditions_held_out"]
-    )?;
-    writeln!(
-        out,
-        "{:<18} {:<16} {:>5} {:>12} {:>26} {:>8} {:>14}  verdict",
-        "controller", "metric", "n", "mean diff", "95 % CI", "median%", "win/tie/loss"
-    )?;
     let empty = Vec::new();
-    for p in s["paired"].as_array().unwrap_or(&empty) {
-        if p["split"] != "held_out"
-            || p["controller"]
-                .as_str()
-                .is_some_and(|c| c.starts_with("lqr_q"))
-        {
-            continue;
+    let paired = s["paired"].as_array().unwrap_or(&empty);
+    // one table per baseline, in the summary's order (lqr_best first)
+    let mut baselines: Vec<&str> = Vec::new();
+    for p in paired {
+        let b = p["baseline"].as_str().unwrap_or("lqr_best");
+        if !baselines.contains(&b) {
+            baselines.push(b);
         }
-        if ![
-            "iae",
-            "max_error_pct",
-            "recovery_time_s",
-            "peak_pwm",
-            "pwm_jitter",
-        ]
-        .contains(&p["metric"].as_str().unwrap_or(""))
-        {
-            continue;
-        }
-        let f = |v: &serde_json::Value| v.as_f64().map(|x| format!("{x:.4}")).unwrap_or("-".into());
-        let ci = match p["ci95"].as_array() {
-            Some(a) if a.len() == 2 => format!("[{}, {}]", f(&a[0]), f(&a[1])),
-            _ => "-".into(),
-        };
+    }
+    let best_rows = best["rows"].as_str().unwrap_or("");
+    for b in baselines {
         writeln!(
             out,
-            "{:<18} {:<16} {:>5} {:>12} {:>26} {:>8} {:>14}  {}",
-            p["controller"].as_str().unwrap_or(""),
-            p["metric"].as_str().unwrap_or(""),
-            p["n"],
-            f(&p["mean_diff"]),
-            ci,
-            p["median_rel_pct"]
-                .as_f64()
-                .map(|x| format!("{x:+.1}"))
-                .unwrap_or("-".into()),
-            format!("{}/{}/{}", p["wins"], p["ties"], p["losses"]),
-            p["verdict"].as_str().unwrap_or("")
+            "held-out conditions: {}; paired differences against {b} (negative is better), 95 % bootstrap interval:",
+            s["conditions_held_out"]
         )?;
+        writeln!(
+            out,
+            "{:<20} {:<16} {:>5} {:>12} {:>26} {:>8} {:>14}  verdict",
+            "controller", "metric", "n", "mean diff", "95 % CI", "median%", "win/tie/loss"
+        )?;
+        for p in paired {
+            let c = p["controller"].as_str().unwrap_or("");
+            if p["split"] != "held_out"
+                || p["baseline"].as_str().unwrap_or("lqr_best") != b
+                || (c.starts_with("lqr_q") && c != best_rows)
+            {
+                continue;
+            }
+            if ![
+                "iae",
+                "max_error_pct",
+                "recovery_time_s",
+                "peak_pwm",
+                "pwm_jitter",
+            ]
+            .contains(&p["metric"].as_str().unwrap_or(""))
+            {
+                continue;
+            }
+            let f =
+                |v: &serde_json::Value| v.as_f64().map(|x| format!("{x:.4}")).unwrap_or("-".into());
+            let ci = match p["ci95"].as_array() {
+                Some(a) if a.len() == 2 => format!("[{}, {}]", f(&a[0]), f(&a[1])),
+                _ => "-".into(),
+            };
+            writeln!(
+                out,
+                "{:<20} {:<16} {:>5} {:>12} {:>26} {:>8} {:>14}  {}",
+                if c == best_rows { "lqr_best" } else { c },
+                p["metric"].as_str().unwrap_or(""),
+                p["n"],
+                f(&p["mean_diff"]),
+                ci,
+                p["median_rel_pct"]
+                    .as_f64()
+                    .map(|x| format!("{x:+.1}"))
+                    .unwrap_or("-".into()),
+                format!("{}/{}/{}", p["wins"], p["ties"], p["losses"]),
+                p["verdict"].as_str().unwrap_or("")
+            )?;
+        }
     }
     Ok(())
 }

@@ -188,6 +188,9 @@ pub enum Schedule {
 pub enum ControllerMode {
     Lqr,
     FuzzyLqr,
+    /// PX4 v1.16's vertical cascade with its hover thrust estimator
+    /// (`control::px4`), a baseline
+    Px4,
 }
 
 #[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]

@@ -11,6 +11,7 @@
 
 use super::fuzzy::FuzzySystem;
 use super::lqr::GainSet;
+use super::px4::{Px4Input, Px4Params, Px4Vertical};
 use super::tuner::Tuner;
 use crate::config::{Config, ControllerMode};
 
@@ -116,6 +117,8 @@ pub struct AltOutput {
     /// the EKF's cost: eps^2 averaged over the last second (exponential
     /// window, time constant [`COST_TAU_S`]) [m^2]
     pub cost: f64,
+    /// `px4`: the hover thrust in use (normalized; 0 for the others)
+    pub hover_thrust: f64,
 }
 
 /// Time constant of [`AltOutput::cost`] [s].
@@ -168,6 +171,17 @@ pub struct AltitudeController {
     pwm_min: f64,
     pwm_max: f64,
     dt: f64,
+    /// `px4`: PX4's cascade, run every `px4_every` ticks (100 Hz) on the
+    /// accelerometer averaged since its last run
+    pub px4: Px4Vertical,
+    px4_every: u32,
+    px4_tick: u32,
+    px4_acc: (f64, u32),
+    /// PWM per unit of PX4's normalized thrust: 1 is the most the input
+    /// constraint allows
+    px4_pwm_per_thrust: f64,
+    /// armed and in the air (PX4's hover thrust estimator runs only then)
+    pub in_air: bool,
     pub last: AltOutput,
 }
 
@@ -189,6 +203,14 @@ impl AltitudeController {
         let g = cfg.plant.gravity_m_s2;
         let k_motor = cfg.plant.motor_gain_n;
         let dk = gains.dk();
+        let pwm_hover = mass * g / (4.0 * k_motor);
+        let pwm_hi = (pwm_hover + cfg.lqr.input_limit_pwm).min(cfg.plant.pwm_max);
+        // MPC_THR_HOVER set to the airframe's hover thrust, as a PX4
+        // airframe file does (x500: 0.60), in that normalization
+        let px4 = Px4Params {
+            thr_hover: (pwm_hover / pwm_hi).clamp(0.1, 0.8),
+            ..Px4Params::default()
+        };
         AltitudeController {
             r_base: cfg.ekf.measurement_noise_m2,
             input_scale: cfg.fuzzy.input_scale,
@@ -220,11 +242,17 @@ impl AltitudeController {
             g,
             k_motor,
             w_motor: cfg.plant.motor_bandwidth_rad_s,
-            pwm_hover: mass * g / (4.0 * k_motor),
+            pwm_hover,
             limit: cfg.lqr.input_limit_pwm,
             pwm_min: cfg.plant.pwm_min,
             pwm_max: cfg.plant.pwm_max,
             dt: cfg.plant.dt_s,
+            px4: Px4Vertical::new(px4),
+            px4_every: ((1.0 / (super::px4::RATE_HZ * cfg.plant.dt_s)).round() as u32).max(1),
+            px4_tick: 0,
+            px4_acc: (0.0, 0),
+            px4_pwm_per_thrust: pwm_hi,
+            in_air: true,
             last: AltOutput::default(),
         }
     }
@@ -256,6 +284,9 @@ impl AltitudeController {
         self.tuner.sens = [0.0; 4];
         self.eff_hat = 1.0;
         self.f_model = self.mass * self.g;
+        self.px4.reset();
+        self.px4_tick = 0;
+        self.px4_acc = (0.0, 0);
         self.last = AltOutput::default();
     }
 
@@ -291,12 +322,13 @@ impl AltitudeController {
     /// trace's first sample is not a placeholder.
     pub fn prime(&mut self, r: f64, z: f64) {
         let t = match self.opts.mode {
-            ControllerMode::Lqr => 0.0,
+            ControllerMode::Lqr | ControllerMode::Px4 => 0.0,
             ControllerMode::FuzzyLqr => self.fuzzy.output((r - z) * self.input_scale[0], 0.0).t,
         };
         let k = match self.opts.mode {
             ControllerMode::Lqr => self.gains.k0,
             ControllerMode::FuzzyLqr => self.scheduled_gain(t).0,
+            ControllerMode::Px4 => [0.0; 4],
         };
         self.last = AltOutput {
             pwm: self.pwm_hover,
@@ -353,6 +385,9 @@ impl AltitudeController {
         } else {
             (inp.r, 0.0, 0.0)
         };
+        if self.opts.mode == ControllerMode::Px4 {
+            return self.step_px4(inp, z_ref, v_ref, a_ref);
+        }
         // the fuzzy error: from the setpoint (the paper), or from the
         // prefiltered reference the loop tracks (always in rate mode)
         let r_fuzzy = if inp.rate.is_some() || self.fuzzy_on_reference {
@@ -365,12 +400,12 @@ impl AltitudeController {
         // the fuzzy inputs, scaled to the operating region
         let (es, eds) = (e * self.input_scale[0], e_dot * self.input_scale[1]);
         let t = match self.opts.mode {
-            ControllerMode::Lqr => 0.0,
             ControllerMode::FuzzyLqr => self.fuzzy.output(es, eds).t,
+            _ => 0.0,
         };
         let (k, dkdt) = match self.opts.mode {
-            ControllerMode::Lqr => (self.gains.k0, self.dk),
             ControllerMode::FuzzyLqr => self.scheduled_gain(t),
+            _ => (self.gains.k0, self.dk),
         };
         let f_ff = self.mass * (self.g + a_ref);
         let x = [
@@ -425,6 +460,73 @@ impl AltitudeController {
             eff_hat: eff,
             saturated: sat_hi || sat_lo,
             cost: self.last.cost + (dt / COST_TAU_S).min(1.0) * (eps * eps - self.last.cost),
+            hover_thrust: 0.0,
+        };
+        self.last
+    }
+
+    /// The `px4` step: PX4's cascade at its own rate on the same estimate
+    /// and setpoint, its collective held between runs. The setpoint is the
+    /// raw one, or with `prefilter` (and in rate mode) the reference
+    /// model's position, velocity and acceleration as feed-forward, as
+    /// PX4's trajectory generator passes them. PX4's thrust limits sit
+    /// inside the input constraint, which the mixer applies to every
+    /// controller alike.
+    fn step_px4(&mut self, inp: &AltInput, z_ref: f64, v_ref: f64, a_ref: f64) -> AltOutput {
+        let dt = self.dt;
+        if inp.force_measured && inp.specific_force.is_finite() {
+            self.px4_acc.0 += inp.specific_force * inp.tilt - self.g;
+            self.px4_acc.1 += 1;
+        }
+        let due = self.px4_tick.is_multiple_of(self.px4_every);
+        self.px4_tick = self.px4_tick.wrapping_add(1);
+        let (lo, hi) = self.pwm_bounds();
+        if due {
+            let acc_up = if self.px4_acc.1 > 0 {
+                self.px4_acc.0 / self.px4_acc.1 as f64
+            } else {
+                f64::NAN
+            };
+            self.px4_acc = (0.0, 0);
+            let applied = inp.pwm_applied.iter().sum::<f64>() / 4.0;
+            let filtered = self.opts.prefilter || inp.rate.is_some();
+            let thr = self.px4.step(&Px4Input {
+                z_sp: Some(z_ref),
+                v_ff: if filtered { v_ref } else { 0.0 },
+                a_ff: if filtered { a_ref } else { 0.0 },
+                z: inp.z,
+                vz: inp.z_dot,
+                acc_up,
+                thrust_up: applied / self.px4_pwm_per_thrust * inp.tilt,
+                tilt: inp.tilt,
+                in_air: self.in_air,
+                dt: dt * self.px4_every as f64,
+            });
+            let raw = thr * self.px4_pwm_per_thrust;
+            let raw = if raw.is_finite() { raw } else { self.pwm_hover };
+            self.last.pwm = raw.clamp(lo, hi);
+            self.last.saturated = raw > hi || raw < lo || self.px4.saturated;
+        }
+        let eps = self.refm.z - inp.z;
+        let e = inp.r - inp.z;
+        self.last = AltOutput {
+            pwm: self.last.pwm,
+            t: 0.0,
+            k: [0.0; 4],
+            e,
+            e_dot: -inp.z_dot,
+            x: [
+                inp.z - z_ref,
+                inp.z_dot - self.px4.vel_sp,
+                0.0,
+                self.px4.vel_int,
+            ],
+            z_m: self.refm.z,
+            eps,
+            eff_hat: 1.0,
+            saturated: self.last.saturated,
+            cost: self.last.cost + (dt / COST_TAU_S).min(1.0) * (eps * eps - self.last.cost),
+            hover_thrust: self.px4.th,
         };
         self.last
     }

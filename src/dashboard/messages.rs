@@ -43,6 +43,7 @@ pub fn controller_name(c: ControllerMode) -> &'static str {
     match c {
         ControllerMode::Lqr => "lqr",
         ControllerMode::FuzzyLqr => "fuzzy_lqr",
+        ControllerMode::Px4 => "px4",
     }
 }
 

@@ -236,6 +236,16 @@ pub fn variants_with(cfg: &Config, best: f64) -> Vec<Variant> {
             label: "fuzzy-LQR, online EKF, no mechanisms",
             gain: Gain::Design,
         },
+        Variant {
+            name: "px4",
+            opts: AltOptions {
+                mode: ControllerMode::Px4,
+                learning: false,
+                ..plain
+            },
+            label: "PX4 v1.16 cascade + hover thrust estimator",
+            gain: Gain::Design,
+        },
     ]
 }
 
