@@ -109,6 +109,8 @@ pub enum Command {
     },
     /// horizontal speed of goto, missions and RTL [m/s] (DO_CHANGE_SPEED)
     SetSpeed(f64),
+    /// back to the cruise speed (DO_CHANGE_SPEED without a positive speed)
+    ResetSpeed,
     /// heading [rad, world: 0 north, positive toward west... see
     /// `model`] to turn to at up to `rate` [rad/s] (CONDITION_YAW)
     SetYaw {

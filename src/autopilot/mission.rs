@@ -57,7 +57,7 @@ pub enum Step {
     Land(Option<[f64; 2]>),
     /// return to launch and land
     ReturnToLaunch,
-    /// DO_CHANGE_SPEED: horizontal speed [m/s]
+    /// DO_CHANGE_SPEED: horizontal speed [m/s] (0: back to the cruise speed)
     Speed(f64),
     /// DO_ items without effect here (camera, gimbal, servo ...)
     Skip,

@@ -334,8 +334,11 @@ impl Autopilot {
                     let _ = self.apply(Command::ReturnToLaunch);
                     return;
                 }
-                Step::Speed(v) => {
+                Step::Speed(v) if v > 0.0 => {
                     let _ = self.apply(Command::SetSpeed(v.min(self.pos_ctl.limits.max_speed_m_s)));
+                }
+                Step::Speed(_) => {
+                    let _ = self.apply(Command::ResetSpeed);
                 }
                 Step::LoiterTurns {
                     xy,

@@ -207,13 +207,14 @@ pub fn command_action(c: &CommandIn, snap: &Snapshot, home: &Home) -> Action {
             Ok(None) => Action::Vehicle(Command::SetMode(FlightMode::Hold)),
             Err(e) => deny(e),
         },
-        // DO_CHANGE_SPEED: p2 speed [m/s], -1 (or NaN) no change
+        // DO_CHANGE_SPEED: p2 speed [m/s]; as PX4's navigator, any other
+        // value (-1, 0, NaN) is back to the cruise speed
         MAV_CMD_DO_CHANGE_SPEED => {
             let v = p[1];
-            if v == -1.0 || v.is_nan() {
-                Action::Ack(Accepted, None)
-            } else {
+            if v > 0.0 && v.is_finite() {
                 Action::Vehicle(Command::SetSpeed(v as f64))
+            } else {
+                Action::Vehicle(Command::ResetSpeed)
             }
         }
         // CONDITION_YAW: p1 angle [deg], p2 rate [deg/s] (0: default),

@@ -245,13 +245,14 @@ impl MissionItem {
             },
             MAV_CMD_NAV_LAND => Step::Land(xy),
             MAV_CMD_NAV_RETURN_TO_LAUNCH => Step::ReturnToLaunch,
-            // DO_CHANGE_SPEED: param2 speed [m/s] (-1 or NaN: no change)
+            // DO_CHANGE_SPEED: param2 speed [m/s]; as PX4's mission, any
+            // other value (-1, 0, NaN) is back to the cruise speed (Speed(0))
             MAV_CMD_DO_CHANGE_SPEED => {
                 let v = params[1];
                 if v.is_finite() && v > 0.0 {
                     Step::Speed((v as f64).min(100.0))
                 } else {
-                    Step::Skip
+                    Step::Speed(0.0)
                 }
             }
             // DO_ items that change nothing on this vehicle (camera, gimbal, servo, ...)

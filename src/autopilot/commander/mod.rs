@@ -392,6 +392,14 @@ impl Autopilot {
                 }
                 Ok(())
             }
+            Command::ResetSpeed => {
+                self.speed = None;
+                let cruise = self.pos_ctl.limits.cruise_m_s;
+                if let Goal::Position { xy, .. } = self.pos_ctl.goal() {
+                    self.pos_ctl.set_goal(Goal::Position { xy, speed: cruise });
+                }
+                Ok(())
+            }
             Command::SetSpeed(v) => {
                 if !v.is_finite() || v <= 0.0 || v > self.pos_ctl.limits.max_speed_m_s {
                     return Err(Reject::Denied(format!(

@@ -110,3 +110,41 @@ fn in_the_air_disarm_needs_force_and_takeoff_then_holds() {
     v.apply(Command::Disarm { force: true }).unwrap();
     assert!(!v.snapshot().armed);
 }
+
+#[test]
+fn change_speed_without_a_positive_speed_returns_to_the_cruise_speed_as_px4() {
+    let mut v = vehicle();
+    v.apply(Command::Arm { force: false }).unwrap();
+    v.apply(Command::Takeoff {
+        altitude_m: Some(3.0),
+    })
+    .unwrap();
+    for _ in 0..10_000 {
+        v.step();
+    }
+    let cruise = 5.0; // MPC_XY_CRUISE's default
+    v.apply(Command::SetSpeed(2.0)).unwrap();
+    v.apply(Command::Goto {
+        xy: Some([400.0, 0.0]),
+        altitude_m: None,
+        yaw: None,
+    })
+    .unwrap();
+    let speed = |v: &Vehicle| {
+        let s = v.snapshot();
+        (s.vel[0] * s.vel[0] + s.vel[1] * s.vel[1]).sqrt()
+    };
+    for _ in 0..15_000 {
+        v.step();
+    }
+    assert!((speed(&v) - 2.0).abs() < 0.2, "at 2 m/s: {}", speed(&v));
+    v.apply(Command::ResetSpeed).unwrap();
+    for _ in 0..15_000 {
+        v.step();
+    }
+    assert!(
+        (speed(&v) - cruise).abs() < 0.3,
+        "back at cruise: {}",
+        speed(&v)
+    );
+}
