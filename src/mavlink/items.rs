@@ -214,22 +214,20 @@ impl MissionItem {
                 }
             }
             MAV_CMD_NAV_LOITER_UNLIM => Step::LoiterUnlimited { xy, alt: alt()? },
-            // NAV_DELAY (MAVSDK's loiter time): hold where it is for param1 seconds
-            MAV_CMD_NAV_DELAY => {
-                if params[0].is_nan() || params[0] >= 0.0 {
-                    Step::Waypoint {
-                        xy: None,
-                        alt: None,
-                        hold: hold_time(seq, params[0])?,
-                        radius: None,
-                        yaw: None,
-                    }
+            // NAV_DELAY (MAVSDK's loiter time): hold where it is for param1
+            // seconds; as PX4, the time-of-day fields are ignored and a
+            // negative delay (-1) is none
+            MAV_CMD_NAV_DELAY => Step::Waypoint {
+                xy: None,
+                alt: None,
+                hold: if params[0] < 0.0 {
+                    0.0
                 } else {
-                    return Err(ItemError::Unsupported(format!(
-                        "item {seq}: delay until a time of day not supported"
-                    )));
-                }
-            }
+                    hold_time(seq, params[0])?
+                },
+                radius: None,
+                yaw: None,
+            },
             MAV_CMD_NAV_TAKEOFF => match alt()? {
                 Some(a) if a >= 0.5 => Step::Takeoff(a),
                 Some(a) => {
