@@ -120,6 +120,9 @@ pub struct Spec {
     pub controllers: Vec<String>,
     /// Q scales of the fixed-gain sweep (`lqr_q<s>` rows; `lqr_best` is one)
     pub sweep: Vec<f64>,
+    /// gain scales of PX4's cascade (`px4_x<s>` rows, closed-loop poles
+    /// times s; `px4_best` is one, chosen by `choose` as `lqr_best` is)
+    pub px4_sweep: Vec<f64>,
     pub choose: Choice,
     /// bootstrap resamples of each paired difference
     pub bootstrap: u32,
@@ -156,6 +159,7 @@ impl Default for Spec {
             duration_s: 20.0,
             controllers: CONTROLLERS.iter().map(|s| s.to_string()).collect(),
             sweep: LQR_SWEEP.to_vec(),
+            px4_sweep: crate::sim::experiment::PX4_SWEEP.to_vec(),
             choose: Choice::default(),
             bootstrap: 1000,
             scaled_inputs: [20.0, 20.0],
@@ -277,6 +281,18 @@ impl Spec {
                 return Err(bad(&format!("sweep[{i}]"), s, "each scale once"));
             }
         }
+        for (i, s) in self.px4_sweep.iter().enumerate() {
+            if !(*s >= 0.1 && *s <= 50.0) {
+                return Err(bad(
+                    &format!("px4_sweep[{i}]"),
+                    s,
+                    "a gain scale in [0.1, 50]",
+                ));
+            }
+            if self.px4_sweep[..i].contains(s) {
+                return Err(bad(&format!("px4_sweep[{i}]"), s, "each scale once"));
+            }
+        }
         if !CHOICE_METRICS.contains(&self.choose.metric.as_str()) {
             return Err(bad(
                 "choose.metric",
@@ -373,6 +389,7 @@ impl Spec {
             .map(|c| RowController::Named(c.clone()))
             .collect();
         v.extend(self.sweep.iter().map(|s| RowController::Sweep(*s)));
+        v.extend(self.px4_sweep.iter().map(|s| RowController::Px4Sweep(*s)));
         v
     }
 
@@ -495,6 +512,8 @@ impl Motors {
 pub enum RowController {
     Named(String),
     Sweep(f64),
+    /// PX4's cascade at a gain scale
+    Px4Sweep(f64),
 }
 
 impl RowController {
@@ -502,8 +521,14 @@ impl RowController {
         match self {
             RowController::Named(n) => n.clone(),
             RowController::Sweep(s) => sweep_name(*s),
+            RowController::Px4Sweep(s) => px4_sweep_name(*s),
         }
     }
+}
+
+/// The row name of PX4 gain scale `s`: `px4_x1.5`.
+pub fn px4_sweep_name(s: f64) -> String {
+    format!("px4_x{s}")
 }
 
 /// The row name of sweep scale `s`: `lqr_q5`, `lqr_q0.5`.

@@ -209,6 +209,9 @@ pub struct Summary {
     pub conditions_held_out: usize,
     pub runs: usize,
     pub lqr_best: LqrBest,
+    /// PX4's cascade at the gain scale of `px4_sweep` the same rule
+    /// chooses (`q_scale` is the gain scale)
+    pub px4_best: LqrBest,
     pub controllers: Vec<ControllerStats>,
     pub paired: Vec<Paired>,
 }
@@ -237,6 +240,29 @@ impl<'a> Index<'a> {
 
 /// Chooses `lqr_best` on the training rows of `rows`.
 pub fn choose_lqr_best(spec: &Spec, rows: &[Row]) -> LqrBest {
+    choose_best(spec, rows, &spec.sweep, sweep_name, "sweep scale")
+}
+
+/// Chooses `px4_best` among the `px4_x<s>` rows by `lqr_best`'s rule.
+pub fn choose_px4_best(spec: &Spec, rows: &[Row]) -> LqrBest {
+    choose_best(
+        spec,
+        rows,
+        &spec.px4_sweep,
+        super::spec::px4_sweep_name,
+        "PX4 gain scale",
+    )
+}
+
+/// The scale of `scales` (rows named by `name`) with the lowest mean
+/// `choose.metric` over the training rows within `choose.budget`.
+fn choose_best(
+    spec: &Spec,
+    rows: &[Row],
+    scales: &[f64],
+    name: fn(f64) -> String,
+    what: &str,
+) -> LqrBest {
     let get = metric(&spec.choose.metric).unwrap_or(|r| Some(r.iae));
     let train: Vec<&Row> = rows.iter().filter(|r| r.split == "training").collect();
     let mean_of = |name: &str, f: &dyn Fn(&Row) -> Option<f64>| -> Option<f64> {
@@ -252,11 +278,10 @@ pub fn choose_lqr_best(spec: &Spec, rows: &[Row]) -> LqrBest {
         .budget
         .as_ref()
         .and_then(|b| mean_of(b, &|r| Some(r.peak_pwm)));
-    let sweep: Vec<SweepPoint> = spec
-        .sweep
+    let sweep: Vec<SweepPoint> = scales
         .iter()
         .map(|&s| {
-            let name = sweep_name(s);
+            let name = name(s);
             let peak = mean_of(&name, &|r| Some(r.peak_pwm)).unwrap_or(f64::NAN);
             SweepPoint {
                 q_scale: s,
@@ -278,20 +303,20 @@ pub fn choose_lqr_best(spec: &Spec, rows: &[Row]) -> LqrBest {
                 .total_cmp(&b.metric_mean.unwrap_or(f64::INFINITY))
         })
         .map(|p| p.q_scale)
-        .or_else(|| spec.sweep.iter().copied().min_by(f64::total_cmp));
+        .or_else(|| scales.iter().copied().min_by(f64::total_cmp));
     let rule = match &spec.choose.budget {
         Some(b) => format!(
-            "the sweep scale with the lowest mean {} over the training conditions among those whose mean peak PWM there is no higher than {b}'s (the smallest scale if none is)",
+            "the {what} with the lowest mean {} over the training conditions among those whose mean peak PWM there is no higher than {b}'s (the smallest scale if none is)",
             spec.choose.metric
         ),
         None => format!(
-            "the sweep scale with the lowest mean {} over the training conditions",
+            "the {what} with the lowest mean {} over the training conditions",
             spec.choose.metric
         ),
     };
     LqrBest {
         q_scale: best,
-        rows: best.map(sweep_name),
+        rows: best.map(name),
         rule,
         budget_peak_pwm: budget,
         sweep,
@@ -344,15 +369,20 @@ pub fn summarize(spec: &Spec, rows: &[Row]) -> Summary {
     // the baselines: (name in the summary, rows, who is paired with it):
     // lqr_best against every row controller; an external baseline against
     // the named controllers and lqr_best's rows (not the whole sweep)
+    let px4_best = choose_px4_best(spec, rows);
     let mut bases: Vec<(String, String, Vec<String>)> = Vec::new();
     if let Some(b) = &best.rows {
         bases.push(("lqr_best".into(), b.clone(), names.clone()));
+        let mut with = spec.controllers.clone();
+        with.push(b.clone());
+        with.extend(px4_best.rows.clone());
         for ext in EXTERNAL_BASELINES {
             if spec.controllers.iter().any(|c| c == ext) {
-                let mut with = spec.controllers.clone();
-                with.push(b.clone());
-                bases.push((ext.to_string(), ext.to_string(), with));
+                bases.push((ext.to_string(), ext.to_string(), with.clone()));
             }
+        }
+        if let Some(p) = &px4_best.rows {
+            bases.push(("px4_best".into(), p.clone(), with));
         }
     }
     let mut tasks = Vec::new();
@@ -445,6 +475,7 @@ pub fn summarize(spec: &Spec, rows: &[Row]) -> Summary {
         conditions_held_out: splits[1].1.len(),
         runs: rows.len(),
         lqr_best: best,
+        px4_best,
         controllers,
         paired,
     }

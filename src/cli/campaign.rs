@@ -153,6 +153,15 @@ fn write_verdict(dir: &Path, out: &mut impl std::io::Write) -> Result<()> {
         }
     }
     let best_rows = best["rows"].as_str().unwrap_or("");
+    let px4_rows = s["px4_best"]["rows"].as_str().unwrap_or("");
+    if !px4_rows.is_empty() {
+        writeln!(
+            out,
+            "px4_best = {px4_rows} (gain x {}): {}",
+            s["px4_best"]["q_scale"],
+            s["px4_best"]["rule"].as_str().unwrap_or("")
+        )?;
+    }
     for b in baselines {
         writeln!(
             out,
@@ -169,6 +178,7 @@ fn write_verdict(dir: &Path, out: &mut impl std::io::Write) -> Result<()> {
             if p["split"] != "held_out"
                 || p["baseline"].as_str().unwrap_or("lqr_best") != b
                 || (c.starts_with("lqr_q") && c != best_rows)
+                || (c.starts_with("px4_x") && c != px4_rows)
             {
                 continue;
             }
@@ -192,7 +202,13 @@ fn write_verdict(dir: &Path, out: &mut impl std::io::Write) -> Result<()> {
             writeln!(
                 out,
                 "{:<20} {:<16} {:>5} {:>12} {:>26} {:>8} {:>14}  {}",
-                if c == best_rows { "lqr_best" } else { c },
+                if c == best_rows {
+                    "lqr_best"
+                } else if c == px4_rows {
+                    "px4_best"
+                } else {
+                    c
+                },
                 p["metric"].as_str().unwrap_or(""),
                 p["n"],
                 f(&p["mean_diff"]),

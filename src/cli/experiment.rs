@@ -40,7 +40,7 @@ pub fn run(
                 1
             };
             let b = indicatif::ProgressBar::new(
-                fuzzy_lqr_sitl::sim::experiment::variants_with(cfg, 1.0).len() as u64 * seeds,
+                (fuzzy_lqr_sitl::sim::experiment::variants_with(cfg, 1.0).len() as u64 + 1) * seeds,
             );
             b.set_style(
                 indicatif::ProgressStyle::with_template("{prefix:>6} [{bar:30}] {pos}/{len} {msg}")
@@ -68,6 +68,12 @@ pub fn run(
             println!(
                 "lqr_best: the LQR with the mechanisms at Q x {s}: the lowest IAE (step + fault) among Q scales {:?} whose peak PWM stays within the fuzzy-LQR's, on the training conditions (design mass, the paper's 1 m step and 20 % fault)",
                 fuzzy_lqr_sitl::sim::experiment::LQR_SWEEP
+            );
+        }
+        if let Some(s) = runs.iter().find_map(|r| r.metrics.px4_gain_scale) {
+            println!(
+                "px4_best: PX4's cascade with its closed-loop poles x {s}: the lowest IAE (step + fault) among gain scales {:?} whose step peak PWM stays within the fuzzy-LQR's, on the same training conditions",
+                fuzzy_lqr_sitl::sim::experiment::PX4_SWEEP
             );
         }
         println!("wrote {} files to {}\n", files.len(), dir.display());

@@ -174,6 +174,8 @@ pub struct AltitudeController {
     /// `px4`: PX4's cascade, run every `px4_every` ticks (100 Hz) on the
     /// accelerometer averaged since its last run
     pub px4: Px4Vertical,
+    /// PX4's parameters at gain scale 1 (this airframe's MPC_THR_HOVER)
+    px4_base: Px4Params,
     px4_every: u32,
     px4_tick: u32,
     px4_acc: (f64, u32),
@@ -207,7 +209,7 @@ impl AltitudeController {
         let pwm_hi = (pwm_hover + cfg.lqr.input_limit_pwm).min(cfg.plant.pwm_max);
         // MPC_THR_HOVER set to the airframe's hover thrust, as a PX4
         // airframe file does (x500: 0.60), in that normalization
-        let px4 = Px4Params {
+        let px4_base = Px4Params {
             thr_hover: (pwm_hover / pwm_hi).clamp(0.1, 0.8),
             ..Px4Params::default()
         };
@@ -247,7 +249,8 @@ impl AltitudeController {
             pwm_min: cfg.plant.pwm_min,
             pwm_max: cfg.plant.pwm_max,
             dt: cfg.plant.dt_s,
-            px4: Px4Vertical::new(px4),
+            px4: Px4Vertical::new(px4_base.scaled(c.px4_gain_scale)),
+            px4_base,
             px4_every: ((1.0 / (super::px4::RATE_HZ * cfg.plant.dt_s)).round() as u32).max(1),
             px4_tick: 0,
             px4_acc: (0.0, 0),
@@ -261,6 +264,12 @@ impl AltitudeController {
     pub fn set_gains(&mut self, gains: GainSet) {
         self.dk = gains.dk();
         self.gains = gains;
+    }
+
+    /// PX4's cascade with every closed-loop pole times `s` of its shipped
+    /// gains (`controller.px4_gain_scale`); its state starts afresh.
+    pub fn set_px4_gain_scale(&mut self, s: f64) {
+        self.px4 = Px4Vertical::new(self.px4_base.scaled(s));
     }
 
     /// Nominal hover PWM m g / (4 K_motor) of the design mass.

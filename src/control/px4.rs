@@ -85,6 +85,34 @@ impl Default for Px4Params {
     }
 }
 
+impl Px4Params {
+    /// Every closed-loop pole times `s`: the cascade's characteristic
+    /// polynomial (double integrator, P on position, PI on velocity)
+    /// s^3 + Kv s^2 + (Kv Kz + Ki) s + Ki Kz keeps its shape when Kz and
+    /// Kv scale by `s` and Ki by `s^2`. The limits and the estimator stay.
+    pub fn scaled(self, s: f64) -> Self {
+        Px4Params {
+            z_p: self.z_p * s,
+            z_vel_p_acc: self.z_vel_p_acc * s,
+            z_vel_i_acc: self.z_vel_i_acc * s * s,
+            ..self
+        }
+    }
+
+    /// The closed loop's slowest pole [rad/s] (the real root of the
+    /// characteristic polynomial nearest the origin; Newton from 0).
+    pub fn slowest_pole(&self) -> f64 {
+        let (kz, kv, ki) = (self.z_p, self.z_vel_p_acc, self.z_vel_i_acc);
+        let f = |s: f64| s * s * s + kv * s * s + (kv * kz + ki) * s + ki * kz;
+        let df = |s: f64| 3.0 * s * s + 2.0 * kv * s + kv * kz + ki;
+        let mut s = 0.0;
+        for _ in 0..100 {
+            s -= f(s) / df(s);
+        }
+        -s
+    }
+}
+
 /// PX4's zero-order hover thrust EKF: state Th, variance P, measurement
 /// a_up = g T / Th - g.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -421,6 +449,20 @@ mod tests {
         assert!(n < 50, "{n} updates");
         // the test ratio passed: the estimate moved by fusion, not bumps
         assert!(e.p < 0.01);
+    }
+
+    #[test]
+    fn scaling_the_gains_scales_the_poles() {
+        let p = Px4Params::default();
+        // s^3 + 4 s^2 + 6 s + 2: the real root at -0.4563
+        assert!(
+            (p.slowest_pole() - 0.45631).abs() < 1e-4,
+            "{}",
+            p.slowest_pole()
+        );
+        let q = p.scaled(3.0);
+        assert!((q.slowest_pole() - 3.0 * p.slowest_pole()).abs() < 1e-9);
+        assert_eq!(q.thr_hover, p.thr_hover);
     }
 
     #[test]

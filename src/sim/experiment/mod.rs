@@ -54,7 +54,12 @@ pub enum Gain {
     QScale(f64),
     /// K0 + dK from t = 0 (the fuzzy-LQR's gain at T = 1): `fuzzy_lqr_t1`
     FullSchedule,
+    /// PX4's cascade with every closed-loop pole times s: `px4_best`
+    Px4Scale(f64),
 }
+
+/// Gain scales (closed-loop poles times s) the `px4_best` sweep tries.
+pub const PX4_SWEEP: [f64; 9] = [1.0, 1.1, 1.2, 1.3, 1.5, 1.75, 2.0, 2.5, 3.0];
 
 /// Q scales the `lqr_best` sweep tries.
 pub const LQR_SWEEP: [f64; 12] = [
@@ -147,16 +152,84 @@ pub fn lqr_best_sweep(cfg: &Config) -> Result<(f64, Vec<SweepPoint>), LqrError> 
     Ok((best, pts))
 }
 
+/// The `px4_best` sweep: PX4's cascade at each gain scale of
+/// [`PX4_SWEEP`] on the training conditions, chosen by `lqr_best`'s rule
+/// on the step: the lowest IAE of step plus fault, the input limit never
+/// reached and the step's peak PWM no higher than the learning
+/// fuzzy-LQR's. The fault's peak is not budgeted: at every scale PX4's
+/// cascade peaks a little above the fuzzy-LQR there (it wins the lost
+/// thrust back on its integrator, later and higher), so the budget would
+/// leave no scale at all. Returns the chosen scale (the smallest if none
+/// is allowed) and every point.
+pub fn px4_best_sweep(cfg: &Config) -> Result<(f64, Vec<SweepPoint>), LqrError> {
+    let tc = training_config(cfg);
+    let base = options_from_config(&tc);
+    let fuzzy = AltOptions {
+        mode: ControllerMode::FuzzyLqr,
+        learning: true,
+        ..base
+    };
+    let mut budget = [0.0; 2];
+    for (i, sc) in [Scenario::Step, Scenario::Fault].into_iter().enumerate() {
+        let (_, tr) = run_episode_with(&tc, sc, fuzzy, None, true, Gain::Design)?;
+        budget[i] = metrics(&tc, sc, &tr).peak_pwm;
+    }
+    let opts = AltOptions {
+        mode: ControllerMode::Px4,
+        learning: false,
+        prefilter: false,
+        observer: false,
+        anti_windup: false,
+    };
+    let mut pts = Vec::new();
+    for s in PX4_SWEEP {
+        let (mut cost, mut saturated, mut peak_pwm) = (0.0, false, [0.0; 2]);
+        for (i, sc) in [Scenario::Step, Scenario::Fault].into_iter().enumerate() {
+            let (_, tr) = run_episode_with(&tc, sc, opts, None, true, Gain::Px4Scale(s))?;
+            let m = metrics(&tc, sc, &tr);
+            cost += m.iae;
+            saturated |= m.saturated;
+            peak_pwm[i] = m.peak_pwm;
+        }
+        let saturated = saturated || !cost.is_finite();
+        pts.push(SweepPoint {
+            q_scale: s,
+            cost,
+            peak_pwm,
+            saturated,
+            allowed: !saturated && peak_pwm[0] <= budget[0] + 1e-12,
+        });
+    }
+    let best = pts
+        .iter()
+        .filter(|p| p.allowed)
+        .min_by(|a, b| a.cost.total_cmp(&b.cost))
+        .map(|p| p.q_scale)
+        .unwrap_or(PX4_SWEEP[0]);
+    Ok((best, pts))
+}
+
 /// The controllers every experiment compares. `lqr` is the paper's
 /// conventional LQR; `lqr_aug` is the same LQR with every mechanism the
 /// fuzzy-LQR uses (prefilter, observer, anti-windup as configured), so the
 /// comparison stays honest; `fuzzy_lqr_paper` is the learning fuzzy-LQR
 /// without those mechanisms.
 pub fn variants(cfg: &Config) -> Vec<Variant> {
-    variants_with(cfg, lqr_best_sweep(cfg).map(|(s, _)| s).unwrap_or(1.0))
+    let mut v = variants_with(cfg, lqr_best_sweep(cfg).map(|(s, _)| s).unwrap_or(1.0));
+    let px4 = px4_best_sweep(cfg).map(|(s, _)| s).unwrap_or(1.0);
+    if let Some(p) = v.iter().find(|x| x.name == "px4").cloned() {
+        v.push(Variant {
+            name: "px4_best",
+            label: "PX4's cascade at the gain scale px4_best's sweep chooses",
+            gain: Gain::Px4Scale(px4),
+            ..p
+        });
+    }
+    v
 }
 
-/// [`variants`] with `lqr_best` at Q scale `best`.
+/// [`variants`] with `lqr_best` at Q scale `best` (without `px4_best`,
+/// which a campaign chooses from its own sweep).
 pub fn variants_with(cfg: &Config, best: f64) -> Vec<Variant> {
     let base = options_from_config(cfg);
     let plain = AltOptions {
@@ -361,6 +434,7 @@ pub fn run_episode_into(
             g.k0 = v.autopilot.alt.scheduled_gain(1.0).0;
             v.autopilot.alt.set_gains(g);
         }
+        Gain::Px4Scale(s) => v.autopilot.alt.set_px4_gain_scale(s),
     }
     if let Some(th) = theta {
         v.autopilot.alt.fuzzy.theta = *th;
@@ -440,6 +514,9 @@ pub fn run_scenario(
         let mut m = metrics(cfg, scenario, &tr);
         if let Gain::QScale(s) = var.gain {
             m.q_scale = Some(s);
+        }
+        if let Gain::Px4Scale(s) = var.gain {
+            m.px4_gain_scale = Some(s);
         }
         let mut theta_final = v.autopilot.alt.fuzzy.theta;
         if var.opts.mode == ControllerMode::FuzzyLqr && var.opts.learning {
