@@ -19,16 +19,17 @@ fn tmp(name: &str) -> PathBuf {
 }
 
 /// A small campaign: 7 conditions, 6 s runs, faults in the climb and in
-/// hover, four named controllers (PX4's cascade among them), a three-point
-/// sweep and a two-point PX4 gain sweep.
+/// hover, five named controllers (PX4's cascade and INDI among them), a
+/// three-point sweep and two-point gain sweeps of PX4 and INDI.
 const SPEC: &str = r#"{
   "seed": 11,
   "conditions": 7,
   "held_out_fraction": 0.4,
   "duration_s": 6,
-  "controllers": ["lqr_aug", "fuzzy_lqr", "fuzzy_lqr_t1", "px4"],
+  "controllers": ["lqr_aug", "fuzzy_lqr", "fuzzy_lqr_t1", "px4", "indi"],
   "sweep": [1, 5, 20],
   "px4_sweep": [1, 1.2],
+  "indi_sweep": [1, 2],
   "bootstrap": 200,
   "factors": {"step_m": [0.5, 2.0], "fault_time_s": [0.3, 5.5]}
 }"#;
@@ -203,10 +204,10 @@ fn shards_merge_to_the_bytes_of_one_run_whatever_the_threads() {
     // the rows: every controller on every condition, paired by seed
     let rows = read_rows(&one.join("runs.csv")).unwrap();
     let sp = Spec::from_json("spec", SPEC).unwrap();
-    assert_eq!(rows.len(), 7 * 9);
+    assert_eq!(rows.len(), 7 * 12);
     for (k, r) in rows.iter().enumerate() {
         assert_eq!(r.run, k as u64);
-        assert_eq!(r.condition as usize, k / 9);
+        assert_eq!(r.condition as usize, k / 12);
     }
     for c in 0..7 {
         let of: Vec<_> = rows.iter().filter(|r| r.condition == c).collect();
@@ -216,7 +217,7 @@ fn shards_merge_to_the_bytes_of_one_run_whatever_the_threads() {
     }
     assert_eq!(
         rows.iter().filter(|r| r.split == "held_out").count(),
-        3 * 9,
+        3 * 12,
         "round(7 x 0.4) conditions held out"
     );
     // both kinds of fault happen in this spec
@@ -226,7 +227,7 @@ fn shards_merge_to_the_bytes_of_one_run_whatever_the_threads() {
         phases.contains("climb") && phases.contains("hover"),
         "{phases:?}"
     );
-    assert_eq!(sp.row_controllers().len(), 9);
+    assert_eq!(sp.row_controllers().len(), 12);
 
     // another seed, other conditions
     let other = d.join("other");
@@ -347,20 +348,26 @@ fn lqr_best_is_the_sweep_minimum_of_the_cost_on_the_training_rows_only() {
     }
     let chosen = best.map(|b| b.0).unwrap_or(1.0);
     assert_eq!(s["lqr_best"]["q_scale"].as_f64(), Some(chosen));
-    // px4_best: the same rule over PX4's gain sweep
-    let mut pbest: Option<(f64, f64)> = None;
-    for g in [1.0, 1.2] {
-        let name = format!("px4_x{g}");
-        let (iae, peak) = (mean(&name, &|r| r.iae), mean(&name, &|r| r.peak_pwm));
-        if peak <= budget + 1e-12 && pbest.is_none_or(|(_, b)| iae < b) {
-            pbest = Some((g, iae));
+    // px4_best and indi_best: the same rule over each gain sweep
+    for (base, scales) in [("px4", [1.0, 1.2]), ("indi", [1.0, 2.0])] {
+        let mut pbest: Option<(f64, f64)> = None;
+        for g in scales {
+            let name = format!("{base}_x{g}");
+            let (iae, peak) = (mean(&name, &|r| r.iae), mean(&name, &|r| r.peak_pwm));
+            if peak <= budget + 1e-12 && pbest.is_none_or(|(_, b)| iae < b) {
+                pbest = Some((g, iae));
+            }
         }
+        let pchosen = pbest.map(|b| b.0).unwrap_or(1.0);
+        assert_eq!(
+            s["baseline_best"][format!("{base}_best")]["q_scale"].as_f64(),
+            Some(pchosen),
+            "{base}"
+        );
     }
-    let pchosen = pbest.map(|b| b.0).unwrap_or(1.0);
-    assert_eq!(s["px4_best"]["q_scale"].as_f64(), Some(pchosen));
-    // px4 and px4_best are baselines of their own, every named controller
-    // and lqr_best's rows paired against them
-    for b in ["px4", "px4_best"] {
+    // the baselines and their tuned twins are baselines of their own,
+    // every named controller and lqr_best's rows paired against them
+    for b in ["px4", "px4_best", "indi", "indi_best"] {
         for c in ["lqr_aug", "fuzzy_lqr", &format!("lqr_q{chosen}")] {
             assert!(
                 s["paired"]

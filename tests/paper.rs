@@ -338,8 +338,8 @@ fn noisy_sensors_run_every_controller_over_seeds_with_mean_and_spread() {
     let runs = run_scenario(&cfg, Scenario::Fault, None, |_| {}).unwrap();
     assert_eq!(
         runs.len(),
-        9,
-        "every controller, px4 and px4_best among them"
+        11,
+        "every controller, the baselines and their tuned twins among them"
     );
     for r in &runs {
         let o = r.over_seeds.as_ref().expect("spread over seeds");

@@ -104,7 +104,7 @@ pub fn controller_setup(
     };
     match rc {
         RowController::Sweep(s) => (find("lqr_aug").0, Gain::QScale(*s), cfg.clone()),
-        RowController::Px4Sweep(s) => (find("px4").0, Gain::Px4Scale(*s), cfg.clone()),
+        RowController::Scaled(base, s) => (find(base).0, Gain::BaselineScale(*s), cfg.clone()),
         RowController::Named(n) => match n.as_str() {
             "fuzzy_lqr_sym" => {
                 let mut c = cfg.clone();

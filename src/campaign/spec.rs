@@ -121,8 +121,11 @@ pub struct Spec {
     /// Q scales of the fixed-gain sweep (`lqr_q<s>` rows; `lqr_best` is one)
     pub sweep: Vec<f64>,
     /// gain scales of PX4's cascade (`px4_x<s>` rows, closed-loop poles
-    /// times s; `px4_best` is one, chosen by `choose` as `lqr_best` is)
+    /// times s; `px4_best` is one, chosen by `choose` as `lqr_best` is),
+    /// flown when `px4` is among the controllers
     pub px4_sweep: Vec<f64>,
+    /// the same for INDI (`indi_x<s>` rows, `indi_best`)
+    pub indi_sweep: Vec<f64>,
     pub choose: Choice,
     /// bootstrap resamples of each paired difference
     pub bootstrap: u32,
@@ -134,7 +137,7 @@ pub struct Spec {
 }
 
 /// Every controller a campaign can fly (besides the sweep).
-pub const CONTROLLERS: [&str; 12] = [
+pub const CONTROLLERS: [&str; 13] = [
     "lqr",
     "lqr_aug",
     "fuzzy_lqr",
@@ -147,6 +150,7 @@ pub const CONTROLLERS: [&str; 12] = [
     "fuzzy_lqr_ref",
     "fuzzy_lqr_ref_frozen",
     "px4",
+    "indi",
 ];
 
 impl Default for Spec {
@@ -160,6 +164,7 @@ impl Default for Spec {
             controllers: CONTROLLERS.iter().map(|s| s.to_string()).collect(),
             sweep: LQR_SWEEP.to_vec(),
             px4_sweep: crate::sim::experiment::PX4_SWEEP.to_vec(),
+            indi_sweep: crate::sim::experiment::INDI_SWEEP.to_vec(),
             choose: Choice::default(),
             bootstrap: 1000,
             scaled_inputs: [20.0, 20.0],
@@ -389,8 +394,20 @@ impl Spec {
             .map(|c| RowController::Named(c.clone()))
             .collect();
         v.extend(self.sweep.iter().map(|s| RowController::Sweep(*s)));
-        v.extend(self.px4_sweep.iter().map(|s| RowController::Px4Sweep(*s)));
+        for (base, sweep) in self.baseline_sweeps() {
+            v.extend(sweep.iter().map(|s| RowController::Scaled(base, *s)));
+        }
         v
+    }
+
+    /// The baseline gain sweeps flown: each baseline among the controllers
+    /// with its scales.
+    pub fn baseline_sweeps(&self) -> Vec<(&'static str, &[f64])> {
+        [("px4", &self.px4_sweep), ("indi", &self.indi_sweep)]
+            .into_iter()
+            .filter(|(b, _)| self.controllers.iter().any(|c| c == b))
+            .map(|(b, v)| (b, v.as_slice()))
+            .collect()
     }
 
     /// Every condition, sampled from the seed alone, for a vehicle designed
@@ -512,8 +529,8 @@ impl Motors {
 pub enum RowController {
     Named(String),
     Sweep(f64),
-    /// PX4's cascade at a gain scale
-    Px4Sweep(f64),
+    /// a baseline (`px4`, `indi`) at a gain scale
+    Scaled(&'static str, f64),
 }
 
 impl RowController {
@@ -521,14 +538,14 @@ impl RowController {
         match self {
             RowController::Named(n) => n.clone(),
             RowController::Sweep(s) => sweep_name(*s),
-            RowController::Px4Sweep(s) => px4_sweep_name(*s),
+            RowController::Scaled(b, s) => scaled_name(b, *s),
         }
     }
 }
 
-/// The row name of PX4 gain scale `s`: `px4_x1.5`.
-pub fn px4_sweep_name(s: f64) -> String {
-    format!("px4_x{s}")
+/// The row name of a baseline at gain scale `s`: `px4_x1.5`, `indi_x3`.
+pub fn scaled_name(base: &str, s: f64) -> String {
+    format!("{base}_x{s}")
 }
 
 /// The row name of sweep scale `s`: `lqr_q5`, `lqr_q0.5`.

@@ -171,7 +171,7 @@ pub struct ControllerStats {
 
 /// Controllers from other projects that every controller is also paired
 /// against when the campaign flies them.
-pub const EXTERNAL_BASELINES: [&str; 1] = ["px4"];
+pub const EXTERNAL_BASELINES: [&str; 2] = ["px4", "indi"];
 
 /// A paired comparison against a baseline (`lqr_best`, or an external one
 /// of [`EXTERNAL_BASELINES`]) on one split and metric.
@@ -209,9 +209,10 @@ pub struct Summary {
     pub conditions_held_out: usize,
     pub runs: usize,
     pub lqr_best: LqrBest,
-    /// PX4's cascade at the gain scale of `px4_sweep` the same rule
-    /// chooses (`q_scale` is the gain scale)
-    pub px4_best: LqrBest,
+    /// each baseline flown (`px4`, `indi`) at the gain scale of its sweep
+    /// the same rule chooses (`q_scale` is the gain scale), by name
+    /// (`px4_best`, `indi_best`)
+    pub baseline_best: BTreeMap<String, LqrBest>,
     pub controllers: Vec<ControllerStats>,
     pub paired: Vec<Paired>,
 }
@@ -240,27 +241,33 @@ impl<'a> Index<'a> {
 
 /// Chooses `lqr_best` on the training rows of `rows`.
 pub fn choose_lqr_best(spec: &Spec, rows: &[Row]) -> LqrBest {
-    choose_best(spec, rows, &spec.sweep, sweep_name, "sweep scale")
+    choose_best_by(spec, rows, &spec.sweep, &sweep_name, "sweep scale")
 }
 
-/// Chooses `px4_best` among the `px4_x<s>` rows by `lqr_best`'s rule.
-pub fn choose_px4_best(spec: &Spec, rows: &[Row]) -> LqrBest {
-    choose_best(
-        spec,
-        rows,
-        &spec.px4_sweep,
-        super::spec::px4_sweep_name,
-        "PX4 gain scale",
-    )
+/// Chooses `<base>_best` among the `<base>_x<s>` rows by `lqr_best`'s
+/// rule (`base` of [`Spec::baseline_sweeps`]).
+pub fn choose_baseline_best(spec: &Spec, rows: &[Row], base: &str, scales: &[f64]) -> LqrBest {
+    let names: Vec<String> = scales
+        .iter()
+        .map(|s| super::spec::scaled_name(base, *s))
+        .collect();
+    let name_of = |s: f64| {
+        scales
+            .iter()
+            .position(|x| *x == s)
+            .map(|i| names[i].clone())
+            .unwrap_or_default()
+    };
+    choose_best_by(spec, rows, scales, &name_of, &format!("{base} gain scale"))
 }
 
 /// The scale of `scales` (rows named by `name`) with the lowest mean
 /// `choose.metric` over the training rows within `choose.budget`.
-fn choose_best(
+fn choose_best_by(
     spec: &Spec,
     rows: &[Row],
     scales: &[f64],
-    name: fn(f64) -> String,
+    name: &dyn Fn(f64) -> String,
     what: &str,
 ) -> LqrBest {
     let get = metric(&spec.choose.metric).unwrap_or(|r| Some(r.iae));
@@ -369,20 +376,30 @@ pub fn summarize(spec: &Spec, rows: &[Row]) -> Summary {
     // the baselines: (name in the summary, rows, who is paired with it):
     // lqr_best against every row controller; an external baseline against
     // the named controllers and lqr_best's rows (not the whole sweep)
-    let px4_best = choose_px4_best(spec, rows);
+    let baseline_best: BTreeMap<String, LqrBest> = spec
+        .baseline_sweeps()
+        .into_iter()
+        .map(|(b, scales)| {
+            (
+                format!("{b}_best"),
+                choose_baseline_best(spec, rows, b, scales),
+            )
+        })
+        .collect();
     let mut bases: Vec<(String, String, Vec<String>)> = Vec::new();
     if let Some(b) = &best.rows {
         bases.push(("lqr_best".into(), b.clone(), names.clone()));
         let mut with = spec.controllers.clone();
         with.push(b.clone());
-        with.extend(px4_best.rows.clone());
+        with.extend(baseline_best.values().filter_map(|c| c.rows.clone()));
         for ext in EXTERNAL_BASELINES {
             if spec.controllers.iter().any(|c| c == ext) {
                 bases.push((ext.to_string(), ext.to_string(), with.clone()));
+                let label = format!("{ext}_best");
+                if let Some(p) = baseline_best.get(&label).and_then(|c| c.rows.clone()) {
+                    bases.push((label, p, with.clone()));
+                }
             }
-        }
-        if let Some(p) = &px4_best.rows {
-            bases.push(("px4_best".into(), p.clone(), with));
         }
     }
     let mut tasks = Vec::new();
@@ -475,7 +492,7 @@ pub fn summarize(spec: &Spec, rows: &[Row]) -> Summary {
         conditions_held_out: splits[1].1.len(),
         runs: rows.len(),
         lqr_best: best,
-        px4_best,
+        baseline_best,
         controllers,
         paired,
     }

@@ -153,14 +153,19 @@ fn write_verdict(dir: &Path, out: &mut impl std::io::Write) -> Result<()> {
         }
     }
     let best_rows = best["rows"].as_str().unwrap_or("");
-    let px4_rows = s["px4_best"]["rows"].as_str().unwrap_or("");
-    if !px4_rows.is_empty() {
-        writeln!(
-            out,
-            "px4_best = {px4_rows} (gain x {}): {}",
-            s["px4_best"]["q_scale"],
-            s["px4_best"]["rule"].as_str().unwrap_or("")
-        )?;
+    // the baselines' chosen rows, by the name they are shown under
+    let mut chosen: Vec<(String, String)> = Vec::new();
+    if let Some(m) = s["baseline_best"].as_object() {
+        for (name, b) in m {
+            let rows = b["rows"].as_str().unwrap_or("");
+            writeln!(
+                out,
+                "{name} = {rows} (gain x {}): {}",
+                b["q_scale"],
+                b["rule"].as_str().unwrap_or("")
+            )?;
+            chosen.push((rows.to_string(), name.clone()));
+        }
     }
     for b in baselines {
         writeln!(
@@ -178,7 +183,7 @@ fn write_verdict(dir: &Path, out: &mut impl std::io::Write) -> Result<()> {
             if p["split"] != "held_out"
                 || p["baseline"].as_str().unwrap_or("lqr_best") != b
                 || (c.starts_with("lqr_q") && c != best_rows)
-                || (c.starts_with("px4_x") && c != px4_rows)
+                || (c.contains("_x") && !chosen.iter().any(|(r, _)| r == c))
             {
                 continue;
             }
@@ -204,8 +209,8 @@ fn write_verdict(dir: &Path, out: &mut impl std::io::Write) -> Result<()> {
                 "{:<20} {:<16} {:>5} {:>12} {:>26} {:>8} {:>14}  {}",
                 if c == best_rows {
                     "lqr_best"
-                } else if c == px4_rows {
-                    "px4_best"
+                } else if let Some((_, n)) = chosen.iter().find(|(r, _)| r == c) {
+                    n.as_str()
                 } else {
                     c
                 },

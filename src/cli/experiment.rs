@@ -40,7 +40,7 @@ pub fn run(
                 1
             };
             let b = indicatif::ProgressBar::new(
-                (fuzzy_lqr_sitl::sim::experiment::variants_with(cfg, 1.0).len() as u64 + 1) * seeds,
+                (fuzzy_lqr_sitl::sim::experiment::variants_with(cfg, 1.0).len() as u64 + 2) * seeds,
             );
             b.set_style(
                 indicatif::ProgressStyle::with_template("{prefix:>6} [{bar:30}] {pos}/{len} {msg}")
@@ -70,11 +70,18 @@ pub fn run(
                 fuzzy_lqr_sitl::sim::experiment::LQR_SWEEP
             );
         }
-        if let Some(s) = runs.iter().find_map(|r| r.metrics.px4_gain_scale) {
-            println!(
-                "px4_best: PX4's cascade with its closed-loop poles x {s}: the lowest IAE (step + fault) among gain scales {:?} whose step peak PWM stays within the fuzzy-LQR's, on the same training conditions",
-                fuzzy_lqr_sitl::sim::experiment::PX4_SWEEP
-            );
+        for (name, base) in [("px4_best", "px4"), ("indi_best", "indi")] {
+            if let Some(r) = runs.iter().find(|r| r.name == name) {
+                let s = r.metrics.baseline_gain_scale.unwrap_or(1.0);
+                println!(
+                    "{name}: {base} with its closed-loop poles x {s}: the lowest IAE (step + fault) among gain scales {:?} whose step peak PWM stays within the fuzzy-LQR's, on the same training conditions",
+                    fuzzy_lqr_sitl::sim::experiment::baseline_sweep(if base == "px4" {
+                        fuzzy_lqr_sitl::config::ControllerMode::Px4
+                    } else {
+                        fuzzy_lqr_sitl::config::ControllerMode::Indi
+                    })
+                );
+            }
         }
         println!("wrote {} files to {}\n", files.len(), dir.display());
     }

@@ -191,6 +191,8 @@ pub enum ControllerMode {
     /// PX4 v1.16's vertical cascade with its hover thrust estimator
     /// (`control::px4`), a baseline
     Px4,
+    /// incremental nonlinear dynamic inversion (`control::indi`), a baseline
+    Indi,
 }
 
 #[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
@@ -209,10 +211,10 @@ pub struct ControllerConfig {
     pub anti_windup: bool,
     /// how the fuzzy output schedules the gain (Eq. 16)
     pub schedule: Schedule,
-    /// `px4`: every closed-loop pole of PX4's vertical cascade times this
-    /// (MPC_Z_P and MPC_Z_VEL_P_ACC times s, MPC_Z_VEL_I_ACC times s^2);
-    /// 1 is PX4's shipped gains
-    pub px4_gain_scale: f64,
+    /// `px4` and `indi`: every closed-loop pole of the baseline times this
+    /// (PX4: MPC_Z_P and MPC_Z_VEL_P_ACC times s, MPC_Z_VEL_I_ACC times s^2;
+    /// INDI: both outer gains times s); 1 is their projects' shipped gains
+    pub baseline_gain_scale: f64,
     pub observer_bandwidth_rad_s: f64,
     pub max_climb_m_s: f64,
     pub max_descent_m_s: f64,

@@ -187,7 +187,12 @@ impl Config {
         check("ekf.min_center_gap_frac", k.min_center_gap_frac, 0.0, 0.9)?;
 
         let c = &self.controller;
-        check_open("controller.px4_gain_scale", c.px4_gain_scale, 0.0, 50.0)?;
+        check_open(
+            "controller.baseline_gain_scale",
+            c.baseline_gain_scale,
+            0.0,
+            50.0,
+        )?;
         check_open(
             "controller.observer_bandwidth_rad_s",
             c.observer_bandwidth_rad_s,

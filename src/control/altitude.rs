@@ -10,6 +10,7 @@
 //! anti-windup.
 
 use super::fuzzy::FuzzySystem;
+use super::indi::{IndiInput, IndiParams, IndiVertical};
 use super::lqr::GainSet;
 use super::px4::{Px4Input, Px4Params, Px4Vertical};
 use super::tuner::Tuner;
@@ -182,6 +183,11 @@ pub struct AltitudeController {
     /// PWM per unit of PX4's normalized thrust: 1 is the most the input
     /// constraint allows
     px4_pwm_per_thrust: f64,
+    /// `indi`: incremental dynamic inversion, run every `indi_every` ticks
+    pub indi: IndiVertical,
+    /// INDI's parameters at gain scale 1
+    indi_base: IndiParams,
+    indi_every: u32,
     /// armed and in the air (PX4's hover thrust estimator runs only then)
     pub in_air: bool,
     pub last: AltOutput,
@@ -206,6 +212,12 @@ impl AltitudeController {
         let k_motor = cfg.plant.motor_gain_n;
         let dk = gains.dk();
         let pwm_hover = mass * g / (4.0 * k_motor);
+        let indi_every = ((1.0 / (super::indi::RATE_HZ * cfg.plant.dt_s)).round() as u32).max(1);
+        let indi_base = IndiParams::paparazzi(
+            cfg.plant.motor_bandwidth_rad_s,
+            c.max_climb_m_s,
+            c.max_descent_m_s,
+        );
         let pwm_hi = (pwm_hover + cfg.lqr.input_limit_pwm).min(cfg.plant.pwm_max);
         // MPC_THR_HOVER set to the airframe's hover thrust, as a PX4
         // airframe file does (x500: 0.60), in that normalization
@@ -249,12 +261,20 @@ impl AltitudeController {
             pwm_min: cfg.plant.pwm_min,
             pwm_max: cfg.plant.pwm_max,
             dt: cfg.plant.dt_s,
-            px4: Px4Vertical::new(px4_base.scaled(c.px4_gain_scale)),
+            px4: Px4Vertical::new(px4_base.scaled(c.baseline_gain_scale)),
             px4_base,
             px4_every: ((1.0 / (super::px4::RATE_HZ * cfg.plant.dt_s)).round() as u32).max(1),
             px4_tick: 0,
             px4_acc: (0.0, 0),
             px4_pwm_per_thrust: pwm_hi,
+            indi: IndiVertical::new(
+                indi_base.scaled(c.baseline_gain_scale),
+                4.0 * k_motor / mass,
+                pwm_hover,
+                cfg.plant.dt_s * indi_every as f64,
+            ),
+            indi_base,
+            indi_every,
             in_air: true,
             last: AltOutput::default(),
         }
@@ -266,10 +286,15 @@ impl AltitudeController {
         self.gains = gains;
     }
 
-    /// PX4's cascade with every closed-loop pole times `s` of its shipped
-    /// gains (`controller.px4_gain_scale`); its state starts afresh.
-    pub fn set_px4_gain_scale(&mut self, s: f64) {
+    /// The baselines (`px4`, `indi`) with every closed-loop pole times `s`
+    /// of their shipped gains (`controller.baseline_gain_scale`); their
+    /// state starts afresh.
+    pub fn set_baseline_gain_scale(&mut self, s: f64) {
         self.px4 = Px4Vertical::new(self.px4_base.scaled(s));
+        let mut i = self.indi;
+        i.params = self.indi_base.scaled(s);
+        i.reset();
+        self.indi = i;
     }
 
     /// Nominal hover PWM m g / (4 K_motor) of the design mass.
@@ -294,6 +319,7 @@ impl AltitudeController {
         self.eff_hat = 1.0;
         self.f_model = self.mass * self.g;
         self.px4.reset();
+        self.indi.reset();
         self.px4_tick = 0;
         self.px4_acc = (0.0, 0);
         self.last = AltOutput::default();
@@ -331,13 +357,13 @@ impl AltitudeController {
     /// trace's first sample is not a placeholder.
     pub fn prime(&mut self, r: f64, z: f64) {
         let t = match self.opts.mode {
-            ControllerMode::Lqr | ControllerMode::Px4 => 0.0,
+            ControllerMode::Lqr | ControllerMode::Px4 | ControllerMode::Indi => 0.0,
             ControllerMode::FuzzyLqr => self.fuzzy.output((r - z) * self.input_scale[0], 0.0).t,
         };
         let k = match self.opts.mode {
             ControllerMode::Lqr => self.gains.k0,
             ControllerMode::FuzzyLqr => self.scheduled_gain(t).0,
-            ControllerMode::Px4 => [0.0; 4],
+            ControllerMode::Px4 | ControllerMode::Indi => [0.0; 4],
         };
         self.last = AltOutput {
             pwm: self.pwm_hover,
@@ -394,8 +420,10 @@ impl AltitudeController {
         } else {
             (inp.r, 0.0, 0.0)
         };
-        if self.opts.mode == ControllerMode::Px4 {
-            return self.step_px4(inp, z_ref, v_ref, a_ref);
+        match self.opts.mode {
+            ControllerMode::Px4 => return self.step_px4(inp, z_ref, v_ref, a_ref),
+            ControllerMode::Indi => return self.step_indi(inp, z_ref, v_ref, a_ref),
+            _ => {}
         }
         // the fuzzy error: from the setpoint (the paper), or from the
         // prefiltered reference the loop tracks (always in rate mode)
@@ -468,6 +496,65 @@ impl AltitudeController {
             eps,
             eff_hat: eff,
             saturated: sat_hi || sat_lo,
+            cost: self.last.cost + (dt / COST_TAU_S).min(1.0) * (eps * eps - self.last.cost),
+            hover_thrust: 0.0,
+        };
+        self.last
+    }
+
+    /// The `indi` step: the inversion at Paparazzi's rate on the same
+    /// estimate and setpoint (feed-forward as for `px4`), the command held
+    /// between runs and limited by the input constraint as every other's.
+    fn step_indi(&mut self, inp: &AltInput, z_ref: f64, v_ref: f64, a_ref: f64) -> AltOutput {
+        let dt = self.dt;
+        if inp.force_measured && inp.specific_force.is_finite() {
+            self.px4_acc.0 += inp.specific_force * inp.tilt - self.g;
+            self.px4_acc.1 += 1;
+        }
+        let due = self.px4_tick.is_multiple_of(self.indi_every);
+        self.px4_tick = self.px4_tick.wrapping_add(1);
+        let (lo, hi) = self.pwm_bounds();
+        if due {
+            let acc_up = if self.px4_acc.1 > 0 {
+                self.px4_acc.0 / self.px4_acc.1 as f64
+            } else {
+                f64::NAN
+            };
+            self.px4_acc = (0.0, 0);
+            let applied = inp.pwm_applied.iter().sum::<f64>() / 4.0;
+            let filtered = self.opts.prefilter || inp.rate.is_some();
+            let raw = self.indi.step(
+                &IndiInput {
+                    z_sp: z_ref,
+                    v_ff: if filtered { v_ref } else { 0.0 },
+                    a_ff: if filtered { a_ref } else { 0.0 },
+                    z: inp.z,
+                    vz: inp.z_dot,
+                    acc_up,
+                    tilt: inp.tilt,
+                },
+                applied,
+            );
+            self.last.pwm = raw.clamp(lo, hi);
+            self.last.saturated = raw > hi || raw < lo || self.indi.saturated;
+        }
+        let eps = self.refm.z - inp.z;
+        self.last = AltOutput {
+            pwm: self.last.pwm,
+            t: 0.0,
+            k: [0.0; 4],
+            e: inp.r - inp.z,
+            e_dot: -inp.z_dot,
+            x: [
+                inp.z - z_ref,
+                inp.z_dot - self.indi.vel_sp,
+                self.indi.accel_sp - self.indi.acc_filt.output(),
+                0.0,
+            ],
+            z_m: self.refm.z,
+            eps,
+            eff_hat: 1.0,
+            saturated: self.last.saturated,
             cost: self.last.cost + (dt / COST_TAU_S).min(1.0) * (eps * eps - self.last.cost),
             hover_thrust: 0.0,
         };

@@ -44,6 +44,7 @@ pub fn controller_name(c: ControllerMode) -> &'static str {
         ControllerMode::Lqr => "lqr",
         ControllerMode::FuzzyLqr => "fuzzy_lqr",
         ControllerMode::Px4 => "px4",
+        ControllerMode::Indi => "indi",
     }
 }
 

@@ -31,9 +31,10 @@ pub struct Metrics {
     /// the Q scale of a fixed-gain LQR other than the design (`lqr_best`)
     #[serde(skip_serializing_if = "Option::is_none")]
     pub q_scale: Option<f64>,
-    /// the gain scale of PX4's cascade other than its defaults (`px4_best`)
+    /// the gain scale of a baseline other than its defaults (`px4_best`,
+    /// `indi_best`)
     #[serde(skip_serializing_if = "Option::is_none")]
-    pub px4_gain_scale: Option<f64>,
+    pub baseline_gain_scale: Option<f64>,
 }
 
 /// Mean and spread of one metric over seeds.
@@ -231,7 +232,7 @@ pub fn metrics(cfg: &Config, scenario: Scenario, tr: &Trace) -> Metrics {
         est_error_rms_m,
         pwm_jitter,
         q_scale: None,
-        px4_gain_scale: None,
+        baseline_gain_scale: None,
     }
 }
 

@@ -54,12 +54,24 @@ pub enum Gain {
     QScale(f64),
     /// K0 + dK from t = 0 (the fuzzy-LQR's gain at T = 1): `fuzzy_lqr_t1`
     FullSchedule,
-    /// PX4's cascade with every closed-loop pole times s: `px4_best`
-    Px4Scale(f64),
+    /// a baseline (`px4`, `indi`) with every closed-loop pole times s:
+    /// `px4_best`, `indi_best`
+    BaselineScale(f64),
 }
 
 /// Gain scales (closed-loop poles times s) the `px4_best` sweep tries.
 pub const PX4_SWEEP: [f64; 9] = [1.0, 1.1, 1.2, 1.3, 1.5, 1.75, 2.0, 2.5, 3.0];
+/// Gain scales the `indi_best` sweep tries (Paparazzi's gains are tuned
+/// for 4 Hz GPS, so the sweep reaches further).
+pub const INDI_SWEEP: [f64; 9] = [1.0, 1.5, 2.0, 2.5, 3.0, 4.0, 5.0, 6.0, 8.0];
+
+/// The gain sweep of a baseline mode (`px4`, `indi`).
+pub fn baseline_sweep(mode: ControllerMode) -> &'static [f64] {
+    match mode {
+        ControllerMode::Indi => &INDI_SWEEP,
+        _ => &PX4_SWEEP,
+    }
+}
 
 /// Q scales the `lqr_best` sweep tries.
 pub const LQR_SWEEP: [f64; 12] = [
@@ -152,16 +164,19 @@ pub fn lqr_best_sweep(cfg: &Config) -> Result<(f64, Vec<SweepPoint>), LqrError> 
     Ok((best, pts))
 }
 
-/// The `px4_best` sweep: PX4's cascade at each gain scale of
-/// [`PX4_SWEEP`] on the training conditions, chosen by `lqr_best`'s rule
-/// on the step: the lowest IAE of step plus fault, the input limit never
-/// reached and the step's peak PWM no higher than the learning
-/// fuzzy-LQR's. The fault's peak is not budgeted: at every scale PX4's
-/// cascade peaks a little above the fuzzy-LQR there (it wins the lost
-/// thrust back on its integrator, later and higher), so the budget would
-/// leave no scale at all. Returns the chosen scale (the smallest if none
-/// is allowed) and every point.
-pub fn px4_best_sweep(cfg: &Config) -> Result<(f64, Vec<SweepPoint>), LqrError> {
+/// The `px4_best` and `indi_best` sweeps: the baseline `mode` at each
+/// gain scale of [`baseline_sweep`] on the training conditions, chosen by
+/// `lqr_best`'s rule on the step: the lowest IAE of step plus fault, the
+/// input limit never reached and the step's peak PWM no higher than the
+/// learning fuzzy-LQR's. The fault's peak is not budgeted: at every scale
+/// PX4's cascade peaks a little above the fuzzy-LQR there (it wins the
+/// lost thrust back on its integrator, later and higher), so the budget
+/// would leave no scale at all. Returns the chosen scale (the smallest if
+/// none is allowed) and every point.
+pub fn baseline_best_sweep(
+    cfg: &Config,
+    mode: ControllerMode,
+) -> Result<(f64, Vec<SweepPoint>), LqrError> {
     let tc = training_config(cfg);
     let base = options_from_config(&tc);
     let fuzzy = AltOptions {
@@ -175,17 +190,18 @@ pub fn px4_best_sweep(cfg: &Config) -> Result<(f64, Vec<SweepPoint>), LqrError> 
         budget[i] = metrics(&tc, sc, &tr).peak_pwm;
     }
     let opts = AltOptions {
-        mode: ControllerMode::Px4,
+        mode,
         learning: false,
         prefilter: false,
         observer: false,
         anti_windup: false,
     };
+    let scales = baseline_sweep(mode);
     let mut pts = Vec::new();
-    for s in PX4_SWEEP {
+    for &s in scales {
         let (mut cost, mut saturated, mut peak_pwm) = (0.0, false, [0.0; 2]);
         for (i, sc) in [Scenario::Step, Scenario::Fault].into_iter().enumerate() {
-            let (_, tr) = run_episode_with(&tc, sc, opts, None, true, Gain::Px4Scale(s))?;
+            let (_, tr) = run_episode_with(&tc, sc, opts, None, true, Gain::BaselineScale(s))?;
             let m = metrics(&tc, sc, &tr);
             cost += m.iae;
             saturated |= m.saturated;
@@ -205,7 +221,7 @@ pub fn px4_best_sweep(cfg: &Config) -> Result<(f64, Vec<SweepPoint>), LqrError> 
         .filter(|p| p.allowed)
         .min_by(|a, b| a.cost.total_cmp(&b.cost))
         .map(|p| p.q_scale)
-        .unwrap_or(PX4_SWEEP[0]);
+        .unwrap_or(scales[0]);
     Ok((best, pts))
 }
 
@@ -216,20 +232,35 @@ pub fn px4_best_sweep(cfg: &Config) -> Result<(f64, Vec<SweepPoint>), LqrError> 
 /// without those mechanisms.
 pub fn variants(cfg: &Config) -> Vec<Variant> {
     let mut v = variants_with(cfg, lqr_best_sweep(cfg).map(|(s, _)| s).unwrap_or(1.0));
-    let px4 = px4_best_sweep(cfg).map(|(s, _)| s).unwrap_or(1.0);
-    if let Some(p) = v.iter().find(|x| x.name == "px4").cloned() {
-        v.push(Variant {
-            name: "px4_best",
-            label: "PX4's cascade at the gain scale px4_best's sweep chooses",
-            gain: Gain::Px4Scale(px4),
-            ..p
-        });
+    for (base, name, label) in [
+        (
+            "px4",
+            "px4_best",
+            "PX4's cascade at the gain scale its sweep chooses",
+        ),
+        (
+            "indi",
+            "indi_best",
+            "INDI at the gain scale its sweep chooses",
+        ),
+    ] {
+        if let Some(p) = v.iter().find(|x| x.name == base).cloned() {
+            let s = baseline_best_sweep(cfg, p.opts.mode)
+                .map(|(s, _)| s)
+                .unwrap_or(1.0);
+            v.push(Variant {
+                name,
+                label,
+                gain: Gain::BaselineScale(s),
+                ..p
+            });
+        }
     }
     v
 }
 
-/// [`variants`] with `lqr_best` at Q scale `best` (without `px4_best`,
-/// which a campaign chooses from its own sweep).
+/// [`variants`] with `lqr_best` at Q scale `best` (without `px4_best` and
+/// `indi_best`, which a campaign chooses from its own sweeps).
 pub fn variants_with(cfg: &Config, best: f64) -> Vec<Variant> {
     let base = options_from_config(cfg);
     let plain = AltOptions {
@@ -317,6 +348,16 @@ pub fn variants_with(cfg: &Config, best: f64) -> Vec<Variant> {
                 ..plain
             },
             label: "PX4 v1.16 cascade + hover thrust estimator",
+            gain: Gain::Design,
+        },
+        Variant {
+            name: "indi",
+            opts: AltOptions {
+                mode: ControllerMode::Indi,
+                learning: false,
+                ..plain
+            },
+            label: "INDI (Smeur et al., Paparazzi's gains)",
             gain: Gain::Design,
         },
     ]
@@ -434,7 +475,7 @@ pub fn run_episode_into(
             g.k0 = v.autopilot.alt.scheduled_gain(1.0).0;
             v.autopilot.alt.set_gains(g);
         }
-        Gain::Px4Scale(s) => v.autopilot.alt.set_px4_gain_scale(s),
+        Gain::BaselineScale(s) => v.autopilot.alt.set_baseline_gain_scale(s),
     }
     if let Some(th) = theta {
         v.autopilot.alt.fuzzy.theta = *th;
@@ -515,8 +556,8 @@ pub fn run_scenario(
         if let Gain::QScale(s) = var.gain {
             m.q_scale = Some(s);
         }
-        if let Gain::Px4Scale(s) = var.gain {
-            m.px4_gain_scale = Some(s);
+        if let Gain::BaselineScale(s) = var.gain {
+            m.baseline_gain_scale = Some(s);
         }
         let mut theta_final = v.autopilot.alt.fuzzy.theta;
         if var.opts.mode == ControllerMode::FuzzyLqr && var.opts.learning {
