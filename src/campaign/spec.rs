@@ -126,6 +126,8 @@ pub struct Spec {
     pub px4_sweep: Vec<f64>,
     /// the same for INDI (`indi_x<s>` rows, `indi_best`)
     pub indi_sweep: Vec<f64>,
+    /// the same for ArduCopter's controller (`ardupilot_x<s>`, `ardupilot_best`)
+    pub ardupilot_sweep: Vec<f64>,
     pub choose: Choice,
     /// bootstrap resamples of each paired difference
     pub bootstrap: u32,
@@ -137,7 +139,7 @@ pub struct Spec {
 }
 
 /// Every controller a campaign can fly (besides the sweep).
-pub const CONTROLLERS: [&str; 13] = [
+pub const CONTROLLERS: [&str; 14] = [
     "lqr",
     "lqr_aug",
     "fuzzy_lqr",
@@ -151,6 +153,7 @@ pub const CONTROLLERS: [&str; 13] = [
     "fuzzy_lqr_ref_frozen",
     "px4",
     "indi",
+    "ardupilot",
 ];
 
 impl Default for Spec {
@@ -165,6 +168,7 @@ impl Default for Spec {
             sweep: LQR_SWEEP.to_vec(),
             px4_sweep: crate::sim::experiment::PX4_SWEEP.to_vec(),
             indi_sweep: crate::sim::experiment::INDI_SWEEP.to_vec(),
+            ardupilot_sweep: crate::sim::experiment::ARDUPILOT_SWEEP.to_vec(),
             choose: Choice::default(),
             bootstrap: 1000,
             scaled_inputs: [20.0, 20.0],
@@ -286,16 +290,22 @@ impl Spec {
                 return Err(bad(&format!("sweep[{i}]"), s, "each scale once"));
             }
         }
-        for (i, s) in self.px4_sweep.iter().enumerate() {
-            if !(*s >= 0.1 && *s <= 50.0) {
-                return Err(bad(
-                    &format!("px4_sweep[{i}]"),
-                    s,
-                    "a gain scale in [0.1, 50]",
-                ));
-            }
-            if self.px4_sweep[..i].contains(s) {
-                return Err(bad(&format!("px4_sweep[{i}]"), s, "each scale once"));
+        for (field, v) in [
+            ("px4_sweep", &self.px4_sweep),
+            ("indi_sweep", &self.indi_sweep),
+            ("ardupilot_sweep", &self.ardupilot_sweep),
+        ] {
+            for (i, s) in v.iter().enumerate() {
+                if !(*s >= 0.1 && *s <= 50.0) {
+                    return Err(bad(
+                        &format!("{field}[{i}]"),
+                        s,
+                        "a gain scale in [0.1, 50]",
+                    ));
+                }
+                if v[..i].contains(s) {
+                    return Err(bad(&format!("{field}[{i}]"), s, "each scale once"));
+                }
             }
         }
         if !CHOICE_METRICS.contains(&self.choose.metric.as_str()) {
@@ -403,11 +413,15 @@ impl Spec {
     /// The baseline gain sweeps flown: each baseline among the controllers
     /// with its scales.
     pub fn baseline_sweeps(&self) -> Vec<(&'static str, &[f64])> {
-        [("px4", &self.px4_sweep), ("indi", &self.indi_sweep)]
-            .into_iter()
-            .filter(|(b, _)| self.controllers.iter().any(|c| c == b))
-            .map(|(b, v)| (b, v.as_slice()))
-            .collect()
+        [
+            ("px4", &self.px4_sweep),
+            ("indi", &self.indi_sweep),
+            ("ardupilot", &self.ardupilot_sweep),
+        ]
+        .into_iter()
+        .filter(|(b, _)| self.controllers.iter().any(|c| c == b))
+        .map(|(b, v)| (b, v.as_slice()))
+        .collect()
     }
 
     /// Every condition, sampled from the seed alone, for a vehicle designed

@@ -171,7 +171,7 @@ pub struct ControllerStats {
 
 /// Controllers from other projects that every controller is also paired
 /// against when the campaign flies them.
-pub const EXTERNAL_BASELINES: [&str; 2] = ["px4", "indi"];
+pub const EXTERNAL_BASELINES: [&str; 3] = ["px4", "indi", "ardupilot"];
 
 /// A paired comparison against a baseline (`lqr_best`, or an external one
 /// of [`EXTERNAL_BASELINES`]) on one split and metric.

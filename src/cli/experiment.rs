@@ -40,7 +40,7 @@ pub fn run(
                 1
             };
             let b = indicatif::ProgressBar::new(
-                (fuzzy_lqr_sitl::sim::experiment::variants_with(cfg, 1.0).len() as u64 + 2) * seeds,
+                (fuzzy_lqr_sitl::sim::experiment::variants_with(cfg, 1.0).len() as u64 + 3) * seeds,
             );
             b.set_style(
                 indicatif::ProgressStyle::with_template("{prefix:>6} [{bar:30}] {pos}/{len} {msg}")
@@ -70,15 +70,19 @@ pub fn run(
                 fuzzy_lqr_sitl::sim::experiment::LQR_SWEEP
             );
         }
-        for (name, base) in [("px4_best", "px4"), ("indi_best", "indi")] {
+        for (name, base) in [
+            ("px4_best", "px4"),
+            ("indi_best", "indi"),
+            ("ardupilot_best", "ardupilot"),
+        ] {
             if let Some(r) = runs.iter().find(|r| r.name == name) {
                 let s = r.metrics.baseline_gain_scale.unwrap_or(1.0);
                 println!(
                     "{name}: {base} with its closed-loop poles x {s}: the lowest IAE (step + fault) among gain scales {:?} whose step peak PWM stays within the fuzzy-LQR's, on the same training conditions",
-                    fuzzy_lqr_sitl::sim::experiment::baseline_sweep(if base == "px4" {
-                        fuzzy_lqr_sitl::config::ControllerMode::Px4
-                    } else {
-                        fuzzy_lqr_sitl::config::ControllerMode::Indi
+                    fuzzy_lqr_sitl::sim::experiment::baseline_sweep(match base {
+                        "px4" => fuzzy_lqr_sitl::config::ControllerMode::Px4,
+                        "indi" => fuzzy_lqr_sitl::config::ControllerMode::Indi,
+                        _ => fuzzy_lqr_sitl::config::ControllerMode::Ardupilot,
                     })
                 );
             }

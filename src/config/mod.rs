@@ -193,6 +193,9 @@ pub enum ControllerMode {
     Px4,
     /// incremental nonlinear dynamic inversion (`control::indi`), a baseline
     Indi,
+    /// ArduCopter 4.6's vertical position controller with its hover
+    /// throttle learning (`control::ardupilot`), a baseline
+    Ardupilot,
 }
 
 #[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]

@@ -9,6 +9,7 @@
 //! thrust, the command divided by the estimate) and conditional-integration
 //! anti-windup.
 
+use super::ardupilot::{ArduInput, ArduParams, ArduVertical};
 use super::fuzzy::FuzzySystem;
 use super::indi::{IndiInput, IndiParams, IndiVertical};
 use super::lqr::GainSet;
@@ -187,6 +188,11 @@ pub struct AltitudeController {
     pub indi: IndiVertical,
     /// INDI's parameters at gain scale 1
     indi_base: IndiParams,
+    /// `ardupilot`: ArduCopter's loop at 400 Hz (every 2.5 ms of ticks)
+    pub ardu: ArduVertical,
+    ardu_base: ArduParams,
+    /// simulated time since ArduCopter's loop last ran, and its period [s]
+    ardu_clock: (f64, f64),
     indi_every: u32,
     /// armed and in the air (PX4's hover thrust estimator runs only then)
     pub in_air: bool,
@@ -219,6 +225,8 @@ impl AltitudeController {
             c.max_descent_m_s,
         );
         let pwm_hi = (pwm_hover + cfg.lqr.input_limit_pwm).min(cfg.plant.pwm_max);
+        // MOT_THST_HOVER: the design's hover throttle in PX4's normalization
+        let ardu_base = ArduParams::arducopter((pwm_hover / pwm_hi).clamp(0.125, 0.6875));
         // MPC_THR_HOVER set to the airframe's hover thrust, as a PX4
         // airframe file does (x500: 0.60), in that normalization
         let px4_base = Px4Params {
@@ -274,6 +282,9 @@ impl AltitudeController {
                 cfg.plant.dt_s * indi_every as f64,
             ),
             indi_base,
+            ardu: ArduVertical::new(ardu_base.scaled(c.baseline_gain_scale), cfg.plant.dt_s),
+            ardu_base,
+            ardu_clock: (f64::INFINITY, 0.0),
             indi_every,
             in_air: true,
             last: AltOutput::default(),
@@ -295,6 +306,7 @@ impl AltitudeController {
         i.params = self.indi_base.scaled(s);
         i.reset();
         self.indi = i;
+        self.ardu = ArduVertical::new(self.ardu_base.scaled(s), self.dt);
     }
 
     /// Nominal hover PWM m g / (4 K_motor) of the design mass.
@@ -320,6 +332,8 @@ impl AltitudeController {
         self.f_model = self.mass * self.g;
         self.px4.reset();
         self.indi.reset();
+        self.ardu = ArduVertical::new(self.ardu.params, self.dt);
+        self.ardu_clock = (f64::INFINITY, 0.0);
         self.px4_tick = 0;
         self.px4_acc = (0.0, 0);
         self.last = AltOutput::default();
@@ -357,13 +371,13 @@ impl AltitudeController {
     /// trace's first sample is not a placeholder.
     pub fn prime(&mut self, r: f64, z: f64) {
         let t = match self.opts.mode {
-            ControllerMode::Lqr | ControllerMode::Px4 | ControllerMode::Indi => 0.0,
             ControllerMode::FuzzyLqr => self.fuzzy.output((r - z) * self.input_scale[0], 0.0).t,
+            _ => 0.0,
         };
         let k = match self.opts.mode {
             ControllerMode::Lqr => self.gains.k0,
             ControllerMode::FuzzyLqr => self.scheduled_gain(t).0,
-            ControllerMode::Px4 | ControllerMode::Indi => [0.0; 4],
+            _ => [0.0; 4],
         };
         self.last = AltOutput {
             pwm: self.pwm_hover,
@@ -423,6 +437,7 @@ impl AltitudeController {
         match self.opts.mode {
             ControllerMode::Px4 => return self.step_px4(inp, z_ref, v_ref, a_ref),
             ControllerMode::Indi => return self.step_indi(inp, z_ref, v_ref, a_ref),
+            ControllerMode::Ardupilot => return self.step_ardupilot(inp, z_ref, v_ref, a_ref),
             _ => {}
         }
         // the fuzzy error: from the setpoint (the paper), or from the
@@ -498,6 +513,66 @@ impl AltitudeController {
             saturated: sat_hi || sat_lo,
             cost: self.last.cost + (dt / COST_TAU_S).min(1.0) * (eps * eps - self.last.cost),
             hover_thrust: 0.0,
+        };
+        self.last
+    }
+
+    /// The `ardupilot` step: ArduCopter's loop every 2.5 ms of simulated
+    /// time (every 2 or 3 ticks, its measured dt), the INS accelerometer
+    /// filter every tick, the motors' filtered throttle held between loops.
+    fn step_ardupilot(&mut self, inp: &AltInput, z_ref: f64, v_ref: f64, a_ref: f64) -> AltOutput {
+        let dt = self.dt;
+        let acc = if inp.force_measured && inp.specific_force.is_finite() {
+            self.ardu.ins.update(inp.specific_force * inp.tilt - self.g)
+        } else {
+            self.ardu.ins.output()
+        };
+        let period = 1.0 / super::ardupilot::RATE_HZ;
+        self.ardu_clock.0 += dt;
+        let (lo, hi) = self.pwm_bounds();
+        if self.ardu_clock.0 >= period - 1e-9 {
+            let elapsed = if self.ardu_clock.0.is_finite() {
+                self.ardu_clock.0
+            } else {
+                period
+            };
+            self.ardu_clock.0 = 0.0;
+            let filtered = self.opts.prefilter || inp.rate.is_some();
+            let thr = self.ardu.step(&ArduInput {
+                z_des: z_ref,
+                v_des: if filtered { v_ref } else { 0.0 },
+                a_des: if filtered { a_ref } else { 0.0 },
+                z: inp.z,
+                vz: inp.z_dot,
+                acc_up: acc,
+                tilt: inp.tilt,
+                in_air: self.in_air,
+                dt: elapsed,
+            });
+            let raw = thr * self.px4_pwm_per_thrust;
+            let raw = if raw.is_finite() { raw } else { self.pwm_hover };
+            self.last.pwm = raw.clamp(lo, hi);
+            self.last.saturated = raw > hi || raw < lo || self.ardu.limit_upper;
+        }
+        let eps = self.refm.z - inp.z;
+        self.last = AltOutput {
+            pwm: self.last.pwm,
+            t: 0.0,
+            k: [0.0; 4],
+            e: inp.r - inp.z,
+            e_dot: -inp.z_dot,
+            x: [
+                inp.z - z_ref,
+                inp.z_dot - self.ardu.vel_target,
+                self.ardu.accel_target - acc,
+                self.ardu.acc_i,
+            ],
+            z_m: self.refm.z,
+            eps,
+            eff_hat: 1.0,
+            saturated: self.last.saturated,
+            cost: self.last.cost + (dt / COST_TAU_S).min(1.0) * (eps * eps - self.last.cost),
+            hover_thrust: self.ardu.hover,
         };
         self.last
     }

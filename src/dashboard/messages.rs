@@ -45,6 +45,7 @@ pub fn controller_name(c: ControllerMode) -> &'static str {
         ControllerMode::FuzzyLqr => "fuzzy_lqr",
         ControllerMode::Px4 => "px4",
         ControllerMode::Indi => "indi",
+        ControllerMode::Ardupilot => "ardupilot",
     }
 }
 

@@ -65,10 +65,14 @@ pub const PX4_SWEEP: [f64; 9] = [1.0, 1.1, 1.2, 1.3, 1.5, 1.75, 2.0, 2.5, 3.0];
 /// for 4 Hz GPS, so the sweep reaches further).
 pub const INDI_SWEEP: [f64; 9] = [1.0, 1.5, 2.0, 2.5, 3.0, 4.0, 5.0, 6.0, 8.0];
 
-/// The gain sweep of a baseline mode (`px4`, `indi`).
+/// Gain scales the `ardupilot_best` sweep tries.
+pub const ARDUPILOT_SWEEP: [f64; 9] = [0.5, 0.75, 1.0, 1.25, 1.5, 2.0, 2.5, 3.0, 4.0];
+
+/// The gain sweep of a baseline mode (`px4`, `indi`, `ardupilot`).
 pub fn baseline_sweep(mode: ControllerMode) -> &'static [f64] {
     match mode {
         ControllerMode::Indi => &INDI_SWEEP,
+        ControllerMode::Ardupilot => &ARDUPILOT_SWEEP,
         _ => &PX4_SWEEP,
     }
 }
@@ -243,6 +247,11 @@ pub fn variants(cfg: &Config) -> Vec<Variant> {
             "indi_best",
             "INDI at the gain scale its sweep chooses",
         ),
+        (
+            "ardupilot",
+            "ardupilot_best",
+            "ArduCopter's controller at the gain scale its sweep chooses",
+        ),
     ] {
         if let Some(p) = v.iter().find(|x| x.name == base).cloned() {
             let s = baseline_best_sweep(cfg, p.opts.mode)
@@ -358,6 +367,16 @@ pub fn variants_with(cfg: &Config, best: f64) -> Vec<Variant> {
                 ..plain
             },
             label: "INDI (Smeur et al., Paparazzi's gains)",
+            gain: Gain::Design,
+        },
+        Variant {
+            name: "ardupilot",
+            opts: AltOptions {
+                mode: ControllerMode::Ardupilot,
+                learning: false,
+                ..plain
+            },
+            label: "ArduCopter 4.6 position controller + hover learning",
             gain: Gain::Design,
         },
     ]
