@@ -834,3 +834,47 @@ async fn a_qgc_survey_of_57_items_flies_every_item_and_returns_home() {
     );
     svc.shutdown().await;
 }
+
+/// Each external baseline flies the vehicle as `serve` runs it
+/// (`controller.mode`): takeoff, the paper's 20 % loss on every motor held
+/// and won back, and a landing to disarm, on simulated time.
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn every_baseline_takes_off_holds_the_paper_fault_and_lands() {
+    for mode in ["px4", "indi", "ardupilot"] {
+        let m = format!("controller.mode=\"{mode}\"");
+        let svc = start(&[&m]).await;
+        let mut c = Client::new(gcs(&svc), 255, 190).await;
+        take_off(&mut c, 5.0).await;
+        c.reach(5.0, 0.05, 20.0).await;
+        assert_eq!(
+            c.cmd(420, [101.0, 5.0, 0.0, 0.2, NAN, NAN, NAN]).await.0,
+            ACCEPTED,
+            "{mode}"
+        );
+        // 8 simulated seconds after the fault: the lowest height, and where
+        // it ends
+        let (mut t0, mut low, mut last) = (None::<u32>, f64::INFINITY, f64::NAN);
+        loop {
+            let Some(MavMessage::GLOBAL_POSITION_INT(g)) =
+                c.wait(3.0, |f| f.id == 33).await.and_then(|f| f.msg)
+            else {
+                continue;
+            };
+            let t = *t0.get_or_insert(g.time_boot_ms);
+            last = g.relative_alt as f64 / 1000.0;
+            low = low.min(last);
+            if g.time_boot_ms.wrapping_sub(t) > 8000 {
+                break;
+            }
+        }
+        assert!(low > 4.3, "{mode}: fell to {low:.2} m under the fault");
+        assert!((last - 5.0).abs() < 0.1, "{mode}: at {last:.2} m 8 s later");
+        assert_eq!(
+            c.cmd(21, [NAN, NAN, NAN, NAN, NAN, NAN, NAN]).await.0,
+            ACCEPTED
+        );
+        c.reach(0.0, 0.05, 30.0).await;
+        c.statustext("Disarmed", 20.0).await;
+        svc.shutdown().await;
+    }
+}

@@ -309,6 +309,16 @@ impl AltitudeController {
         self.ardu = ArduVertical::new(self.ardu_base.scaled(s), self.dt);
     }
 
+    /// The baselines' states back to rest at hover (their gains kept).
+    pub fn reset_baselines(&mut self) {
+        self.px4.reset();
+        self.indi.reset();
+        self.ardu = ArduVertical::new(self.ardu.params, self.dt);
+        self.ardu_clock = (f64::INFINITY, 0.0);
+        self.px4_tick = 0;
+        self.px4_acc = (0.0, 0);
+    }
+
     /// Nominal hover PWM m g / (4 K_motor) of the design mass.
     pub fn pwm_hover(&self) -> f64 {
         self.pwm_hover

@@ -122,6 +122,12 @@ pub fn state(s: &Snapshot) -> Value {
         "pwm_limits": fa(&s.pwm_limits),
         "eff_true": fa(&eff_true),
         "eff_hat": f(a.eff_hat),
+        // the baselines' internal state (AltOutput::x: height and velocity
+        // errors, PX4's velocity integrator / INDI's filtered acceleration
+        // error / ArduCopter's acceleration integrator) and the hover thrust
+        // PX4's estimator or ArduCopter's learning holds
+        "x": fa(&a.x),
+        "hover_thrust": f(a.hover_thrust),
         "theta": fa(&s.theta),
         "battery": {
             "voltage_v": f(s.battery.voltage),
@@ -211,6 +217,8 @@ mod tests {
             "pwm_limits",
             "eff_true",
             "eff_hat",
+            "x",
+            "hover_thrust",
             "theta",
             "battery",
         ] {

@@ -578,6 +578,11 @@ impl Autopilot {
                 "fault injection acts on the world, not the autopilot".into(),
             )),
             Command::SetController(m) => {
+                if m != self.alt.opts.mode {
+                    // a baseline taken over in flight starts from hover
+                    // (its integrators and filters at rest)
+                    self.alt.reset_baselines();
+                }
                 self.alt.opts.mode = m;
                 Ok(())
             }

@@ -382,6 +382,8 @@ function sampleRow(s) {
     eps: s.eps, cost: s.cost, eff_hat: s.eff_hat,
   };
   s.k.forEach((v, i) => (r["k" + (i + 1)] = v));
+  (s.x || []).forEach((v, i) => (r["x" + (i + 1)] = v));
+  r.hover = s.hover_thrust;
   s.pwm.forEach((v, i) => (r["pwm" + (i + 1)] = v));
   s.eff_true.forEach((v, i) => (r["eff" + (i + 1)] = v));
   return r;
@@ -399,13 +401,21 @@ function drawLive() {
     label: "altitude [m]",
     series: [H.s("r", "setpoint r", "#888", true), H.s("zm", "reference z_m", COLORS[2]), H.s("z_true", "truth", COLORS[3]), H.s("z", "estimate z", COLORS[0])],
   }]);
-  timePlot($("p-gain"), t0, t1, [
-    { label: "T [–]", series: [H.s("T", "", COLORS[4])], ylim: [-0.05, 1.05] },
-    { label: "K1 [N/m]", series: [H.s("k1", "", COLORS[0])] },
-    { label: "K2 [N s/m]", series: [H.s("k2", "", COLORS[1])] },
-    { label: "K3 [–]", series: [H.s("k3", "", COLORS[2])] },
-    { label: "K4 [N/(m s)]", series: [H.s("k4", "", COLORS[3])] },
-  ]);
+  // a baseline has no schedule: its own internal state takes the panel
+  const inner = {
+    px4: [["hover thrust (HTE) [0-1]", "hover"], ["velocity error [m/s]", "x2"], ["velocity integrator [m/s²]", "x4"]],
+    ardupilot: [["hover throttle (learnt) [0-1]", "hover"], ["velocity error [m/s]", "x2"], ["accel. integrator [‰]", "x4"]],
+    indi: [["height error [m]", "x1"], ["velocity error [m/s]", "x2"], ["filtered accel. error [m/s²]", "x3"]],
+  }[s.controller];
+  timePlot($("p-gain"), t0, t1, inner
+    ? inner.map(([label, key], i) => ({ label, series: [H.s(key, "", COLORS[i])] }))
+    : [
+      { label: "T [–]", series: [H.s("T", "", COLORS[4])], ylim: [-0.05, 1.05] },
+      { label: "K1 [N/m]", series: [H.s("k1", "", COLORS[0])] },
+      { label: "K2 [N s/m]", series: [H.s("k2", "", COLORS[1])] },
+      { label: "K3 [–]", series: [H.s("k3", "", COLORS[2])] },
+      { label: "K4 [N/(m s)]", series: [H.s("k4", "", COLORS[3])] },
+    ]);
   mfPlot($("p-mf"), s.theta, hello.initial_theta, hello);
   surfacePlot($("p-surface"), live.surface, [s.e, s.e_dot]);
   const lim = s.pwm_limits;
@@ -433,7 +443,8 @@ function showState(s) {
   const pill = (el, text, cls) => { el.textContent = text; el.className = "pill " + (cls || ""); };
   pill($("armed"), s.armed ? "ARMED" : "disarmed", s.armed ? "warn" : "");
   pill($("mode"), s.mode, "");
-  pill($("ctrl"), s.controller === "fuzzy_lqr" ? "fuzzy-LQR" + (s.learning ? " · learning" : "") : "LQR", "");
+  const names = { lqr: "LQR", px4: "PX4 cascade", ardupilot: "ArduCopter", indi: "INDI" };
+  pill($("ctrl"), s.controller === "fuzzy_lqr" ? "fuzzy-LQR" + (s.learning ? " · learning" : "") : (names[s.controller] || s.controller), "");
   $("clock").textContent = "t = " + fmt(s.t, 1) + " s";
   $("alt-value").textContent = fmt(s.pos[2], 2) + " m";
   $("t-value").textContent = "T = " + fmt(s.T, 3);
@@ -444,7 +455,7 @@ function showState(s) {
   $("kv-landed").textContent = s.landed.replace("_", " ");
   const b = s.battery;
   $("kv-battery").textContent = `${fmt(b.voltage_v, 2)} V · ${fmt(b.current_a, 1)} A · ${fmt(b.remaining * 100, 0)} %`;
-  $("kv-ctrl").textContent = s.controller === "fuzzy_lqr" ? "fuzzy-LQR" : "LQR";
+  $("kv-ctrl").textContent = { fuzzy_lqr: "fuzzy-LQR", lqr: "LQR", px4: "PX4 cascade", ardupilot: "ArduCopter", indi: "INDI" }[s.controller] || s.controller;
   $("kv-learning").textContent = s.learning ? "on" : "off";
   $("kv-pos").textContent = `${fmt(s.pos[0], 2)}, ${fmt(-s.pos[1], 2)}, ${fmt(s.pos[2], 2)}`;
   $("c-learning").textContent = "Learning: " + (s.learning ? "on → off" : "off → on");

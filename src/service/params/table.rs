@@ -29,16 +29,25 @@ fn set_motor(v: &mut Vehicle, motor: u8, x: f64) -> Result<(), String> {
 pub const PARAMS: &[ParamDef] = &[
     ParamDef::int(
         "FLQR_MODE",
-        [0.0, 1.0],
+        [0.0, 4.0],
         "",
-        "altitude controller: 0 LQR, 1 fuzzy-LQR",
+        "altitude controller: 0 LQR, 1 fuzzy-LQR; baselines 2 PX4's cascade, 3 INDI, \
+         4 ArduCopter's (controller.mode)",
     )
-    .get(|_, v| b(v.autopilot.alt.opts.mode == ControllerMode::FuzzyLqr))
+    .get(|_, v| match v.autopilot.alt.opts.mode {
+        ControllerMode::Lqr => 0.0,
+        ControllerMode::FuzzyLqr => 1.0,
+        ControllerMode::Px4 => 2.0,
+        ControllerMode::Indi => 3.0,
+        ControllerMode::Ardupilot => 4.0,
+    })
     .set(|_, v, x| {
-        let m = if x >= 0.5 {
-            ControllerMode::FuzzyLqr
-        } else {
-            ControllerMode::Lqr
+        let m = match x.round() as i64 {
+            0 => ControllerMode::Lqr,
+            1 => ControllerMode::FuzzyLqr,
+            2 => ControllerMode::Px4,
+            3 => ControllerMode::Indi,
+            _ => ControllerMode::Ardupilot,
         };
         v.apply(Command::SetController(m))
             .map_err(|e| format!("{e:?}"))
