@@ -853,20 +853,20 @@ async fn every_baseline_takes_off_holds_the_paper_fault_and_lands() {
         );
         // 8 simulated seconds after the fault: the lowest height, and where
         // it ends
-        let (mut t0, mut low, mut last) = (None::<u32>, f64::INFINITY, f64::NAN);
-        loop {
+        let (mut t0, mut low) = (None::<u32>, f64::INFINITY);
+        let last = loop {
             let Some(MavMessage::GLOBAL_POSITION_INT(g)) =
                 c.wait(3.0, |f| f.id == 33).await.and_then(|f| f.msg)
             else {
                 continue;
             };
             let t = *t0.get_or_insert(g.time_boot_ms);
-            last = g.relative_alt as f64 / 1000.0;
-            low = low.min(last);
+            let alt = g.relative_alt as f64 / 1000.0;
+            low = low.min(alt);
             if g.time_boot_ms.wrapping_sub(t) > 8000 {
-                break;
+                break alt;
             }
-        }
+        };
         assert!(low > 4.3, "{mode}: fell to {low:.2} m under the fault");
         assert!((last - 5.0).abs() < 0.1, "{mode}: at {last:.2} m 8 s later");
         assert_eq!(
