@@ -2,7 +2,7 @@
 
 use criterion::{criterion_group, criterion_main, Criterion};
 use fuzzy_lqr_sitl::config::{Config, ControllerMode};
-use fuzzy_lqr_sitl::control::altitude::AltOptions;
+use fuzzy_lqr_sitl::control::altitude::{AltInput, AltOptions, AltitudeController};
 use fuzzy_lqr_sitl::control::fuzzy::{FuzzySystem, N_PARAMS};
 use fuzzy_lqr_sitl::control::tuner::Tuner;
 use fuzzy_lqr_sitl::model::{Plant, PlantParams};
@@ -110,6 +110,10 @@ fn benches(c: &mut Criterion) {
             fuzzy_lqr_sitl::config::load_with(fuzzy_lqr_sitl::config::Defaults::serve(), None, &[])
                 .unwrap();
         let mut v = Vehicle::new(&cfg, options_from_config(&cfg)).unwrap();
+        // the attitude estimate aligns for 2 s before arming is allowed
+        for _ in 0..2_500 {
+            v.step();
+        }
         v.apply(Command::Arm { force: false }).unwrap();
         v.apply(Command::Takeoff {
             altitude_m: Some(5.0),
@@ -270,5 +274,50 @@ fn tlog(c: &mut Criterion) {
     let _ = std::fs::remove_dir_all(&dir);
 }
 
-criterion_group!(core, benches, ingress, tlog);
+/// One altitude step of each controller (its own rate inside: PX4's
+/// cascade runs every 10th call, INDI every 2nd, ArduCopter's every 2.5th,
+/// so their figure is the cost per 1 kHz tick, as the vehicle pays it).
+fn controllers(c: &mut Criterion) {
+    let cfg = Config::default();
+    let gains = fuzzy_lqr_sitl::autopilot::gains_from_config(&cfg).unwrap();
+    let base = options_from_config(&cfg);
+    let mut g = c.benchmark_group("altitude_step");
+    for (name, mode, learning) in [
+        ("lqr", ControllerMode::Lqr, false),
+        ("fuzzy_lqr_learning", ControllerMode::FuzzyLqr, true),
+        ("px4", ControllerMode::Px4, false),
+        ("indi", ControllerMode::Indi, false),
+        ("ardupilot", ControllerMode::Ardupilot, false),
+    ] {
+        let opts = AltOptions {
+            mode,
+            learning,
+            ..base
+        };
+        let mut a = AltitudeController::new(&cfg, gains.clone(), opts);
+        a.reset(0.0);
+        let mut k = 0u32;
+        g.bench_function(name, |b| {
+            b.iter(|| {
+                k = k.wrapping_add(1);
+                let z = 0.01 * (k % 100) as f64;
+                let out = a.step(black_box(&AltInput {
+                    r: 1.0,
+                    rate: None,
+                    z,
+                    z_dot: 0.1,
+                    specific_force: 9.9,
+                    tilt: 1.0,
+                    pwm_applied: [0.03; 4],
+                    z_var: 0.0,
+                    force_measured: true,
+                }));
+                black_box(out.pwm)
+            })
+        });
+    }
+    g.finish();
+}
+
+criterion_group!(core, benches, ingress, tlog, controllers);
 criterion_main!(core);
