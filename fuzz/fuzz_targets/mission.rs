@@ -55,7 +55,8 @@ fuzz_target!(|data: &[u8]| {
                 assert!(alt.is_none_or(|a| a.is_finite()));
             }
             Step::Land(xy) => assert!(xy_ok(xy)),
-            Step::Speed(v) => assert!(v.is_finite() && v > 0.0),
+            // 0: back to the cruise speed (DO_CHANGE_SPEED without one)
+            Step::Speed(v) => assert!(v.is_finite() && v >= 0.0),
             Step::LoiterTurns {
                 xy,
                 alt,

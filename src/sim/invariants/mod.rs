@@ -115,6 +115,8 @@ pub struct CommandKind {
     pub gps_lost: bool,
     /// a GPS fault cleared
     pub gps_back: bool,
+    /// a gyro fault injected (Some(true)) or cleared (Some(false))
+    pub gyro_fault: Option<bool>,
 }
 
 impl CommandKind {
@@ -134,6 +136,10 @@ impl CommandKind {
                 // any other fault replaces OFF: fixes come again
                 _ => k.gps_back = true,
             },
+            Command::SensorFault {
+                sensor: Sensor::Gyro,
+                fault,
+            } => k.gyro_fault = Some(*fault != SensorFault::None),
             _ => {}
         }
         k
@@ -200,6 +206,8 @@ pub struct Monitor {
     last_setpoint_s: Option<f64>,
     /// a GPS fault that stops the fixes, since when
     gps_fault_s: Option<f64>,
+    /// a gyro fault: when injected, and when cleared (None: still on)
+    gyro_fault: Option<(f64, Option<f64>)>,
     /// where the position was lost (truth, x y) while flying
     lost_at: Option<([f64; 2], f64)>,
     /// time of an expected failsafe reaction and what it is
@@ -242,6 +250,7 @@ impl Monitor {
             dl_fired_since_gcs: false,
             last_setpoint_s: None,
             gps_fault_s: None,
+            gyro_fault: None,
             lost_at: None,
             expect: Vec::new(),
         }
@@ -320,6 +329,15 @@ impl Monitor {
             }
             if kind.gps_back {
                 self.gps_fault_s = None;
+            }
+            match kind.gyro_fault {
+                Some(true) => self.gyro_fault = Some((time_s, None)),
+                Some(false) => {
+                    if let Some((at, None)) = self.gyro_fault {
+                        self.gyro_fault = Some((at, Some(time_s)));
+                    }
+                }
+                None => {}
             }
         }
         if kind.gcs_alive {
@@ -637,6 +655,16 @@ impl Monitor {
             return;
         }
         if let Some((a, t0)) = self.lost_at {
+            // the bound is dead reckoning's on a healthy gyro: a gyro fault
+            // during the blind flight (or in the attitude's recovery time
+            // before it) leaves the tilt, and so the drift, unbounded
+            let blind_from = t0 - GPS_TIMEOUT_S - GYRO_RECOVERY_S;
+            if self
+                .gyro_fault
+                .is_some_and(|(_, cleared)| cleared.is_none_or(|c| c >= blind_from))
+            {
+                return;
+            }
             let p = s.truth.state.pos;
             let d = (p[0] - a[0]).hypot(p[1] - a[1]);
             // dead reckoning began when the fixes stopped, a timeout earlier
@@ -651,6 +679,10 @@ impl Monitor {
         }
     }
 }
+
+/// How long after a gyro fault clears the attitude estimate may still be
+/// off [s] (the drift promise counts only blind flight after it).
+pub const GYRO_RECOVERY_S: f64 = 10.0;
 
 /// How far dead reckoning can drift in `t` seconds without GNSS on the
 /// vehicle's sensors (three sigma): a constant acceleration error `a` and
