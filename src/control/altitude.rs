@@ -527,6 +527,56 @@ impl AltitudeController {
         self.last
     }
 
+    /// Adds the upward acceleration the accelerometer measures this tick
+    /// to the mean a baseline reads at its next run.
+    fn gather_accel(&mut self, inp: &AltInput) {
+        if inp.force_measured && inp.specific_force.is_finite() {
+            self.px4_acc.0 += inp.specific_force * inp.tilt - self.g;
+            self.px4_acc.1 += 1;
+        }
+    }
+
+    /// The mean upward acceleration since the last call (NaN: no sample).
+    fn take_accel(&mut self) -> f64 {
+        let (sum, n) = std::mem::replace(&mut self.px4_acc, (0.0, 0));
+        if n > 0 {
+            sum / n as f64
+        } else {
+            f64::NAN
+        }
+    }
+
+    /// Holds a baseline's command `raw` (not finite: hover) inside the
+    /// input constraint until its next run; saturated when the constraint
+    /// or the baseline's own limit (`own_limit`) bites.
+    fn hold_command(&mut self, raw: f64, own_limit: bool) {
+        let (lo, hi) = self.pwm_bounds();
+        let raw = if raw.is_finite() { raw } else { self.pwm_hover };
+        self.last.pwm = raw.clamp(lo, hi);
+        self.last.saturated = raw > hi || raw < lo || own_limit;
+    }
+
+    /// A baseline step's output: the held command, its internal state `x`
+    /// and the hover thrust it holds (0: none).
+    fn baseline_output(&mut self, inp: &AltInput, x: [f64; 4], hover_thrust: f64) -> AltOutput {
+        let eps = self.refm.z - inp.z;
+        self.last = AltOutput {
+            pwm: self.last.pwm,
+            t: 0.0,
+            k: [0.0; 4],
+            e: inp.r - inp.z,
+            e_dot: -inp.z_dot,
+            x,
+            z_m: self.refm.z,
+            eps,
+            eff_hat: 1.0,
+            saturated: self.last.saturated,
+            cost: self.last.cost + (self.dt / COST_TAU_S).min(1.0) * (eps * eps - self.last.cost),
+            hover_thrust,
+        };
+        self.last
+    }
+
     /// The `ardupilot` step: ArduCopter's loop every 2.5 ms of simulated
     /// time (every 2 or 3 ticks, its measured dt), the INS accelerometer
     /// filter every tick, the motors' filtered throttle held between loops.
@@ -539,7 +589,6 @@ impl AltitudeController {
         };
         let period = 1.0 / super::ardupilot::RATE_HZ;
         self.ardu_clock.0 += dt;
-        let (lo, hi) = self.pwm_bounds();
         if self.ardu_clock.0 >= period - 1e-9 {
             let elapsed = if self.ardu_clock.0.is_finite() {
                 self.ardu_clock.0
@@ -559,53 +608,26 @@ impl AltitudeController {
                 in_air: self.in_air,
                 dt: elapsed,
             });
-            let raw = thr * self.px4_pwm_per_thrust;
-            let raw = if raw.is_finite() { raw } else { self.pwm_hover };
-            self.last.pwm = raw.clamp(lo, hi);
-            self.last.saturated = raw > hi || raw < lo || self.ardu.limit_upper;
+            self.hold_command(thr * self.px4_pwm_per_thrust, self.ardu.limit_upper);
         }
-        let eps = self.refm.z - inp.z;
-        self.last = AltOutput {
-            pwm: self.last.pwm,
-            t: 0.0,
-            k: [0.0; 4],
-            e: inp.r - inp.z,
-            e_dot: -inp.z_dot,
-            x: [
-                inp.z - z_ref,
-                inp.z_dot - self.ardu.vel_target,
-                self.ardu.accel_target - acc,
-                self.ardu.acc_i,
-            ],
-            z_m: self.refm.z,
-            eps,
-            eff_hat: 1.0,
-            saturated: self.last.saturated,
-            cost: self.last.cost + (dt / COST_TAU_S).min(1.0) * (eps * eps - self.last.cost),
-            hover_thrust: self.ardu.hover,
-        };
-        self.last
+        let x = [
+            inp.z - z_ref,
+            inp.z_dot - self.ardu.vel_target,
+            self.ardu.accel_target - acc,
+            self.ardu.acc_i,
+        ];
+        self.baseline_output(inp, x, self.ardu.hover)
     }
 
     /// The `indi` step: the inversion at Paparazzi's rate on the same
     /// estimate and setpoint (feed-forward as for `px4`), the command held
     /// between runs and limited by the input constraint as every other's.
     fn step_indi(&mut self, inp: &AltInput, z_ref: f64, v_ref: f64, a_ref: f64) -> AltOutput {
-        let dt = self.dt;
-        if inp.force_measured && inp.specific_force.is_finite() {
-            self.px4_acc.0 += inp.specific_force * inp.tilt - self.g;
-            self.px4_acc.1 += 1;
-        }
+        self.gather_accel(inp);
         let due = self.px4_tick.is_multiple_of(self.indi_every);
         self.px4_tick = self.px4_tick.wrapping_add(1);
-        let (lo, hi) = self.pwm_bounds();
         if due {
-            let acc_up = if self.px4_acc.1 > 0 {
-                self.px4_acc.0 / self.px4_acc.1 as f64
-            } else {
-                f64::NAN
-            };
-            self.px4_acc = (0.0, 0);
+            let acc_up = self.take_accel();
             let applied = inp.pwm_applied.iter().sum::<f64>() / 4.0;
             let filtered = self.opts.prefilter || inp.rate.is_some();
             let raw = self.indi.step(
@@ -620,30 +642,15 @@ impl AltitudeController {
                 },
                 applied,
             );
-            self.last.pwm = raw.clamp(lo, hi);
-            self.last.saturated = raw > hi || raw < lo || self.indi.saturated;
+            self.hold_command(raw, self.indi.saturated);
         }
-        let eps = self.refm.z - inp.z;
-        self.last = AltOutput {
-            pwm: self.last.pwm,
-            t: 0.0,
-            k: [0.0; 4],
-            e: inp.r - inp.z,
-            e_dot: -inp.z_dot,
-            x: [
-                inp.z - z_ref,
-                inp.z_dot - self.indi.vel_sp,
-                self.indi.accel_sp - self.indi.acc_filt.output(),
-                0.0,
-            ],
-            z_m: self.refm.z,
-            eps,
-            eff_hat: 1.0,
-            saturated: self.last.saturated,
-            cost: self.last.cost + (dt / COST_TAU_S).min(1.0) * (eps * eps - self.last.cost),
-            hover_thrust: 0.0,
-        };
-        self.last
+        let x = [
+            inp.z - z_ref,
+            inp.z_dot - self.indi.vel_sp,
+            self.indi.accel_sp - self.indi.acc_filt.output(),
+            0.0,
+        ];
+        self.baseline_output(inp, x, 0.0)
     }
 
     /// The `px4` step: PX4's cascade at its own rate on the same estimate
@@ -655,20 +662,11 @@ impl AltitudeController {
     /// controller alike.
     fn step_px4(&mut self, inp: &AltInput, z_ref: f64, v_ref: f64, a_ref: f64) -> AltOutput {
         let dt = self.dt;
-        if inp.force_measured && inp.specific_force.is_finite() {
-            self.px4_acc.0 += inp.specific_force * inp.tilt - self.g;
-            self.px4_acc.1 += 1;
-        }
+        self.gather_accel(inp);
         let due = self.px4_tick.is_multiple_of(self.px4_every);
         self.px4_tick = self.px4_tick.wrapping_add(1);
-        let (lo, hi) = self.pwm_bounds();
         if due {
-            let acc_up = if self.px4_acc.1 > 0 {
-                self.px4_acc.0 / self.px4_acc.1 as f64
-            } else {
-                f64::NAN
-            };
-            self.px4_acc = (0.0, 0);
+            let acc_up = self.take_accel();
             let applied = inp.pwm_applied.iter().sum::<f64>() / 4.0;
             let filtered = self.opts.prefilter || inp.rate.is_some();
             let thr = self.px4.step(&Px4Input {
@@ -683,33 +681,15 @@ impl AltitudeController {
                 in_air: self.in_air,
                 dt: dt * self.px4_every as f64,
             });
-            let raw = thr * self.px4_pwm_per_thrust;
-            let raw = if raw.is_finite() { raw } else { self.pwm_hover };
-            self.last.pwm = raw.clamp(lo, hi);
-            self.last.saturated = raw > hi || raw < lo || self.px4.saturated;
+            self.hold_command(thr * self.px4_pwm_per_thrust, self.px4.saturated);
         }
-        let eps = self.refm.z - inp.z;
-        let e = inp.r - inp.z;
-        self.last = AltOutput {
-            pwm: self.last.pwm,
-            t: 0.0,
-            k: [0.0; 4],
-            e,
-            e_dot: -inp.z_dot,
-            x: [
-                inp.z - z_ref,
-                inp.z_dot - self.px4.vel_sp,
-                0.0,
-                self.px4.vel_int,
-            ],
-            z_m: self.refm.z,
-            eps,
-            eff_hat: 1.0,
-            saturated: self.last.saturated,
-            cost: self.last.cost + (dt / COST_TAU_S).min(1.0) * (eps * eps - self.last.cost),
-            hover_thrust: self.px4.th,
-        };
-        self.last
+        let x = [
+            inp.z - z_ref,
+            inp.z_dot - self.px4.vel_sp,
+            0.0,
+            self.px4.vel_int,
+        ];
+        self.baseline_output(inp, x, self.px4.th)
     }
 }
 
