@@ -299,23 +299,39 @@ impl Service {
                 }
             };
             if let Some(u) = &ulog {
-                // records on simulated time: each new snapshot is offered,
-                // with the parameters and the announcements since the last
+                // records on simulated time: the simulation thread keeps a
+                // snapshot every 1 / RECORD_HZ simulated seconds; each is
+                // logged, with the parameters and the announcements since
                 let (u, sim, mut stop) = (u.clone(), sim.clone(), stop_rx.clone());
                 let mut events = sim.events.subscribe();
+                sim.recorder.start();
                 link_threads.push(std::thread::Builder::new().name("ulog".into()).spawn(
-                    move || loop {
+                    move || {
+                        let mut dropped = 0;
+                        // announcements wait for the next recorded snapshot
                         let mut texts = Vec::new();
-                        while let Ok(e) = events.try_recv() {
-                            texts.push((crate::ulog::severity(e.severity), e.text));
+                        loop {
+                            while let Ok(e) = events.try_recv() {
+                                texts.push((crate::ulog::severity(e.severity), e.text));
+                            }
+                            let params = sim.params.borrow().clone();
+                            for s in sim.recorder.drain() {
+                                u.tick(&s, &params, &texts);
+                                texts.clear();
+                            }
+                            if sim.recorder.dropped() > dropped {
+                                dropped = sim.recorder.dropped();
+                                tracing::warn!(
+                                    dropped,
+                                    "the ULog logger fell behind: snapshots dropped"
+                                );
+                            }
+                            if stop.has_changed().unwrap_or(true) && *stop.borrow_and_update() {
+                                u.close();
+                                return;
+                            }
+                            std::thread::sleep(std::time::Duration::from_millis(4));
                         }
-                        let params = sim.params.borrow().clone();
-                        u.tick(&sim.snapshot(), &params, &texts);
-                        if stop.has_changed().unwrap_or(true) && *stop.borrow_and_update() {
-                            u.close();
-                            return;
-                        }
-                        std::thread::sleep(std::time::Duration::from_millis(4));
                     },
                 )?);
             }

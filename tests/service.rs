@@ -281,7 +281,8 @@ async fn setpoints_offboard_and_controller_telemetry() {
     );
     match c.wait(2.0, |f| f.id == 350).await.and_then(|f| f.msg) {
         Some(MavMessage::DEBUG_FLOAT_ARRAY(d)) => {
-            assert_eq!(d.data[2], -4.0); // c of the NL set of e
+            // c of the NL set of e: -4 at the start, moved by the learning
+            assert!((d.data[2] + 4.0).abs() < 1.0, "{}", d.data[2]);
             assert!(d.data[..42].iter().all(|v| v.is_finite()));
         }
         other => panic!("{other:?}"),

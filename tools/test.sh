@@ -35,7 +35,7 @@ cargo build --release --locked --bin fuzzy-lqr-sitl
 FLQR_BIN="$PWD/target/release/fuzzy-lqr-sitl" tools/doc_check.sh
 # MAVSDK-Python's own examples need the gRPC mavsdk 3 (a venv of their own)
 EXAMPLES_VENV="${FLQR_EXAMPLES_VENV:-.venv-examples}"
-if ! "$EXAMPLES_VENV/bin/python" -c "import mavsdk, grpc" 2>/dev/null; then
+if ! "$EXAMPLES_VENV/bin/python" -c "import mavsdk, grpc, anyio, tqdm" 2>/dev/null; then
   echo "setting up $EXAMPLES_VENV for MAVSDK-Python's examples (tests/python/mavsdk_examples/requirements.txt)"
   python3 -m venv "$EXAMPLES_VENV"
   "$EXAMPLES_VENV/bin/pip" install --quiet --disable-pip-version-check -r tests/python/mavsdk_examples/requirements.txt

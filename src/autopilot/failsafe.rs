@@ -13,6 +13,50 @@ pub enum DataLinkLossAction {
     Land,
 }
 
+/// What the vehicle does when the pilot's manual control (MANUAL_CONTROL,
+/// this vehicle's RC) falls silent for COM_RC_LOSS_T (PX4's NAV_RCL_ACT:
+/// 1 hold, 2 return (default), 3 land, 5 terminate, 6 disarm; 0 and 4
+/// nothing, as PX4's failsafe maps them).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum RcLossAction {
+    Disabled,
+    Hold,
+    ReturnToLaunch,
+    Land,
+    Terminate,
+    Disarm,
+}
+
+impl RcLossAction {
+    /// NAV_RCL_ACT's value.
+    pub fn from_param(v: i64) -> RcLossAction {
+        match v {
+            1 => RcLossAction::Hold,
+            2 => RcLossAction::ReturnToLaunch,
+            3 => RcLossAction::Land,
+            5 => RcLossAction::Terminate,
+            6 => RcLossAction::Disarm,
+            _ => RcLossAction::Disabled,
+        }
+    }
+
+    pub fn param(self) -> f64 {
+        match self {
+            RcLossAction::Disabled => 0.0,
+            RcLossAction::Hold => 1.0,
+            RcLossAction::ReturnToLaunch => 2.0,
+            RcLossAction::Land => 3.0,
+            RcLossAction::Terminate => 5.0,
+            RcLossAction::Disarm => 6.0,
+        }
+    }
+}
+
+/// COM_RCL_EXCEPT's bits: the modes in which a lost RC is ignored.
+pub const RCL_EXCEPT_MISSION: u8 = 1;
+pub const RCL_EXCEPT_HOLD: u8 = 2;
+pub const RCL_EXCEPT_OFFBOARD: u8 = 4;
+
 /// What the vehicle does when the battery crosses a threshold
 /// (PX4's COM_LOW_BAT_ACT).
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -268,6 +312,15 @@ impl Autopilot {
                     .into(),
             );
         }
+        if matches!(cmd, Command::BodyTarget(_))
+            && self.armed
+            && (self.fence_hold || self.fence_holds())
+        {
+            return Some(
+                "attitude target ignored: outside the geofence the fence action flies the vehicle"
+                    .into(),
+            );
+        }
         if !self.fence_holds() {
             return None;
         }
@@ -310,6 +363,17 @@ impl Autopilot {
     pub(super) fn fence_guard(&mut self) {
         if !self.fence_holds() {
             return;
+        }
+        if self.body_target.take().is_some() {
+            // an attitude target cannot be braked: the position loop takes
+            // over where the vehicle is
+            let p = self.est.pos;
+            self.pos_ctl.reset([p[0], p[1]]);
+            self.setpoint_z = p[2];
+            self.event(
+                Severity::Warning,
+                "Geofence: offboard attitude target dropped, holding",
+            );
         }
         let p = self.est.pos;
         let e = self.fence_excess([p[0], p[1]], p[2]);
@@ -407,6 +471,60 @@ impl Autopilot {
             format!("Ground station link lost for {silent:.1} s: {what}"),
         );
         let _ = self.apply(cmd);
+    }
+
+    /// PX4's manual-control-loss failsafe (commander/failsafe/failsafe.cpp):
+    /// MANUAL_CONTROL is the RC (COM_RC_IN_MODE 1-3 take MAVLink input, as
+    /// PX4's SITL default 1 does); once it has been heard since arming, a
+    /// silence of COM_RC_LOSS_T in flight acts on NAV_RCL_ACT, unless the
+    /// mode is excepted by COM_RCL_EXCEPT (Mission; Hold and Takeoff;
+    /// Offboard). It acts once, until sticks are heard again.
+    pub(super) fn rc_loss_failsafe(&mut self) {
+        if self.rc_lost_fired
+            || self.rc_lost_at_arming
+            || !self.rc_input_on()
+            || self.rc_loss_action == RcLossAction::Disabled
+            || !(self.armed && self.airborne)
+        {
+            return;
+        }
+        let Some((_, t)) = self.sticks else { return };
+        let silent = self.tick.saturating_sub(t) as f64 * self.dt;
+        if silent <= self.rc_loss_s {
+            return;
+        }
+        let ex = self.rc_except;
+        let excepted = match self.mode {
+            FlightMode::Mission => ex & RCL_EXCEPT_MISSION != 0,
+            FlightMode::Hold | FlightMode::Takeoff => ex & RCL_EXCEPT_HOLD != 0,
+            FlightMode::Offboard => ex & RCL_EXCEPT_OFFBOARD != 0,
+            _ => false,
+        };
+        if excepted {
+            return;
+        }
+        self.rc_lost_fired = true;
+        let (what, cmd) = match self.rc_loss_action {
+            RcLossAction::Hold => ("holding", Some(Command::SetMode(FlightMode::Hold))),
+            RcLossAction::ReturnToLaunch => ("returning to launch", Some(Command::ReturnToLaunch)),
+            RcLossAction::Land => ("landing", Some(Command::Land)),
+            RcLossAction::Terminate => ("terminating", Some(Command::Disarm { force: true })),
+            RcLossAction::Disarm => ("disarming", Some(Command::Disarm { force: true })),
+            RcLossAction::Disabled => ("", None),
+        };
+        // already returning or landing: a return or a landing goes on
+        let going = matches!(self.mode, FlightMode::Rtl | FlightMode::Land)
+            && matches!(
+                self.rc_loss_action,
+                RcLossAction::ReturnToLaunch | RcLossAction::Land | RcLossAction::Hold
+            );
+        self.event(
+            Severity::Critical,
+            format!("Manual control lost for {silent:.1} s: {what}"),
+        );
+        if let (Some(c), false) = (cmd, going) {
+            let _ = self.apply(c);
+        }
     }
 
     /// Announces each battery level once and acts on the critical and

@@ -99,6 +99,9 @@ pub enum Command {
         yaw: Option<f64>,
         yaw_rate: Option<f64>,
     },
+    /// external attitude or body-rate target with a collective thrust
+    /// (SET_ATTITUDE_TARGET, PX4's offboard attitude and rate modes)
+    BodyTarget(BodyTarget),
     /// fly to a horizontal position (world x north, y west [m]; None:
     /// stay), an altitude above home (None: keep) and a heading [rad]
     /// (None: face the direction of travel), then hold there (DO_REPOSITION)
@@ -178,6 +181,25 @@ pub struct Sticks {
 pub enum XySetpoint {
     Position([f64; 2]),
     Velocity([f64; 2]),
+}
+
+/// What SET_ATTITUDE_TARGET asks for, in this project's frames (roll about
+/// x forward, pitch and yaw positive as `Snapshot::att` counts them).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum BodyAim {
+    /// roll, pitch, yaw [rad]
+    Attitude([f64; 3]),
+    /// body roll, pitch and yaw rates [rad/s]
+    Rates([f64; 3]),
+}
+
+/// An offboard attitude or rate target: the collective is PX4's normalized
+/// thrust in [0, 1] (1 is the most the input constraint allows, the scale
+/// MPC_THR_HOVER is given in), flown without tilt compensation.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct BodyTarget {
+    pub aim: BodyAim,
+    pub thrust: f64,
 }
 
 /// A notable event for the ground station (STATUSTEXT).

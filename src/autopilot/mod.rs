@@ -40,13 +40,15 @@ use detector::LandDetector;
 use estimator::{Estimate, Estimator, TruthPassThrough};
 pub use failsafe::{
     BatteryLevel, BatteryThresholds, DataLinkLossAction, LowBatteryAction, OffboardLossAction,
+    RcLossAction,
 };
 pub use geofence::{FenceAction, Geofence, Zone};
 pub use navigator::{NavSettings, Orbit, OrbitYaw, RtlPhase};
 use std::sync::Arc;
 
 pub use interface::{
-    Command, Event, FlightMode, LandedState, Reject, Severity, Sticks, XySetpoint,
+    BodyAim, BodyTarget, Command, Event, FlightMode, LandedState, Reject, Severity, Sticks,
+    XySetpoint,
 };
 
 /// Seconds an armed vehicle may idle on the ground before it disarms.
@@ -141,6 +143,19 @@ pub struct Autopilot {
     jump_counts: Vec<u32>,
     /// latest sticks and when they came (tick); sticks steering now
     sticks: Option<(Sticks, u64)>,
+    /// COM_RC_IN_MODE (0 RC only: MANUAL_CONTROL is ignored, as there is no
+    /// RC; 1-3 MAVLink input is the RC; 4 no stick input)
+    pub rc_in_mode: u8,
+    /// COM_RC_LOSS_T: silence that counts as a lost RC [s]
+    pub rc_loss_s: f64,
+    /// NAV_RCL_ACT
+    pub rc_loss_action: RcLossAction,
+    /// COM_RCL_EXCEPT
+    pub rc_except: u8,
+    /// no sticks at arming: the RC loss failsafe waits for them (PX4)
+    rc_lost_at_arming: bool,
+    /// the RC loss failsafe acted (until sticks come again)
+    rc_lost_fired: bool,
     sticks_xy: bool,
     sticks_z: bool,
     tick: u64,
@@ -153,6 +168,9 @@ pub struct Autopilot {
     idle_pwm: f64,
     initial_theta: [f64; N_PARAMS],
     last_setpoint_tick: Option<u64>,
+    /// the latest offboard attitude or rate target (flown in Offboard until
+    /// a position or velocity setpoint replaces it)
+    body_target: Option<BodyTarget>,
     /// motors spun up to leave the ground (takeoff or offboard climb)
     launching: bool,
     mission: Arc<Vec<MissionItem>>,
@@ -254,6 +272,12 @@ impl Autopilot {
             orbit: None,
             jump_counts: Vec::new(),
             sticks: None,
+            rc_in_mode: 1,
+            rc_loss_s: 0.5,
+            rc_loss_action: RcLossAction::ReturnToLaunch,
+            rc_except: 0,
+            rc_lost_at_arming: true,
+            rc_lost_fired: false,
             sticks_xy: false,
             sticks_z: false,
             tick: sens.tick,
@@ -265,6 +289,7 @@ impl Autopilot {
             disarm_delay_ticks: (cfg.service.disarm_delay_s / dt).round() as u64,
             initial_theta,
             last_setpoint_tick: None,
+            body_target: None,
             launching: false,
             mission: Arc::new(Vec::new()),
             mission_seq: 0,
@@ -500,6 +525,9 @@ impl Autopilot {
         if !self.armed {
             return [0.0; 4];
         }
+        if let Some(b) = self.flown_body_target() {
+            return self.control_body(b);
+        }
         if !self.airborne && !self.launching {
             // armed on the ground: idle
             self.alt.reset(s.pos[2]);
@@ -543,6 +571,39 @@ impl Autopilot {
         mixer::to_pwm(out.pwm, df, k, self.alt.pwm_bounds())
     }
 
+    /// The offboard attitude or rate target being flown, if any.
+    pub fn flown_body_target(&self) -> Option<BodyTarget> {
+        self.body_target
+            .filter(|_| self.armed && self.mode == FlightMode::Offboard)
+    }
+
+    /// PX4's offboard attitude and rate modes: the target's collective
+    /// (normalized thrust, on the scale of MPC_THR_HOVER) straight to the
+    /// motors, the attitude loop on the target; the position and height
+    /// loops follow the vehicle so that a mode taken next starts from here.
+    fn control_body(&mut self, b: BodyTarget) -> [f64; 4] {
+        let s = self.est;
+        self.alt.reset(s.pos[2]);
+        self.setpoint_z = s.pos[2];
+        self.climb_rate = None;
+        self.pos_ctl.reset([s.pos[0], s.pos[1]]);
+        let integrate = self.airborne;
+        let tau = match b.aim {
+            BodyAim::Attitude(sp) => {
+                self.yaw_sp = sp[2];
+                self.att.step(s.att, s.rate, sp, integrate)
+            }
+            BodyAim::Rates(r) => {
+                self.yaw_sp = s.att[2];
+                self.att.step_rates(s.rate, r, integrate)
+            }
+        };
+        let df = self.att.mix(tau);
+        let bounds = self.alt.pwm_bounds();
+        let pwm = self.alt.thrust_pwm(b.thrust).clamp(bounds.0, bounds.1);
+        mixer::to_pwm(pwm, df, self.airframe.k_motor, bounds)
+    }
+
     /// Takes the sensor readings after a physics step: estimate, then the
     /// land and crash detector, the flight state machine and failsafes.
     /// Accelerometer vibration per body axis, RMS [m/s^2] (as PX4's
@@ -570,6 +631,7 @@ impl Autopilot {
         self.estimator_failsafe();
         self.battery_failsafe();
         self.data_link_failsafe();
+        self.rc_loss_failsafe();
         self.fence_failsafe();
         self.fence_guard();
     }

@@ -130,8 +130,6 @@ impl Orbit {
     }
 }
 
-/// Sticks older than this count as centred [s].
-pub const STICKS_TIMEOUT_S: f64 = 0.5;
 /// Stick deadzone (PX4's MAN_DEADZONE is 0.1 on the throttle).
 pub const STICK_DEADZONE: f64 = 0.05;
 
@@ -463,12 +461,17 @@ impl Autopilot {
     /// MPC_VEL_MANUAL, throttle a climb rate up to MPC_Z_VEL_MAX_UP/DN,
     /// yaw a rate up to MPC_MAN_Y_MAX. Centred sticks hold: Position mode
     /// brakes and locks the position, Altitude mode holds zero velocity.
-    /// Sticks older than [`STICKS_TIMEOUT_S`] count as centred.
-    /// The sticks, if they came within [`STICKS_TIMEOUT_S`].
+    /// Sticks older than COM_RC_LOSS_T count as centred.
+    /// The sticks, if they came within COM_RC_LOSS_T.
     pub(super) fn fresh_sticks(&self) -> Option<Sticks> {
         self.sticks
-            .filter(|(_, t)| (self.tick.saturating_sub(*t) as f64) * self.dt <= STICKS_TIMEOUT_S)
+            .filter(|(_, t)| (self.tick.saturating_sub(*t) as f64) * self.dt <= self.rc_loss_s)
             .map(|(s, _)| s)
+    }
+
+    /// MANUAL_CONTROL counts as the RC (COM_RC_IN_MODE 1, 2 or 3).
+    pub(super) fn rc_input_on(&self) -> bool {
+        matches!(self.rc_in_mode, 1..=3)
     }
 
     /// Armed on the ground in Position or Altitude mode, a throttle stick

@@ -325,6 +325,16 @@ impl AltitudeController {
     }
 
     /// Allowed collective PWM range: |PWM - PWM_hover| <= limit, inside [min, max].
+    /// PWM for PX4's normalized thrust `t` (1 is the most the input
+    /// constraint allows, the scale of MPC_THR_HOVER); NaN gives none.
+    pub fn thrust_pwm(&self, t: f64) -> f64 {
+        if t.is_finite() {
+            t.clamp(0.0, 1.0) * self.px4_pwm_per_thrust
+        } else {
+            0.0
+        }
+    }
+
     pub fn pwm_bounds(&self) -> (f64, f64) {
         (
             (self.pwm_hover - self.limit).max(self.pwm_min),

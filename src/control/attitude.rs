@@ -20,6 +20,9 @@ pub struct AxisGains(pub [f64; 4]);
 pub struct AttitudeController {
     pub gains: [AxisGains; 3],
     integral: [f64; 3],
+    /// rate mode: the integral of the rate error, the angle away from the
+    /// attitude the rate setpoint would have reached [rad]
+    rate_angle: [f64; 3],
     torque_est: [f64; 3],
     w_motor: f64,
     l: f64,
@@ -75,6 +78,7 @@ impl AttitudeController {
         Ok(AttitudeController {
             gains,
             integral: [0.0; 3],
+            rate_angle: [0.0; 3],
             torque_est: [0.0; 3],
             w_motor: p.motor_bandwidth_rad_s,
             l: p.arm_length_m,
@@ -88,6 +92,7 @@ impl AttitudeController {
     /// Clears integrators and torque estimates (on the ground).
     pub fn reset(&mut self) {
         self.integral = [0.0; 3];
+        self.rate_angle = [0.0; 3];
         self.torque_est = [0.0; 3];
         self.torque_cmd = [0.0; 3];
     }
@@ -120,6 +125,28 @@ impl AttitudeController {
         }
         self.torque_cmd = tau;
         self.setpoint = sp;
+        self.rate_angle = [0.0; 3];
+        tau
+    }
+
+    /// Torque commands [N m] that follow body rates `rate_sp` (offboard
+    /// rate mode): the same per-axis LQR with the angle error replaced by
+    /// the integral of the rate error (bounded to +-0.5 rad), which acts
+    /// as the rate loop's integrator; the attitude integrators rest.
+    pub fn step_rates(&mut self, rate: [f64; 3], rate_sp: [f64; 3], integrate: bool) -> [f64; 3] {
+        let mut tau = [0.0; 3];
+        for i in 0..3 {
+            let e = rate[i] - rate_sp[i];
+            if integrate && e.is_finite() {
+                self.rate_angle[i] = (self.rate_angle[i] + e * self.dt).clamp(-0.5, 0.5);
+            }
+            let k = self.gains[i].0;
+            let t = -(k[0] * self.rate_angle[i] + k[1] * e + k[2] * self.torque_est[i]);
+            tau[i] = if t.is_finite() { t } else { 0.0 };
+            self.torque_est[i] += self.dt * self.w_motor * (tau[i] - self.torque_est[i]);
+        }
+        self.integral = [0.0; 3];
+        self.torque_cmd = tau;
         tau
     }
 
@@ -136,6 +163,37 @@ impl AttitudeController {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// A rigid body about one axis with the motor lag, driven by the
+    /// controller: the rate follows a rate setpoint, and the attitude a
+    /// 30 degree roll target, with no steady error under a torque bias.
+    #[test]
+    fn rates_and_attitude_are_followed_with_a_torque_bias() {
+        let cfg = Config::default();
+        let p = &cfg.plant;
+        let (j, w, dt) = (p.inertia_kg_m2[0], p.motor_bandwidth_rad_s, p.dt_s);
+        let fly = |a: &mut AttitudeController, rate_mode: bool, target: f64| {
+            let (mut ang, mut rate, mut torque) = (0.0f64, 0.0f64, 0.0f64);
+            for _ in 0..(6.0 / dt) as usize {
+                let tau = if rate_mode {
+                    a.step_rates([rate, 0.0, 0.0], [target, 0.0, 0.0], true)
+                } else {
+                    a.step([ang, 0.0, 0.0], [rate, 0.0, 0.0], [target, 0.0, 0.0], true)
+                };
+                torque += dt * w * (tau[0] - torque);
+                rate += dt * (torque + 0.05 - p.drag_rotational_n_m_s_rad[0] * rate) / j;
+                ang += dt * rate;
+            }
+            (ang, rate)
+        };
+        let mut a = AttitudeController::new(&cfg).unwrap();
+        let (_, rate) = fly(&mut a, true, 0.5);
+        assert!((rate - 0.5).abs() < 0.01, "rate {rate}");
+        let mut a = AttitudeController::new(&cfg).unwrap();
+        let (ang, rate) = fly(&mut a, false, 30f64.to_radians());
+        assert!((ang - 30f64.to_radians()).abs() < 0.01, "angle {ang}");
+        assert!(rate.abs() < 0.01, "rate {rate}");
+    }
 
     #[test]
     fn mixer_inverts_eq18() {

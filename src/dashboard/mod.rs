@@ -299,14 +299,18 @@ pub enum Control {
     Learning(bool),
     /// FLQR_RESET
     ResetMf,
-    /// FLQR_MODE: true fuzzy-LQR, false LQR
-    FuzzyLqr(bool),
+    /// FLQR_MODE's value: 0 LQR, 1 fuzzy-LQR, 2 PX4, 3 INDI, 4 ArduCopter
+    Controller(u8),
 }
+
+/// The controllers the page can choose, in FLQR_MODE's order.
+pub const CONTROLLERS: [&str; 5] = ["lqr", "fuzzy_lqr", "px4", "indi", "ardupilot"];
 
 /// Reads a control: `{"action": "fault", "motor": 0-4, "fraction": (0, 1]}`,
 /// `{"action": "clear_fault", "motor": 0-4}`, `{"action": "learning", "on":
 /// bool}`, `{"action": "reset_mf"}`, `{"action": "controller", "mode":
-/// "lqr" | "fuzzy_lqr"}`. The error names the field and what it allows.
+/// "lqr" | "fuzzy_lqr" | "px4" | "indi" | "ardupilot"}`. The error names
+/// the field and what it allows.
 pub fn parse_control(body: &[u8]) -> Result<Control, String> {
     let v: Value = serde_json::from_slice(body).map_err(|e| format!("not JSON: {e}"))?;
     let action = v.get("action").and_then(Value::as_str).ok_or(
@@ -339,14 +343,20 @@ pub fn parse_control(body: &[u8]) -> Result<Control, String> {
             .map(Control::Learning)
             .ok_or_else(|| "field `on`: must be true or false".to_string()),
         "reset_mf" => Ok(Control::ResetMf),
-        "controller" => match v.get("mode").and_then(Value::as_str) {
-            Some("lqr") => Ok(Control::FuzzyLqr(false)),
-            Some("fuzzy_lqr") => Ok(Control::FuzzyLqr(true)),
-            _ => Err(format!(
-                "field `mode`: {} is not \"lqr\" or \"fuzzy_lqr\"",
-                v.get("mode").cloned().unwrap_or(Value::Null)
-            )),
-        },
+        "controller" => {
+            let mode = v.get("mode").and_then(Value::as_str);
+            CONTROLLERS
+                .iter()
+                .position(|c| Some(*c) == mode)
+                .map(|i| Control::Controller(i as u8))
+                .ok_or_else(|| {
+                    format!(
+                        "field `mode`: {} is not one of {}",
+                        v.get("mode").cloned().unwrap_or(Value::Null),
+                        CONTROLLERS.join(", ")
+                    )
+                })
+        }
         other => Err(format!(
             "field `action`: {other:?} is not one of fault, clear_fault, learning, reset_mf, controller"
         )),
@@ -417,7 +427,7 @@ async fn command(
             .map_err(|e| e.text().to_string()),
         Control::Learning(on) => param(v, "FLQR_LEARN", on as u8 as f64).await,
         Control::ResetMf => param(v, "FLQR_RESET", 1.0).await,
-        Control::FuzzyLqr(on) => param(v, "FLQR_MODE", on as u8 as f64).await,
+        Control::Controller(m) => param(v, "FLQR_MODE", m as f64).await,
     };
     match r {
         Ok(text) => axum::Json(json!({"ok": true, "text": text})).into_response(),
@@ -686,8 +696,16 @@ mod tests {
         );
         assert_eq!(
             parse_control(br#"{"action":"controller","mode":"lqr"}"#),
-            Ok(Control::FuzzyLqr(false))
+            Ok(Control::Controller(0))
         );
+        // every controller FLQR_MODE names, in its order
+        for (i, name) in CONTROLLERS.iter().enumerate() {
+            let body = format!(r#"{{"action":"controller","mode":"{name}"}}"#);
+            assert_eq!(
+                parse_control(body.as_bytes()),
+                Ok(Control::Controller(i as u8))
+            );
+        }
         for (body, field) in [
             (
                 &br#"{"action":"fault","motor":5,"fraction":0.3}"#[..],

@@ -264,6 +264,13 @@ impl Link {
                 let r = setpoint::setpoint_global(&m, &snap, &self.home);
                 self.apply_setpoint(sim, r, from).await;
             }
+            MavMessage::SET_ATTITUDE_TARGET(m) => {
+                if !self.for_us(m.target_system, m.target_component) {
+                    return;
+                }
+                let r = setpoint::attitude_target(&m);
+                self.apply_setpoint(sim, r, from).await;
+            }
             MavMessage::MANUAL_CONTROL(m) => {
                 if m.target != self.sysid {
                     return;

@@ -20,32 +20,15 @@ pub(super) fn interval(default: Option<Duration>, iv: Option<Option<f64>>) -> Op
 }
 
 impl Link {
-    /// What is due at `now`: state changes at once, retries, parameter and
-    /// log downloads, and the streams whose period has come.
-    pub(super) async fn telemetry_step(
-        &self,
-        sim: &SimHandle,
-        now: Instant,
-        last_state: &mut Option<(
-            bool,
-            crate::sim::vehicle::FlightMode,
-            crate::sim::vehicle::LandedState,
-        )>,
-    ) {
-        // state changes (arming, mode, landed state) go out at once, not at
-        // the next 1 Hz slot (MAVSDK's offboard plugin drops its setpoints on
-        // a non-offboard heartbeat between its first setpoint and start():
-        // the extra one after arming makes its examples fail; open)
+    /// What is due at `now`: retries, parameter and log downloads, and the
+    /// streams whose period has come.
+    pub(super) async fn telemetry_step(&self, sim: &SimHandle, now: Instant) {
+        // state changes (arming, mode, landed state) wait for the next 1 Hz
+        // HEARTBEAT, as PX4's stream does: MAVSDK's offboard plugin stops
+        // its setpoints on a heartbeat that is not Offboard between its
+        // first setpoint and start(), so an extra one sent on arming makes
+        // its published offboard examples fail
         let s = sim.snapshot();
-        let state = (s.armed, s.mode, s.landed);
-        if last_state.is_some_and(|l| l != state) {
-            for id in [HEARTBEAT_DATA::ID, EXTENDED_SYS_STATE_DATA::ID] {
-                for m in telemetry::telemetry(id, &s, &self.home, &self.ident()) {
-                    self.broadcast(&m).await;
-                }
-            }
-        }
-        *last_state = Some(state);
         for p in self.params_changed(sim) {
             self.broadcast(&params::param_value_msg(&p)).await;
         }
@@ -83,15 +66,17 @@ impl Link {
     }
 
     /// Telemetry on the wall clock: every 5 ms, and each event at once.
+    /// The streams keep the wall clock too (at speed 4 a 1 Hz stream is one
+    /// a wall second): PX4's SITL keeps simulated time, but at a speed
+    /// factor that multiplies the telemetry a Python client must parse.
     pub(super) async fn telemetry_loop(self: Arc<Self>, sim: SimHandle) {
         let mut events = sim.events.subscribe();
         let mut tick = tokio::time::interval(Duration::from_millis(5));
         tick.set_missed_tick_behavior(tokio::time::MissedTickBehavior::Skip);
-        let mut last_state = None;
         loop {
             tokio::select! {
                 _ = tick.tick() => {
-                    self.telemetry_step(&sim, Instant::now(), &mut last_state).await;
+                    self.telemetry_step(&sim, Instant::now()).await;
                 }
                 ev = events.recv() => {
                     match ev {
@@ -113,7 +98,6 @@ impl Link {
         let (handled, mut settle) = (l.handled.clone(), l.settle.clone());
         let base = l.base;
         let mut events = sim.events.subscribe();
-        let mut last_state = None;
         while settle.changed().await.is_ok() {
             let target = *settle.borrow_and_update();
             loop {
@@ -127,7 +111,7 @@ impl Link {
             if let Ok(mut n) = l.now.lock() {
                 *n = now;
             }
-            self.telemetry_step(&sim, now, &mut last_state).await;
+            self.telemetry_step(&sim, now).await;
             handled.store(target, Ordering::Release);
         }
     }

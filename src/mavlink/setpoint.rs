@@ -3,7 +3,7 @@
 #![allow(deprecated)]
 
 use super::{command::*, geo::*};
-use crate::sim::vehicle::{Command, Snapshot, Sticks, XySetpoint};
+use crate::sim::vehicle::{BodyAim, BodyTarget, Command, Snapshot, Sticks, XySetpoint};
 use mavlink::dialects::common::*;
 
 /// MANUAL_CONTROL as stick deflections: x pitch (forward), y roll
@@ -187,4 +187,52 @@ pub(crate) fn finish_setpoint(
         yaw,
         yaw_rate,
     })
+}
+
+/// SET_ATTITUDE_TARGET as PX4's receiver reads it: an attitude target
+/// unless bit 128 ignores the attitude, else a body-rate target when
+/// neither roll (1) nor pitch (2) rate is ignored (an ignored yaw rate is
+/// zero). The collective is `thrust` unless bit 64 ignores it, or minus
+/// `thrust_body[2]` when bit 32 says the thrust is given as a body vector;
+/// an ignored thrust is zero, as in PX4. The quaternion is FRD to NED.
+pub fn attitude_target(m: &SET_ATTITUDE_TARGET_DATA) -> Result<Command, String> {
+    let mask = m.type_mask.bits();
+    let attitude = mask & 128 == 0;
+    let rates = mask & 1 == 0 && mask & 2 == 0;
+    let thrust = if mask & 32 != 0 {
+        -(m.thrust_body[2] as f64)
+    } else if mask & 64 == 0 {
+        m.thrust as f64
+    } else {
+        0.0
+    };
+    if !thrust.is_finite() {
+        return Err("attitude target thrust not finite".into());
+    }
+    let aim = if attitude {
+        let q = m.q.map(|v| v as f64);
+        let n = q.iter().map(|v| v * v).sum::<f64>().sqrt();
+        if !n.is_finite() || n < 1e-3 {
+            return Err("attitude target quaternion not a rotation".into());
+        }
+        let [w, x, y, z] = q.map(|v| v / n);
+        let roll = (2.0 * (w * x + y * z)).atan2(1.0 - 2.0 * (x * x + y * y));
+        let pitch = (2.0 * (w * y - z * x)).clamp(-1.0, 1.0).asin();
+        let yaw = (2.0 * (w * z + x * y)).atan2(1.0 - 2.0 * (y * y + z * z));
+        BodyAim::Attitude([roll, -pitch, crate::model::wrap_pi(-yaw)])
+    } else if rates {
+        let r = |v: f32, bit: u8| if mask & bit != 0 { 0.0 } else { v as f64 };
+        let (p, q, yr) = (
+            m.body_roll_rate as f64,
+            m.body_pitch_rate as f64,
+            r(m.body_yaw_rate, 4),
+        );
+        if !(p.is_finite() && q.is_finite() && yr.is_finite()) {
+            return Err("attitude target body rates not finite".into());
+        }
+        BodyAim::Rates([p, -q, -yr])
+    } else {
+        return Err("attitude target uses neither attitude nor body rates".into());
+    };
+    Ok(Command::BodyTarget(BodyTarget { aim, thrust }))
 }

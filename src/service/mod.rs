@@ -40,6 +40,60 @@ pub struct SimHandle {
     pub events: broadcast::Sender<Event>,
     /// simulated seconds per wall second
     pub speed: f64,
+    /// snapshots at [`RECORD_HZ`] of simulated time, for the ULog logger
+    pub recorder: Arc<Recorder>,
+}
+
+/// How often the simulation thread records a snapshot for the logger [Hz
+/// of simulated time] (PX4's logger default rate for the topics logged).
+pub const RECORD_HZ: f64 = crate::ulog::RECORD_HZ;
+/// Snapshots the recorder keeps for a logger that falls behind (80 s of
+/// simulated time); beyond that the oldest are dropped and counted.
+const RECORD_KEEP: usize = 4_000;
+
+/// Snapshots taken by the simulation thread on simulated time, every
+/// 1 / [`RECORD_HZ`] s exactly, while a logger has asked for them: the
+/// ULog records do not depend on how the wall clock batches the steps.
+#[derive(Default)]
+pub struct Recorder {
+    on: std::sync::atomic::AtomicBool,
+    buf: std::sync::Mutex<std::collections::VecDeque<Arc<Snapshot>>>,
+    dropped: std::sync::atomic::AtomicU64,
+}
+
+impl Recorder {
+    /// Starts recording (a logger is listening).
+    pub fn start(&self) {
+        self.on.store(true, std::sync::atomic::Ordering::Release);
+    }
+
+    fn recording(&self) -> bool {
+        self.on.load(std::sync::atomic::Ordering::Acquire)
+    }
+
+    fn push(&self, s: Snapshot) {
+        if let Ok(mut b) = self.buf.lock() {
+            if b.len() >= RECORD_KEEP {
+                b.pop_front();
+                self.dropped
+                    .fetch_add(1, std::sync::atomic::Ordering::Relaxed);
+            }
+            b.push_back(Arc::new(s));
+        }
+    }
+
+    /// The snapshots recorded since the last call, oldest first.
+    pub fn drain(&self) -> Vec<Arc<Snapshot>> {
+        self.buf
+            .lock()
+            .map(|mut b| b.drain(..).collect())
+            .unwrap_or_default()
+    }
+
+    /// Snapshots dropped because the logger fell behind.
+    pub fn dropped(&self) -> u64 {
+        self.dropped.load(std::sync::atomic::Ordering::Relaxed)
+    }
 }
 
 fn busy() -> Reject {
@@ -178,6 +232,10 @@ pub fn apply_fault(
 struct Outputs {
     snapshots: watch::Sender<Arc<Snapshot>>,
     params: watch::Sender<Arc<Vec<ParamValue>>>,
+    recorder: Arc<Recorder>,
+    /// ticks between recorded snapshots, and ticks since the last one
+    record_every: u64,
+    since_record: u64,
 }
 
 impl Outputs {
@@ -250,6 +308,14 @@ fn step_all(slots: &mut [Slot], n: u64) -> bool {
     for k in 1..=n {
         for s in slots.iter_mut() {
             s.v.step();
+            let o = &mut s.out;
+            o.since_record += 1;
+            if o.since_record >= o.record_every {
+                o.since_record = 0;
+                if o.recorder.recording() {
+                    o.recorder.push(s.v.snapshot());
+                }
+            }
         }
         if k % POLL_EVERY == 0 && k < n && !slots.iter_mut().all(|s| s.serve()) {
             return false;
@@ -530,16 +596,19 @@ pub fn spawn_sim(
             v.autopilot.set_initial_theta(th);
         }
         let params = ParamState::new(cfg, spec.system_id);
+        let v_dt = v.dt();
         let (tx, rx) = mpsc::sync_channel(256);
         let (snap_tx, snap_rx) = watch::channel(Arc::new(v.snapshot()));
         let (param_tx, param_rx) = watch::channel(Arc::new(params.list(&v)));
         let (ev_tx, _) = broadcast::channel(64);
+        let recorder = Arc::new(Recorder::default());
         handles.push(SimHandle {
             tx: tx.clone(),
             snapshots: snap_rx,
             params: param_rx,
             events: ev_tx.clone(),
             speed,
+            recorder: recorder.clone(),
         });
         txs.push(tx);
         slots.push(Slot {
@@ -549,6 +618,9 @@ pub fn spawn_sim(
             out: Outputs {
                 snapshots: snap_tx,
                 params: param_tx,
+                recorder,
+                record_every: ((1.0 / (RECORD_HZ * v_dt)).round() as u64).max(1),
+                since_record: 0,
             },
             ev_tx,
         });

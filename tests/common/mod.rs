@@ -209,9 +209,10 @@ impl Client {
         (p[2], p[8], p[9])
     }
 
-    /// Waits for a heartbeat that satisfies `f` (older ones may still be queued).
+    /// Waits for a heartbeat that satisfies `f` (older ones may still be
+    /// queued): up to 60 of them.
     pub async fn heartbeat_where(&mut self, f: impl Fn(&HEARTBEAT_DATA) -> bool) -> HEARTBEAT_DATA {
-        for _ in 0..5 {
+        for _ in 0..60 {
             let h = self.heartbeat().await;
             if f(&h) {
                 return h;

@@ -125,9 +125,17 @@ def test_controls_reach_mavlink_as_parameters_and_text(service, browser):
     until(d, "window.flqr.latest.controller === 'lqr'", service, 3, "LQR")
     d.find_element("id", "c-mode").click()
     until(d, "window.flqr.latest.controller === 'fuzzy_lqr'", service, 3, "fuzzy-LQR")
+    # a baseline from the list, as FLQR_MODE 2 (PX4's cascade), and back
+    from selenium.webdriver.support.ui import Select
+    Select(d.find_element("id", "c-select")).select_by_value("px4")
+    until(d, "window.flqr.latest.controller === 'px4'", service, 3, "PX4 cascade")
+    Select(d.find_element("id", "c-select")).select_by_value("fuzzy_lqr")
+    until(d, "window.flqr.latest.controller === 'fuzzy_lqr'", service, 3, "fuzzy-LQR again")
     # reset: the same STATUSTEXT as PARAM_SET FLQR_RESET
     d.find_element("id", "c-reset").click()
-    assert "reset" in wait_text(m, "membership functions reset", timeout=5)
+    until(d, "document.getElementById('c-result').textContent.includes('FLQR_RESET')", service, 5,
+          "reset answered")
+    assert "reset" in wait_text(m, "membership functions reset", timeout=10)
     # the download is the MF file controller.mf_file loads
     href = js(d, "document.getElementById('c-download').href")
     mf = json.loads(urllib.request.urlopen(href, timeout=5).read())

@@ -149,7 +149,10 @@ async def fly_mission(url, speed):
         action, tel, mission = ActionAsync(system), TelemetryAsync(system), MissionAsync(system)
 
         async def home_ok():
-            return (await tel.health()).is_home_position_ok
+            # as a PX4 script waits before it arms: home, and the pre-arm
+            # checks passed (the estimator aligns for 2 s after boot)
+            h = await tel.health()
+            return h.is_home_position_ok and h.is_armable
         assert await wait_for(home_ok, 10)
         home = await tel.home()
         lat, lon = home.latitude_deg, home.longitude_deg
@@ -221,7 +224,10 @@ async def fly_anywhere(url, speed):
         manual = ManualControlAsync(system)
 
         async def home_ok():
-            return (await tel.health()).is_home_position_ok
+            # as a PX4 script waits before it arms: home, and the pre-arm
+            # checks passed (the estimator aligns for 2 s after boot)
+            h = await tel.health()
+            return h.is_home_position_ok and h.is_armable
         assert await wait_for(home_ok, 10)
         home = await tel.home()
         lat, lon = home.latitude_deg, home.longitude_deg

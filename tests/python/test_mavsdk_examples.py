@@ -14,6 +14,7 @@ and what the vehicle did (seen by a pymavlink ground station on the GCS link).
 import os
 import shutil
 import socket
+import struct
 import subprocess
 import sys
 import time
@@ -30,25 +31,22 @@ BIN = os.environ.get("FLQR_BIN", str(ROOT / "target" / "release" / "fuzzy-lqr-si
 SPEED = 8.0
 # MAVSDK's offboard plugin stops its setpoints (and start() answers
 # NO_SETPOINT_SET) when a heartbeat that is not Offboard arrives between the
-# example's first setpoint and its start: heartbeats run on simulated time
-# (1 Hz), so these run in real time, as against PX4 SITL at speed 1
-REAL_TIME = {"offboard_position_ned", "offboard_position_velocity_ned", "offboard_velocity_body",
-             "offboard_velocity_ned"}
+# example's first setpoint and its start(), a window of a few milliseconds.
+# The vehicle sends its 1 Hz HEARTBEAT and no extra one on arming, as PX4
+# does, so (as against PX4 SITL) the window is crossed about once in 300
+# runs. These run in real time: MAVSDK's setpoints and its 3 s grace after
+# start() are wall-clock, the vehicle's offboard timeout simulated
+REAL_TIME = {"offboard_attitude", "offboard_position_ned", "offboard_position_velocity_ned",
+             "offboard_velocity_body", "offboard_velocity_ned"}
+# what no example may print: the offboard examples print this and disarm
+# when start() or stop() is refused, and still exit 0
+REFUSED = ["failed with error code"]
 
 # Examples that apply but do not yet do what they say here (issue 20 is open
 # on them), so they are not run; each with what happens:
 OPEN = {
-    "offboard_position_ned": "start() answers NO_SETPOINT_SET: the heartbeat sent at once on "
-                             "arming reaches MAVSDK between the first setpoint and start()",
-    "offboard_velocity_ned": "as offboard_position_ned",
-    "offboard_velocity_body": "as offboard_position_ned",
-    "offboard_position_velocity_ned": "as offboard_position_ned",
-    "offboard_attitude": "offboard start DENIED: SET_ATTITUDE_TARGET is not an offboard "
-                         "setpoint here yet (PX4 flies attitude and rate targets)",
     "follow_me_example": "set_config passes (FLW_TGT_* exist), but there is no Follow Target "
                          "mode yet: the start is refused",
-    "upload_params": "a command-line tool (connection and a .params file as arguments), "
-                     "and it needs tqdm; not run yet",
 }
 # Examples that do not apply to this vehicle (hardware it does not have):
 # camera, camera_params, gimbal, gripper, winch, rtk_base_ublox, rtcm (RTK),
@@ -60,6 +58,14 @@ OPEN = {
 # name: (wall timeout [s], runs forever, output lines it must print); an
 # example listed in FIRST runs before it against the same vehicle
 FIRST = {"logfile_download": "takeoff_and_land"}
+# command-line examples: their arguments ({dir}: where the example runs)
+ARGS = {"upload_params": ["udpin://0.0.0.0:14540", "{dir}/upload_params.params"]}
+DATA = HERE / "data"
+# what the vehicle must hold after the example, read by a pymavlink ground
+# station: {name: value} (upload_params: the file's values, its unknown
+# name skipped, as the example skips names the vehicle does not list)
+AFTER = {"upload_params": {"COM_RCL_EXCEPT": 4, "MIS_TAKEOFF_ALT": 4.0, "MPC_XY_CRUISE": 7.0,
+                           "NAV_ACC_RAD": 3.0, "SYS_FAILURE_EN": 1}}
 CASES = {
     "firmware_version": (60, False, ["flight_sw_major"]),
     "all_params": (90, False, ["MPC_XY_CRUISE", "SYS_FAILURE_EN", "COM_RCL_EXCEPT"]),
@@ -83,6 +89,18 @@ CASES = {
     "telemetry_status_text": (20, True, []),
     "transponder": (20, True, []),
     "tune": (30, False, []),
+    "upload_params": (120, False, ["Connected to the Vehicle", "Params uploaded!"]),
+    # normalized thrust as PX4 counts it (1: the most the input constraint
+    # allows): serve's x500 hovers at about 0.56 of it, so the example's
+    # 60-70 % climbs gently, as on PX4's x500 (MPC_THR_HOVER 0.60)
+    "offboard_attitude": (60, False, ["-- Starting offboard", "-- Roll -30 at 60% thrust",
+                                      "-- Stopping offboard"]),
+    "offboard_position_ned": (110, False, ["-- Starting offboard", "-- Stopping offboard"]),
+    "offboard_velocity_ned": (90, False, ["-- Starting offboard", "-- Stopping offboard"]),
+    "offboard_velocity_body": (120, False, ["-- Starting offboard", "-- Fly a circle sideways",
+                                            "-- Stopping offboard"]),
+    "offboard_position_velocity_ned": (90, False, ["-- Starting offboard",
+                                                    "-- Stopping offboard"]),
 }
 
 
@@ -107,10 +125,48 @@ def examples_python():
                     "fuzzy-lqr-sitl instance that owns it)")
 
 
-def serve(tmp_path, speed):
+def _free_port():
+    s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    s.bind(("127.0.0.1", 0))
+    port = s.getsockname()[1]
+    s.close()
+    return port
+
+
+def _read_params(port, names):
+    """Each parameter's value as a ground station reads it (PARAM_REQUEST_READ)."""
+    from pymavlink import mavutil
+    m = mavutil.mavlink_connection("udpout:127.0.0.1:%d" % port, source_system=255,
+                                   source_component=190)
+    try:
+        m.mav.heartbeat_send(6, 8, 0, 0, 0)
+        assert m.wait_heartbeat(timeout=5) is not None, "no heartbeat on the GCS link"
+        out = {}
+        for name in names:
+            for _ in range(3):
+                m.mav.param_request_read_send(1, 1, name.encode(), -1)
+                v = m.recv_match(type="PARAM_VALUE", blocking=True, timeout=2)
+                while v is not None and v.param_id != name:
+                    v = m.recv_match(type="PARAM_VALUE", blocking=True, timeout=2)
+                if v is not None:
+                    # PX4 encodes integers byte-wise in the float field
+                    ints = {1: "<B", 2: "<b", 3: "<H", 4: "<h", 5: "<I", 6: "<i"}
+                    if v.param_type in ints:
+                        raw = struct.pack("<f", v.param_value)
+                        n = struct.calcsize(ints[v.param_type])
+                        out[name] = struct.unpack(ints[v.param_type], raw[:n])[0]
+                    else:
+                        out[name] = v.param_value
+                    break
+        return out
+    finally:
+        m.close()
+
+
+def serve(tmp_path, speed, gcs_port=0):
     args = [
         BIN, "serve",
-        "--set", "service.gcs_bind=127.0.0.1:0",
+        "--set", f"service.gcs_bind=127.0.0.1:{gcs_port}",
         "--set", "service.api_bind=127.0.0.1:0",
         "--set", "service.gcs_target=",
         "--set", "service.api_target=127.0.0.1:14540",
@@ -126,7 +182,8 @@ def serve(tmp_path, speed):
 def test_mavsdk_example(name, tmp_path):
     timeout, forever, lines = CASES[name]
     speed = 1.0 if name in REAL_TIME else SPEED
-    vehicle = serve(tmp_path, speed)
+    gcs_port = _free_port() if name in AFTER else 0
+    vehicle = serve(tmp_path, speed, gcs_port)
     try:
         if name in FIRST:
             first = subprocess.run(
@@ -139,8 +196,11 @@ def test_mavsdk_example(name, tmp_path):
         # examples read their data files from where they run
         for plan in EXAMPLES.glob("*.plan"):
             shutil.copy(plan, tmp_path)
+        for f in DATA.glob(f"{name}.*"):
+            shutil.copy(f, tmp_path)
+        argv = [a.format(dir=tmp_path) for a in ARGS.get(name, [])]
         ex = subprocess.Popen(
-            [str(PYTHON), "-u", str(EXAMPLES / f"{name}.py")],
+            [str(PYTHON), "-u", str(EXAMPLES / f"{name}.py"), *argv],
             cwd=tmp_path, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
         try:
             out, _ = ex.communicate(timeout=timeout)
@@ -162,7 +222,14 @@ def test_mavsdk_example(name, tmp_path):
         assert "Traceback" not in out, f"{name} raised:\n{tail}"
         for line in lines:
             assert line in out, f"{name}: no '{line}' in its output:\n{tail}"
+        for line in REFUSED:
+            assert line not in out, f"{name}: '{line}' in its output:\n{tail}"
         assert vehicle.poll() is None, "the vehicle exited"
+        if name in AFTER:
+            got = _read_params(gcs_port, AFTER[name])
+            for k, want in AFTER[name].items():
+                assert k in got, f"{name}: {k} not readable after the example"
+                assert abs(got[k] - want) < 1e-4, f"{name}: {k} = {got[k]}, the file says {want}"
     finally:
         vehicle.terminate()
         try:

@@ -72,7 +72,7 @@ def test_every_px4_parameter_is_listed_with_its_type_and_default(px4_defaults):
 
 def test_a_write_to_a_kept_parameter_is_stored_and_said_to_have_no_effect(service):
     m = connect(service)
-    for name, v, kind in [("COM_RCL_EXCEPT", 4, "int"), ("MPC_XY_P", 1.25, "float")]:
+    for name, v, kind in [("COM_DLL_EXCEPT", 4, "int"), ("MPC_XY_P", 1.25, "float")]:
         if kind == "int":
             raw = struct.unpack("<f", struct.pack("<i", v))[0]
             ptype = mavutil.mavlink.MAV_PARAM_TYPE_INT32
@@ -100,6 +100,6 @@ def test_a_write_to_a_kept_parameter_is_stored_and_said_to_have_no_effect(servic
         assert back is not None and abs(value(back) - v) < 1e-6
     # out of PX4's range: refused with the current value
     raw = struct.unpack("<f", struct.pack("<i", 9))[0]
-    m.mav.param_set_send(1, 1, b"COM_RCL_EXCEPT", raw, mavutil.mavlink.MAV_PARAM_TYPE_INT32)
+    m.mav.param_set_send(1, 1, b"COM_DLL_EXCEPT", raw, mavutil.mavlink.MAV_PARAM_TYPE_INT32)
     err = m.recv_match(type="PARAM_ERROR", blocking=True, timeout=3)
     assert err is not None

@@ -2,6 +2,7 @@
 
 import math
 import os
+import struct
 import time
 
 from pymavlink import mavutil
@@ -150,6 +151,9 @@ def test_mode_changes_by_name(service):
     m.set_mode("OFFBOARD")
     assert mode_ack(m) == mavutil.mavlink.MAV_RESULT_DENIED
     # RTL is a mode of its own: reported as RTL while it descends and lands
+    # (from 10 m: long enough for the 1 Hz heartbeat to show it at any speed)
+    assert command(m, 186, 10.0, 3) == 0  # DO_CHANGE_ALTITUDE, relative frame
+    wait_altitude(m, 10.0, 0.1, 20, service)
     m.set_mode("RTL")
     assert mode_ack(m) == 0
     wait_mode(m, "RTL")
@@ -337,3 +341,172 @@ def test_qgc_wpl_file_uploaded_like_mavproxy_wp_load(service, tmp_path):
     assert climbed and {2, 3} <= reached, reached
     assert lowest_after > 5.0, "descended to %.2f m mid-mission" % lowest_after
     assert far > 10.0, "never flew north: %.1f m" % far
+
+
+def quat(roll, pitch, yaw):
+    """FRD-to-NED quaternion (w, x, y, z) from ZYX Euler angles [rad]."""
+    cr, sr = math.cos(roll / 2), math.sin(roll / 2)
+    cp, sp = math.cos(pitch / 2), math.sin(pitch / 2)
+    cy, sy = math.cos(yaw / 2), math.sin(yaw / 2)
+    return [cr * cp * cy + sr * sp * sy, sr * cp * cy - cr * sp * sy,
+            cr * sp * cy + sr * cp * sy, cr * cp * sy - sr * sp * cy]
+
+
+class AttitudeStream:
+    """A script's own height loop around SET_ATTITUDE_TARGET, as a user of
+    PX4's offboard attitude mode writes one: the collective (normalized
+    thrust) holds the vertical speed near zero from LOCAL_POSITION_NED,
+    the attitude or body rates are the test's."""
+
+    def __init__(self, m, service):
+        self.m, self.service = m, service
+        self.base, self.vz, self.att = 0.5, 0.0, None
+
+    def fly(self, sim_s, roll=0.0, pitch=0.0, yaw=None, rates=None, watch=None):
+        over = sim_deadline(sim_s, self.service)
+        last = 0.0
+        while not over():
+            if time.time() - last > 0.04:
+                last = time.time()
+                # integral on the climb rate plus damping: a P-I height-rate loop
+                self.base = min(max(self.base + 0.01 * self.vz, 0.05), 0.9)
+                thrust = min(max(self.base + 0.05 * self.vz, 0.0), 1.0)
+                if rates is None:
+                    y = yaw if yaw is not None else (self.att.yaw if self.att else 0.0)
+                    self.m.mav.set_attitude_target_send(
+                        0, self.m.target_system, self.m.target_component, 0b00000111,
+                        quat(roll, pitch, y), 0, 0, 0, thrust)
+                else:
+                    self.m.mav.set_attitude_target_send(
+                        0, self.m.target_system, self.m.target_component, 0b10000000,
+                        [1, 0, 0, 0], rates[0], rates[1], rates[2], thrust)
+            msg = self.m.recv_match(type=["LOCAL_POSITION_NED", "ATTITUDE"], blocking=True,
+                                    timeout=0.02)
+            if msg is None:
+                continue
+            if msg.get_type() == "LOCAL_POSITION_NED":
+                self.vz = msg.vz
+            else:
+                self.att = msg
+                if watch is not None:
+                    watch(msg)
+
+
+def test_offboard_attitude_and_rates(service):
+    """SET_ATTITUDE_TARGET flown as PX4's offboard attitude and body-rate
+    modes: the attitude is held, the rates followed, and when the stream
+    stops the offboard-loss failsafe takes over with the vehicle in the air."""
+    m, _ = connect(service)
+    assert command(m, 511, 32, 50000) == 0  # LOCAL_POSITION_NED at 20 Hz
+    assert command(m, 400, 1) == 0
+    assert command(m, 22, NAN, NAN, NAN, NAN, NAN, NAN, 15.0) == 0
+    wait_altitude(m, 15.0, 0.2, 30, service)
+    s = AttitudeStream(m, service)
+    s.fly(0.5)
+    # DO_SET_MODE to Offboard (PX4 main mode 6): accepted on a fresh stream
+    assert command(m, 176, 1, 6, 0) == 0
+    s.fly(3.0)
+    heading = s.att.yaw
+    seen = []
+    s.fly(3.0, roll=math.radians(20), yaw=heading,
+          watch=lambda a: seen.append((service.clock.now(), a.roll, a.pitch)))
+    t_end = seen[-1][0]
+    late = [r for t, r, _ in seen if t > t_end - 1.0]
+    assert late and all(abs(math.degrees(r) - 20.0) < 2.0 for r in late), [round(math.degrees(r), 2) for r in late]
+    s.fly(2.0, yaw=heading)
+    assert abs(math.degrees(s.att.roll)) < 3.0, s.att
+    rates = []
+    s.fly(3.0, rates=(0.0, 0.0, 0.5),
+          watch=lambda a: rates.append((service.clock.now(), a.yawspeed, a.roll, a.pitch)))
+    t_end = rates[-1][0]
+    late = [(y, r, p) for t, y, r, p in rates if t > t_end - 1.5]
+    assert late and all(abs(y - 0.5) < 0.05 for y, _, _ in late), late
+    assert all(abs(math.degrees(r)) < 5 and abs(math.degrees(p)) < 5 for _, r, p in late), late
+    # a target that is not a rotation is refused with a reason, nothing changes
+    m.mav.set_attitude_target_send(0, m.target_system, m.target_component, 0b00000111,
+                                   [NAN, 0, 0, 0], 0, 0, 0, 0.5)
+    assert "not a rotation" in wait_text(m, "attitude target")
+    # the stream stops: after COM_OF_LOSS_T the failsafe leaves Offboard
+    # and the vehicle keeps flying
+    over = sim_deadline(5.0, service)
+    mode = None
+    while not over():
+        hb = m.recv_match(type="HEARTBEAT", blocking=True, timeout=0.5)
+        if hb is not None:
+            mode = m.flightmode
+    assert mode not in (None, "OFFBOARD"), mode
+    assert altitude(m) > 5.0
+
+
+def set_int_param(m, name, v):
+    raw = struct.unpack("<f", struct.pack("<i", v))[0]
+    m.mav.param_set_send(m.target_system, m.target_component, name.encode(), raw,
+                         mavutil.mavlink.MAV_PARAM_TYPE_INT32)
+    end = time.time() + 3
+    while time.time() < end:
+        p = m.recv_match(type="PARAM_VALUE", blocking=True, timeout=0.5)
+        if p is not None and p.param_id == name:
+            assert struct.unpack("<i", struct.pack("<f", p.param_value))[0] == v, p
+            return
+    raise AssertionError("no PARAM_VALUE for %s" % name)
+
+
+def sticks_for(m, service, sim_s):
+    """Centred sticks (MANUAL_CONTROL, the RC here) at 20 Hz of wall time;
+    the modes the heartbeats show meanwhile."""
+    over = sim_deadline(sim_s, service)
+    modes = []
+    while not over():
+        m.mav.manual_control_send(m.target_system, 0, 0, 500, 0, 0)
+        hb = m.recv_match(type="HEARTBEAT", blocking=True, timeout=0.05)
+        if hb is not None and hb.get_srcComponent() == 1:
+            modes.append(m.flightmode)
+    return modes
+
+
+def modes_for(m, service, sim_s):
+    """The modes the heartbeats show for `sim_s` (and at least two of them:
+    they come at 1 Hz of wall time), and the texts seen."""
+    over = sim_deadline(sim_s, service)
+    cap = sim_deadline(max(sim_s, 30.0), service)
+    modes, texts = [], []
+    while not (over() and len(modes) >= 2) and not cap():
+        msg = m.recv_match(type=["HEARTBEAT", "STATUSTEXT"], blocking=True, timeout=0.5)
+        if msg is None:
+            continue
+        if msg.get_type() == "STATUSTEXT":
+            texts.append(msg.text)
+        elif msg.get_srcComponent() == 1:
+            modes.append(m.flightmode)
+    return modes, texts
+
+
+def test_rc_loss_returns_unless_the_mode_is_excepted(service):
+    """PX4's manual-control-loss failsafe with MANUAL_CONTROL as the RC (PX4
+    SITL's COM_RC_IN_MODE 1): sticks heard in flight then silent for
+    COM_RC_LOSS_T act on NAV_RCL_ACT (1 hold, 2 return); with
+    COM_RCL_EXCEPT's Hold bit a silence in Hold is ignored."""
+    m, _ = connect(service)
+    assert command(m, 400, 1) == 0
+    assert command(m, 22, NAN, NAN, NAN, NAN, NAN, NAN, 5.0) == 0
+    wait_altitude(m, 5.0, 0.1, 20, service)
+    # excepted: Hold ignores the silence
+    set_int_param(m, "COM_RCL_EXCEPT", 2)
+    sticks_for(m, service, 2.0)
+    modes, texts = modes_for(m, service, 3.0)
+    assert modes and set(modes) == {"LOITER"}, modes
+    assert not [t for t in texts if "Manual control lost" in t], texts
+    # Position mode is not excepted: NAV_RCL_ACT 1 holds, 2 returns (the
+    # sticks heard again re-arm the failsafe)
+    for action, mode, said in [(1, "LOITER", "holding"), (2, "RTL", "returning")]:
+        set_int_param(m, "NAV_RCL_ACT", action)
+        sticks_for(m, service, 1.0)
+        m.mav.manual_control_send(m.target_system, 0, 0, 500, 0, 0)
+        del TEXTS[:]
+        assert command(m, 176, 1, 3, 0) == 0  # DO_SET_MODE: POSCTL (PX4 main mode 3)
+        assert "POSCTL" in sticks_for(m, service, 3.0)
+        modes, texts = modes_for(m, service, 3.0)
+        texts += TEXTS
+        # (a return from above home lands soon after, in Hold)
+        assert mode in modes, (action, modes)
+        assert [t for t in texts if "Manual control lost" in t and said in t], texts

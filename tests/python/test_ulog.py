@@ -10,6 +10,7 @@ import os
 import subprocess
 import time
 
+import numpy
 import pytest
 from pymavlink import mavutil
 from pyulog import ULog
@@ -110,17 +111,18 @@ def test_a_downloaded_ulog_of_a_flight_with_a_fault_reads_in_pyulog_with_every_t
     assert any("Motor" in t or "motor" in t or "fault" in t.lower() for t in texts), texts
     # the fuzzy-LQR's T in the log is the T the telemetry showed
     lqr = u.get_dataset("fuzzy_lqr").data
+    # records every 20 ms of simulated time exactly (the simulation thread
+    # takes them, whatever the wall clock and the speed factor do)
+    gaps = numpy.diff(lqr["timestamp"].astype(numpy.int64))
+    assert (numpy.abs(gaps - 20000) <= 1).all(), sorted(set(gaps.tolist()))[:10]
     assert len(t_samples) > 10
     ts_ms = lqr["timestamp"] / 1000.0
     for ms, val in t_samples:
-        # the records on either side of the sample's time (the log takes at
-        # most 50 a second, from the snapshots the service publishes, so on a
-        # busy machine they can be further apart): T between them
+        # the records on either side of the sample's time: T between them
         before, after = ts_ms <= ms, ts_ms >= ms
         if not before.any() or not after.any():
             continue
         i, j = before.nonzero()[0][-1], after.nonzero()[0][0]
-        assert ts_ms[j] - ts_ms[i] <= 200.0, (ms, ts_ms[i], ts_ms[j])
         lo, hi = min(lqr["t"][i], lqr["t"][j]), max(lqr["t"][i], lqr["t"][j])
         assert lo - 0.02 <= val <= hi + 0.02, (ms, val, lo, hi)
     # the fault shows in the motors' effectiveness

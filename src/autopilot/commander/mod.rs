@@ -96,6 +96,9 @@ impl Autopilot {
                 }
                 self.armed = true;
                 self.crashed = None;
+                // PX4 ignores a lost RC that was already lost at arming,
+                // until it comes back
+                self.rc_lost_at_arming = self.fresh_sticks().is_none();
                 // armed on the ground without taking off: disarm after
                 // PREFLIGHT_DISARM_S (PX4's COM_DISARM_PRFLT)
                 let preflight = (PREFLIGHT_DISARM_S / self.dt) as u64;
@@ -520,6 +523,48 @@ impl Autopilot {
                 self.event(Severity::Info, "Home set");
                 Ok(())
             }
+            Command::BodyTarget(b) => {
+                let finite = match b.aim {
+                    BodyAim::Attitude(a) | BodyAim::Rates(a) => a.iter().all(|v| v.is_finite()),
+                };
+                if !finite || !b.thrust.is_finite() {
+                    return Err(Reject::Denied("attitude target is not finite".into()));
+                }
+                if !(0.0..=1.0).contains(&b.thrust) {
+                    return Err(Reject::Denied(format!(
+                        "attitude target thrust {} outside [0, 1]",
+                        b.thrust
+                    )));
+                }
+                let rate_max = 20.0;
+                if let BodyAim::Rates(r) = b.aim {
+                    if r.iter().any(|v| v.abs() > rate_max) {
+                        return Err(Reject::Denied(format!(
+                            "body rate target outside [-{rate_max}, {rate_max}] rad/s"
+                        )));
+                    }
+                }
+                // leaving the ground: more than 80 % of the hover thrust
+                // (below it the vehicle sits armed, and disarms as PX4's
+                // land detector lets it)
+                let launch = self.armed
+                    && !self.airborne
+                    && self.mode == FlightMode::Offboard
+                    && self.alt.thrust_pwm(b.thrust) > 0.8 * self.alt.pwm_hover();
+                if launch && !self.launching {
+                    if !self.flyable() {
+                        return Err(Reject::Denied(
+                            "offboard thrust refused: motor fault makes the vehicle unflyable"
+                                .into(),
+                        ));
+                    }
+                    self.att.reset();
+                    self.launching = true;
+                }
+                self.last_setpoint_tick = Some(self.tick);
+                self.body_target = Some(b);
+                Ok(())
+            }
             Command::Sticks(s) => {
                 let ok = |v: f64, lo: f64| v.is_finite() && (lo..=1.0).contains(&v);
                 if !(ok(s.forward, -1.0)
@@ -529,7 +574,15 @@ impl Autopilot {
                 {
                     return Err(Reject::Denied("stick input out of range".into()));
                 }
+                if !self.rc_input_on() {
+                    return Err(Reject::Denied(format!(
+                        "manual control ignored: COM_RC_IN_MODE {} takes no MAVLink input",
+                        self.rc_in_mode
+                    )));
+                }
                 self.sticks = Some((s, self.tick));
+                self.rc_lost_at_arming = false;
+                self.rc_lost_fired = false;
                 Ok(())
             }
             Command::SetFence { zones, items } => {
@@ -626,6 +679,7 @@ impl Autopilot {
                     }
                 }
                 self.last_setpoint_tick = Some(self.tick);
+                self.body_target = None;
                 let applies = self.armed
                     && self.airborne
                     && matches!(

@@ -148,3 +148,138 @@ fn change_speed_without_a_positive_speed_returns_to_the_cruise_speed_as_px4() {
         speed(&v)
     );
 }
+
+/// SET_ATTITUDE_TARGET's command: refused when not finite or out of range;
+/// in Offboard a thrust above hover lifts off, and an attitude target is
+/// held (PX4's offboard attitude mode).
+#[test]
+fn offboard_attitude_targets_lift_off_hold_a_roll_and_refuse_bad_values() {
+    use crate::sim::vehicle::{BodyAim, BodyTarget};
+    let mut v = vehicle();
+    let dt = v.dt();
+    let run = |v: &mut Vehicle, s: f64| {
+        for _ in 0..(s / dt).round() as usize {
+            v.step();
+        }
+    };
+    let target = |aim, thrust| Command::BodyTarget(BodyTarget { aim, thrust });
+    let level = |thrust| target(BodyAim::Attitude([0.0, 0.0, 0.0]), thrust);
+    run(&mut v, 2.5);
+    v.apply(Command::Arm { force: false }).unwrap();
+    assert!(denied(
+        v.apply(target(BodyAim::Rates([f64::NAN, 0.0, 0.0]), 0.5))
+    ));
+    assert!(denied(v.apply(level(1.5))));
+    assert!(denied(v.apply(level(f64::INFINITY))));
+    assert!(denied(
+        v.apply(target(BodyAim::Rates([30.0, 0.0, 0.0]), 0.5))
+    ));
+    v.apply(level(0.3)).unwrap();
+    v.apply(Command::SetMode(FlightMode::Offboard)).unwrap();
+    // the paper's airframe hovers at about 0.22 of PX4's normalized thrust
+    for _ in 0..40 {
+        v.apply(level(0.3)).unwrap();
+        run(&mut v, 0.05);
+    }
+    let s = v.snapshot();
+    assert!(s.pos[2] > 1.0 && s.vel[2] > 0.5, "{:?} {:?}", s.pos, s.vel);
+    assert_eq!(s.mode, FlightMode::Offboard);
+    let roll = target(BodyAim::Attitude([0.35, 0.0, 0.0]), 0.24);
+    let mut worst: f64 = 0.0;
+    for i in 0..60 {
+        v.apply(roll.clone()).unwrap();
+        run(&mut v, 0.05);
+        if i >= 40 {
+            worst = worst.max((v.snapshot().att[0] - 0.35).abs());
+        }
+    }
+    assert!(worst < 0.03, "roll error {worst} rad");
+    // the stream stops: the offboard-loss failsafe leaves Offboard, flying
+    run(&mut v, 3.0);
+    let s = v.snapshot();
+    assert_ne!(s.mode, FlightMode::Offboard);
+    assert!(s.armed && s.pos[2] > 1.0, "{:?}", s.pos);
+}
+
+/// PX4's manual-control-loss failsafe with MANUAL_CONTROL as the RC: sticks
+/// heard in flight, then silent for COM_RC_LOSS_T, act on NAV_RCL_ACT
+/// (return by default) unless COM_RCL_EXCEPT excepts the mode; an RC lost
+/// before arming is ignored; COM_RC_IN_MODE 4 takes no stick input.
+#[test]
+fn lost_manual_control_returns_unless_excepted_or_never_heard() {
+    use crate::sim::vehicle::{RcLossAction, Sticks};
+    let centred = Sticks {
+        forward: 0.0,
+        right: 0.0,
+        throttle: 0.5,
+        yaw: 0.0,
+    };
+    // (mode flown with sticks, COM_RCL_EXCEPT, sticks before arming, the mode after the silence)
+    let cases = [
+        (FlightMode::Posctl, 0, true, FlightMode::Rtl),
+        (FlightMode::Hold, 0, true, FlightMode::Rtl),
+        (FlightMode::Hold, 2, true, FlightMode::Hold),
+        (FlightMode::Posctl, 2, true, FlightMode::Rtl),
+        (FlightMode::Hold, 0, false, FlightMode::Hold),
+    ];
+    for (mode, except, before, after) in cases {
+        let mut v = vehicle();
+        let dt = v.dt();
+        let run = |v: &mut Vehicle, s: f64, sticks: bool| {
+            for i in 0..(s / dt).round() as usize {
+                if sticks && i % 50 == 0 {
+                    v.apply(Command::Sticks(centred)).unwrap();
+                }
+                v.step();
+            }
+        };
+        v.autopilot.rc_except = except;
+        run(&mut v, 2.5, before);
+        v.apply(Command::Arm { force: false }).unwrap();
+        v.apply(Command::Takeoff {
+            altitude_m: Some(5.0),
+        })
+        .unwrap();
+        run(&mut v, 8.0, before);
+        v.apply(Command::SetMode(mode)).unwrap();
+        run(&mut v, 2.0, before);
+        assert_eq!(v.snapshot().mode, mode, "{mode:?} {except} {before}");
+        v.events.clear();
+        run(&mut v, 1.0, false);
+        let s = v.snapshot();
+        assert_eq!(s.mode, after, "{mode:?} except {except} sticks {before}");
+        let said = v
+            .events
+            .iter()
+            .any(|e| e.text.contains("Manual control lost"));
+        assert_eq!(said, after != mode, "{:?}", v.events);
+    }
+    // NAV_RCL_ACT 3 lands
+    let mut v = vehicle();
+    v.autopilot.rc_loss_action = RcLossAction::Land;
+    let dt = v.dt();
+    for i in 0..(2.5 / dt) as usize {
+        if i % 50 == 0 {
+            v.apply(Command::Sticks(centred)).unwrap();
+        }
+        v.step();
+    }
+    v.apply(Command::Arm { force: false }).unwrap();
+    v.apply(Command::Takeoff {
+        altitude_m: Some(5.0),
+    })
+    .unwrap();
+    for i in 0..(10.0 / dt) as usize {
+        if i < 8000 && i % 50 == 0 {
+            v.apply(Command::Sticks(centred)).unwrap();
+        }
+        v.step();
+    }
+    assert_eq!(v.snapshot().mode, FlightMode::Land);
+    // COM_RC_IN_MODE 4 (and 0: RC only, none simulated) take no sticks
+    for m in [0, 4] {
+        let mut v = vehicle();
+        v.autopilot.rc_in_mode = m;
+        assert!(denied(v.apply(Command::Sticks(centred))));
+    }
+}

@@ -460,6 +460,7 @@ function showState(s) {
   $("kv-pos").textContent = `${fmt(s.pos[0], 2)}, ${fmt(-s.pos[1], 2)}, ${fmt(s.pos[2], 2)}`;
   $("c-learning").textContent = "Learning: " + (s.learning ? "on → off" : "off → on");
   $("c-mode").textContent = "Switch to " + (s.controller === "fuzzy_lqr" ? "LQR" : "fuzzy-LQR");
+  if (document.activeElement !== $("c-select")) $("c-select").value = s.controller;
 }
 
 function addStatus(m) {
@@ -498,6 +499,7 @@ function openVehicle(id, count) {
   $("c-learning").onclick = () => control({ action: "learning", on: !(live.latest && live.latest.learning) });
   $("c-reset").onclick = () => control({ action: "reset_mf" });
   $("c-mode").onclick = () => control({ action: "controller", mode: live.latest && live.latest.controller === "fuzzy_lqr" ? "lqr" : "fuzzy_lqr" });
+  $("c-select").onchange = () => control({ action: "controller", mode: $("c-select").value });
   $("window").onchange = schedule;
   window.addEventListener("resize", schedule);
   const es = new EventSource(`api/v/${id}/stream`);

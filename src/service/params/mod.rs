@@ -647,6 +647,10 @@ mod tests {
                 "PX4's -1 (unknown capacity) is not emulated",
             ),
             ("NAV_DLL_ACT", "4-6 (terminate, lockdown) are not emulated"),
+            (
+                "COM_RC_LOSS_T",
+                "at least 0.1 s: with 0 no stick input would ever count",
+            ),
         ];
         let cfg = crate::config::load_with(crate::config::Defaults::serve(), None, &[]).unwrap();
         let meta = metadata(&cfg).unwrap();
@@ -711,28 +715,28 @@ mod tests {
         let cfg = Config::default();
         let mut v = Vehicle::new(&cfg, options_from_config(&cfg)).unwrap();
         let mut p = ParamState::new(&cfg, 1);
-        let rcl = p
-            .get(&v, "COM_RCL_EXCEPT")
-            .expect("PX4's COM_RCL_EXCEPT exists");
-        assert_eq!((rcl.kind, rcl.value), (ParamKind::Int, 0.0));
+        let dll = p
+            .get(&v, "COM_DLL_EXCEPT")
+            .expect("PX4's COM_DLL_EXCEPT exists");
+        assert_eq!((dll.kind, dll.value), (ParamKind::Int, 0.0));
         v.events.clear();
-        let set = p.set(&mut v, "COM_RCL_EXCEPT", 4.0).unwrap();
+        let set = p.set(&mut v, "COM_DLL_EXCEPT", 4.0).unwrap();
         assert_eq!(set.value, 4.0);
-        assert_eq!(p.get(&v, "COM_RCL_EXCEPT").unwrap().value, 4.0);
+        assert_eq!(p.get(&v, "COM_DLL_EXCEPT").unwrap().value, 4.0);
         let said: Vec<_> = v
             .events
             .iter()
-            .filter(|e| e.text.contains("COM_RCL_EXCEPT"))
+            .filter(|e| e.text.contains("COM_DLL_EXCEPT"))
             .collect();
         assert_eq!(said.len(), 1, "{:?}", v.events);
         assert!(said[0].text.contains("no effect"));
         // PX4's type and range hold
         assert!(matches!(
-            p.set(&mut v, "COM_RCL_EXCEPT", 0.5),
+            p.set(&mut v, "COM_DLL_EXCEPT", 0.5),
             Err(ParamError::Refused(..))
         ));
         assert!(matches!(
-            p.set(&mut v, "COM_RCL_EXCEPT", 8.0),
+            p.set(&mut v, "COM_DLL_EXCEPT", 8.0),
             Err(ParamError::Refused(..))
         ));
         assert!(matches!(

@@ -6,7 +6,8 @@ use super::ParamDef;
 use crate::autopilot::navigator::YawMode;
 use crate::config::ControllerMode;
 use crate::sim::vehicle::{
-    Command, DataLinkLossAction, FenceAction, LowBatteryAction, OffboardLossAction, Vehicle,
+    Command, DataLinkLossAction, FenceAction, LowBatteryAction, OffboardLossAction, RcLossAction,
+    Vehicle,
 };
 
 fn b(x: bool) -> f64 {
@@ -431,6 +432,55 @@ pub const PARAMS: &[ParamDef] = &[
             3 => DataLinkLossAction::Land,
             _ => DataLinkLossAction::Disabled,
         };
+        Ok(())
+    }),
+    ParamDef::int(
+        "COM_RC_IN_MODE",
+        [0.0, 4.0],
+        "",
+        "manual control source: 0 RC only (none is simulated: MANUAL_CONTROL ignored), \
+         1 MAVLink (PX4 SITL's default), 2 RC or MAVLink with fallback, 3 RC or MAVLink, \
+         keep first (1-3 take MANUAL_CONTROL), 4 no stick input (no RC loss failsafe)",
+    )
+    .get(|_, v| v.autopilot.rc_in_mode as f64)
+    .set(|_, v, x| {
+        v.autopilot.rc_in_mode = x as u8;
+        Ok(())
+    }),
+    ParamDef::float(
+        "COM_RC_LOSS_T",
+        [0.1, 35.0],
+        "s",
+        "manual control (MANUAL_CONTROL) silence that counts as lost [s]; older sticks \
+         count as centred",
+    )
+    .get(|_, v| v.autopilot.rc_loss_s)
+    .set(|_, v, x| {
+        v.autopilot.rc_loss_s = x;
+        Ok(())
+    }),
+    ParamDef::int(
+        "NAV_RCL_ACT",
+        [0.0, 6.0],
+        "",
+        "on lost manual control in flight: 1 hold, 2 return (default), 3 land, 5 terminate, \
+         6 disarm (0, 4: nothing)",
+    )
+    .get(|_, v| v.autopilot.rc_loss_action.param())
+    .set(|_, v, x| {
+        v.autopilot.rc_loss_action = RcLossAction::from_param(x as i64);
+        Ok(())
+    }),
+    ParamDef::int(
+        "COM_RCL_EXCEPT",
+        [0.0, 7.0],
+        "",
+        "modes where lost manual control is ignored (bits): 1 Mission, 2 Hold and Takeoff, \
+         4 Offboard",
+    )
+    .get(|_, v| v.autopilot.rc_except as f64)
+    .set(|_, v, x| {
+        v.autopilot.rc_except = x as u8;
         Ok(())
     }),
     ParamDef::float(
