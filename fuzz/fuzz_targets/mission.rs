@@ -46,7 +46,7 @@ fuzz_target!(|data: &[u8]| {
             } => {
                 assert!(xy_ok(xy));
                 assert!(yaw.is_none_or(|y| y.is_finite()));
-                assert!(alt.is_none_or(|a| a.is_finite() && (0.0..=100.0).contains(&a)));
+                assert!(alt.is_none_or(|a| a.is_finite() && (-10_000.0..=100.0).contains(&a)));
                 assert!(hold.is_finite() && (0.0..=MAX_HOLD_S).contains(&hold));
                 assert!(radius.is_none_or(|r| r.is_finite() && r > 0.0));
             }

@@ -1,5 +1,6 @@
-//! SET_POSITION_TARGET_LOCAL_NED / _GLOBAL_INT -> commands, applied and
-//! flown: no panic, no NaN reaches a motor.
+//! SET_POSITION_TARGET_LOCAL_NED / _GLOBAL_INT and SET_ATTITUDE_TARGET ->
+//! commands, applied and flown (in Offboard for an attitude target): no
+//! panic, no NaN reaches a motor.
 #![no_main]
 use fuzz_common::{flying_vehicle, HOME};
 use fuzzy_lqr_sitl::mavlink::setpoint;
@@ -13,19 +14,22 @@ fuzz_target!(|data: &[u8]| {
     };
     let mut v = flying_vehicle().clone();
     let snap = v.snapshot();
-    let r = match MavMessage::parse(
-        MavlinkVersion::V2,
-        if kind & 1 == 0 { 84 } else { 86 },
-        payload,
-    ) {
+    let id = [84, 86, 82][kind as usize % 3];
+    let r = match MavMessage::parse(MavlinkVersion::V2, id, payload) {
         Ok(MavMessage::SET_POSITION_TARGET_LOCAL_NED(m)) => setpoint::setpoint_local(&m, &snap),
         Ok(MavMessage::SET_POSITION_TARGET_GLOBAL_INT(m)) => {
             setpoint::setpoint_global(&m, &snap, &HOME)
         }
+        Ok(MavMessage::SET_ATTITUDE_TARGET(m)) => setpoint::attitude_target(&m),
         _ => return,
     };
     if let Ok(cmd) = r {
-        let _ = v.apply(cmd);
+        let body = matches!(cmd, fuzzy_lqr_sitl::sim::vehicle::Command::BodyTarget(_));
+        if v.apply(cmd).is_ok() && body {
+            let _ = v.apply(fuzzy_lqr_sitl::sim::vehicle::Command::SetMode(
+                fuzzy_lqr_sitl::sim::vehicle::FlightMode::Offboard,
+            ));
+        }
     }
     for _ in 0..50 {
         v.step();

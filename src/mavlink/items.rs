@@ -114,9 +114,11 @@ impl MissionItem {
                     )))
                 }
             };
-            if !a.is_finite() || a < 0.0 || a > g.max_alt_m {
+            // below home is accepted at upload, as PX4 v1.16's feasibility
+            // checker does (it refuses only a takeoff below home)
+            if !a.is_finite() || a < -MAX_BELOW_HOME_M || a > g.max_alt_m {
                 return Err(ItemError::InvalidAltitude(format!(
-                    "item {seq}: altitude {a:.1} m outside [0, {}]",
+                    "item {seq}: altitude {a:.1} m outside [-{MAX_BELOW_HOME_M}, {}]",
                     g.max_alt_m
                 )));
             }
@@ -471,9 +473,51 @@ pub fn rally_points(items: &[MissionItem], g: &Geometry) -> Result<Vec<[f64; 2]>
         .collect()
 }
 
+/// The deepest a mission item may lie below home [m] (PX4 sets no bound;
+/// 10 km below is no place to fly).
+pub const MAX_BELOW_HOME_M: f64 = 10_000.0;
+
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// PX4 accepts waypoints below home at upload; a takeoff must climb.
+    #[test]
+    fn a_waypoint_below_home_is_accepted_a_takeoff_below_home_refused() {
+        let wp = |cmd: u16, frame: u8, z: f32| {
+            MissionItem::new(
+                0,
+                cmd,
+                frame,
+                [0.0, 0.0, 0.0, f32::NAN],
+                0,
+                0,
+                z,
+                true,
+                &geo(),
+            )
+        };
+        for frame in [0, 3, 6] {
+            let it = wp(16, frame, -5.0).unwrap();
+            assert!(
+                matches!(it.step, Step::Waypoint { alt: Some(a), .. } if a == -5.0),
+                "{:?}",
+                it.step
+            );
+        }
+        assert!(matches!(
+            wp(22, 3, -5.0),
+            Err(ItemError::InvalidAltitude(_))
+        ));
+        assert!(matches!(
+            wp(16, 3, 150.0),
+            Err(ItemError::InvalidAltitude(_))
+        ));
+        assert!(matches!(
+            wp(16, 3, -20_000.0),
+            Err(ItemError::InvalidAltitude(_))
+        ));
+    }
 
     fn flat(lat: f64, lon: f64) -> [f64; 2] {
         // 1e-5 deg = 1 m, north and west

@@ -283,3 +283,40 @@ fn lost_manual_control_returns_unless_excepted_or_never_heard() {
         assert!(denied(v.apply(Command::Sticks(centred))));
     }
 }
+
+/// A mission waypoint below home (accepted at upload, as PX4 does) is
+/// flown down to the ground: the vehicle lands there, it does not crash.
+#[test]
+fn a_waypoint_below_home_descends_to_a_landing_not_a_crash() {
+    use crate::autopilot::mission::MissionItem;
+    use crate::mavlink::items::Geometry;
+    let flat = |lat: f64, lon: f64| [lat * 1e5, -lon * 1e5];
+    let g = Geometry {
+        home_alt_m: 0.0,
+        max_alt_m: 100.0,
+        to_world: &flat,
+    };
+    let nan = f32::NAN;
+    let items = vec![
+        MissionItem::new(0, 22, 3, [nan; 4], 0, 0, 5.0, true, &g).unwrap(),
+        MissionItem::new(1, 16, 3, [0.0, 0.0, 0.0, nan], 1000, 0, -5.0, true, &g).unwrap(),
+    ];
+    let mut v = vehicle();
+    let dt = v.dt();
+    for _ in 0..(2.5 / dt) as usize {
+        v.step();
+    }
+    v.apply(Command::SetMission(items)).unwrap();
+    v.apply(Command::Arm { force: false }).unwrap();
+    v.apply(Command::SetMode(FlightMode::Mission)).unwrap();
+    let mut top: f64 = 0.0;
+    for _ in 0..(40.0 / dt) as usize {
+        v.step();
+        top = top.max(v.snapshot().pos[2]);
+    }
+    let s = v.snapshot();
+    assert!(top > 4.0, "never took off ({top} m)");
+    assert!(s.crashed.is_none(), "{:?}", s.crashed);
+    assert!(!s.armed, "still armed at {:?}", s.pos);
+    assert!(s.pos[2].abs() < 0.1, "{:?}", s.pos);
+}
