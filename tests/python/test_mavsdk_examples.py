@@ -22,6 +22,8 @@ from pathlib import Path
 
 import pytest
 
+from conftest import free_udp_port
+
 HERE = Path(__file__).parent
 EXAMPLES = HERE / "mavsdk_examples"
 ROOT = HERE.parent.parent
@@ -125,14 +127,6 @@ def examples_python():
                     "fuzzy-lqr-sitl instance that owns it)")
 
 
-def _free_port():
-    s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
-    s.bind(("127.0.0.1", 0))
-    port = s.getsockname()[1]
-    s.close()
-    return port
-
-
 def _read_params(port, names):
     """Each parameter's value as a ground station reads it (PARAM_REQUEST_READ)."""
     from pymavlink import mavutil
@@ -182,7 +176,7 @@ def serve(tmp_path, speed, gcs_port=0):
 def test_mavsdk_example(name, tmp_path):
     timeout, forever, lines = CASES[name]
     speed = 1.0 if name in REAL_TIME else SPEED
-    gcs_port = _free_port() if name in AFTER else 0
+    gcs_port = free_udp_port() if name in AFTER else 0
     vehicle = serve(tmp_path, speed, gcs_port)
     try:
         if name in FIRST:
