@@ -2,7 +2,7 @@
 //! and failsafe behaviour, asserted on the vehicle's own clock (no
 //! network, no wall clock), in the style of PX4's `TakeoffTest`.
 
-use fuzzy_lqr_sitl::autopilot::geofence::Zone;
+use fuzzy_lqr_sitl::autopilot::geofence::{polygon_distance, Zone};
 use fuzzy_lqr_sitl::autopilot::mission::{MissionItem, Step};
 use fuzzy_lqr_sitl::config::{self, Config};
 use fuzzy_lqr_sitl::sim::vehicle::{
@@ -569,4 +569,310 @@ fn on_the_x500_a_lost_motor_is_announced_and_a_partial_loss_lands_softly() {
     assert!(texts.iter().any(|t| t == "Landed"), "{texts:?}");
     assert!(!texts.iter().any(|t| t.starts_with("Crash")), "{texts:?}");
     assert!(v.snapshot().crashed.is_none());
+}
+
+/// Flight quality as a PX4 script measures it, on both airframes: a goto
+/// reaches MPC_XY_CRUISE without passing it by more than 3 % and holds it
+/// steady; a straight mission of fly-through waypoints keeps its speed
+/// through them; a right-angle corner is rounded inside NAV_ACC_RAD
+/// without stopping.
+#[test]
+fn gotos_and_missions_fly_at_cruise_speed_through_their_waypoints() {
+    for airframe in ["paper", "x500"] {
+        let cfg = config::load(None, &[format!("airframe={airframe}")]).unwrap();
+        let cruise = 5.0;
+        let hover = |cfg: &Config| {
+            let mut v = Vehicle::new(cfg, options_from_config(cfg)).unwrap();
+            v.apply(Command::Arm { force: false }).unwrap();
+            v.apply(Command::Takeoff {
+                altitude_m: Some(10.0),
+            })
+            .unwrap();
+            run_until(&mut v, 30.0, |v| v.snapshot().mode == FlightMode::Hold).expect("takeoff");
+            run(&mut v, 3.0);
+            v
+        };
+        let speed = |v: &Vehicle| {
+            let s = v.snapshot();
+            s.vel[0].hypot(s.vel[1])
+        };
+        // a goto of 100 m north
+        let mut v = hover(&cfg);
+        v.apply(Command::Goto {
+            xy: Some([100.0, 0.0]),
+            altitude_m: None,
+            yaw: None,
+        })
+        .unwrap();
+        let (mut peak, mut cruise_band) = (0.0f64, (f64::MAX, 0.0f64));
+        let t0 = v.time_s();
+        run_until(&mut v, 40.0, |v| {
+            let s = speed(v);
+            peak = peak.max(s);
+            let x = v.snapshot().pos[0];
+            if v.time_s() - t0 > 4.0 && x < 80.0 {
+                cruise_band = (cruise_band.0.min(s), cruise_band.1.max(s));
+            }
+            (xy(v)[0] - 100.0).abs() < 0.2 && s < 0.1
+        })
+        .expect("arrives");
+        assert!(peak <= 1.03 * cruise, "{airframe}: goto peak {peak:.2} m/s");
+        assert!(
+            cruise_band.0 > 0.97 * cruise && cruise_band.1 < 1.03 * cruise,
+            "{airframe}: goto speed band {cruise_band:?}"
+        );
+        // a straight mission, waypoints every 40 m, then a right angle
+        let mut v = hover(&cfg);
+        let mut items: Vec<MissionItem> = (1..=4)
+            .map(|i| wp(i - 1, 40.0 * i as f64, 0.0, 10.0))
+            .collect();
+        items.push(wp(4, 160.0, -40.0, 10.0));
+        items.push(wp(5, 160.0, -80.0, 10.0));
+        v.apply(Command::SetMission(items)).unwrap();
+        v.apply(Command::SetMode(FlightMode::Mission)).unwrap();
+        let (mut slowest, mut corner_speed, mut wide) = (f64::MAX, f64::MAX, 0.0f64);
+        run_until(&mut v, 80.0, |v| {
+            let p = xy(v);
+            let s = speed(v);
+            if p[0] > 45.0 && p[0] < 150.0 {
+                slowest = slowest.min(s);
+            }
+            if (p[0] - 160.0).hypot(p[1]) < 5.0 {
+                corner_speed = corner_speed.min(s);
+                // distance from the two legs: off the x axis before the
+                // corner, off the x = 160 line after it
+                wide = wide.max(p[1].abs().min((p[0] - 160.0).abs()));
+            }
+            (p[0] - 160.0).hypot(p[1] + 80.0) < 0.3 && s < 0.1
+        })
+        .expect("mission flown");
+        assert!(
+            slowest > 0.97 * cruise,
+            "{airframe}: slowed to {slowest:.2} m/s"
+        );
+        assert!(
+            corner_speed > 1.0 && corner_speed < 0.5 * cruise,
+            "{airframe}: corner taken at {corner_speed:.2} m/s"
+        );
+        assert!(
+            wide < 2.0,
+            "{airframe}: {wide:.2} m off the legs at the corner"
+        );
+        // a waypoint with a hold time is stopped at, as PX4 brakes for it
+        let mut v = hover(&cfg);
+        let mut items: Vec<MissionItem> = (1..=3)
+            .map(|i| wp(i - 1, 40.0 * i as f64, 0.0, 10.0))
+            .collect();
+        if let Step::Waypoint { hold, .. } = &mut items[1].step {
+            *hold = 3.0;
+        }
+        v.apply(Command::SetMission(items)).unwrap();
+        v.apply(Command::SetMode(FlightMode::Mission)).unwrap();
+        let mut at_hold = f64::MAX;
+        run_until(&mut v, 60.0, |v| {
+            let p = xy(v);
+            if (p[0] - 80.0).abs() < 2.0 {
+                at_hold = at_hold.min(speed(v));
+            }
+            (p[0] - 120.0).abs() < 0.3 && speed(v) < 0.1
+        })
+        .expect("mission flown");
+        assert!(at_hold < 0.2, "{airframe}: {at_hold:.2} m/s at the hold");
+    }
+}
+
+/// An RTL whose straight line home crosses an exclusion zone flies around
+/// it, inside the fence all the way, and lands at home; one started from
+/// inside a zone (after a breach) leaves it and then keeps out of it.
+#[test]
+fn rtl_flies_around_an_exclusion_zone_in_its_way() {
+    for start in [[60.0, 0.0], [25.0, 5.0]] {
+        let mut v = airborne_at(5.0);
+        v.autopilot.nav.rtl_return_alt_m = 8.0;
+        v.autopilot.fence.action = FenceAction::Warn;
+        v.apply(Command::Goto {
+            xy: Some(start),
+            altitude_m: None,
+            yaw: None,
+        })
+        .unwrap();
+        run_until(&mut v, 60.0, |v| {
+            let p = xy(v);
+            (p[0] - start[0]).hypot(p[1] - start[1]) < 0.3
+        })
+        .expect("at the start");
+        let wall = vec![[20.0, -30.0], [30.0, -30.0], [30.0, 10.0], [20.0, 10.0]];
+        v.apply(Command::SetFence {
+            zones: vec![Zone::ExclusionPolygon(wall.clone())],
+            items: Vec::new(),
+        })
+        .unwrap();
+        let fence = v.autopilot.fence.clone();
+        let began_inside = fence.contains(start, None);
+        v.apply(Command::ReturnToLaunch).unwrap();
+        let mut texts = Vec::new();
+        let mut out_once_in = 0;
+        let mut entered = began_inside;
+        let mut closest = f64::INFINITY;
+        for _ in 0..(90.0 / v.dt()) as usize {
+            v.step();
+            texts.extend(v.events.drain(..).map(|e| e.text));
+            let inside = fence.contains(xy(&v), None);
+            if began_inside {
+                closest = closest.min(polygon_distance(&wall, xy(&v)));
+            }
+            entered |= inside;
+            if entered && !inside {
+                out_once_in += 1;
+            }
+            if !v.snapshot().armed {
+                break;
+            }
+        }
+        assert!(began_inside == (start[0] > 30.0), "{start:?}");
+        assert_eq!(out_once_in, 0, "{start:?}: left the fence on the way home");
+        // the route keeps clear of the wall (half its 3 m margin at least)
+        assert!(closest > 1.5, "{start:?}: {closest:.2} m from the wall");
+        // from inside the wall the straight line home leaves it and stays
+        // out: nothing to go around
+        assert_eq!(
+            texts
+                .iter()
+                .any(|t| t.starts_with("RTL: around the geofence")),
+            began_inside,
+            "{texts:?}"
+        );
+        assert!(!v.snapshot().armed, "{start:?}: never landed: {texts:?}");
+        let p = xy(&v);
+        assert!(p[0].hypot(p[1]) < 1.0, "{start:?}: landed at {p:?}");
+    }
+}
+
+/// PX4's RTL_TYPE with a mission landing (DO_LAND_START, a waypoint, a
+/// land item), started from the mission's second waypoint: 0 goes home;
+/// 1 and 3 fly straight to the landing pattern (nearer than home) and fly
+/// it; 2 flies on along the mission into it; without a landing, 2 goes
+/// back along the mission's waypoints and home. The mode stays RTL down to
+/// the ground.
+#[test]
+fn rtl_type_chooses_home_the_mission_landing_or_the_mission_path() {
+    let landing = |items: &mut Vec<MissionItem>| {
+        items.push(item(2, Step::LandStart));
+        items.push(wp(3, 60.0, 40.0, 10.0));
+        items.push(item(4, Step::Land(Some([60.0, 60.0]))));
+    };
+    for airframe in ["paper", "x500"] {
+        for (rtl_type, with_landing, lands_at, via) in [
+            (0u8, true, [0.0, 0.0], None),
+            (1, true, [60.0, 60.0], Some([60.0, 40.0])),
+            (3, true, [60.0, 60.0], Some([60.0, 40.0])),
+            (2, true, [60.0, 60.0], Some([60.0, 40.0])),
+            (2, false, [0.0, 0.0], Some([30.0, 0.0])),
+            (4, false, [0.0, 0.0], Some([30.0, 0.0])),
+        ] {
+            let cfg = config::load(None, &[format!("airframe={airframe}")]).unwrap();
+            let mut v = Vehicle::new(&cfg, options_from_config(&cfg)).unwrap();
+            v.apply(Command::Arm { force: false }).unwrap();
+            v.apply(Command::Takeoff {
+                altitude_m: Some(10.0),
+            })
+            .unwrap();
+            run_until(&mut v, 30.0, |v| v.snapshot().mode == FlightMode::Hold).expect("takeoff");
+            v.autopilot.nav.rtl_type = rtl_type;
+            v.autopilot.nav.rtl_return_alt_m = 12.0;
+            let mut items = vec![wp(0, 30.0, 0.0, 10.0), wp(1, 60.0, 0.0, 10.0)];
+            if with_landing {
+                landing(&mut items);
+            }
+            v.apply(Command::SetMission(items)).unwrap();
+            v.apply(Command::SetMode(FlightMode::Mission)).unwrap();
+            run_until(&mut v, 60.0, |v| {
+                let p = xy(v);
+                (p[0] - 60.0).hypot(p[1]) < 1.0
+            })
+            .expect("at the second waypoint");
+            v.apply(Command::ReturnToLaunch).unwrap();
+            let case = format!("{airframe}: RTL_TYPE {rtl_type}, landing {with_landing}");
+            let mut passed_via = via.is_none();
+            let mut texts = Vec::new();
+            for _ in 0..(150.0 / v.dt()) as usize {
+                v.step();
+                texts.extend(v.events.drain(..).map(|e| e.text));
+                let s = v.snapshot();
+                if !s.armed {
+                    break;
+                }
+                if !texts.iter().any(|t| t == "Landed") {
+                    assert_eq!(s.mode, FlightMode::Rtl, "{case}: {texts:?}");
+                }
+                if let Some(p) = via {
+                    let q = xy(&v);
+                    passed_via |= (q[0] - p[0]).hypot(q[1] - p[1]) < 2.5;
+                }
+            }
+            assert!(!v.snapshot().armed, "{case}: never landed: {texts:?}");
+            let p = xy(&v);
+            assert!(
+                (p[0] - lands_at[0]).hypot(p[1] - lands_at[1]) < 1.5,
+                "{case}: landed at {p:?}: {texts:?}"
+            );
+            assert!(passed_via, "{case}: never passed {via:?}: {texts:?}");
+        }
+    }
+}
+
+/// RTL_LAND_DELAY holds at RTL_DESCEND_ALT before the landing (-1: holds
+/// until told otherwise); the cone of RTL_CONE_ANG within RTL_MIN_DIST
+/// keeps a return from 8 m away at the altitude it has, where
+/// RTL_RETURN_ALT would climb to 30 m.
+#[test]
+fn rtl_land_delay_holds_and_the_cone_spares_a_climb_near_home() {
+    for delay in [5.0, -1.0] {
+        let mut v = airborne_at(5.0);
+        v.autopilot.nav.rtl_return_alt_m = 15.0;
+        v.autopilot.nav.rtl_descend_alt_m = 8.0;
+        v.autopilot.nav.rtl_land_delay_s = delay;
+        v.apply(Command::Goto {
+            xy: Some([40.0, 0.0]),
+            altitude_m: None,
+            yaw: None,
+        })
+        .unwrap();
+        run_until(&mut v, 40.0, |v| xy(v)[0] > 39.7).expect("there");
+        v.apply(Command::ReturnToLaunch).unwrap();
+        // home, down to 8 m, then the hold
+        run_until(&mut v, 60.0, |v| {
+            xy(v)[0].abs() < 0.5 && (v.snapshot().pos[2] - 8.0).abs() < 0.3
+        })
+        .expect("over home at RTL_DESCEND_ALT");
+        run(&mut v, 4.0);
+        let z = v.snapshot().pos[2];
+        assert!(
+            (z - 8.0).abs() < 0.4,
+            "delay {delay}: at {z:.2} m during the hold"
+        );
+        let landed = run_until(&mut v, 40.0, |v| !v.snapshot().armed);
+        assert_eq!(landed.is_some(), delay > 0.0, "delay {delay}");
+        if delay < 0.0 {
+            assert_eq!(v.snapshot().mode, FlightMode::Rtl);
+            assert!((v.snapshot().pos[2] - 8.0).abs() < 0.4);
+        }
+    }
+    let mut v = airborne_at(5.0);
+    v.apply(Command::Goto {
+        xy: Some([8.0, 0.0]),
+        altitude_m: None,
+        yaw: None,
+    })
+    .unwrap();
+    run_until(&mut v, 30.0, |v| xy(v)[0] > 7.8).expect("there");
+    v.apply(Command::ReturnToLaunch).unwrap();
+    let mut top: f64 = 0.0;
+    run_until(&mut v, 60.0, |v| {
+        top = top.max(v.snapshot().pos[2]);
+        !v.snapshot().armed
+    })
+    .expect("lands");
+    // the cone at 45 deg asks 8 m at 8 m away, the present 5 m... max(8, 2 x NAV_ACC_RAD) = 8
+    assert!(top < 8.6 && top > 7.4, "climbed to {top:.2} m");
 }

@@ -693,8 +693,9 @@ async fn vertical_mission_upload_download_fly_and_refusals() {
         MavMissionResult::MAV_MISSION_DENIED
     );
     c.statustext("km from home", 2.0).await;
-    // an unsupported command
-    let bad = [mission_item(0, 84, 6, 0.0, lat, lon, 5.0)];
+    // an unsupported command (CONDITION_DELAY, which PX4's feasibility
+    // checker rejects too)
+    let bad = [mission_item(0, 112, 6, 0.0, lat, lon, 5.0)];
     assert_eq!(
         upload(&mut c, &bad).await,
         MavMissionResult::MAV_MISSION_UNSUPPORTED

@@ -209,6 +209,210 @@ impl Geofence {
     }
 }
 
+/// Most corner points a route is planned over (a fence of more vertices
+/// returns straight, as PX4 does).
+const MAX_ROUTE_NODES: usize = 200;
+
+/// Most work a route may take, in points checked times zone vertices
+/// (about 10 ms): the plan runs in the simulation step, and a fence from
+/// the network must not stall it. Past it, no route is found.
+const ROUTE_BUDGET: u64 = 4_000_000;
+
+impl Geofence {
+    /// Distance from `p` to the nearest zone edge (infinite without zones) [m].
+    fn clearance(&self, p: [f64; 2]) -> f64 {
+        self.zones
+            .iter()
+            .map(|z| z.boundary_distance(p))
+            .fold(f64::INFINITY, f64::min)
+    }
+
+    /// Corner points a route may turn at: every exclusion polygon vertex
+    /// pushed out along its bisector, every inclusion polygon vertex pushed
+    /// in, and a 16-gon around every exclusion circle, `margin` from the
+    /// edges; only those inside the fence.
+    fn route_nodes(&self, margin: f64) -> Vec<[f64; 2]> {
+        let mut out = Vec::new();
+        for zone in self.zones.iter() {
+            match zone {
+                Zone::ExclusionPolygon(v) | Zone::InclusionPolygon(v) if v.len() >= 3 => {
+                    let n = v.len();
+                    for i in 0..n {
+                        let (prev, here, next) = (v[(i + n - 1) % n], v[i], v[(i + 1) % n]);
+                        let unit = |a: [f64; 2], b: [f64; 2]| {
+                            let l = (b[0] - a[0]).hypot(b[1] - a[1]).max(1e-9);
+                            [(b[0] - a[0]) / l, (b[1] - a[1]) / l]
+                        };
+                        let (d_in, d_out) = (unit(prev, here), unit(here, next));
+                        let mut w = [d_in[0] - d_out[0], d_in[1] - d_out[1]];
+                        let l = w[0].hypot(w[1]);
+                        if l < 1e-9 {
+                            // a straight vertex: along the edge's normal
+                            w = [-d_in[1], d_in[0]];
+                        } else {
+                            w = [w[0] / l, w[1] / l];
+                        }
+                        // a sharp corner needs more than `margin` along the
+                        // bisector to be `margin` from both edges
+                        let reach = margin * 1.5;
+                        let probe =
+                            |k: f64| [here[0] + k * w[0] * reach, here[1] + k * w[1] * reach];
+                        // out of an exclusion zone, into an inclusion zone
+                        let want_inside = zone.inclusion();
+                        let k = if polygon_contains(v, probe(1.0)) == want_inside {
+                            1.0
+                        } else {
+                            -1.0
+                        };
+                        out.push(probe(k));
+                    }
+                }
+                Zone::ExclusionCircle { center, radius } => {
+                    let k = 16;
+                    let r = (radius + margin) / (std::f64::consts::PI / k as f64).cos();
+                    for i in 0..k {
+                        let a = std::f64::consts::TAU * i as f64 / k as f64;
+                        out.push([center[0] + r * a.cos(), center[1] + r * a.sin()]);
+                    }
+                }
+                _ => {}
+            }
+        }
+        out.retain(|&p| self.contains(p, None));
+        out
+    }
+
+    /// Whether the leg `a` -> `b` can be flown: once inside the fence
+    /// (a start outside may leave it), never out of it again; and, more
+    /// than `margin` from either end, at least `clear` from every zone
+    /// edge. Checked every 0.25 m.
+    fn leg_clear(
+        &self,
+        a: [f64; 2],
+        b: [f64; 2],
+        margin: f64,
+        clear: f64,
+        budget: &mut u64,
+    ) -> bool {
+        let d = (b[0] - a[0]).hypot(b[1] - a[1]);
+        let n = ((d / 0.25).ceil() as usize).clamp(1, 40_000);
+        let cost = (n as u64 + 1) * self.vertex_count();
+        if cost > *budget {
+            *budget = 0;
+            return false;
+        }
+        *budget -= cost;
+        let mut entered = false;
+        for i in 0..=n {
+            let t = i as f64 / n as f64;
+            let p = [a[0] + t * (b[0] - a[0]), a[1] + t * (b[1] - a[1])];
+            let inside = self.contains(p, None);
+            if !inside {
+                if entered {
+                    return false;
+                }
+                continue;
+            }
+            entered = true;
+            let from_ends = (t * d).min((1.0 - t) * d);
+            if clear > 0.0 && from_ends > margin && self.clearance(p) < clear {
+                return false;
+            }
+        }
+        entered
+    }
+
+    /// A horizontal path from `a` to `b` that does not leave the fence
+    /// (zones; the cylinder is convex around home): the shortest over the
+    /// zones' corners `margin` out (Dijkstra's on their visibility graph,
+    /// as ArduPilot's AP_OADijkstra plans around fences; PX4 v1.16's RTL
+    /// flies straight). The legs keep half the margin from every edge
+    /// where they can. Returns the points to fly through, ending at `b`;
+    /// `[b]` when the straight leg is clear, None when no path exists.
+    pub fn route(&self, a: [f64; 2], b: [f64; 2], margin: f64) -> Option<Vec<[f64; 2]>> {
+        let mut budget = ROUTE_BUDGET;
+        if self.zones.is_empty() || self.leg_clear(a, b, margin, 0.0, &mut budget) {
+            return Some(vec![b]);
+        }
+        let corners = self.route_nodes(margin);
+        if corners.len() > MAX_ROUTE_NODES {
+            return None;
+        }
+        for clear in [0.5 * margin, 0.0] {
+            if let Some(path) = self.shortest(a, b, &corners, margin, clear, &mut budget) {
+                return Some(path);
+            }
+        }
+        None
+    }
+
+    /// Vertices over all zones (a circle counts as 4), at least 1.
+    fn vertex_count(&self) -> u64 {
+        let n: usize = self
+            .zones
+            .iter()
+            .map(|z| match z {
+                Zone::InclusionPolygon(v) | Zone::ExclusionPolygon(v) => v.len(),
+                _ => 4,
+            })
+            .sum();
+        n.max(1) as u64
+    }
+
+    fn shortest(
+        &self,
+        a: [f64; 2],
+        b: [f64; 2],
+        corners: &[[f64; 2]],
+        margin: f64,
+        clear: f64,
+        budget: &mut u64,
+    ) -> Option<Vec<[f64; 2]>> {
+        // nodes: 0 = a, 1 = b, then the corners
+        let mut nodes = vec![a, b];
+        nodes.extend_from_slice(corners);
+        let n = nodes.len();
+        let mut dist = vec![f64::INFINITY; n];
+        let mut prev = vec![usize::MAX; n];
+        let mut done = vec![false; n];
+        dist[0] = 0.0;
+        loop {
+            let u = (0..n)
+                .filter(|&i| !done[i] && dist[i].is_finite())
+                .min_by(|&i, &j| dist[i].total_cmp(&dist[j]))?;
+            if u == 1 {
+                break;
+            }
+            done[u] = true;
+            for v in 1..n {
+                if done[v] || v == u {
+                    continue;
+                }
+                let (p, q) = (nodes[u], nodes[v]);
+                let w = (q[0] - p[0]).hypot(q[1] - p[1]);
+                if *budget == 0 {
+                    return None;
+                }
+                if dist[u] + w < dist[v] && self.leg_clear(p, q, margin, clear, budget) {
+                    dist[v] = dist[u] + w;
+                    prev[v] = u;
+                }
+            }
+        }
+        let mut path = vec![b];
+        let mut at = 1;
+        while prev[at] != 0 {
+            at = prev[at];
+            if at == usize::MAX {
+                return None;
+            }
+            path.push(nodes[at]);
+        }
+        path.reverse();
+        Some(path)
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -220,6 +424,125 @@ mod tests {
             [c[0] + h, c[1] + h],
             [c[0] - h, c[1] + h],
         ]
+    }
+
+    fn flown_inside(f: &Geofence, from: [f64; 2], path: &[[f64; 2]]) -> bool {
+        let mut a = from;
+        path.iter().all(|&b| {
+            let ok = f.segment_inside(a, b, None);
+            a = b;
+            ok
+        })
+    }
+
+    #[test]
+    fn a_route_goes_around_exclusion_zones_and_straight_when_clear() {
+        let wall = Geofence {
+            zones: Arc::new(vec![Zone::ExclusionPolygon(vec![
+                [20.0, -30.0],
+                [30.0, -30.0],
+                [30.0, 10.0],
+                [20.0, 10.0],
+            ])]),
+            ..Default::default()
+        };
+        let (a, home) = ([60.0, 0.0], [0.0, 0.0]);
+        assert!(!wall.segment_inside(a, home, None));
+        let path = wall.route(a, home, 4.0).expect("a way around");
+        assert_eq!(*path.last().unwrap(), home);
+        assert!(path.len() >= 3, "{path:?}");
+        assert!(flown_inside(&wall, a, &path), "{path:?}");
+        // around the short side (y = +10), not the long one
+        assert!(path.iter().all(|p| p[1] > 0.0 || *p == home), "{path:?}");
+        let len: f64 = std::iter::once(a)
+            .chain(path.iter().copied())
+            .collect::<Vec<_>>()
+            .windows(2)
+            .map(|w| (w[1][0] - w[0][0]).hypot(w[1][1] - w[0][1]))
+            .sum();
+        assert!(len < 60.0 + 2.0 * 14.0 + 10.0, "{len}");
+        // a clear line is flown straight
+        assert_eq!(
+            wall.route([60.0, 40.0], [0.0, 40.0], 4.0),
+            Some(vec![[0.0, 40.0]])
+        );
+        // a circle, and a start inside the zone (after a breach): out, then around
+        let disc = Geofence {
+            zones: Arc::new(vec![Zone::ExclusionCircle {
+                center: [30.0, 0.0],
+                radius: 10.0,
+            }]),
+            ..Default::default()
+        };
+        let path = disc.route(a, home, 4.0).unwrap();
+        assert!(flown_inside(&disc, a, &path), "{path:?}");
+        let from_inside = [35.0, 0.0];
+        let path = disc.route(from_inside, home, 4.0).unwrap();
+        let mut leg_start = from_inside;
+        for &p in &path[1..] {
+            assert!(disc.segment_inside(leg_start, p, None) || leg_start == from_inside);
+            leg_start = p;
+        }
+        assert!(disc.contains(path[0], None));
+        // walled in: no route
+        let walled = Geofence {
+            zones: Arc::new(vec![Zone::ExclusionCircle {
+                center: [0.0, 0.0],
+                radius: 10.0,
+            }]),
+            ..Default::default()
+        };
+        assert_eq!(walled.route([50.0, 0.0], [0.0, 0.0], 4.0), None);
+        // an L-shaped inclusion zone: around its inner corner
+        let ell = Geofence {
+            zones: Arc::new(vec![Zone::InclusionPolygon(vec![
+                [0.0, 0.0],
+                [60.0, 0.0],
+                [60.0, 20.0],
+                [20.0, 20.0],
+                [20.0, 60.0],
+                [0.0, 60.0],
+            ])]),
+            ..Default::default()
+        };
+        let (a, b) = ([50.0, 10.0], [10.0, 50.0]);
+        assert!(!ell.segment_inside(a, b, None));
+        let path = ell.route(a, b, 4.0).unwrap();
+        assert!(flown_inside(&ell, a, &path), "{path:?}");
+    }
+
+    #[test]
+    fn a_route_over_a_huge_fence_gives_up_within_its_budget() {
+        // 12 exclusion 16-gons across the way (192 corners, under the
+        // node limit): the plan stops at its budget
+        let zones: Vec<Zone> = (0..12)
+            .map(|i| {
+                let c = [20.0 + 15.0 * (i % 6) as f64, 30.0 * (i / 6) as f64];
+                Zone::ExclusionPolygon(
+                    (0..16)
+                        .map(|k| {
+                            let a = std::f64::consts::TAU * k as f64 / 16.0;
+                            [c[0] + 5.0 * a.cos(), c[1] + 5.0 * a.sin()]
+                        })
+                        .collect(),
+                )
+            })
+            .collect();
+        let f = Geofence {
+            zones: Arc::new(zones),
+            ..Default::default()
+        };
+        assert_eq!(f.route_nodes(3.0).len(), 192);
+        let r = f.route([200.0, 0.0], [0.0, 0.0], 3.0);
+        assert!(r.as_ref().is_none_or(|p| flown_inside(&f, [200.0, 0.0], p)));
+        // more corners than the limit: straight away
+        let mut many = (*f.zones).clone();
+        many.extend((*f.zones).iter().cloned());
+        let f = Geofence {
+            zones: Arc::new(many),
+            ..Default::default()
+        };
+        assert_eq!(f.route([200.0, 0.0], [0.0, 0.0], 3.0), None);
     }
 
     #[test]

@@ -49,13 +49,18 @@ pub enum Reject {
     Failed(String),
     /// try again later (MAV_RESULT_TEMPORARILY_REJECTED)
     Temporarily(String),
+    /// given up: nothing to do it with (MAV_RESULT_CANCELLED)
+    Cancelled(String),
 }
 
 impl Reject {
     /// Why, in words.
     pub fn text(&self) -> &str {
         match self {
-            Reject::Denied(s) | Reject::Failed(s) | Reject::Temporarily(s) => s,
+            Reject::Denied(s)
+            | Reject::Failed(s)
+            | Reject::Temporarily(s)
+            | Reject::Cancelled(s) => s,
         }
     }
 }
@@ -120,6 +125,9 @@ pub enum Command {
         yaw: f64,
         rate: Option<f64>,
     },
+    /// fly the mission's landing from its DO_LAND_START (the DO_LAND_START
+    /// command; PX4 starts the mission there)
+    MissionLanding,
     /// land at a horizontal position: fly there, then descend (NAV_LAND with lat/lon)
     LandAt([f64; 2]),
     /// replace the mission (validated items)

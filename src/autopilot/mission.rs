@@ -59,6 +59,8 @@ pub enum Step {
     ReturnToLaunch,
     /// DO_CHANGE_SPEED: horizontal speed [m/s] (0: back to the cruise speed)
     Speed(f64),
+    /// DO_LAND_START: a mission landing begins after it
+    LandStart,
     /// DO_ items without effect here (camera, gimbal, servo ...)
     Skip,
 }

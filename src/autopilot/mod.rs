@@ -43,7 +43,7 @@ pub use failsafe::{
     RcLossAction,
 };
 pub use geofence::{FenceAction, Geofence, Zone};
-pub use navigator::{NavSettings, Orbit, OrbitYaw, RtlPhase};
+pub use navigator::{NavSettings, Orbit, OrbitYaw, RtlPhase, RtlPlan};
 use std::sync::Arc;
 
 pub use interface::{
@@ -137,6 +137,11 @@ pub struct Autopilot {
     rally_items: Arc<Vec<MissionItem>>,
     /// the RTL destination
     rtl_xy: [f64; 2],
+    /// the return's turn points, ending at `rtl_xy`
+    rtl_route: Vec<[f64; 2]>,
+    /// a return to the mission landing flies the mission from this item
+    /// once at `rtl_xy`
+    rtl_land_seq: Option<usize>,
     /// the orbit being flown (DO_ORBIT, NAV_LOITER_TURNS)
     orbit: Option<Orbit>,
     /// DO_JUMP counters by item
@@ -178,6 +183,9 @@ pub struct Autopilot {
     mission_state: MissionState,
     /// the current item's targets are set
     item_started: bool,
+    /// the position item after the current waypoint, when it is flown
+    /// through (no hold time, no heading to turn to, autocontinue)
+    mission_next: Option<[f64; 2]>,
     /// tick until which a reached waypoint holds
     hold_until: Option<u64>,
     pub events: Vec<Event>,
@@ -269,6 +277,8 @@ impl Autopilot {
             fence_items: Arc::new(Vec::new()),
             rally_items: Arc::new(Vec::new()),
             rtl_xy: [0.0; 2],
+            rtl_route: Vec::new(),
+            rtl_land_seq: None,
             orbit: None,
             jump_counts: Vec::new(),
             sticks: None,
@@ -295,6 +305,7 @@ impl Autopilot {
             mission_seq: 0,
             mission_state: MissionState::NoMission,
             item_started: false,
+            mission_next: None,
             hold_until: None,
             events: Vec::new(),
         })
@@ -671,7 +682,7 @@ impl Autopilot {
                 let landing = self.is_landing();
                 let touching = d.contact || (d.settled && landing);
                 if touching {
-                    if self.mode == FlightMode::Mission && landing {
+                    if self.flying_mission() && landing {
                         self.mission_reached();
                     }
                     self.airborne = false;
@@ -707,7 +718,7 @@ impl Autopilot {
                 }
             }
         }
-        if self.mode == FlightMode::Mission && self.armed {
+        if self.flying_mission() && self.armed {
             self.run_mission();
         }
         if self.armed && !self.airborne {

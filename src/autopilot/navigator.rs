@@ -4,7 +4,7 @@
 
 use super::*;
 use crate::autopilot::mission::{Heading, MissionState, Step};
-use crate::control::position::Goal;
+use crate::control::position::{Goal, Through};
 
 /// Phases of a return to launch (PX4's RTL).
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -15,8 +15,26 @@ pub enum RtlPhase {
     Return,
     /// descend to RTL_DESCEND_ALT above home
     Descend,
+    /// hold at RTL_DESCEND_ALT for RTL_LAND_DELAY (-1: until told otherwise)
+    Wait,
+    /// fly the mission's landing (RTL_TYPE 1 to 4), reported as RTL
+    Mission,
     /// descend and land at home
     Land,
+}
+
+/// Where a return goes (PX4's RTL_TYPE).
+#[derive(Debug, Clone, PartialEq)]
+pub enum RtlPlan {
+    /// straight to a point (home or a rally point), then land there
+    Point([f64; 2]),
+    /// straight to the first position of the mission landing (the items
+    /// after DO_LAND_START), then fly them
+    MissionLanding { seq: usize, xy: [f64; 2] },
+    /// on along the mission from the current item to its landing
+    MissionForward,
+    /// back along the mission's waypoints, then home
+    Reverse(Vec<[f64; 2]>),
 }
 
 /// Horizontal flight settings (PX4 parameter names).
@@ -34,6 +52,14 @@ pub struct NavSettings {
     pub land_alt1_m: f64,
     /// RTL_DESCEND_ALT: height above home reached before the landing [m]
     pub rtl_descend_alt_m: f64,
+    /// RTL_TYPE (0 to 4)
+    pub rtl_type: u8,
+    /// RTL_LAND_DELAY: hold at RTL_DESCEND_ALT before landing [s] (-1: no landing)
+    pub rtl_land_delay_s: f64,
+    /// RTL_CONE_ANG: half-angle of the return altitude cone [deg] (0: none)
+    pub rtl_cone_deg: f64,
+    /// RTL_MIN_DIST: within this of the destination the cone applies [m]
+    pub rtl_min_dist_m: f64,
     /// MPC_YAW_MODE
     pub yaw_mode: YawMode,
 }
@@ -166,6 +192,10 @@ impl Default for NavSettings {
             rtl_return_alt_m: 30.0,
             land_alt1_m: 10.0,
             rtl_descend_alt_m: 10.0,
+            rtl_type: 0,
+            rtl_land_delay_s: 0.0,
+            rtl_cone_deg: 45.0,
+            rtl_min_dist_m: 10.0,
             yaw_mode: YawMode::TowardWaypoint,
         }
     }
@@ -259,12 +289,18 @@ impl Autopilot {
     pub(super) fn is_landing(&self) -> bool {
         (self.mode == FlightMode::Land && self.land_xy.is_none())
             || (self.mode == FlightMode::Rtl && self.rtl_phase == RtlPhase::Land)
-            || (self.mode == FlightMode::Mission
+            || (self.flying_mission()
                 && self.land_xy.is_none()
                 && self
                     .mission
                     .get(self.mission_seq)
                     .is_some_and(|i| matches!(i.step, Step::Land(_))))
+    }
+
+    /// Mission mode, or an RTL flying the mission's landing.
+    pub(super) fn flying_mission(&self) -> bool {
+        self.mode == FlightMode::Mission
+            || (self.mode == FlightMode::Rtl && self.rtl_phase == RtlPhase::Mission)
     }
 
     pub(super) fn mission_reached(&mut self) {
@@ -282,9 +318,50 @@ impl Autopilot {
             if self.mode == FlightMode::Mission {
                 self.mode = FlightMode::Hold;
                 self.climb_rate = None;
+            } else if self.flying_mission() {
+                // an RTL whose mission ran out before a landing lands here
+                self.rtl_phase = RtlPhase::Land;
+                self.climb_rate = Some(-self.land_speed);
             }
             self.event(Severity::Info, "Mission complete");
         }
+    }
+
+    /// The position of the next mission item that has one, as PX4's
+    /// navigator fills the triplet's `next`: items without a position are
+    /// passed over, a pending DO_JUMP is followed; None when the next
+    /// position item has none of its own (it holds where it is), or is a
+    /// takeoff or a return.
+    fn next_position(&self) -> Option<[f64; 2]> {
+        let mut seq = self.mission_seq + 1;
+        // jumps taken on the way (their counters are not spent yet)
+        let mut taken: Vec<usize> = Vec::new();
+        for _ in 0..2 * self.mission.len() + 2 {
+            let item = self.mission.get(seq)?;
+            match item.step {
+                Step::Waypoint { xy, .. }
+                | Step::LoiterUnlimited { xy, .. }
+                | Step::LoiterTurns { xy, .. } => return xy,
+                Step::Land(xy) => return xy,
+                Step::Takeoff(_) | Step::ReturnToLaunch => return None,
+                Step::Jump { target, repeat } => {
+                    let done = self.jump_counts.get(seq).copied().unwrap_or(0)
+                        + taken.iter().filter(|&&j| j == seq).count() as u32;
+                    if done < repeat && (target as usize) < self.mission.len() {
+                        taken.push(seq);
+                        seq = target as usize;
+                        continue;
+                    }
+                }
+                Step::Speed(_)
+                | Step::Yaw { .. }
+                | Step::SetHome(_)
+                | Step::LandStart
+                | Step::Skip => {}
+            }
+            seq += 1;
+        }
+        None
     }
 
     /// Runs the current mission item.
@@ -317,6 +394,15 @@ impl Autopilot {
                             self.fly_to(p);
                         }
                     }
+                    self.mission_next = match item.step {
+                        Step::Waypoint {
+                            xy: Some(_),
+                            hold,
+                            yaw: None,
+                            ..
+                        } if hold <= 0.0 && item.autocontinue => self.next_position(),
+                        _ => None,
+                    };
                 }
                 Step::Land(xy) => match xy {
                     Some(p) if self.distance_to(p) > 0.5 => {
@@ -385,13 +471,15 @@ impl Autopilot {
                         return;
                     }
                 }
-                Step::Skip => {}
+                Step::Skip | Step::LandStart => {}
             }
         }
         match item.step {
-            Step::Skip | Step::Speed(_) | Step::SetHome(_) | Step::Jump { .. } => {
-                self.mission_reached()
-            }
+            Step::Skip
+            | Step::LandStart
+            | Step::Speed(_)
+            | Step::SetHome(_)
+            | Step::Jump { .. } => self.mission_reached(),
             Step::Yaw { .. } => {
                 let target = self.yaw_goal.map(|g| g.0).unwrap_or(self.yaw_sp);
                 if crate::model::wrap_pi(self.est.att[2] - target).abs() < 3f64.to_radians() {
@@ -425,8 +513,14 @@ impl Autopilot {
                     _ => (0.0, None, None, None),
                 };
                 let radius = radius.unwrap_or(self.nav.acceptance_radius_m);
-                let vertical = (z - self.setpoint_z).abs() < if xy.is_some() { 0.5 } else { 0.15 }
-                    && vz.abs() < 0.3;
+                let level = (z - self.setpoint_z).abs() < if xy.is_some() { 0.5 } else { 0.15 };
+                let vertical = level && vz.abs() < 0.3;
+                if let (Some(next), Step::Waypoint { .. }) = (self.mission_next, item.step) {
+                    // through the waypoint once at its altitude, as PX4's
+                    // flight task passes it at the speed the turn allows
+                    let t = level.then_some(Through { next, radius });
+                    self.pos_ctl.set_through(t);
+                }
                 let horizontal = xy.is_none_or(|p| self.distance_to(p) < radius);
                 let mut there = self.airborne && vertical && horizontal;
                 if let (true, Some(y)) = (there, yaw) {
@@ -438,6 +532,13 @@ impl Autopilot {
                     there = crate::model::wrap_pi(self.est.att[2] - y).abs() < 5f64.to_radians();
                 }
                 if there && self.hold_until.is_none() {
+                    // an RTL along the mission skips its holds (PX4's
+                    // RtlMissionFast)
+                    let hold = if self.mode == FlightMode::Rtl {
+                        0.0
+                    } else {
+                        hold
+                    };
                     self.hold_until = Some(self.tick.saturating_add((hold / self.dt) as u64));
                 }
                 if self.hold_until.is_some_and(|t| self.tick >= t) {
@@ -583,6 +684,206 @@ impl Autopilot {
         self.orbit = Some(o);
     }
 
+    /// At RTL_DESCEND_ALT over the destination: hold RTL_LAND_DELAY
+    /// seconds (none: land at once; negative: hold until told otherwise).
+    fn rtl_wait(&mut self) {
+        let d = self.nav.rtl_land_delay_s;
+        if d == 0.0 {
+            self.rtl_phase = RtlPhase::Land;
+            self.climb_rate = Some(-self.land_speed);
+            self.event(Severity::Info, "RTL: landing");
+            return;
+        }
+        self.rtl_phase = RtlPhase::Wait;
+        self.climb_rate = None;
+        self.hold_until = (d > 0.0).then(|| self.tick.saturating_add((d / self.dt) as u64));
+        self.event(
+            Severity::Info,
+            if d > 0.0 {
+                format!("RTL: holding {d:.1} s before landing")
+            } else {
+                "RTL: holding (RTL_LAND_DELAY -1)".to_string()
+            },
+        );
+    }
+
+    /// The mission landing: the first position of the items after
+    /// DO_LAND_START, and the index to fly them from.
+    pub(super) fn mission_landing(&self) -> Option<(usize, [f64; 2])> {
+        let start = self
+            .mission
+            .iter()
+            .position(|i| i.step == Step::LandStart)?;
+        self.mission[start..].iter().find_map(|i| match i.step {
+            Step::Waypoint { xy: Some(p), .. }
+            | Step::LoiterUnlimited { xy: Some(p), .. }
+            | Step::LoiterTurns { xy: Some(p), .. }
+            | Step::Land(Some(p)) => Some((start, p)),
+            _ => None,
+        })
+    }
+
+    /// The positions of the mission's items before the current one,
+    /// nearest first (RTL_TYPE 2 and 4's reverse path).
+    fn mission_back(&self) -> Vec<[f64; 2]> {
+        let end = self.mission_seq.min(self.mission.len());
+        self.mission[..end]
+            .iter()
+            .rev()
+            .filter_map(|i| match i.step {
+                Step::Waypoint { xy, .. }
+                | Step::LoiterUnlimited { xy, .. }
+                | Step::LoiterTurns { xy, .. } => xy,
+                _ => None,
+            })
+            .collect()
+    }
+
+    /// Position items from the current one to the mission's landing, or
+    /// None without a landing after it.
+    fn items_to_landing(&self) -> Option<usize> {
+        let rest = self.mission.get(self.mission_seq..)?;
+        let land = rest.iter().position(|i| matches!(i.step, Step::Land(_)))?;
+        Some(
+            rest[..=land]
+                .iter()
+                .filter(|i| {
+                    matches!(
+                        i.step,
+                        Step::Waypoint { xy: Some(_), .. }
+                            | Step::LoiterTurns { .. }
+                            | Step::LoiterUnlimited { .. }
+                            | Step::Land(_)
+                    )
+                })
+                .count(),
+        )
+    }
+
+    /// PX4 v1.16's RTL_TYPE (navigator/rtl_params.c): 0 the nearest of home
+    /// and the rally points; 1 the nearest of the rally points and the
+    /// mission landing (home without either); 2 the mission's landing
+    /// along the mission, else home back along it; 3 the nearest of home,
+    /// the rally points and the mission landing; 4 the mission landing or
+    /// home along the mission, whichever has fewer waypoints.
+    pub(super) fn rtl_plan(&self) -> RtlPlan {
+        let here = [self.est.pos[0], self.est.pos[1]];
+        let dist = |p: &[f64; 2]| (here[0] - p[0]).hypot(here[1] - p[1]);
+        let nearest = |mut c: Vec<RtlPlan>| {
+            let at = |p: &RtlPlan| match p {
+                RtlPlan::Point(x) | RtlPlan::MissionLanding { xy: x, .. } => dist(x),
+                _ => f64::INFINITY,
+            };
+            c.sort_by(|a, b| at(a).total_cmp(&at(b)));
+            c.into_iter().next().unwrap_or(RtlPlan::Point(self.home_xy))
+        };
+        let rally = || self.rally.iter().map(|&p| RtlPlan::Point(p));
+        let landing = self
+            .mission_landing()
+            .map(|(seq, xy)| RtlPlan::MissionLanding { seq, xy });
+        let reverse = || {
+            let mut back = self.mission_back();
+            back.push(self.home_xy);
+            RtlPlan::Reverse(back)
+        };
+        match self.nav.rtl_type {
+            1 => nearest(rally().chain(landing).collect()),
+            2 => match self.items_to_landing() {
+                Some(_) => RtlPlan::MissionForward,
+                None => reverse(),
+            },
+            3 => nearest(
+                std::iter::once(RtlPlan::Point(self.home_xy))
+                    .chain(rally())
+                    .chain(landing)
+                    .collect(),
+            ),
+            4 => match self.items_to_landing() {
+                Some(n) if n <= self.mission_back().len() + 1 => RtlPlan::MissionForward,
+                _ => reverse(),
+            },
+            _ => nearest(
+                std::iter::once(RtlPlan::Point(self.home_xy))
+                    .chain(rally())
+                    .collect(),
+            ),
+        }
+    }
+
+    /// PX4 v1.16's return altitude (rtl.cpp
+    /// `calculate_return_alt_from_cone_half_angle`), above the destination
+    /// [m]: RTL_RETURN_ALT, lowered within RTL_MIN_DIST to the cone of
+    /// half-angle RTL_CONE_ANG, never below twice NAV_ACC_RAD, and never
+    /// below the present altitude.
+    pub(super) fn rtl_return_alt(&self, dest: [f64; 2]) -> f64 {
+        let d = self.distance_to(dest);
+        let r = self.nav.acceptance_radius_m;
+        let max = self.nav.rtl_return_alt_m;
+        let mut alt = max;
+        if d <= r {
+            alt = 2.0 * d;
+        } else {
+            if d <= self.nav.rtl_min_dist_m && self.nav.rtl_cone_deg > 0.0 {
+                let cone = self.nav.rtl_cone_deg.clamp(1.0, 89.0).to_radians();
+                alt = alt.min(d / cone.tan());
+            }
+            alt = alt.max(2.0 * r);
+        }
+        let z = self.est.pos[2];
+        // PX4's constrain(alt, z, max): the present altitude wins
+        if alt < z {
+            z
+        } else {
+            alt.min(max)
+        }
+    }
+
+    /// The return leg: straight to the RTL point, or around the geofence's
+    /// zones where the straight line leaves the fence.
+    fn plan_return(&mut self) {
+        if self.rtl_route.len() > 1 {
+            // back along the mission: its legs were flown on the way out
+            self.fly_route();
+            return;
+        }
+        let here = [self.est.pos[0], self.est.pos[1]];
+        let margin = (1.5 * self.nav.acceptance_radius_m).max(3.0);
+        self.rtl_route = match self.fence.route(here, self.rtl_xy, margin) {
+            Some(r) => r,
+            None => {
+                self.event(
+                    Severity::Warning,
+                    "RTL: no path inside the geofence, returning directly",
+                );
+                vec![self.rtl_xy]
+            }
+        };
+        if self.rtl_route.len() > 1 {
+            self.event(
+                Severity::Info,
+                format!(
+                    "RTL: around the geofence, {} turn points",
+                    self.rtl_route.len() - 1
+                ),
+            );
+        }
+        self.fly_route();
+    }
+
+    /// Heads for the route's next point, through it toward the one after.
+    fn fly_route(&mut self) {
+        let Some(&p) = self.rtl_route.first() else {
+            return;
+        };
+        self.fly_to(p);
+        if let Some(&next) = self.rtl_route.get(1) {
+            self.pos_ctl.set_through(Some(Through {
+                next,
+                radius: self.nav.acceptance_radius_m,
+            }));
+        }
+    }
+
     /// RTL phases, landing at a position, and the landing descent rate
     /// (MPC_Z_VEL_MAX_DN above MPC_LAND_ALT1, MPC_LAND_SPEED below).
     pub(super) fn run_return_and_land(&mut self) {
@@ -592,39 +893,63 @@ impl Autopilot {
                 RtlPhase::Climb => {
                     if z >= self.setpoint_z - 0.5 {
                         self.rtl_phase = RtlPhase::Return;
-                        self.fly_to(self.rtl_xy);
                         self.event(
                             Severity::Info,
-                            if self.rtl_xy == self.home_xy {
+                            if self.rtl_land_seq.is_some() {
+                                "RTL: returning to the mission landing"
+                            } else if self.rtl_route.len() > 1 {
+                                "RTL: returning home along the mission"
+                            } else if self.rtl_xy == self.home_xy {
                                 "RTL: returning home"
                             } else {
                                 "RTL: returning to a rally point"
                             },
                         );
+                        self.plan_return();
                     }
                 }
                 RtlPhase::Return => {
-                    if self.distance_to(self.rtl_xy) < 0.5 && self.pos_ctl.remaining() < 0.05 {
-                        if z > self.nav.rtl_descend_alt_m + 0.5 {
+                    if self.rtl_route.len() > 1
+                        && self.distance_to(self.rtl_route[0]) < self.nav.acceptance_radius_m
+                    {
+                        self.rtl_route.remove(0);
+                        self.fly_route();
+                    }
+                    if self.rtl_route.len() <= 1
+                        && self.distance_to(self.rtl_xy) < 0.5
+                        && self.pos_ctl.remaining() < 0.05
+                    {
+                        if let Some(seq) = self.rtl_land_seq.take() {
+                            // at the landing pattern: fly it
+                            self.rtl_phase = RtlPhase::Mission;
+                            self.mission_seq = seq;
+                            self.item_started = false;
+                            self.hold_until = None;
+                            self.event(Severity::Info, "RTL: flying the mission landing");
+                        } else if z > self.nav.rtl_descend_alt_m + 0.5 {
                             self.rtl_phase = RtlPhase::Descend;
                             self.climb_rate = None;
                             self.setpoint_z = self.nav.rtl_descend_alt_m;
                             self.event(Severity::Info, "RTL: descending");
                         } else {
-                            self.rtl_phase = RtlPhase::Land;
-                            self.climb_rate = Some(-self.land_speed);
-                            self.event(Severity::Info, "RTL: landing");
+                            self.rtl_wait();
                         }
                     }
                 }
                 RtlPhase::Descend => {
                     if z < self.nav.rtl_descend_alt_m + 0.3 {
+                        self.rtl_wait();
+                    }
+                }
+                RtlPhase::Wait => {
+                    if self.hold_until.is_some_and(|t| self.tick >= t) {
+                        self.hold_until = None;
                         self.rtl_phase = RtlPhase::Land;
                         self.climb_rate = Some(-self.land_speed);
                         self.event(Severity::Info, "RTL: landing");
                     }
                 }
-                RtlPhase::Land => {}
+                RtlPhase::Mission | RtlPhase::Land => {}
             }
         }
         if self.mode == FlightMode::Land {

@@ -56,6 +56,7 @@ pub enum AckResult {
     Denied = 2,
     Unsupported = 3,
     Failed = 4,
+    Cancelled = 6,
 }
 
 /// Serialises a COMMAND_ACK frame by hand so any command id can be echoed.
@@ -194,9 +195,9 @@ pub fn command_action(c: &CommandIn, snap: &Snapshot, home: &Home) -> Action {
         },
         // return to the nearest of home and the rally points, then land
         MAV_CMD_NAV_RETURN_TO_LAUNCH => Action::Vehicle(Command::ReturnToLaunch),
-        // DO_LAND_START (MAVProxy's `land`): without a mission landing
-        // sequence, land where the vehicle is
-        MAV_CMD_DO_LAND_START => Action::Vehicle(Command::Land),
+        // DO_LAND_START (MAVProxy's `land`): the mission from its
+        // DO_LAND_START item; CANCELLED without one, as PX4's navigator
+        MAV_CMD_DO_LAND_START => Action::Vehicle(Command::MissionLanding),
         // NAV_LOITER_UNLIM (at a lat/lon when one is given)
         MAV_CMD_NAV_LOITER_UNLIM => match target_xy() {
             Ok(Some(xy)) => Action::Vehicle(Command::Goto {

@@ -245,6 +245,27 @@ impl MissionItem {
             },
             MAV_CMD_NAV_LAND => Step::Land(xy),
             MAV_CMD_NAV_RETURN_TO_LAUNCH => Step::ReturnToLaunch,
+            // DO_LAND_START: the marker where a mission landing begins
+            // (RTL_TYPE, the DO_LAND_START command); passed at once
+            MAV_CMD_DO_LAND_START => Step::LandStart,
+            // PX4's feasibility checker: "Mission rejected: Mission
+            // contains VTOL items but vehicle is not a VTOL"
+            MAV_CMD_DO_VTOL_TRANSITION | MAV_CMD_NAV_VTOL_TAKEOFF | MAV_CMD_NAV_VTOL_LAND => {
+                return Err(ItemError::Denied(format!(
+                    "item {seq}: Mission rejected: Mission contains VTOL items but vehicle is not a VTOL"
+                )))
+            }
+            // DO_SET_ROI: PX4 takes the modes none, next waypoint and
+            // waypoint index, and refuses the others (INVALID_PARAM1)
+            MAV_CMD_DO_SET_ROI | MAV_CMD_NAV_ROI => {
+                if !matches!(params[0] as i32, 0..=2) || params[0].fract() != 0.0 {
+                    return Err(ItemError::InvalidParam1(format!(
+                        "item {seq}: ROI mode {} not supported",
+                        params[0]
+                    )));
+                }
+                Step::Skip
+            }
             // DO_CHANGE_SPEED: param2 speed [m/s]; as PX4's mission, any
             // other value (-1, 0, NaN) is back to the cruise speed (Speed(0))
             MAV_CMD_DO_CHANGE_SPEED => {
@@ -266,7 +287,22 @@ impl MissionItem {
             | MAV_CMD_DO_GIMBAL_MANAGER_PITCHYAW
             | MAV_CMD_DO_GIMBAL_MANAGER_CONFIGURE
             | MAV_CMD_DO_SET_SERVO
-            | MAV_CMD_DO_REPEAT_SERVO => Step::Skip,
+            | MAV_CMD_DO_REPEAT_SERVO
+            | MAV_CMD_DO_SET_ROI_LOCATION
+            | MAV_CMD_DO_SET_ROI_WPNEXT_OFFSET
+            | MAV_CMD_DO_SET_ROI_NONE
+            | MAV_CMD_DO_TRIGGER_CONTROL
+            | MAV_CMD_DO_DIGICAM_CONTROL
+            | MAV_CMD_DO_MOUNT_CONFIGURE
+            | MAV_CMD_IMAGE_STOP_CAPTURE
+            | MAV_CMD_DO_CONTROL_VIDEO
+            | MAV_CMD_OBLIQUE_SURVEY
+            | MAV_CMD_DO_SET_CAM_TRIGG_INTERVAL
+            | MAV_CMD_SET_CAMERA_SOURCE
+            | MAV_CMD_SET_CAMERA_FOCUS
+            | MAV_CMD_DO_WINCH
+            | MAV_CMD_DO_GRIPPER
+            | MAV_CMD_DO_SET_ACTUATOR => Step::Skip,
             c => {
                 return Err(ItemError::Unsupported(format!(
                     "item {seq}: command {c} not supported"
@@ -516,6 +552,53 @@ mod tests {
         assert!(matches!(
             wp(16, 3, -20_000.0),
             Err(ItemError::InvalidAltitude(_))
+        ));
+    }
+
+    /// The items PX4 v1.16 parses and flies or passes over, and the VTOL
+    /// items its feasibility checker refuses on a multicopter.
+    #[test]
+    fn land_start_camera_and_vtol_items_are_read_as_px4_reads_them() {
+        let it = |cmd: u16, p1: f32| {
+            MissionItem::new(2, cmd, 2, [p1, 0.0, 0.0, 0.0], 0, 0, 0.0, true, &geo())
+        };
+        assert_eq!(
+            it(MAV_CMD_DO_LAND_START, 0.0).unwrap().step,
+            Step::LandStart
+        );
+        for cmd in [
+            MAV_CMD_DO_SET_ACTUATOR,
+            MAV_CMD_DO_TRIGGER_CONTROL,
+            MAV_CMD_DO_DIGICAM_CONTROL,
+            MAV_CMD_DO_SET_ROI_NONE,
+            MAV_CMD_DO_SET_ROI_LOCATION,
+            MAV_CMD_DO_GRIPPER,
+            MAV_CMD_DO_WINCH,
+            MAV_CMD_SET_CAMERA_FOCUS,
+            MAV_CMD_DO_SET_CAM_TRIGG_INTERVAL,
+        ] {
+            assert_eq!(it(cmd, 1.0).unwrap().step, Step::Skip, "{cmd}");
+        }
+        assert_eq!(it(MAV_CMD_DO_SET_ROI, 2.0).unwrap().step, Step::Skip);
+        assert!(matches!(
+            it(MAV_CMD_DO_SET_ROI, 3.0),
+            Err(ItemError::InvalidParam1(_))
+        ));
+        for cmd in [
+            MAV_CMD_DO_VTOL_TRANSITION,
+            MAV_CMD_NAV_VTOL_TAKEOFF,
+            MAV_CMD_NAV_VTOL_LAND,
+        ] {
+            match it(cmd, 3.0) {
+                Err(ItemError::Denied(m)) => assert!(m.contains("not a VTOL"), "{m}"),
+                other => panic!("{cmd}: {other:?}"),
+            }
+        }
+        // PX4 takes neither CONDITION_DELAY nor arming in a mission
+        assert!(matches!(it(112, 1.0), Err(ItemError::Unsupported(_))));
+        assert!(matches!(
+            it(MAV_CMD_COMPONENT_ARM_DISARM, 1.0),
+            Err(ItemError::Unsupported(_))
         ));
     }
 

@@ -101,6 +101,7 @@ pub(super) fn ack_of(r: Result<(), crate::sim::vehicle::Reject>) -> (AckResult, 
         Err(Reject::Denied(s)) => (AckResult::Denied, Some(s)),
         Err(Reject::Failed(s)) => (AckResult::Failed, Some(s)),
         Err(Reject::Temporarily(s)) => (AckResult::TemporarilyRejected, Some(s)),
+        Err(Reject::Cancelled(s)) => (AckResult::Cancelled, Some(s)),
     }
 }
 
@@ -119,6 +120,7 @@ mod tests {
                 Reject::Temporarily("t".into()),
                 AckResult::TemporarilyRejected,
             ),
+            (Reject::Cancelled("c".into()), AckResult::Cancelled),
         ] {
             let text = reject_text(&r);
             assert_eq!(ack_of(Err(r)), (want, Some(text)));

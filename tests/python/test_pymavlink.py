@@ -510,3 +510,76 @@ def test_rc_loss_returns_unless_the_mode_is_excepted(service):
         # (a return from above home lands soon after, in Hold)
         assert mode in modes, (action, modes)
         assert [t for t in texts if "Manual control lost" in t and said in t], texts
+
+
+def upload_items(m, items):
+    """Uploads MISSION_ITEM_INTs (command, frame, p1-p4, lat e7, lon e7, z); the MISSION_ACK type."""
+    m.mav.mission_count_send(1, 1, len(items), 0)
+    end = time.time() + 10
+    while time.time() < end:
+        msg = m.recv_match(type=["MISSION_REQUEST_INT", "MISSION_REQUEST", "MISSION_ACK"], blocking=True, timeout=1)
+        if msg is None:
+            continue
+        if msg.get_type() == "MISSION_ACK":
+            return msg.type
+        c, f, p, x, y, z = items[msg.seq]
+        m.mav.mission_item_int_send(1, 1, msg.seq, f, c, 0, 1, *p, x, y, z, 0)
+    raise AssertionError("no MISSION_ACK")
+
+
+def test_fly_through_waypoints_and_a_mission_landing_by_rtl_type(service):
+    """A straight mission of fly-through waypoints keeps its cruise speed
+    between them (PX4 slows only for turns); DO_LAND_START as a command is
+    CANCELLED without a planned landing, as PX4 answers; with RTL_TYPE 1 an
+    RTL from mid-mission flies to the mission landing and lands where its
+    NAV_LAND is, reported as RTL."""
+    m, _ = connect(service)
+    L = mavutil.mavlink
+    assert command(m, L.MAV_CMD_DO_LAND_START) == 6  # MAV_RESULT_CANCELLED (not in pymavlink 2.4.50)
+    home = m.recv_match(type="GLOBAL_POSITION_INT", blocking=True, timeout=3)
+    north = lambda n: home.lat + int(round(n / 0.0111))  # 1e-7 deg of latitude is 1.11 cm
+    east = lambda e: home.lon + int(round(e / (0.0111 * math.cos(math.radians(home.lat * 1e-7)))))
+    wp = lambda n, e: (L.MAV_CMD_NAV_WAYPOINT, 6, (0, 0, 0, NAN), north(n), east(e), 10)
+    items = [(L.MAV_CMD_NAV_TAKEOFF, 6, (0, 0, 0, NAN), 0, 0, 10)]
+    items += [wp(40 * i, 0) for i in range(1, 5)]
+    items += [(L.MAV_CMD_DO_LAND_START, 2, (0, 0, 0, 0), 0, 0, 0), wp(160, 30),
+              (L.MAV_CMD_NAV_LAND, 6, (0, 0, 0, NAN), north(160), east(50), 0)]
+    assert upload_items(m, items) == L.MAV_MISSION_ACCEPTED
+    set_int_param(m, "RTL_TYPE", 1)
+    m.mav.param_set_send(1, 1, b"RTL_RETURN_ALT", 15.0, L.MAV_PARAM_TYPE_REAL32)
+    assert command(m, 400, 1) == 0
+    m.set_mode("MISSION")
+    over = sim_deadline(90, service)
+    slowest, x = 99.0, 0.0
+    while not over() and x < 125:
+        p = m.recv_match(type="LOCAL_POSITION_NED", blocking=True, timeout=1)
+        if p is None:
+            continue
+        x = p.x
+        if 45 < p.x < 120 and abs(p.y) < 2:
+            slowest = min(slowest, math.hypot(p.vx, p.vy))
+    assert x >= 125, "never got past the third waypoint: %.1f m" % x
+    assert slowest > 4.5, "slowed to %.2f m/s between fly-through waypoints" % slowest
+    assert command(m, L.MAV_CMD_NAV_RETURN_TO_LAUNCH) == 0
+    over = sim_deadline(150, service)
+    pos, modes, armed, texts, beat = None, set(), True, [], 0.0
+    while not over() and armed:
+        if time.time() - beat > 1.0:
+            # a ground station's 1 Hz heartbeat (a silent peer is forgotten)
+            m.mav.heartbeat_send(L.MAV_TYPE_GCS, L.MAV_AUTOPILOT_INVALID, 0, 0, 0)
+            beat = time.time()
+        msg = m.recv_match(type=["LOCAL_POSITION_NED", "HEARTBEAT", "STATUSTEXT"], blocking=True, timeout=1)
+        if msg is None:
+            continue
+        if msg.get_type() == "STATUSTEXT":
+            texts.append(msg.text)
+        elif msg.get_type() == "HEARTBEAT":
+            if msg.get_srcComponent() == 1:
+                armed = bool(msg.base_mode & L.MAV_MODE_FLAG_SAFETY_ARMED)
+                if pos is not None and -pos.z > 1.0:
+                    modes.add(m.flightmode)
+        else:
+            pos = msg
+    assert not armed, "never landed: %s" % " | ".join(texts)
+    assert modes == {"RTL"}, modes
+    assert math.hypot(pos.x - 160, pos.y - 50) < 2.0, (pos.x, pos.y)

@@ -22,6 +22,7 @@ impl Autopilot {
                 | Command::SetMission(_)
                 | Command::ClearMission
                 | Command::SetMissionCurrent(_)
+                | Command::MissionLanding
                 | Command::Orbit { .. }
         );
         let needs_position = matches!(
@@ -30,6 +31,7 @@ impl Autopilot {
                 | Command::LandAt(_)
                 | Command::Orbit { .. }
                 | Command::ReturnToLaunch
+                | Command::MissionLanding
                 | Command::SetMode(
                     FlightMode::Mission | FlightMode::Posctl | FlightMode::Orbit | FlightMode::Rtl
                 )
@@ -219,26 +221,42 @@ impl Autopilot {
                 self.land_xy = None;
                 self.speed = self.speed.filter(|_| rtl);
                 if rtl && self.airborne {
-                    let here = [self.est.pos[0], self.est.pos[1]];
-                    // the nearest of home and the rally points (PX4's RTL_TYPE 0)
-                    let dist = |p: &[f64; 2]| (here[0] - p[0]).hypot(here[1] - p[1]);
-                    self.rtl_xy = self.rally.iter().copied().fold(self.home_xy, |best, p| {
-                        if dist(&p) < dist(&best) {
-                            p
-                        } else {
-                            best
-                        }
-                    });
-                    let far = dist(&self.rtl_xy) > self.nav.acceptance_radius_m;
-                    self.rtl_phase = if far { RtlPhase::Climb } else { RtlPhase::Land };
+                    self.rtl_land_seq = None;
                     self.climb_rate = None;
+                    match self.rtl_plan() {
+                        RtlPlan::MissionForward => {
+                            // the mission flies on (its holds skipped) to its landing
+                            self.rtl_phase = RtlPhase::Mission;
+                            self.item_started = false;
+                            self.hold_until = None;
+                            self.event(Severity::Info, "RTL: on along the mission to its landing");
+                            return Ok(());
+                        }
+                        RtlPlan::Point(p) => {
+                            self.rtl_xy = p;
+                            self.rtl_route = vec![p];
+                        }
+                        RtlPlan::MissionLanding { seq, xy } => {
+                            self.rtl_xy = xy;
+                            self.rtl_route = vec![xy];
+                            self.rtl_land_seq = Some(seq);
+                        }
+                        RtlPlan::Reverse(route) => {
+                            self.rtl_xy = *route.last().unwrap_or(&self.home_xy);
+                            self.rtl_route = route;
+                        }
+                    }
+                    let far = self.distance_to(self.rtl_xy) > self.nav.acceptance_radius_m
+                        || self.rtl_route.len() > 1
+                        || self.rtl_land_seq.is_some();
+                    self.rtl_phase = if far { RtlPhase::Climb } else { RtlPhase::Land };
                     if far {
                         self.pos_ctl.brake();
                         let z = self.est.pos[2];
                         // never above the fence's ceiling (PX4's RTL keeps
                         // the return altitude below GF_MAX_VER_DIST)
                         self.setpoint_z = z
-                            .max(self.nav.rtl_return_alt_m.min(self.max_alt))
+                            .max(self.rtl_return_alt(self.rtl_xy).min(self.max_alt))
                             .min(self.fence_ceiling());
                     } else {
                         self.climb_rate = Some(-self.land_speed);
@@ -738,6 +756,7 @@ impl Autopilot {
                 Ok(())
             }
             Command::SetMission(items) => {
+                land_pattern_valid(&items)?;
                 for it in items.iter() {
                     let (xy, alt) = match it.step {
                         Step::Waypoint { xy, alt, .. }
@@ -778,6 +797,15 @@ impl Autopilot {
                 Ok(())
             }
             Command::ClearMission => self.apply(Command::SetMission(Vec::new())),
+            Command::MissionLanding => {
+                let Some((seq, _)) = self.mission_landing() else {
+                    return Err(Reject::Cancelled(
+                        "planned mission landing not available".into(),
+                    ));
+                };
+                self.apply(Command::SetMissionCurrent(seq as u16))?;
+                self.apply(Command::SetMode(FlightMode::Mission))
+            }
             Command::SetMissionCurrent(seq) => {
                 if seq as usize >= self.mission.len() {
                     return Err(Reject::Denied(format!(
@@ -806,6 +834,34 @@ impl Autopilot {
 
 #[cfg(test)]
 mod tests;
+
+/// PX4 v1.16's `FeasibilityChecker::checkLandPatternValidity`: one
+/// DO_LAND_START at most, a landing after it, and no RTL item after it.
+fn land_pattern_valid(items: &[MissionItem]) -> Result<(), Reject> {
+    let starts: Vec<usize> = (0..items.len())
+        .filter(|&i| items[i].step == Step::LandStart)
+        .collect();
+    let Some(&start) = starts.first() else {
+        return Ok(());
+    };
+    let rejected = |why: &str| Err(Reject::Denied(format!("Mission rejected: {why}")));
+    if starts.len() > 1 {
+        return rejected("more than one land start");
+    }
+    if items[start..]
+        .iter()
+        .any(|i| i.step == Step::ReturnToLaunch)
+    {
+        return rejected("land start item before RTL item not possible");
+    }
+    if !items[start..]
+        .iter()
+        .any(|i| matches!(i.step, Step::Land(_)))
+    {
+        return rejected("invalid land start");
+    }
+    Ok(())
+}
 
 /// PX4's modes in which arming is refused (mode_requirements.cpp's
 /// `mode_req_prevent_arming`), as far as this vehicle has them.

@@ -320,3 +320,71 @@ fn a_waypoint_below_home_descends_to_a_landing_not_a_crash() {
     assert!(!s.armed, "still armed at {:?}", s.pos);
     assert!(s.pos[2].abs() < 0.1, "{:?}", s.pos);
 }
+
+/// PX4's land-pattern rules at upload (one DO_LAND_START, a landing after
+/// it, no RTL item after it) and the DO_LAND_START command: CANCELLED
+/// without a mission landing, else the mission from its land start.
+#[test]
+fn land_start_patterns_are_checked_and_the_command_starts_the_landing() {
+    use crate::autopilot::mission::{MissionItem, Step};
+    let it = |seq: u16, step: Step| MissionItem {
+        seq,
+        command: 0,
+        frame: 3,
+        params: [0.0; 4],
+        x: 0,
+        y: 0,
+        z: 0.0,
+        autocontinue: true,
+        step,
+    };
+    let wp = |seq: u16, x: f64| {
+        it(
+            seq,
+            Step::Waypoint {
+                xy: Some([x, 0.0]),
+                alt: Some(5.0),
+                hold: 0.0,
+                radius: None,
+                yaw: None,
+            },
+        )
+    };
+    let mut v = vehicle();
+    let why = |r: Result<(), Reject>| match r {
+        Err(Reject::Denied(m)) => m,
+        other => panic!("{other:?}"),
+    };
+    let two = vec![
+        it(0, Step::LandStart),
+        it(1, Step::LandStart),
+        it(2, Step::Land(None)),
+    ];
+    assert!(why(v.apply(Command::SetMission(two))).contains("more than one land start"));
+    let no_land = vec![wp(0, 5.0), it(1, Step::LandStart), wp(2, 10.0)];
+    assert!(why(v.apply(Command::SetMission(no_land))).contains("invalid land start"));
+    let rtl_after = vec![
+        it(0, Step::LandStart),
+        it(1, Step::ReturnToLaunch),
+        it(2, Step::Land(None)),
+    ];
+    assert!(why(v.apply(Command::SetMission(rtl_after))).contains("before RTL item"));
+    // no landing planned: CANCELLED, and nothing changes
+    v.apply(Command::SetMission(vec![wp(0, 5.0)])).unwrap();
+    assert!(matches!(
+        v.apply(Command::MissionLanding),
+        Err(Reject::Cancelled(_))
+    ));
+    assert_eq!(v.snapshot().mode, FlightMode::Hold);
+    let good = vec![
+        wp(0, 5.0),
+        wp(1, 10.0),
+        it(2, Step::LandStart),
+        wp(3, 20.0),
+        it(4, Step::Land(None)),
+    ];
+    v.apply(Command::SetMission(good)).unwrap();
+    v.apply(Command::MissionLanding).unwrap();
+    let s = v.snapshot();
+    assert_eq!((s.mode, s.mission_seq), (FlightMode::Mission, 2));
+}

@@ -637,6 +637,8 @@ mod tests {
             ("MPC_XY_VEL_MAX", "a speed limit of 0 would never arrive"),
             ("RTL_RETURN_ALT", "capped at 10 km"),
             ("RTL_DESCEND_ALT", "capped at 10 km"),
+            ("RTL_LAND_DELAY", "capped at a day"),
+            ("RTL_MIN_DIST", "capped at 10 km"),
             (
                 "COM_OF_LOSS_T",
                 "at least 0.1 s (one setpoint period at 10 Hz)",

@@ -213,6 +213,18 @@ pub const PARAMS: &[ParamDef] = &[
         Ok(())
     }),
     ParamDef::float(
+        "MPC_XY_TRAJ_P",
+        [0.1, 1.0],
+        "",
+        "share of MPC_ACC_HOR a mission turns through a waypoint with: the speed at \
+         the waypoint is sqrt(MPC_XY_TRAJ_P MPC_ACC_HOR NAV_ACC_RAD tan(alpha/2))",
+    )
+    .get(|_, v| v.autopilot.pos_ctl.limits.traj_p)
+    .set(|_, v, x| {
+        v.autopilot.pos_ctl.limits.traj_p = x;
+        Ok(())
+    }),
+    ParamDef::float(
         "MPC_TILTMAX_AIR",
         [5.0, 60.0],
         "deg",
@@ -292,6 +304,54 @@ pub const PARAMS: &[ParamDef] = &[
     .get(|_, v| v.autopilot.nav.rtl_descend_alt_m)
     .set(|_, v, x| {
         v.autopilot.nav.rtl_descend_alt_m = x;
+        Ok(())
+    }),
+    ParamDef::int(
+        "RTL_TYPE",
+        [0.0, 4.0],
+        "",
+        "return destination and path: 0 nearest of home and rally points; 1 nearest of \
+         rally points and the mission landing (else home); 2 the mission landing along \
+         the mission, else home back along it; 3 nearest of home, rally points and the \
+         mission landing; 4 as 2, whichever way has fewer waypoints",
+    )
+    .get(|_, v| v.autopilot.nav.rtl_type as f64)
+    .set(|_, v, x| {
+        v.autopilot.nav.rtl_type = x as u8;
+        Ok(())
+    }),
+    ParamDef::float(
+        "RTL_LAND_DELAY",
+        [-1.0, 86_400.0],
+        "s",
+        "hold at RTL_DESCEND_ALT this long before landing [s] (-1: hold, no landing)",
+    )
+    .get(|_, v| v.autopilot.nav.rtl_land_delay_s)
+    .set(|_, v, x| {
+        v.autopilot.nav.rtl_land_delay_s = x;
+        Ok(())
+    }),
+    ParamDef::int(
+        "RTL_CONE_ANG",
+        [0.0, 90.0],
+        "deg",
+        "half-angle of the return altitude cone within RTL_MIN_DIST [deg] (0: always \
+         RTL_RETURN_ALT)",
+    )
+    .get(|_, v| v.autopilot.nav.rtl_cone_deg)
+    .set(|_, v, x| {
+        v.autopilot.nav.rtl_cone_deg = x;
+        Ok(())
+    }),
+    ParamDef::float(
+        "RTL_MIN_DIST",
+        [0.5, 10_000.0],
+        "m",
+        "within this distance of the destination the return altitude follows the cone [m]",
+    )
+    .get(|_, v| v.autopilot.nav.rtl_min_dist_m)
+    .set(|_, v, x| {
+        v.autopilot.nav.rtl_min_dist_m = x;
         Ok(())
     }),
     ParamDef::float(
