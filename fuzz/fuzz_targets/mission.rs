@@ -76,7 +76,7 @@ fuzz_target!(|data: &[u8]| {
             }
             Step::SetHome(xy) => assert!(xy_ok(xy)),
             Step::Jump { repeat, .. } => assert!(repeat <= 10_000),
-            Step::ReturnToLaunch | Step::Skip => {}
+            Step::ReturnToLaunch | Step::LandStart | Step::Skip => {}
         }
     }
     // the same item as a fence or rally item, then a list of copies of it

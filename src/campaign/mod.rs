@@ -11,7 +11,8 @@ pub mod summary;
 use crate::config::{Config, ControllerMode, Schedule};
 use crate::control::altitude::AltOptions;
 use crate::sim::experiment::{
-    ekf_cost_first_last, metrics, run_episode_into, variants_with, Gain, Scenario, Trace,
+    climb_end_s, ekf_cost_first_last, metrics, run_episode_into, variants_with, Gain, Scenario,
+    Trace,
 };
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
@@ -87,6 +88,56 @@ pub struct Row {
     pub ekf_cost_first: Option<f64>,
     pub ekf_cost_last: Option<f64>,
     pub ekf_resets: Option<u32>,
+    /// a fault in hover: the most the height fell below the setpoint after
+    /// it [m]
+    pub peak_loss_m: Option<f64>,
+    /// a fault: time from it until the height stays within 5 cm of the
+    /// setpoint [s] (undefined: never)
+    pub within_5cm_s: Option<f64>,
+    /// the same within 10 cm [s]
+    pub within_10cm_s: Option<f64>,
+    /// RMS of the height error in hover, from the end of the climb [m]
+    /// (the gust response in wind)
+    pub hover_rms_m: f64,
+    /// time the altitude loop spent at the motor limits [s]
+    pub saturation_s: f64,
+    /// the vehicle crashed (hit the ground hard, flipped, ...): 1, else 0
+    pub crashed: f64,
+}
+
+/// The fault and hover metrics users judge a height loop by, from a run's
+/// trace: (peak height loss after a fault in hover, time from a fault until
+/// the height stays within 5 cm and within 10 cm of `r`, RMS height error
+/// from `hover_from_s` on, time at the motor limits). `fault`: its time
+/// [s] and whether it struck in hover.
+fn fault_metrics(
+    tr: &Trace,
+    r: f64,
+    dt: f64,
+    fault: Option<(f64, bool)>,
+    hover_from_s: f64,
+) -> (Option<f64>, Option<f64>, Option<f64>, f64, f64) {
+    let n = tr.z.len();
+    let at = |t: f64| ((t / dt).round().max(0.0) as usize).min(n.saturating_sub(1));
+    let peak_loss = fault
+        .filter(|f| f.1)
+        .map(|f| tr.z[at(f.0)..].iter().fold(0.0f64, |m, z| m.max(r - z)));
+    let within = |band: f64| -> Option<f64> {
+        let from = at(fault?.0);
+        match (from..n).rev().find(|&i| (tr.z[i] - r).abs() > band) {
+            None => Some(0.0),
+            Some(i) if i + 1 < n => Some(tr.t[i + 1] - tr.t[from]),
+            Some(_) => None,
+        }
+    };
+    let hover = &tr.z[((hover_from_s / dt).round() as usize).min(n)..];
+    let hover_rms = if hover.is_empty() {
+        0.0
+    } else {
+        (hover.iter().map(|z| (z - r).powi(2)).sum::<f64>() / hover.len() as f64).sqrt()
+    };
+    let saturation = tr.saturated.iter().filter(|s| **s).count() as f64 * dt;
+    (peak_loss, within(0.05), within(0.10), hover_rms, saturation)
 }
 
 /// The options, gain and configuration of a row's controller on `cfg`.
@@ -198,6 +249,20 @@ fn run_with_trace(
     })?;
     let tr = &*tr;
     let m = metrics(cfg, Scenario::Climb, tr);
+    let fault = (cond.fault_effectiveness < 1.0)
+        .then(|| (cond.fault_time_s, cond.fault_phase(cfg) == "hover"));
+    let (peak_loss_m, within_5cm_s, within_10cm_s, hover_rms_m, saturation_s) = fault_metrics(
+        tr,
+        cfg.scenario.step_m,
+        cfg.plant.dt_s,
+        fault,
+        climb_end_s(cfg),
+    );
+    let crashed = if v.snapshot().crashed.is_some() || !tr.z.iter().all(|z| z.is_finite()) {
+        1.0
+    } else {
+        0.0
+    };
     let learning = opts.mode == ControllerMode::FuzzyLqr && opts.learning;
     let ekf_costs = learning.then(|| ekf_cost_first_last(&tr.eps));
     Ok(Row {
@@ -234,6 +299,12 @@ fn run_with_trace(
         ekf_cost_first: ekf_costs.map(|c| c.0),
         ekf_cost_last: ekf_costs.map(|c| c.1),
         ekf_resets: learning.then_some(v.autopilot.alt.tuner.resets),
+        peak_loss_m,
+        within_5cm_s,
+        within_10cm_s,
+        hover_rms_m,
+        saturation_s,
+        crashed,
     })
 }
 
@@ -580,4 +651,50 @@ pub fn merge(dirs: &[PathBuf], out: &Path) -> Result<Vec<PathBuf>, CampaignError
     files.push(p);
     files.extend(write_results(&sf, &rows, out)?);
     Ok(files)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn fault_metrics_measure_the_loss_the_bands_the_hover_and_saturation() {
+        // 10 s at 0.01 s: at 2 m from 4 s, a fault at 5 s drops it 0.3 m,
+        // back within 10 cm at 6 s and within 5 cm at 7 s
+        let dt = 0.01;
+        let mut tr = Trace::default();
+        for i in 0..=1000 {
+            let t = i as f64 * dt;
+            let z = if t < 4.0 {
+                0.5 * t
+            } else if t < 5.0 {
+                2.0
+            } else if t < 5.5 {
+                2.0 - 0.6 * (t - 5.0)
+            } else if t < 6.0 {
+                1.7 + 0.2 * (t - 5.5) / 0.5
+            } else if t < 7.0 {
+                1.92
+            } else {
+                2.0
+            };
+            tr.t.push(t);
+            tr.z.push(z);
+            tr.saturated.push((5.0..5.5).contains(&t));
+        }
+        let (loss, w5, w10, rms, sat) = fault_metrics(&tr, 2.0, dt, Some((5.0, true)), 4.0);
+        assert!((loss.unwrap() - 0.3).abs() < 0.01, "{loss:?}");
+        assert!((w10.unwrap() - 1.0).abs() < 0.02, "{w10:?}");
+        assert!((w5.unwrap() - 2.0).abs() < 0.02, "{w5:?}");
+        assert!(rms > 0.05 && rms < 0.2, "{rms}");
+        assert!((sat - 0.5).abs() < 0.02, "{sat}");
+        // a fault in the climb has no peak loss; no fault, no bands
+        assert_eq!(fault_metrics(&tr, 2.0, dt, Some((3.0, false)), 4.0).0, None);
+        let none = fault_metrics(&tr, 2.0, dt, None, 4.0);
+        assert_eq!((none.0, none.1, none.2), (None, None, None));
+        // never back within 5 cm: undefined
+        tr.z.iter_mut().skip(900).for_each(|z| *z = 1.9);
+        let (_, w5, _, _, _) = fault_metrics(&tr, 2.0, dt, Some((5.0, true)), 4.0);
+        assert_eq!(w5, None);
+    }
 }

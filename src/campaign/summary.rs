@@ -21,7 +21,7 @@ pub struct MetricDef {
 }
 
 /// The metrics the summary reports.
-pub const METRICS: [MetricDef; 9] = [
+pub const METRICS: [MetricDef; 15] = [
     MetricDef {
         name: "iae",
         get: |r| Some(r.iae),
@@ -57,6 +57,31 @@ pub const METRICS: [MetricDef; 9] = [
     MetricDef {
         name: "est_error_rms_m",
         get: |r| Some(r.est_error_rms_m),
+    },
+    MetricDef {
+        name: "peak_loss_m",
+        get: |r| r.peak_loss_m,
+    },
+    MetricDef {
+        name: "within_5cm_s",
+        get: |r| r.within_5cm_s,
+    },
+    MetricDef {
+        name: "within_10cm_s",
+        get: |r| r.within_10cm_s,
+    },
+    MetricDef {
+        name: "hover_rms_m",
+        get: |r| Some(r.hover_rms_m),
+    },
+    MetricDef {
+        name: "saturation_s",
+        get: |r| Some(r.saturation_s),
+    },
+    MetricDef {
+        // the mean is the crash rate
+        name: "crashed",
+        get: |r| Some(r.crashed),
     },
 ];
 
