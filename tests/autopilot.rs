@@ -6,8 +6,8 @@ use fuzzy_lqr_sitl::autopilot::geofence::{polygon_distance, Zone};
 use fuzzy_lqr_sitl::autopilot::mission::{MissionItem, Step};
 use fuzzy_lqr_sitl::config::{self, Config};
 use fuzzy_lqr_sitl::sim::vehicle::{
-    options_from_config, Command, FenceAction, FlightMode, OffboardLossAction, OrbitYaw, Sticks,
-    Vehicle, XySetpoint,
+    options_from_config, ActuatorFailureAction, Command, FenceAction, FlightMode,
+    OffboardLossAction, OrbitYaw, Sticks, Vehicle, XySetpoint,
 };
 use std::f64::consts::{FRAC_PI_2, TAU};
 
@@ -875,4 +875,92 @@ fn rtl_land_delay_holds_and_the_cone_spares_a_climb_near_home() {
     .expect("lands");
     // the cone at 45 deg asks 8 m at 8 m away, the present 5 m... max(8, 2 x NAV_ACC_RAD) = 8
     assert!(top < 8.6 && top > 7.4, "climbed to {top:.2} m");
+}
+
+/// PX4's motor failure detector on the ESC current (FD_ACT_*): a stopped
+/// motor is found within FD_ACT_MOT_TOUT plus a few ticks, a motor at 80 %
+/// is not, FD_ACT_EN 0 turns it off; COM_ACT_FAIL_ACT takes its action
+/// (checked with FD_ACT_MOT_C2T set so high that healthy motors count as
+/// failed, so the vehicle can still fly the action).
+#[test]
+fn the_esc_current_finds_a_stopped_motor_and_com_act_fail_act_acts() {
+    let cfg = config::load(None, &["airframe=x500".into()]).unwrap();
+    let hover = || {
+        let mut v = Vehicle::new(&cfg, options_from_config(&cfg)).unwrap();
+        v.apply(Command::Arm { force: false }).unwrap();
+        v.apply(Command::Takeoff {
+            altitude_m: Some(10.0),
+        })
+        .unwrap();
+        run_until(&mut v, 30.0, |v| v.snapshot().mode == FlightMode::Hold).expect("takeoff");
+        v
+    };
+    let detected = |texts: &[String]| {
+        texts
+            .iter()
+            .any(|t| t.starts_with("Motor failure detected (motor 1)"))
+    };
+    // healthy: the ESCs draw current and nothing is found
+    let mut v = hover();
+    let texts = run(&mut v, 3.0);
+    assert!(!texts.iter().any(|t| t.contains("detected")), "{texts:?}");
+    assert!(v.autopilot.sensors().esc.iter().all(|e| e.current_a > 1.0));
+    for (eff, enabled, found) in [(0.0, true, true), (0.8, true, false), (0.0, false, false)] {
+        let mut v = hover();
+        v.autopilot.motor_fd.enabled = enabled;
+        v.apply(Command::SetEffectiveness {
+            motor: 1,
+            effectiveness: eff,
+        })
+        .unwrap();
+        let t0 = v.time_s();
+        let mut texts = Vec::new();
+        let mut at = None;
+        for _ in 0..(2.0 / v.dt()) as usize {
+            v.step();
+            texts.extend(v.events.drain(..).map(|e| e.text));
+            if at.is_none() && detected(&texts) {
+                at = Some(v.time_s() - t0);
+            }
+        }
+        assert_eq!(
+            at.is_some(),
+            found,
+            "effectiveness {eff}, FD_ACT_EN {enabled}: {texts:?}"
+        );
+        if let Some(t) = at {
+            assert!(t > 0.1 && t < 0.2, "found after {t:.3} s");
+        }
+    }
+    for (action, mode) in [
+        (ActuatorFailureAction::Hold, FlightMode::Hold),
+        (ActuatorFailureAction::Land, FlightMode::Land),
+        (ActuatorFailureAction::ReturnToLaunch, FlightMode::Rtl),
+    ] {
+        let mut v = hover();
+        v.apply(Command::Goto {
+            xy: Some([30.0, 0.0]),
+            altitude_m: None,
+            yaw: None,
+        })
+        .unwrap();
+        run(&mut v, 2.0);
+        v.autopilot.motor_fd.action = action;
+        v.autopilot.motor_fd.current_per_throttle = 50.0;
+        let texts = run(&mut v, 1.0);
+        assert!(
+            texts
+                .iter()
+                .any(|t| t.starts_with("Motor failure detected (motor 1, 2, 3, 4)")),
+            "{texts:?}"
+        );
+        assert_eq!(v.snapshot().mode, mode, "{action:?}: {texts:?}");
+        // announced once
+        assert!(!run(&mut v, 2.0).iter().any(|t| t.contains("detected")));
+    }
+    let mut v = hover();
+    v.autopilot.motor_fd.action = ActuatorFailureAction::Terminate;
+    v.autopilot.motor_fd.current_per_throttle = 50.0;
+    run(&mut v, 1.0);
+    assert!(!v.snapshot().armed, "terminate stops the motors");
 }

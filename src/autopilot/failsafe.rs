@@ -129,10 +129,137 @@ pub enum OffboardLossAction {
     Terminate,
 }
 
+/// What the vehicle does when the failure detector finds a failed motor
+/// (PX4's COM_ACT_FAIL_ACT numbers).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum ActuatorFailureAction {
+    /// 0: warning only (PX4's default)
+    Warn,
+    /// 1
+    Hold,
+    /// 2
+    Land,
+    /// 3
+    ReturnToLaunch,
+    /// 4: stop the motors
+    Terminate,
+}
+
+/// PX4 v1.16's motor failure detector (`FailureDetector::updateMotorStatus`)
+/// with its parameters: a motor whose ESC once drew current, commanded
+/// above FD_ACT_MOT_THR, drawing less than its command times
+/// FD_ACT_MOT_C2T [A] for FD_ACT_MOT_TOUT [ms] has failed, until disarmed.
+#[derive(Debug, Clone, PartialEq)]
+pub struct MotorFailureDetector {
+    /// FD_ACT_EN
+    pub enabled: bool,
+    /// FD_ACT_MOT_THR: command (0-1) above which the current is checked
+    pub throttle_thr: f64,
+    /// FD_ACT_MOT_C2T: current per unit command below which a motor has failed [A]
+    pub current_per_throttle: f64,
+    /// FD_ACT_MOT_TOUT [ms]
+    pub timeout_ms: f64,
+    /// COM_ACT_FAIL_ACT
+    pub action: ActuatorFailureAction,
+    had_current: [bool; 4],
+    low_since: [Option<u64>; 4],
+    /// the motors found failed (bit i: motor i + 1)
+    pub failed: u8,
+    reported: u8,
+}
+
+impl Default for MotorFailureDetector {
+    fn default() -> Self {
+        MotorFailureDetector {
+            enabled: true,
+            throttle_thr: 0.2,
+            current_per_throttle: 2.0,
+            timeout_ms: 100.0,
+            action: ActuatorFailureAction::Warn,
+            had_current: [false; 4],
+            low_since: [None; 4],
+            failed: 0,
+            reported: 0,
+        }
+    }
+}
+
 /// Seconds back inside the fence before a new breach is announced and acted on.
 pub const FENCE_REARM_S: f64 = 1.0;
 
 impl Autopilot {
+    /// PX4's motor failure detector on the ESC telemetry, and its failsafe
+    /// (COM_ACT_FAIL_ACT), announced once per newly failed motor: "Motor
+    /// failure detected", as PX4's health check says it.
+    pub(super) fn motor_failure_detector(&mut self) {
+        let fd = &mut self.motor_fd;
+        if !self.armed || !fd.enabled {
+            fd.low_since = [None; 4];
+            fd.failed = 0;
+            fd.reported = 0;
+            return;
+        }
+        let (_, hi) = self.alt.pwm_bounds();
+        for i in 0..4 {
+            let e = self.sens.esc[i];
+            if e.current_a > f64::EPSILON {
+                fd.had_current[i] = true;
+            }
+            if !fd.had_current[i] {
+                continue;
+            }
+            let throttle = if hi > 0.0 {
+                (e.pwm / hi).clamp(0.0, 1.0)
+            } else {
+                0.0
+            };
+            let low =
+                throttle > fd.throttle_thr && e.current_a < throttle * fd.current_per_throttle;
+            if !low {
+                fd.low_since[i] = None;
+                continue;
+            }
+            let since = *fd.low_since[i].get_or_insert(self.tick);
+            if (self.tick - since) as f64 * self.dt * 1000.0 > fd.timeout_ms {
+                fd.failed |= 1 << i;
+            }
+        }
+        let new = self.motor_fd.failed & !self.motor_fd.reported;
+        if new == 0 {
+            return;
+        }
+        self.motor_fd.reported |= new;
+        let which: Vec<String> = (0..4)
+            .filter(|i| new & (1 << i) != 0)
+            .map(|i| (i + 1).to_string())
+            .collect();
+        let action = self.motor_fd.action;
+        let what = match action {
+            ActuatorFailureAction::Warn => "",
+            ActuatorFailureAction::Hold => ": holding",
+            ActuatorFailureAction::Land => ": landing",
+            ActuatorFailureAction::ReturnToLaunch => ": returning",
+            ActuatorFailureAction::Terminate => ": terminating",
+        };
+        self.event(
+            Severity::Critical,
+            format!("Motor failure detected (motor {}){what}", which.join(", ")),
+        );
+        if !self.airborne {
+            return;
+        }
+        let _ = match action {
+            ActuatorFailureAction::Warn => Ok(()),
+            ActuatorFailureAction::Hold => self.apply(Command::SetMode(FlightMode::Hold)),
+            ActuatorFailureAction::Land if !self.landing_mode() => self.apply(Command::Land),
+            ActuatorFailureAction::ReturnToLaunch if self.mode != FlightMode::Rtl => {
+                self.apply(Command::ReturnToLaunch)
+            }
+            ActuatorFailureAction::Terminate => self.apply(Command::Disarm { force: true }),
+            _ => Ok(()),
+        };
+    }
+
     /// A motor whose ESC reports it cannot carry its share is announced
     /// once, and the vehicle lands while the remaining thrust allows.
     pub(super) fn motor_failsafe(&mut self) {

@@ -39,8 +39,8 @@ use crate::world::SensorData;
 use detector::LandDetector;
 use estimator::{Estimate, Estimator, TruthPassThrough};
 pub use failsafe::{
-    BatteryLevel, BatteryThresholds, DataLinkLossAction, LowBatteryAction, OffboardLossAction,
-    RcLossAction,
+    ActuatorFailureAction, BatteryLevel, BatteryThresholds, DataLinkLossAction, LowBatteryAction,
+    MotorFailureDetector, OffboardLossAction, RcLossAction,
 };
 pub use geofence::{FenceAction, Geofence, Zone};
 pub use navigator::{NavSettings, Orbit, OrbitYaw, RtlPhase, RtlPlan};
@@ -103,6 +103,8 @@ pub struct Autopilot {
     battery_level: BatteryLevel,
     /// a motor failure was announced (cleared when the motors are healthy)
     motor_failed: bool,
+    /// PX4's ESC-current motor failure detector and its failsafe
+    pub motor_fd: MotorFailureDetector,
     /// the position estimate was lost (announced once, until it returns)
     position_lost: bool,
     /// the estimator has given a position since start
@@ -258,6 +260,7 @@ impl Autopilot {
             low_battery_action: LowBatteryAction::ReturnThenLand,
             battery_level: BatteryLevel::Ok,
             motor_failed: false,
+            motor_fd: MotorFailureDetector::default(),
             position_lost: false,
             had_position: false,
             last_gcs_tick: None,
@@ -348,6 +351,11 @@ impl Autopilot {
     /// The latest estimate.
     pub fn estimate(&self) -> &Estimate {
         &self.est
+    }
+
+    /// The sensor readings of the last update.
+    pub fn sensors(&self) -> &SensorData {
+        &self.sens
     }
 
     pub fn dt(&self) -> f64 {
@@ -638,6 +646,7 @@ impl Autopilot {
         }
         self.accel_prev = Some(sens.accel);
         self.update_flight_state();
+        self.motor_failure_detector();
         self.motor_failsafe();
         self.estimator_failsafe();
         self.battery_failsafe();

@@ -14,10 +14,10 @@ use std::sync::Arc;
 
 pub use crate::autopilot::detector::{CRASH_IMPACT_M_S, CRASH_TILT_RAD, CRASH_TILT_S};
 pub use crate::autopilot::{
-    gains_from_config, options_from_config, BatteryLevel, BodyAim, BodyTarget, Command,
-    DataLinkLossAction, Event, FenceAction, FlightMode, Geofence, LandedState, LowBatteryAction,
-    NavSettings, OffboardLossAction, OrbitYaw, RcLossAction, Reject, RtlPhase, Severity, Sticks,
-    XySetpoint, Zone, PREFLIGHT_DISARM_S,
+    gains_from_config, options_from_config, ActuatorFailureAction, BatteryLevel, BodyAim,
+    BodyTarget, Command, DataLinkLossAction, Event, FenceAction, FlightMode, Geofence, LandedState,
+    LowBatteryAction, NavSettings, OffboardLossAction, OrbitYaw, RcLossAction, Reject, RtlPhase,
+    Severity, Sticks, XySetpoint, Zone, PREFLIGHT_DISARM_S,
 };
 
 /// Everything a client may want to see, copied out each tick. Position,

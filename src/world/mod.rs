@@ -131,9 +131,14 @@ impl World {
     fn fill_esc_battery(&self, s: &mut SensorData) {
         let p = &self.plant;
         let b = &self.battery;
-        s.esc = std::array::from_fn(|i| EscReading {
-            pwm: p.pwm[i],
-            thrust_ratio: p.effectiveness[i],
+        let volts = b.voltage.max(1.0);
+        s.esc = std::array::from_fn(|i| {
+            let t = p.state.thrust[i].max(0.0);
+            EscReading {
+                pwm: p.pwm[i],
+                thrust_ratio: p.effectiveness[i],
+                current_a: b.params.k_w * t * t.sqrt() / volts,
+            }
         });
         s.battery = BatteryReading {
             voltage: b.voltage,

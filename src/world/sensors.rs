@@ -22,6 +22,9 @@ pub struct EscReading {
     /// thrust delivered over thrust commanded (1 healthy; a failed motor or
     /// a broken prop reads lower), as PX4's failure detector infers it
     pub thrust_ratio: f64,
+    /// current the ESC draws [A]: the rotor's power (the battery model's
+    /// k_w T^1.5) over the pack voltage; a stopped motor draws none
+    pub current_a: f64,
 }
 
 impl Default for EscReading {
@@ -30,6 +33,7 @@ impl Default for EscReading {
         EscReading {
             pwm: 0.0,
             thrust_ratio: 1.0,
+            current_a: 0.0,
         }
     }
 }

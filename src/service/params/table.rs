@@ -6,8 +6,8 @@ use super::ParamDef;
 use crate::autopilot::navigator::YawMode;
 use crate::config::ControllerMode;
 use crate::sim::vehicle::{
-    Command, DataLinkLossAction, FenceAction, LowBatteryAction, OffboardLossAction, RcLossAction,
-    Vehicle,
+    ActuatorFailureAction, Command, DataLinkLossAction, FenceAction, LowBatteryAction,
+    OffboardLossAction, RcLossAction, Vehicle,
 };
 
 fn b(x: bool) -> f64 {
@@ -541,6 +541,74 @@ pub const PARAMS: &[ParamDef] = &[
     .get(|_, v| v.autopilot.rc_except as f64)
     .set(|_, v, x| {
         v.autopilot.rc_except = x as u8;
+        Ok(())
+    }),
+    ParamDef::int(
+        "FD_ACT_EN",
+        [0.0, 1.0],
+        "",
+        "motor failure detection from the ESC current (1, PX4's default) or off (0)",
+    )
+    .get(|_, v| v.autopilot.motor_fd.enabled as u8 as f64)
+    .set(|_, v, x| {
+        v.autopilot.motor_fd.enabled = x != 0.0;
+        Ok(())
+    }),
+    ParamDef::float(
+        "FD_ACT_MOT_THR",
+        [0.0, 1.0],
+        "norm",
+        "motor command (0-1) above which the ESC current is checked",
+    )
+    .get(|_, v| v.autopilot.motor_fd.throttle_thr)
+    .set(|_, v, x| {
+        v.autopilot.motor_fd.throttle_thr = x;
+        Ok(())
+    }),
+    ParamDef::float(
+        "FD_ACT_MOT_C2T",
+        [0.0, 50.0],
+        "A/%",
+        "a motor drawing less than its command (0-1) times this [A] has failed",
+    )
+    .get(|_, v| v.autopilot.motor_fd.current_per_throttle)
+    .set(|_, v, x| {
+        v.autopilot.motor_fd.current_per_throttle = x;
+        Ok(())
+    }),
+    ParamDef::int(
+        "FD_ACT_MOT_TOUT",
+        [10.0, 10_000.0],
+        "ms",
+        "time the current must stay too low before the motor counts as failed [ms]",
+    )
+    .get(|_, v| v.autopilot.motor_fd.timeout_ms)
+    .set(|_, v, x| {
+        v.autopilot.motor_fd.timeout_ms = x;
+        Ok(())
+    }),
+    ParamDef::int(
+        "COM_ACT_FAIL_ACT",
+        [0.0, 4.0],
+        "",
+        "on a detected motor failure: 0 warning only (PX4's default), 1 hold, 2 land, \
+         3 return, 4 terminate",
+    )
+    .get(|_, v| match v.autopilot.motor_fd.action {
+        ActuatorFailureAction::Warn => 0.0,
+        ActuatorFailureAction::Hold => 1.0,
+        ActuatorFailureAction::Land => 2.0,
+        ActuatorFailureAction::ReturnToLaunch => 3.0,
+        ActuatorFailureAction::Terminate => 4.0,
+    })
+    .set(|_, v, x| {
+        v.autopilot.motor_fd.action = match x as i32 {
+            1 => ActuatorFailureAction::Hold,
+            2 => ActuatorFailureAction::Land,
+            3 => ActuatorFailureAction::ReturnToLaunch,
+            4 => ActuatorFailureAction::Terminate,
+            _ => ActuatorFailureAction::Warn,
+        };
         Ok(())
     }),
     ParamDef::float(
