@@ -2,7 +2,9 @@
 
 import math
 import os
+import socket
 import struct
+import threading
 import time
 
 from pymavlink import mavutil
@@ -26,9 +28,52 @@ def wait_text(m, needle, timeout=3):
     raise AssertionError("no STATUSTEXT with %r" % needle)
 
 
+def keep_alive(m, period=1.0):
+    """A ground station's 1 Hz heartbeat on `m`, from a daemon thread, as
+    QGroundControl and MAVProxy send it: the service forgets a peer silent
+    for 10 s of wall time, which a busy machine can reach within one wait
+    of simulated time."""
+    def run():
+        while True:
+            try:
+                m.mav.heartbeat_send(mavutil.mavlink.MAV_TYPE_GCS, mavutil.mavlink.MAV_AUTOPILOT_INVALID, 0, 0, 0)
+            except (OSError, ValueError, AttributeError):
+                return
+            time.sleep(period)
+    threading.Thread(target=run, daemon=True).start()
+
+
+def big_receive_buffer(m, size=8 << 20):
+    """A socket a test leaves unread while it waits (on the browser, on
+    simulated time through another link) fills its default 208 KiB with
+    telemetry in about two seconds; the kernel then drops what comes next,
+    an ACK or a STATUSTEXT among it. Ground stations read continuously;
+    a test gives its socket room instead (SO_RCVBUFFORCE as root, else
+    SO_RCVBUF up to the system's limit)."""
+    for opt in (33, socket.SO_RCVBUF):  # 33: SO_RCVBUFFORCE (Linux)
+        try:
+            m.port.setsockopt(socket.SOL_SOCKET, opt, size)
+            return
+        except OSError:
+            continue
+
+
+def drain(m):
+    """Reads what is queued on `m`, keeping its STATUSTEXTs for wait_text."""
+    while True:
+        msg = m.recv_match(blocking=False)
+        if msg is None:
+            return
+        if msg.get_type() == "STATUSTEXT":
+            TEXTS.append(msg.text)
+
+
 def connect(service):
     m = mavutil.mavlink_connection("udpout:127.0.0.1:%d" % service.gcs_port, source_system=255, source_component=190)
+    big_receive_buffer(m)
+    del TEXTS[:]
     m.mav.heartbeat_send(mavutil.mavlink.MAV_TYPE_GCS, mavutil.mavlink.MAV_AUTOPILOT_INVALID, 0, 0, 0)
+    keep_alive(m)
     hb = m.wait_heartbeat(timeout=5)
     assert hb is not None, "no heartbeat"
     wait_armable(m)
@@ -49,6 +94,7 @@ def wait_armable(m, sim_s=10):
 
 def command(m, cmd, *params, timeout=3):
     p = list(params) + [0.0] * (7 - len(params))
+    drain(m)
     m.mav.command_long_send(m.target_system, m.target_component, cmd, 0, *p)
     t0 = time.time()
     while time.time() - t0 < timeout:
