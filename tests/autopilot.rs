@@ -40,14 +40,20 @@ fn run_until(v: &mut Vehicle, secs: f64, mut done: impl FnMut(&Vehicle) -> bool)
     None
 }
 
-fn airborne_at(alt: f64) -> Vehicle {
-    let mut v = vehicle();
+/// Armed and taken off to `alt` on `cfg`, just in Hold.
+fn taken_off(cfg: &Config, alt: f64) -> Vehicle {
+    let mut v = Vehicle::new(cfg, options_from_config(cfg)).unwrap();
     v.apply(Command::Arm { force: false }).unwrap();
     v.apply(Command::Takeoff {
         altitude_m: Some(alt),
     })
     .unwrap();
     run_until(&mut v, 30.0, |v| v.snapshot().mode == FlightMode::Hold).expect("takeoff completes");
+    v
+}
+
+fn airborne_at(alt: f64) -> Vehicle {
+    let mut v = taken_off(&Config::default(), alt);
     run(&mut v, 2.0);
     v
 }
@@ -582,13 +588,7 @@ fn gotos_and_missions_fly_at_cruise_speed_through_their_waypoints() {
         let cfg = config::load(None, &[format!("airframe={airframe}")]).unwrap();
         let cruise = 5.0;
         let hover = |cfg: &Config| {
-            let mut v = Vehicle::new(cfg, options_from_config(cfg)).unwrap();
-            v.apply(Command::Arm { force: false }).unwrap();
-            v.apply(Command::Takeoff {
-                altitude_m: Some(10.0),
-            })
-            .unwrap();
-            run_until(&mut v, 30.0, |v| v.snapshot().mode == FlightMode::Hold).expect("takeoff");
+            let mut v = taken_off(cfg, 10.0);
             run(&mut v, 3.0);
             v
         };
@@ -771,13 +771,7 @@ fn rtl_type_chooses_home_the_mission_landing_or_the_mission_path() {
             (4, false, [0.0, 0.0], Some([30.0, 0.0])),
         ] {
             let cfg = config::load(None, &[format!("airframe={airframe}")]).unwrap();
-            let mut v = Vehicle::new(&cfg, options_from_config(&cfg)).unwrap();
-            v.apply(Command::Arm { force: false }).unwrap();
-            v.apply(Command::Takeoff {
-                altitude_m: Some(10.0),
-            })
-            .unwrap();
-            run_until(&mut v, 30.0, |v| v.snapshot().mode == FlightMode::Hold).expect("takeoff");
+            let mut v = taken_off(&cfg, 10.0);
             v.autopilot.nav.rtl_type = rtl_type;
             v.autopilot.nav.rtl_return_alt_m = 12.0;
             let mut items = vec![wp(0, 30.0, 0.0, 10.0), wp(1, 60.0, 0.0, 10.0)];
@@ -885,16 +879,7 @@ fn rtl_land_delay_holds_and_the_cone_spares_a_climb_near_home() {
 #[test]
 fn the_esc_current_finds_a_stopped_motor_and_com_act_fail_act_acts() {
     let cfg = config::load(None, &["airframe=x500".into()]).unwrap();
-    let hover = || {
-        let mut v = Vehicle::new(&cfg, options_from_config(&cfg)).unwrap();
-        v.apply(Command::Arm { force: false }).unwrap();
-        v.apply(Command::Takeoff {
-            altitude_m: Some(10.0),
-        })
-        .unwrap();
-        run_until(&mut v, 30.0, |v| v.snapshot().mode == FlightMode::Hold).expect("takeoff");
-        v
-    };
+    let hover = || taken_off(&cfg, 10.0);
     let detected = |texts: &[String]| {
         texts
             .iter()
