@@ -498,11 +498,14 @@ def set_int_param(m, name, v):
 
 
 def sticks_for(m, service, sim_s):
-    """Centred sticks (MANUAL_CONTROL, the RC here) at 20 Hz of wall time;
-    the modes the heartbeats show meanwhile."""
+    """Centred sticks (MANUAL_CONTROL, the RC here) at 20 Hz of wall time
+    for `sim_s`, and until two heartbeats were seen (they come at 1 Hz of
+    wall time, and a few simulated seconds can pass in less); the modes the
+    heartbeats show meanwhile."""
     over = sim_deadline(sim_s, service)
+    cap = sim_deadline(max(sim_s, 30.0), service)
     modes = []
-    while not over():
+    while not (over() and len(modes) >= 2) and not cap():
         m.mav.manual_control_send(m.target_system, 0, 0, 500, 0, 0)
         hb = m.recv_match(type="HEARTBEAT", blocking=True, timeout=0.05)
         if hb is not None and hb.get_srcComponent() == 1:
