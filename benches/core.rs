@@ -287,6 +287,7 @@ fn controllers(c: &mut Criterion) {
         ("fuzzy_lqr_learning", ControllerMode::FuzzyLqr, true),
         ("px4", ControllerMode::Px4, false),
         ("indi", ControllerMode::Indi, false),
+        ("l1", ControllerMode::L1, false),
         ("ardupilot", ControllerMode::Ardupilot, false),
     ] {
         let opts = AltOptions {

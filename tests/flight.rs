@@ -840,7 +840,7 @@ async fn a_qgc_survey_of_57_items_flies_every_item_and_returns_home() {
 /// and won back, and a landing to disarm, on simulated time.
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn every_baseline_takes_off_holds_the_paper_fault_and_lands() {
-    for mode in ["px4", "indi", "ardupilot"] {
+    for mode in ["px4", "indi", "ardupilot", "l1"] {
         let m = format!("controller.mode=\"{mode}\"");
         let svc = start(&[&m]).await;
         let mut c = Client::new(gcs(&svc), 255, 190).await;

@@ -128,6 +128,8 @@ pub struct Spec {
     pub indi_sweep: Vec<f64>,
     /// the same for ArduCopter's controller (`ardupilot_x<s>`, `ardupilot_best`)
     pub ardupilot_sweep: Vec<f64>,
+    /// cutoff scales of the L1 augmentation's filter (`l1_x<s>`, `l1_best`)
+    pub l1_sweep: Vec<f64>,
     pub choose: Choice,
     /// bootstrap resamples of each paired difference
     pub bootstrap: u32,
@@ -139,7 +141,7 @@ pub struct Spec {
 }
 
 /// Every controller a campaign can fly (besides the sweep).
-pub const CONTROLLERS: [&str; 14] = [
+pub const CONTROLLERS: [&str; 15] = [
     "lqr",
     "lqr_aug",
     "fuzzy_lqr",
@@ -154,6 +156,7 @@ pub const CONTROLLERS: [&str; 14] = [
     "px4",
     "indi",
     "ardupilot",
+    "l1",
 ];
 
 impl Default for Spec {
@@ -169,6 +172,7 @@ impl Default for Spec {
             px4_sweep: crate::sim::experiment::PX4_SWEEP.to_vec(),
             indi_sweep: crate::sim::experiment::INDI_SWEEP.to_vec(),
             ardupilot_sweep: crate::sim::experiment::ARDUPILOT_SWEEP.to_vec(),
+            l1_sweep: crate::sim::experiment::L1_SWEEP.to_vec(),
             choose: Choice::default(),
             bootstrap: 1000,
             scaled_inputs: [20.0, 20.0],
@@ -294,6 +298,7 @@ impl Spec {
             ("px4_sweep", &self.px4_sweep),
             ("indi_sweep", &self.indi_sweep),
             ("ardupilot_sweep", &self.ardupilot_sweep),
+            ("l1_sweep", &self.l1_sweep),
         ] {
             for (i, s) in v.iter().enumerate() {
                 if !(*s >= 0.1 && *s <= 50.0) {
@@ -417,6 +422,7 @@ impl Spec {
             ("px4", &self.px4_sweep),
             ("indi", &self.indi_sweep),
             ("ardupilot", &self.ardupilot_sweep),
+            ("l1", &self.l1_sweep),
         ]
         .into_iter()
         .filter(|(b, _)| self.controllers.iter().any(|c| c == b))

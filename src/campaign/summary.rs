@@ -196,7 +196,7 @@ pub struct ControllerStats {
 
 /// Controllers from other projects that every controller is also paired
 /// against when the campaign flies them.
-pub const EXTERNAL_BASELINES: [&str; 3] = ["px4", "indi", "ardupilot"];
+pub const EXTERNAL_BASELINES: [&str; 4] = ["px4", "indi", "ardupilot", "l1"];
 
 /// A paired comparison against a baseline (`lqr_best`, or an external one
 /// of [`EXTERNAL_BASELINES`]) on one split and metric.
@@ -310,7 +310,7 @@ fn choose_best_by(
         .budget
         .as_ref()
         .and_then(|b| mean_of(b, &|r| Some(r.peak_pwm)));
-    let sweep: Vec<SweepPoint> = scales
+    let mut sweep: Vec<SweepPoint> = scales
         .iter()
         .map(|&s| {
             let name = name(s);
@@ -326,6 +326,15 @@ fn choose_best_by(
             }
         })
         .collect();
+    if budget.is_some() && !sweep.iter().any(|p| p.allowed && p.metric_mean.is_some()) {
+        // no scale within the budget: the part of the controller the scale
+        // does not change sets its peak (the `l1` baseline LQR's step), so
+        // the budget falls to the lowest peak the sweep reaches
+        let floor = relaxed_budget(sweep.iter().map(|p| p.peak_pwm_mean));
+        for p in &mut sweep {
+            p.allowed = p.peak_pwm_mean <= floor;
+        }
+    }
     let best = sweep
         .iter()
         .filter(|p| p.allowed && p.metric_mean.is_some())
@@ -338,8 +347,9 @@ fn choose_best_by(
         .or_else(|| scales.iter().copied().min_by(f64::total_cmp));
     let rule = match &spec.choose.budget {
         Some(b) => format!(
-            "the {what} with the lowest mean {} over the training conditions among those whose mean peak PWM there is no higher than {b}'s (the smallest scale if none is)",
-            spec.choose.metric
+            "the {what} with the lowest mean {} over the training conditions among those whose mean peak PWM there is no higher than {b}'s (if none is, no higher than the sweep's lowest plus {:.0} %)",
+            spec.choose.metric,
+            RELAXED_BUDGET_MARGIN * 100.0
         ),
         None => format!(
             "the {what} with the lowest mean {} over the training conditions",
@@ -353,6 +363,20 @@ fn choose_best_by(
         budget_peak_pwm: budget,
         sweep,
     }
+}
+
+/// How far above a sweep's lowest peak PWM the relaxed budget reaches
+/// (see [`relaxed_budget`]).
+pub const RELAXED_BUDGET_MARGIN: f64 = 0.01;
+
+/// The budget a sweep falls back to when none of its scales is within
+/// the fuzzy-LQR's peak PWM: the lowest peak among them (finite ones),
+/// plus [`RELAXED_BUDGET_MARGIN`]. Infinite when none is finite.
+pub fn relaxed_budget(peaks: impl Iterator<Item = f64>) -> f64 {
+    let lowest = peaks
+        .filter(|p| p.is_finite())
+        .fold(f64::INFINITY, f64::min);
+    lowest * (1.0 + RELAXED_BUDGET_MARGIN)
 }
 
 /// The whole summary.

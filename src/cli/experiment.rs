@@ -74,14 +74,21 @@ pub fn run(
             ("px4_best", "px4"),
             ("indi_best", "indi"),
             ("ardupilot_best", "ardupilot"),
+            ("l1_best", "l1"),
         ] {
             if let Some(r) = runs.iter().find(|r| r.name == name) {
                 let s = r.metrics.baseline_gain_scale.unwrap_or(1.0);
+                let what = if base == "l1" {
+                    "its filter cutoff"
+                } else {
+                    "its closed-loop poles"
+                };
                 println!(
-                    "{name}: {base} with its closed-loop poles x {s}: the lowest IAE (step + fault) among gain scales {:?} whose step peak PWM stays within the fuzzy-LQR's, on the same training conditions",
+                    "{name}: {base} with {what} x {s}: the lowest IAE (step + fault) among scales {:?} whose step peak PWM stays within the fuzzy-LQR's (if none does, within 1 % of the sweep's lowest), on the same training conditions",
                     fuzzy_lqr_sitl::sim::experiment::baseline_sweep(match base {
                         "px4" => fuzzy_lqr_sitl::config::ControllerMode::Px4,
                         "indi" => fuzzy_lqr_sitl::config::ControllerMode::Indi,
+                        "l1" => fuzzy_lqr_sitl::config::ControllerMode::L1,
                         _ => fuzzy_lqr_sitl::config::ControllerMode::Ardupilot,
                     })
                 );

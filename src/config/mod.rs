@@ -196,6 +196,9 @@ pub enum ControllerMode {
     /// ArduCopter 4.6's vertical position controller with its hover
     /// throttle learning (`control::ardupilot`), a baseline
     Ardupilot,
+    /// an L1 adaptive augmentation of the fixed-gain LQR without its
+    /// integrator (`control::l1`), a baseline
+    L1,
 }
 
 #[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]

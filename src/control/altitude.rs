@@ -12,6 +12,7 @@
 use super::ardupilot::{ArduInput, ArduParams, ArduVertical};
 use super::fuzzy::FuzzySystem;
 use super::indi::{IndiInput, IndiParams, IndiVertical};
+use super::l1::{L1Params, L1Vertical};
 use super::lqr::GainSet;
 use super::px4::{Px4Input, Px4Params, Px4Vertical};
 use super::tuner::Tuner;
@@ -194,6 +195,11 @@ pub struct AltitudeController {
     /// simulated time since ArduCopter's loop last ran, and its period [s]
     ardu_clock: (f64, f64),
     indi_every: u32,
+    /// `l1`: the adaptive loop, run every `l1_every` ticks with the
+    /// baseline LQR (K0 without its integral gain)
+    pub l1: L1Vertical,
+    l1_base: L1Params,
+    l1_every: u32,
     /// armed and in the air (PX4's hover thrust estimator runs only then)
     pub in_air: bool,
     pub last: AltOutput,
@@ -286,6 +292,9 @@ impl AltitudeController {
             ardu_base,
             ardu_clock: (f64::INFINITY, 0.0),
             indi_every,
+            l1: L1Vertical::new(L1Params::default().scaled(c.baseline_gain_scale)),
+            l1_base: L1Params::default(),
+            l1_every: ((1.0 / (super::l1::RATE_HZ * cfg.plant.dt_s)).round() as u32).max(1),
             in_air: true,
             last: AltOutput::default(),
         }
@@ -307,12 +316,14 @@ impl AltitudeController {
         i.reset();
         self.indi = i;
         self.ardu = ArduVertical::new(self.ardu_base.scaled(s), self.dt);
+        self.l1 = L1Vertical::new(self.l1_base.scaled(s));
     }
 
     /// The baselines' states back to rest at hover (their gains kept).
     pub fn reset_baselines(&mut self) {
         self.px4.reset();
         self.indi.reset();
+        self.l1.reset();
         self.ardu = ArduVertical::new(self.ardu.params, self.dt);
         self.ardu_clock = (f64::INFINITY, 0.0);
         self.px4_tick = 0;
@@ -352,6 +363,7 @@ impl AltitudeController {
         self.f_model = self.mass * self.g;
         self.px4.reset();
         self.indi.reset();
+        self.l1.reset();
         self.ardu = ArduVertical::new(self.ardu.params, self.dt);
         self.ardu_clock = (f64::INFINITY, 0.0);
         self.px4_tick = 0;
@@ -397,6 +409,7 @@ impl AltitudeController {
         let k = match self.opts.mode {
             ControllerMode::Lqr => self.gains.k0,
             ControllerMode::FuzzyLqr => self.scheduled_gain(t).0,
+            ControllerMode::L1 => self.l1_gain(),
             _ => [0.0; 4],
         };
         self.last = AltOutput {
@@ -458,6 +471,7 @@ impl AltitudeController {
             ControllerMode::Px4 => return self.step_px4(inp, z_ref, v_ref, a_ref),
             ControllerMode::Indi => return self.step_indi(inp, z_ref, v_ref, a_ref),
             ControllerMode::Ardupilot => return self.step_ardupilot(inp, z_ref, v_ref, a_ref),
+            ControllerMode::L1 => return self.step_l1(inp, f_meas, z_ref, v_ref, a_ref),
             _ => {}
         }
         // the fuzzy error: from the setpoint (the paper), or from the
@@ -661,6 +675,53 @@ impl AltitudeController {
             0.0,
         ];
         self.baseline_output(inp, x, 0.0)
+    }
+
+    /// The `l1` baseline's gain: K0 with its integral gain left out (the
+    /// L1 loop takes the integrator's place, as L1Quad's baseline has none).
+    pub fn l1_gain(&self) -> [f64; 4] {
+        let mut k = self.gains.k0;
+        k[3] = 0.0;
+        k
+    }
+
+    /// The `l1` step at the Crazyflie port's rate: the baseline LQR on the
+    /// design state (height, climb rate and thrust against the same
+    /// feed-forward as the LQR's), plus the L1 compensation u_ad as an
+    /// acceleration on the design mass. The predictor reads the thrust the
+    /// motors' model gives for what was applied (so a command the input
+    /// constraint clipped is not mistaken for a disturbance).
+    fn step_l1(
+        &mut self,
+        inp: &AltInput,
+        f_meas: f64,
+        z_ref: f64,
+        v_ref: f64,
+        a_ref: f64,
+    ) -> AltOutput {
+        let tilt = inp.tilt.clamp(0.5, 1.0);
+        let due = self.px4_tick.is_multiple_of(self.l1_every);
+        self.px4_tick = self.px4_tick.wrapping_add(1);
+        let k = self.l1_gain();
+        let f_ff = self.mass * (self.g + a_ref);
+        let x = [inp.z - z_ref, inp.z_dot - v_ref, f_meas - f_ff, 0.0];
+        if due {
+            let ts = self.dt * self.l1_every as f64;
+            if self.in_air {
+                let a_model = self.f_model * inp.tilt / self.mass - self.g;
+                self.l1.step(inp.z_dot, a_model, ts);
+            } else {
+                self.l1.reset();
+            }
+            let u: f64 = -(k[0] * x[0] + k[1] * x[1] + k[2] * x[2]);
+            let f_ad = self.mass * self.l1.u_ad / 4.0;
+            let raw = (f_ff / (4.0 * tilt) + u + f_ad / tilt) / self.k_motor;
+            self.hold_command(raw, false);
+        }
+        let mut out = self.baseline_output(inp, [x[0], x[1], self.l1.sigma, self.l1.u_ad], 0.0);
+        out.k = k;
+        self.last = out;
+        out
     }
 
     /// The `px4` step: PX4's cascade at its own rate on the same estimate

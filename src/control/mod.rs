@@ -2,7 +2,8 @@
 //! (Eq. 11-14), the MF tuner (Eq. 15), the fuzzy-LQR altitude loop (Eq. 16)
 //! the attitude loop that keeps the vehicle level, and horizontal flight
 //! (trajectory generator and position cascade); PX4's vertical cascade,
-//! ArduCopter's and INDI as baselines.
+//! ArduCopter's, INDI and an L1 adaptive
+//! augmentation as baselines.
 
 pub mod altitude;
 pub mod ardupilot;
@@ -10,6 +11,7 @@ pub mod attitude;
 pub mod ekf;
 pub mod fuzzy;
 pub mod indi;
+pub mod l1;
 pub mod lqr;
 pub mod position;
 pub mod px4;

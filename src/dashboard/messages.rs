@@ -46,6 +46,7 @@ pub fn controller_name(c: ControllerMode) -> &'static str {
         ControllerMode::Px4 => "px4",
         ControllerMode::Indi => "indi",
         ControllerMode::Ardupilot => "ardupilot",
+        ControllerMode::L1 => "l1",
     }
 }
 
@@ -124,7 +125,8 @@ pub fn state(s: &Snapshot) -> Value {
         "eff_hat": f(a.eff_hat),
         // the baselines' internal state (AltOutput::x: height and velocity
         // errors, PX4's velocity integrator / INDI's filtered acceleration
-        // error / ArduCopter's acceleration integrator) and the hover thrust
+        // error / ArduCopter's acceleration integrator / L1's disturbance
+        // estimate and compensation) and the hover thrust
         // PX4's estimator or ArduCopter's learning holds
         "x": fa(&a.x),
         "hover_thrust": f(a.hover_thrust),

@@ -299,17 +299,17 @@ pub enum Control {
     Learning(bool),
     /// FLQR_RESET
     ResetMf,
-    /// FLQR_MODE's value: 0 LQR, 1 fuzzy-LQR, 2 PX4, 3 INDI, 4 ArduCopter
+    /// FLQR_MODE's value: 0 LQR, 1 fuzzy-LQR, 2 PX4, 3 INDI, 4 ArduCopter, 5 L1
     Controller(u8),
 }
 
 /// The controllers the page can choose, in FLQR_MODE's order.
-pub const CONTROLLERS: [&str; 5] = ["lqr", "fuzzy_lqr", "px4", "indi", "ardupilot"];
+pub const CONTROLLERS: [&str; 6] = ["lqr", "fuzzy_lqr", "px4", "indi", "ardupilot", "l1"];
 
 /// Reads a control: `{"action": "fault", "motor": 0-4, "fraction": (0, 1]}`,
 /// `{"action": "clear_fault", "motor": 0-4}`, `{"action": "learning", "on":
 /// bool}`, `{"action": "reset_mf"}`, `{"action": "controller", "mode":
-/// "lqr" | "fuzzy_lqr" | "px4" | "indi" | "ardupilot"}`. The error names
+/// "lqr" | "fuzzy_lqr" | "px4" | "indi" | "ardupilot" | "l1"}`. The error names
 /// the field and what it allows.
 pub fn parse_control(body: &[u8]) -> Result<Control, String> {
     let v: Value = serde_json::from_slice(body).map_err(|e| format!("not JSON: {e}"))?;

@@ -406,6 +406,7 @@ function drawLive() {
     px4: [["hover thrust (HTE) [0-1]", "hover"], ["velocity error [m/s]", "x2"], ["velocity integrator [m/s²]", "x4"]],
     ardupilot: [["hover throttle (learnt) [0-1]", "hover"], ["velocity error [m/s]", "x2"], ["accel. integrator [‰]", "x4"]],
     indi: [["height error [m]", "x1"], ["velocity error [m/s]", "x2"], ["filtered accel. error [m/s²]", "x3"]],
+    l1: [["height error [m]", "x1"], ["disturbance estimate σ̂ [m/s²]", "x3"], ["compensation u_ad [m/s²]", "x4"]],
   }[s.controller];
   timePlot($("p-gain"), t0, t1, inner
     ? inner.map(([label, key], i) => ({ label, series: [H.s(key, "", COLORS[i])] }))

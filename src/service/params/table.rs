@@ -30,10 +30,10 @@ fn set_motor(v: &mut Vehicle, motor: u8, x: f64) -> Result<(), String> {
 pub const PARAMS: &[ParamDef] = &[
     ParamDef::int(
         "FLQR_MODE",
-        [0.0, 4.0],
+        [0.0, 5.0],
         "",
         "altitude controller: 0 LQR, 1 fuzzy-LQR; baselines 2 PX4's cascade, 3 INDI, \
-         4 ArduCopter's (controller.mode)",
+         4 ArduCopter's, 5 L1 adaptive (controller.mode)",
     )
     .get(|_, v| match v.autopilot.alt.opts.mode {
         ControllerMode::Lqr => 0.0,
@@ -41,6 +41,7 @@ pub const PARAMS: &[ParamDef] = &[
         ControllerMode::Px4 => 2.0,
         ControllerMode::Indi => 3.0,
         ControllerMode::Ardupilot => 4.0,
+        ControllerMode::L1 => 5.0,
     })
     .set(|_, v, x| {
         let m = match x.round() as i64 {
@@ -48,7 +49,8 @@ pub const PARAMS: &[ParamDef] = &[
             1 => ControllerMode::FuzzyLqr,
             2 => ControllerMode::Px4,
             3 => ControllerMode::Indi,
-            _ => ControllerMode::Ardupilot,
+            4 => ControllerMode::Ardupilot,
+            _ => ControllerMode::L1,
         };
         v.apply(Command::SetController(m))
             .map_err(|e| format!("{e:?}"))

@@ -68,11 +68,17 @@ pub const INDI_SWEEP: [f64; 9] = [1.0, 1.5, 2.0, 2.5, 3.0, 4.0, 5.0, 6.0, 8.0];
 /// Gain scales the `ardupilot_best` sweep tries.
 pub const ARDUPILOT_SWEEP: [f64; 9] = [0.5, 0.75, 1.0, 1.25, 1.5, 2.0, 2.5, 3.0, 4.0];
 
-/// The gain sweep of a baseline mode (`px4`, `indi`, `ardupilot`).
+/// Cutoff scales of C(s) the `l1_best` sweep tries (the Crazyflie port's
+/// 1 rad/s times s; L1 theory trades a higher cutoff's faster rejection
+/// against robustness to delay and noise, so the sweep settles it).
+pub const L1_SWEEP: [f64; 9] = [1.0, 2.0, 5.0, 10.0, 15.0, 20.0, 30.0, 40.0, 50.0];
+
+/// The gain sweep of a baseline mode (`px4`, `indi`, `ardupilot`, `l1`).
 pub fn baseline_sweep(mode: ControllerMode) -> &'static [f64] {
     match mode {
         ControllerMode::Indi => &INDI_SWEEP,
         ControllerMode::Ardupilot => &ARDUPILOT_SWEEP,
+        ControllerMode::L1 => &L1_SWEEP,
         _ => &PX4_SWEEP,
     }
 }
@@ -168,15 +174,17 @@ pub fn lqr_best_sweep(cfg: &Config) -> Result<(f64, Vec<SweepPoint>), LqrError> 
     Ok((best, pts))
 }
 
-/// The `px4_best` and `indi_best` sweeps: the baseline `mode` at each
+/// The `px4_best`, `indi_best`, `ardupilot_best` and `l1_best` sweeps: the baseline `mode` at each
 /// gain scale of [`baseline_sweep`] on the training conditions, chosen by
 /// `lqr_best`'s rule on the step: the lowest IAE of step plus fault, the
 /// input limit never reached and the step's peak PWM no higher than the
 /// learning fuzzy-LQR's. The fault's peak is not budgeted: at every scale
 /// PX4's cascade peaks a little above the fuzzy-LQR there (it wins the
 /// lost thrust back on its integrator, later and higher), so the budget
-/// would leave no scale at all. Returns the chosen scale (the smallest if
-/// none is allowed) and every point.
+/// would leave no scale at all. When no scale is within the step's
+/// budget, the budget falls to the lowest unsaturated step peak plus 1 %
+/// ([`crate::campaign::summary::relaxed_budget`]). Returns the chosen
+/// scale (the smallest if none is allowed) and every point.
 pub fn baseline_best_sweep(
     cfg: &Config,
     mode: ControllerMode,
@@ -220,6 +228,17 @@ pub fn baseline_best_sweep(
             allowed: !saturated && peak_pwm[0] <= budget[0] + 1e-12,
         });
     }
+    if !pts.iter().any(|p| p.allowed) {
+        // no scale within the budget (the `l1` baseline LQR sets its step
+        // peak, whatever the cutoff): the budget falls to the lowest step
+        // peak among the unsaturated scales, as a campaign's does
+        let floor = crate::campaign::summary::relaxed_budget(
+            pts.iter().filter(|p| !p.saturated).map(|p| p.peak_pwm[0]),
+        );
+        for p in &mut pts {
+            p.allowed = !p.saturated && p.peak_pwm[0] <= floor;
+        }
+    }
     let best = pts
         .iter()
         .filter(|p| p.allowed)
@@ -251,6 +270,11 @@ pub fn variants(cfg: &Config) -> Vec<Variant> {
             "ardupilot",
             "ardupilot_best",
             "ArduCopter's controller at the gain scale its sweep chooses",
+        ),
+        (
+            "l1",
+            "l1_best",
+            "L1 augmentation at the filter cutoff its sweep chooses",
         ),
     ] {
         if let Some(p) = v.iter().find(|x| x.name == base).cloned() {
@@ -377,6 +401,16 @@ pub fn variants_with(cfg: &Config, best: f64) -> Vec<Variant> {
                 ..plain
             },
             label: "ArduCopter 4.6 position controller + hover learning",
+            gain: Gain::Design,
+        },
+        Variant {
+            name: "l1",
+            opts: AltOptions {
+                mode: ControllerMode::L1,
+                learning: false,
+                ..plain
+            },
+            label: "L1 adaptive augmentation of the LQR (L1Quad)",
             gain: Gain::Design,
         },
     ]
