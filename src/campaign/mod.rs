@@ -88,6 +88,13 @@ pub struct Row {
     pub ekf_cost_first: Option<f64>,
     pub ekf_cost_last: Option<f64>,
     pub ekf_resets: Option<u32>,
+    /// the learning EKF's mean normalised innovation squared (1 when its
+    /// model of its errors is right)
+    pub ekf_nis_mean: Option<f64>,
+    /// covariance resets the divergence guard fired (`ekf.guard`)
+    pub ekf_guard_resets: Option<u32>,
+    /// trace of the EKF's covariance at the end over its initial trace
+    pub ekf_p_trace_ratio: Option<f64>,
     /// a fault in hover: the most the height fell below the setpoint after
     /// it [m]
     pub peak_loss_m: Option<f64>,
@@ -179,6 +186,22 @@ pub fn controller_setup(
                     "fuzzy_lqr_frozen"
                 };
                 let (o, g) = find(base);
+                (o, g, c)
+            }
+            "fuzzy_lqr_gauss" | "fuzzy_lqr_bell" => {
+                let mut c = cfg.clone();
+                c.fuzzy.mf_shape = if n == "fuzzy_lqr_gauss" {
+                    crate::config::MfShape::Gaussian
+                } else {
+                    crate::config::MfShape::Bell
+                };
+                let (o, g) = find("fuzzy_lqr");
+                (o, g, c)
+            }
+            "fuzzy_lqr_guard" => {
+                let mut c = cfg.clone();
+                c.ekf.guard = true;
+                let (o, g) = find("fuzzy_lqr");
                 (o, g, c)
             }
             "fuzzy_lqr_effort" => {
@@ -299,6 +322,16 @@ fn run_with_trace(
         ekf_cost_first: ekf_costs.map(|c| c.0),
         ekf_cost_last: ekf_costs.map(|c| c.1),
         ekf_resets: learning.then_some(v.autopilot.alt.tuner.resets),
+        ekf_nis_mean: learning
+            .then_some(v.autopilot.alt.tuner.health.nis_mean)
+            .filter(|_| v.autopilot.alt.tuner.updates > 0),
+        ekf_guard_resets: learning.then_some(v.autopilot.alt.tuner.health.nis_resets),
+        ekf_p_trace_ratio: learning
+            .then(|| {
+                let t = &v.autopilot.alt.tuner;
+                t.health.p_trace / t.initial_trace()
+            })
+            .filter(|_| v.autopilot.alt.tuner.updates > 0),
         peak_loss_m,
         within_5cm_s,
         within_10cm_s,

@@ -141,7 +141,7 @@ pub struct Spec {
 }
 
 /// Every controller a campaign can fly (besides the sweep).
-pub const CONTROLLERS: [&str; 15] = [
+pub const CONTROLLERS: [&str; 18] = [
     "lqr",
     "lqr_aug",
     "fuzzy_lqr",
@@ -151,6 +151,9 @@ pub const CONTROLLERS: [&str; 15] = [
     "fuzzy_lqr_sym",
     "fuzzy_lqr_scaled",
     "fuzzy_lqr_effort",
+    "fuzzy_lqr_guard",
+    "fuzzy_lqr_gauss",
+    "fuzzy_lqr_bell",
     "fuzzy_lqr_ref",
     "fuzzy_lqr_ref_frozen",
     "px4",

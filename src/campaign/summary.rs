@@ -21,7 +21,7 @@ pub struct MetricDef {
 }
 
 /// The metrics the summary reports.
-pub const METRICS: [MetricDef; 15] = [
+pub const METRICS: [MetricDef; 17] = [
     MetricDef {
         name: "iae",
         get: |r| Some(r.iae),
@@ -82,6 +82,14 @@ pub const METRICS: [MetricDef; 15] = [
         // the mean is the crash rate
         name: "crashed",
         get: |r| Some(r.crashed),
+    },
+    MetricDef {
+        name: "ekf_nis_mean",
+        get: |r| r.ekf_nis_mean,
+    },
+    MetricDef {
+        name: "ekf_guard_resets",
+        get: |r| r.ekf_guard_resets.map(f64::from),
     },
 ];
 
@@ -283,7 +291,12 @@ pub fn choose_baseline_best(spec: &Spec, rows: &[Row], base: &str, scales: &[f64
             .map(|i| names[i].clone())
             .unwrap_or_default()
     };
-    choose_best_by(spec, rows, scales, &name_of, &format!("{base} gain scale"))
+    let what = if base == "l1" {
+        "l1 filter cutoff scale".to_string()
+    } else {
+        format!("{base} gain scale")
+    };
+    choose_best_by(spec, rows, scales, &name_of, &what)
 }
 
 /// The scale of `scales` (rows named by `name`) with the lowest mean

@@ -158,9 +158,10 @@ fn write_verdict(dir: &Path, out: &mut impl std::io::Write) -> Result<()> {
     if let Some(m) = s["baseline_best"].as_object() {
         for (name, b) in m {
             let rows = b["rows"].as_str().unwrap_or("");
+            let what = if name == "l1_best" { "cutoff" } else { "gain" };
             writeln!(
                 out,
-                "{name} = {rows} (gain x {}): {}",
+                "{name} = {rows} ({what} x {}): {}",
                 b["q_scale"],
                 b["rule"].as_str().unwrap_or("")
             )?;

@@ -127,6 +127,23 @@ pub struct FuzzyConfig {
     pub input_scale: [f64; 2],
     /// what the fuzzy error e is measured from
     pub error_from: ErrorFrom,
+    /// the input sets' shape (the output sets stay the triangles of Eq. 10)
+    pub mf_shape: MfShape,
+}
+
+/// The shape of the input membership functions. Each keeps the
+/// triangle's three parameters (b-, b+, c) and its full width at half
+/// membership, so the same 42 parameters, bounds and EKF learn it.
+#[derive(Debug, Clone, Copy, Serialize, Deserialize, PartialEq, Eq, Default)]
+#[serde(rename_all = "snake_case")]
+pub enum MfShape {
+    /// the paper's triangles (Eq. 4-5)
+    #[default]
+    Triangle,
+    /// exp(-d^2 / (2 s^2)), s = b / (2 sqrt(2 ln 2)) on each side of c
+    Gaussian,
+    /// generalised bell 1 / (1 + (d / a)^4), a = b / 2 on each side of c
+    Bell,
 }
 
 /// The fuzzy input e = (this) - z.
@@ -166,6 +183,13 @@ pub struct EkfConfig {
     pub max_half_width_frac: f64,
     /// minimum distance between neighbouring centres, fraction of initial spacing
     pub min_center_gap_frac: f64,
+    /// the divergence guard (`control::tuner`): every variance bounded by
+    /// its initial value, and the covariance reset to it when the mean
+    /// normalised innovation over a window of updates is above what a
+    /// consistent filter gives at 99.9 %
+    pub guard: bool,
+    /// the guard's window [updates]
+    pub guard_window_updates: u32,
 }
 
 /// The reading of Eq. 16, how the fuzzy output T in [0, 1] schedules K.

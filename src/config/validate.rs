@@ -185,6 +185,12 @@ impl Config {
         check_open("ekf.min_half_width_frac", k.min_half_width_frac, 0.0, 1.0)?;
         check("ekf.max_half_width_frac", k.max_half_width_frac, 1.0, 100.0)?;
         check("ekf.min_center_gap_frac", k.min_center_gap_frac, 0.0, 0.9)?;
+        check(
+            "ekf.guard_window_updates",
+            k.guard_window_updates as f64,
+            10.0,
+            1_000_000.0,
+        )?;
 
         let c = &self.controller;
         check_open(

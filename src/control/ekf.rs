@@ -50,9 +50,51 @@ impl<const N: usize> ScalarEkf<N> {
         self.p.copy_from_slice(&self.p0);
     }
 
+    /// The initial covariance's diagonal entry `i`.
+    pub fn p0_diag(&self, i: usize) -> f64 {
+        self.p0[i * N + i]
+    }
+
+    /// Trace of P.
+    pub fn trace(&self) -> f64 {
+        (0..N).map(|i| self.p[i * N + i]).sum()
+    }
+
+    /// Bounds every variance by its initial value: P <- D P D with
+    /// D_ii = min(1, sqrt(P0_ii / P_ii)), which keeps P symmetric positive
+    /// definite and every correlation as it was. The random walk adds Q at
+    /// every update, so a direction the measurements do not excite (every
+    /// parameter of a rule that is not firing, all of them in a still
+    /// hover, where dz/dT decays to 0) would grow without bound, and the
+    /// first excitation after a long hover would then take a step of that
+    /// size. Returns whether any variance was bounded.
+    pub fn cap_to_initial(&mut self) -> bool {
+        let mut d = [1.0; N];
+        let mut any = false;
+        for (i, di) in d.iter_mut().enumerate() {
+            let (pii, p0) = (self.p[i * N + i], self.p0[i * N + i]);
+            // (a variance at its bound, up to rounding, is left)
+            if pii > p0 * (1.0 + 1e-9) {
+                *di = (p0 / pii).sqrt();
+                any = true;
+            }
+        }
+        if any {
+            for i in 0..N {
+                let row = &mut self.p[i * N..(i + 1) * N];
+                for (pij, dj) in row.iter_mut().zip(d.iter()) {
+                    *pij *= d[i] * dj;
+                }
+            }
+        }
+        any
+    }
+
     /// One predict + update with innovation `nu = d - h(x)` and Jacobian
-    /// row `h` whose non-zeros are at `nz`. On error nothing is changed.
-    pub fn update(&mut self, nu: f64, h: &[f64; N], nz: &[usize]) -> Result<(), EkfError> {
+    /// row `h` whose non-zeros are at `nz`; returns the normalised
+    /// innovation squared nu^2 / S (chi-square with one degree of freedom
+    /// when the filter is consistent). On error nothing is changed.
+    pub fn update(&mut self, nu: f64, h: &[f64; N], nz: &[usize]) -> Result<f64, EkfError> {
         if !nu.is_finite() || nz.iter().any(|&j| !h[j].is_finite()) {
             return Err(EkfError::NonFinite);
         }
@@ -93,7 +135,7 @@ impl<const N: usize> ScalarEkf<N> {
             }
             row[i] += self.q[i];
         }
-        Ok(())
+        Ok(nu * nu * inv_s)
     }
 
     /// Largest asymmetry |P_ij - P_ji|.
@@ -131,6 +173,28 @@ mod tests {
         }
         assert!((f.x[0] - 2.0).abs() < 1e-3 && (f.x[1] + 1.0).abs() < 1e-3);
         assert!(f.asymmetry() < 1e-12);
+    }
+
+    #[test]
+    fn the_cap_bounds_each_variance_by_its_prior_and_keeps_correlations() {
+        let mut f = ScalarEkf::<3>::new([0.0; 3], [1.0, 4.0, 9.0], [0.5; 3], 1.0);
+        // grow P (no information in the third direction), then correlate
+        for k in 0..50 {
+            let u = (k as f64 * 0.7).sin();
+            let nis = f.update(0.1 * u, &[u, 1.0, 0.0], &[0, 1]).unwrap();
+            assert!(nis.is_finite() && nis >= 0.0);
+        }
+        assert!(f.p[8] > 9.0, "the unexcited variance grew: {}", f.p[8]);
+        let corr = |f: &ScalarEkf<3>| f.p[1] / (f.p[0] * f.p[4]).sqrt();
+        let before = corr(&f);
+        assert!(f.cap_to_initial());
+        for i in 0..3 {
+            assert!(f.p[i * 3 + i] <= f.p0_diag(i) * (1.0 + 1e-12));
+        }
+        assert!((corr(&f) - before).abs() < 1e-12);
+        assert!(f.asymmetry() < 1e-12);
+        assert!(!f.cap_to_initial(), "nothing left to bound");
+        assert!((f.trace() - (f.p[0] + f.p[4] + f.p[8])).abs() < 1e-12);
     }
 
     #[test]

@@ -7,7 +7,7 @@
 //! then for each e_dot set: `[b-_k2, b+_k2, c_k2]`, then for each output
 //! set: `[beta-_j, beta+_j, gamma_j]`. Output sets are Z, S, M, B.
 
-use crate::config::FuzzyConfig;
+use crate::config::{FuzzyConfig, MfShape};
 
 pub const N_E: usize = 5;
 pub const N_D: usize = 5;
@@ -60,6 +60,63 @@ fn tri_grad(z: f64, lo: f64, hi: f64, c: f64) -> (f64, [f64; 3]) {
     }
 }
 
+/// sigma of the Gaussian set per unit half-width: 1 / (2 sqrt(2 ln 2)),
+/// so that it is 1/2 at half the half-width, as the triangle is.
+const GAUSS_SIGMA_PER_WIDTH: f64 = 0.424_660_900_144_009_5;
+
+/// Membership of `z` in an input set of `shape` with half-widths `lo`
+/// (b-), `hi` (b+) and centre `c`.
+#[inline]
+pub fn membership(shape: MfShape, z: f64, lo: f64, hi: f64, c: f64) -> f64 {
+    match shape {
+        MfShape::Triangle => tri(z, lo, hi, c),
+        _ => smooth_grad(shape, z, lo, hi, c).0,
+    }
+}
+
+/// A smooth set's membership and its partial derivatives with respect to
+/// (b-, b+, c): positive everywhere, so every parameter of every set has a
+/// sensitivity at every input (the triangle's is zero outside its support).
+#[inline]
+fn smooth_grad(shape: MfShape, z: f64, lo: f64, hi: f64, c: f64) -> (f64, [f64; 3]) {
+    let d = z - c;
+    let (w, side) = if d <= 0.0 { (lo, 0) } else { (hi, 1) };
+    let mut g = [0.0; 3];
+    let mu = match shape {
+        MfShape::Gaussian => {
+            // mu = exp(-u^2 / 2), u = d / s, s = k w:
+            // dmu/dc = mu d / s^2, dmu/dw = mu u^2 / w
+            let s = GAUSS_SIGMA_PER_WIDTH * w;
+            let u = d / s;
+            let mu = (-0.5 * u * u).exp();
+            g[2] = mu * d / (s * s);
+            g[side] = mu * u * u / w;
+            mu
+        }
+        _ => {
+            // mu = 1 / (1 + u^4), u = d / a, a = w / 2:
+            // dmu/dc = 4 u^3 mu^2 / a, dmu/dw = 2 u^4 mu^2 / a
+            let a = 0.5 * w;
+            let u = d / a;
+            let u2 = u * u;
+            let mu = 1.0 / (1.0 + u2 * u2);
+            g[2] = 4.0 * u2 * u * mu * mu / a;
+            g[side] = 2.0 * u2 * u2 * mu * mu / a;
+            mu
+        }
+    };
+    (mu, g)
+}
+
+/// Membership and its gradient for `shape`.
+#[inline]
+fn membership_grad(shape: MfShape, z: f64, lo: f64, hi: f64, c: f64) -> (f64, [f64; 3]) {
+    match shape {
+        MfShape::Triangle => tri_grad(z, lo, hi, c),
+        _ => smooth_grad(shape, z, lo, hi, c),
+    }
+}
+
 /// A two-input Mamdani system with a 5 x 5 rule base.
 #[derive(Debug, Clone, PartialEq)]
 pub struct FuzzySystem {
@@ -69,6 +126,8 @@ pub struct FuzzySystem {
     pub rules: [[u8; N_E]; N_D],
     pub e_range: [f64; 2],
     pub d_range: [f64; 2],
+    /// the input sets' shape
+    pub shape: MfShape,
 }
 
 /// Output of one evaluation.
@@ -111,6 +170,7 @@ impl FuzzySystem {
             rules,
             e_range: c.e_range,
             d_range: c.e_dot_range,
+            shape: c.mf_shape,
         }
     }
 
@@ -159,11 +219,11 @@ impl FuzzySystem {
         let mut fd = [0.0; N_D];
         for i in 0..N_E {
             let t = &self.theta[3 * i..3 * i + 3];
-            fe[i] = tri(e, t[0], t[1], t[2]);
+            fe[i] = membership(self.shape, e, t[0], t[1], t[2]);
         }
         for k in 0..N_D {
             let t = &self.theta[OFF_D + 3 * k..OFF_D + 3 * k + 3];
-            fd[k] = tri(ed, t[0], t[1], t[2]);
+            fd[k] = membership(self.shape, ed, t[0], t[1], t[2]);
         }
         (fe, fd)
     }
@@ -209,11 +269,11 @@ impl FuzzySystem {
         let mut fd = [(0.0, [0.0; 3]); N_D];
         for i in 0..N_E {
             let t = &self.theta[3 * i..3 * i + 3];
-            fe[i] = tri_grad(e, t[0], t[1], t[2]);
+            fe[i] = membership_grad(self.shape, e, t[0], t[1], t[2]);
         }
         for k in 0..N_D {
             let t = &self.theta[OFF_D + 3 * k..OFF_D + 3 * k + 3];
-            fd[k] = tri_grad(ed, t[0], t[1], t[2]);
+            fd[k] = membership_grad(self.shape, ed, t[0], t[1], t[2]);
         }
         let mut cs = [(0.0, 0.0); N_OUT];
         for (j, v) in cs.iter_mut().enumerate() {
@@ -379,6 +439,47 @@ mod tests {
         for (e, ed, t) in cases {
             let o = f.output(e, ed);
             assert!((o.t - t).abs() < 1e-11, "({e},{ed}) -> {} want {t}", o.t);
+        }
+    }
+
+    #[test]
+    fn smooth_sets_keep_the_triangles_half_width_and_their_gradient_is_exact() {
+        for shape in [MfShape::Triangle, MfShape::Gaussian, MfShape::Bell] {
+            // 1/2 at half of each side's half-width, 1 at the centre
+            let (lo, hi, c) = (0.8, 1.4, 0.3);
+            assert!((membership(shape, c - lo / 2.0, lo, hi, c) - 0.5).abs() < 1e-12);
+            assert!((membership(shape, c + hi / 2.0, lo, hi, c) - 0.5).abs() < 1e-12);
+            assert_eq!(membership(shape, c, lo, hi, c), 1.0);
+            if shape != MfShape::Triangle {
+                // positive outside the triangle's support
+                assert!(membership(shape, c + 1.5 * hi, lo, hi, c) > 0.0);
+            }
+            // dT/dtheta of the whole system against central differences
+            let mut f = sys();
+            f.shape = shape;
+            let mut g = [0.0; N_PARAMS];
+            for (e, ed) in [(0.37, -1.3), (-1.9, 2.2), (2.6, 0.4)] {
+                let o = f.output_with_grad(e, ed, &mut g);
+                assert!(o.t > 0.0 && o.t < 1.0);
+                let mut nonzero = 0;
+                for j in 0..N_PARAMS {
+                    let h = 1e-6;
+                    let (mut a, mut b) = (f.clone(), f.clone());
+                    a.theta[j] += h;
+                    b.theta[j] -= h;
+                    let fd = (a.output(e, ed).t - b.output(e, ed).t) / (2.0 * h);
+                    assert!(
+                        (fd - g[j]).abs() < 1e-5 * (1.0 + fd.abs()),
+                        "{shape:?} at ({e}, {ed}) param {j}: {fd} vs {}",
+                        g[j]
+                    );
+                    nonzero += (g[j] != 0.0) as usize;
+                }
+                // the smooth sets give every input parameter a sensitivity
+                if shape != MfShape::Triangle {
+                    assert!(nonzero >= 3 * (N_E + N_D), "{shape:?}: {nonzero}");
+                }
+            }
         }
     }
 

@@ -37,6 +37,57 @@ pub struct Tuner {
     /// number of EKF updates applied
     pub updates: u64,
     grad: [f64; N_PARAMS],
+    /// the consistency record and the divergence guard
+    pub health: EkfHealth,
+    guard: Option<Guard>,
+}
+
+/// What the learning EKF's consistency looks like: the normalised
+/// innovation squared (NIS, nu^2 / S of the tracking row, chi-square with
+/// one degree of freedom, mean 1, when the filter's model of its errors
+/// is right) and the covariance.
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct EkfHealth {
+    /// NIS of the last update
+    pub nis: f64,
+    /// mean NIS over every update so far
+    pub nis_mean: f64,
+    /// mean NIS of the last complete window (the guard's)
+    pub nis_window_mean: f64,
+    /// trace of P after the last update
+    pub p_trace: f64,
+    /// updates after which some variance was bounded by its initial value
+    pub capped: u64,
+    /// covariance resets the guard's NIS test fired
+    pub nis_resets: u32,
+    nis_sum: f64,
+    nis_n: u64,
+}
+
+/// The divergence guard's state.
+#[derive(Debug, Clone, Copy)]
+struct Guard {
+    window: u32,
+    /// the 99.9 % point of the mean of `window` chi-square(1) draws
+    limit: f64,
+    sum: f64,
+    n: u32,
+}
+
+impl Guard {
+    fn new(window: u32) -> Self {
+        let w = window.max(1) as f64;
+        // the mean of W chi-square(1) draws has mean 1 and variance 2 / W;
+        // its 99.9 % point (Wilson-Hilferty, z = 3.090) is
+        // (1 - 2/(9W) + z sqrt(2/(9W)))^3
+        let c = 2.0 / (9.0 * w);
+        Guard {
+            window: window.max(1),
+            limit: (1.0 - c + 3.090 * c.sqrt()).powi(3),
+            sum: 0.0,
+            n: 0,
+        }
+    }
 }
 
 impl Tuner {
@@ -88,7 +139,49 @@ impl Tuner {
             resets: 0,
             updates: 0,
             grad: [0.0; N_PARAMS],
+            health: EkfHealth::default(),
+            guard: cfg.guard.then(|| Guard::new(cfg.guard_window_updates)),
         }
+    }
+
+    /// Trace of the initial covariance.
+    pub fn initial_trace(&self) -> f64 {
+        (0..N_PARAMS).map(|i| self.ekf.p0_diag(i)).sum()
+    }
+
+    /// The guard's NIS limit on a window's mean (None: the guard is off).
+    pub fn guard_limit(&self) -> Option<f64> {
+        self.guard.map(|g| g.limit)
+    }
+
+    /// Records an applied update's NIS and runs the guard on it.
+    fn after_update(&mut self, nis: f64) {
+        let h = &mut self.health;
+        h.nis = nis;
+        h.nis_sum += nis;
+        h.nis_n += 1;
+        h.nis_mean = h.nis_sum / h.nis_n as f64;
+        if let Some(g) = &mut self.guard {
+            g.sum += nis;
+            g.n += 1;
+            if g.n >= g.window {
+                h.nis_window_mean = g.sum / g.n as f64;
+                // a window whose innovations are far larger than the
+                // filter expects: its covariance is too confident for what
+                // it now sees (a fault changed the plant), so it is reset
+                // to the prior and learns again at its initial rate
+                if h.nis_window_mean > g.limit {
+                    self.ekf.reset_covariance();
+                    h.nis_resets += 1;
+                }
+                g.sum = 0.0;
+                g.n = 0;
+            }
+            if self.ekf.cap_to_initial() {
+                h.capped += 1;
+            }
+        }
+        h.p_trace = self.ekf.trace();
     }
 
     /// Integrates the sensitivity model one step: s' = Acl s - B dK x.
@@ -166,7 +259,8 @@ impl Tuner {
         let before = fuzzy.theta;
         // innovation: d - h(x) = 0 - eps, then 0 - v for the effort row
         let mut res = self.ekf.update(-eps, &h, &nz[..n]);
-        if let (Ok(()), Some((v, dv_dt))) = (&res, effort) {
+        let nis = *res.as_ref().unwrap_or(&f64::NAN);
+        if let (Ok(_), Some((v, dv_dt))) = (&res, effort) {
             if dv_dt != 0.0 && v.is_finite() {
                 for &j in &nz[..n] {
                     h[j] = dv_dt * self.grad[j];
@@ -175,13 +269,14 @@ impl Tuner {
             }
         }
         match res {
-            Ok(()) => {
+            Ok(_) => {
                 let mut theta = self.ekf.x;
                 self.project(&mut theta);
                 if theta.iter().all(|v| v.is_finite()) {
                     fuzzy.theta = theta;
                     self.ekf.x = theta;
                     self.updates += 1;
+                    self.after_update(nis);
                     true
                 } else {
                     fuzzy.theta = before;
@@ -298,6 +393,77 @@ mod tests {
         assert!(t.learn(&mut f, 0.5, -2.0, 0.01));
         assert_ne!(f.theta, theta0);
         assert_eq!(t.updates, 1);
+    }
+
+    #[test]
+    fn the_guards_limit_is_the_999_point_of_a_windows_mean_nis() {
+        // chi-square quantiles / k: 149.449 / 100, 29.588 / 10
+        for (w, exact, tol) in [(100, 1.49449, 0.002), (10, 2.9588, 0.01)] {
+            let l = Guard::new(w).limit;
+            assert!(
+                (l / exact - 1.0).abs() < tol,
+                "window {w}: {l} against {exact}"
+            );
+        }
+    }
+
+    #[test]
+    fn the_guard_is_quiet_on_a_consistent_filter_and_resets_an_overconfident_one() {
+        use rand::{RngExt, SeedableRng};
+        let mut cfg = Config::default();
+        cfg.ekf.guard = true;
+        cfg.ekf.guard_window_updates = 100;
+        let f = FuzzySystem::from_config(&cfg.fuzzy);
+        let mut t = Tuner::new(&cfg.ekf, &f);
+        let mut rng = rand_pcg::Pcg64Mcg::seed_from_u64(7);
+        let mut normal = move || -> f64 { rng.sample(rand_distr::StandardNormal) };
+        // 100 windows of NIS as a consistent filter gives them: chi-square(1)
+        for _ in 0..10_000 {
+            let z = normal();
+            t.after_update(z * z);
+        }
+        assert!(
+            (t.health.nis_mean - 1.0).abs() < 0.05,
+            "{}",
+            t.health.nis_mean
+        );
+        assert!(
+            t.health.nis_resets <= 2,
+            "{} false alarms in 100 windows",
+            t.health.nis_resets
+        );
+        // innovations twice the size the filter expects (NIS x 4): every
+        // window is reset
+        let before = t.health.nis_resets;
+        for _ in 0..10_000 {
+            let z = 2.0 * normal();
+            t.after_update(z * z);
+        }
+        assert!(
+            t.health.nis_resets - before >= 99,
+            "{}",
+            t.health.nis_resets - before
+        );
+        // the cap: a covariance grown past the prior is bounded by it
+        for i in 0..N_PARAMS {
+            t.ekf.p[i * N_PARAMS + i] *= 10.0;
+        }
+        t.after_update(1.0);
+        assert!(t.health.p_trace <= t.initial_trace() * (1.0 + 1e-12));
+        assert!(t.health.capped > 0);
+        // off, the same record is kept and nothing is changed
+        cfg.ekf.guard = false;
+        let mut t = Tuner::new(&cfg.ekf, &f);
+        for i in 0..N_PARAMS {
+            t.ekf.p[i * N_PARAMS + i] *= 10.0;
+        }
+        for _ in 0..1000 {
+            t.after_update(9.0);
+        }
+        assert_eq!(t.health.nis_resets, 0);
+        assert_eq!(t.health.nis_mean, 9.0);
+        assert!((t.health.p_trace / t.initial_trace() - 10.0).abs() < 1e-9);
+        assert_eq!(t.guard_limit(), None);
     }
 
     #[test]

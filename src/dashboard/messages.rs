@@ -82,6 +82,8 @@ pub fn hello(system_id: u8, rate_hz: f64, base: &FuzzySystem, initial: &[f64; N_
         "e_range": fa(&base.e_range),
         "e_dot_range": fa(&base.d_range),
         "input_sets": INPUT_SETS,
+        // the input sets' shape: triangle, gaussian or bell (fuzzy.mf_shape)
+        "mf_shape": base.shape,
         "output_sets": OUTPUT_SETS,
         "rules": base.rules.iter().map(|r| r.iter().map(|&j| OUTPUT_SETS[j as usize]).collect::<Vec<_>>()).collect::<Vec<_>>(),
     })
@@ -118,6 +120,13 @@ pub fn state(s: &Snapshot) -> Value {
         "cost": f(a.cost),
         "ekf_updates": s.ekf_updates,
         "ekf_resets": s.ekf_resets,
+        // NIS of the last update (1 on average when the EKF is consistent),
+        // its mean so far, the covariance trace over its initial value, and
+        // the resets of the divergence guard (ekf.guard)
+        "ekf_nis": f(s.ekf_health.nis),
+        "ekf_nis_mean": f(s.ekf_health.nis_mean),
+        "ekf_p_trace_ratio": f(s.ekf_health.p_trace / s.ekf_p0_trace),
+        "ekf_guard_resets": s.ekf_health.nis_resets,
         "saturated": a.saturated,
         "pwm": fa(&s.pwm),
         "pwm_limits": fa(&s.pwm_limits),
@@ -223,6 +232,10 @@ mod tests {
             "hover_thrust",
             "theta",
             "battery",
+            "ekf_nis",
+            "ekf_nis_mean",
+            "ekf_p_trace_ratio",
+            "ekf_guard_resets",
         ] {
             assert!(s.get(k).is_some(), "missing {k}");
         }

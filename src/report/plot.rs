@@ -241,20 +241,28 @@ fn mfs(
                 for (theta, solid) in [(before, false), (after, true)] {
                     let o = off + 3 * i;
                     let (lo, hi, cc) = (theta[o], theta[o + 1], theta[o + 2]);
-                    let pts = vec![
-                        (
+                    // the output sets are triangles (Eq. 10) whatever the
+                    // input sets' shape
+                    let shape = if off == OFF_OUT {
+                        crate::config::MfShape::Triangle
+                    } else {
+                        fuzzy.shape
+                    };
+                    let pts: Vec<(f64, f64)> = if shape == crate::config::MfShape::Triangle {
+                        [
                             (cc - lo).max(range[0]),
-                            crate::control::fuzzy::tri((cc - lo).max(range[0]), lo, hi, cc),
-                        ),
-                        (
                             cc.clamp(range[0], range[1]),
-                            crate::control::fuzzy::tri(cc.clamp(range[0], range[1]), lo, hi, cc),
-                        ),
-                        (
                             (cc + hi).min(range[1]),
-                            crate::control::fuzzy::tri((cc + hi).min(range[1]), lo, hi, cc),
-                        ),
-                    ];
+                        ]
+                        .into_iter()
+                        .map(|z| (z, crate::control::fuzzy::tri(z, lo, hi, cc)))
+                        .collect()
+                    } else {
+                        (0..=200)
+                            .map(|k| range[0] + (range[1] - range[0]) * k as f64 / 200.0)
+                            .map(|z| (z, crate::control::fuzzy::membership(shape, z, lo, hi, cc)))
+                            .collect()
+                    };
                     if solid {
                         chart
                             .draw_series(LineSeries::new(pts, c.stroke_width(2)))

@@ -48,6 +48,11 @@ pub struct Snapshot {
     pub theta: [f64; N_PARAMS],
     pub ekf_updates: u64,
     pub ekf_resets: u32,
+    /// the learning EKF's consistency record (NIS, covariance trace, the
+    /// guard's resets)
+    pub ekf_health: crate::control::tuner::EkfHealth,
+    /// its covariance trace at start
+    pub ekf_p0_trace: f64,
     pub flyable: bool,
     /// horizontal hold point (world x, y) [m]
     pub hold_xy: [f64; 2],
@@ -324,6 +329,8 @@ impl Vehicle {
             theta: ap.alt.fuzzy.theta,
             ekf_updates: ap.alt.tuner.updates,
             ekf_resets: ap.alt.tuner.resets,
+            ekf_health: ap.alt.tuner.health,
+            ekf_p0_trace: ap.alt.tuner.initial_trace(),
             flyable: ap.flyable(),
             hold_xy: ap.hold_xy(),
             mission: ap.mission().clone(),

@@ -136,14 +136,31 @@ function timePlot(canvas, t0, t1, rows) {
 }
 
 // Triangles of one group of sets (Eq. 4/5): theta[off + 3i ..] = b-, b+, c.
-function drawSets(ctx, theta, off, n, names, X, Y, dash) {
+// An input set's membership at z (fuzzy.mf_shape; each keeps the
+// triangle's half-widths at half membership).
+function membership(shape, z, lo, hi, c) {
+  const d = z - c, w = d <= 0 ? lo : hi;
+  if (shape === "gaussian") { const s = 0.42466090014400953 * w; return Math.exp(-0.5 * (d / s) ** 2); }
+  if (shape === "bell") return 1 / (1 + (d / (0.5 * w)) ** 4);
+  return Math.max(0, 1 - Math.abs(d) / w);
+}
+
+function drawSets(ctx, theta, off, n, names, X, Y, dash, shape, range) {
   for (let i = 0; i < n; i++) {
     const lo = theta[off + 3 * i], hi = theta[off + 3 * i + 1], c = theta[off + 3 * i + 2];
     ctx.strokeStyle = SET_COLORS[i % SET_COLORS.length];
     ctx.lineWidth = dash ? 1 : 2;
     ctx.setLineDash(dash ? [5, 4] : []);
     ctx.beginPath();
-    ctx.moveTo(X(c - lo), Y(0)); ctx.lineTo(X(c), Y(1)); ctx.lineTo(X(c + hi), Y(0));
+    if (shape && shape !== "triangle") {
+      for (let k = 0; k <= 120; k++) {
+        const z = range[0] + ((range[1] - range[0]) * k) / 120;
+        const m = membership(shape, z, lo, hi, c);
+        if (k === 0) ctx.moveTo(X(z), Y(m)); else ctx.lineTo(X(z), Y(m));
+      }
+    } else {
+      ctx.moveTo(X(c - lo), Y(0)); ctx.lineTo(X(c), Y(1)); ctx.lineTo(X(c + hi), Y(0));
+    }
     ctx.stroke();
     if (!dash) {
       ctx.fillStyle = SET_COLORS[i % SET_COLORS.length];
@@ -169,8 +186,10 @@ function mfPlot(canvas, theta, initial, hello) {
     const Y = (m) => bot - m * (bot - top);
     ctx.save();
     ctx.beginPath(); ctx.rect(L, top - 14, w - L - R, bot - top + 16); ctx.clip();
-    drawSets(ctx, initial, g.off, g.n, g.names, X, Y, true);
-    drawSets(ctx, theta, g.off, g.n, g.names, X, Y, false);
+    // the output sets stay triangles (Eq. 10)
+    const shape = g.off < 30 ? hello.mf_shape : "triangle";
+    drawSets(ctx, initial, g.off, g.n, g.names, X, Y, true, shape, g.range);
+    drawSets(ctx, theta, g.off, g.n, g.names, X, Y, false, shape, g.range);
     ctx.restore();
     ctx.strokeStyle = "#999";
     ctx.beginPath(); ctx.moveTo(L, bot); ctx.lineTo(w - R, bot); ctx.stroke();
@@ -379,7 +398,7 @@ window.flqr = live;
 function sampleRow(s) {
   const r = {
     z: s.pos[2], z_true: s.z_true, r: s.setpoint_z, zm: s.z_m, T: s.T,
-    eps: s.eps, cost: s.cost, eff_hat: s.eff_hat,
+    eps: s.eps, cost: s.cost, eff_hat: s.eff_hat, nis: s.ekf_nis, ptr: s.ekf_p_trace_ratio,
   };
   s.k.forEach((v, i) => (r["k" + (i + 1)] = v));
   (s.x || []).forEach((v, i) => (r["x" + (i + 1)] = v));
@@ -432,6 +451,8 @@ function drawLive() {
   timePlot($("p-ekf"), t0, t1, [
     { label: "ε [m]", series: [H.s("eps", "", COLORS[1])] },
     { label: "cost [m²]", series: [H.s("cost", "", COLORS[4])] },
+    { label: "NIS [–]", series: [H.s("nis", "", COLORS[2])] },
+    { label: "tr P / tr P₀ [–]", series: [H.s("ptr", "", COLORS[3])] },
   ]);
   mapPlot($("p-map"), live.map, live.track, [s.pos[0], s.pos[1]], s.yaw);
 }
@@ -444,19 +465,19 @@ function showState(s) {
   const pill = (el, text, cls) => { el.textContent = text; el.className = "pill " + (cls || ""); };
   pill($("armed"), s.armed ? "ARMED" : "disarmed", s.armed ? "warn" : "");
   pill($("mode"), s.mode, "");
-  const names = { lqr: "LQR", px4: "PX4 cascade", ardupilot: "ArduCopter", indi: "INDI" };
+  const names = { lqr: "LQR", px4: "PX4 cascade", ardupilot: "ArduCopter", indi: "INDI", l1: "L1 adaptive" };
   pill($("ctrl"), s.controller === "fuzzy_lqr" ? "fuzzy-LQR" + (s.learning ? " · learning" : "") : (names[s.controller] || s.controller), "");
   $("clock").textContent = "t = " + fmt(s.t, 1) + " s";
   $("alt-value").textContent = fmt(s.pos[2], 2) + " m";
   $("t-value").textContent = "T = " + fmt(s.T, 3);
   $("eps-value").textContent = "ε = " + fmt(s.eps) + " m";
-  $("ekf-updates").textContent = s.ekf_updates + " updates";
+  $("ekf-updates").textContent = s.ekf_updates + " updates · mean NIS " + fmt(s.ekf_nis_mean, 2) + " · " + s.ekf_guard_resets + " guard resets";
   $("kv-mode").textContent = s.mode + (s.crashed ? " (crashed: " + s.crashed + ")" : "");
   $("kv-armed").textContent = s.armed ? "armed" : "disarmed";
   $("kv-landed").textContent = s.landed.replace("_", " ");
   const b = s.battery;
   $("kv-battery").textContent = `${fmt(b.voltage_v, 2)} V · ${fmt(b.current_a, 1)} A · ${fmt(b.remaining * 100, 0)} %`;
-  $("kv-ctrl").textContent = { fuzzy_lqr: "fuzzy-LQR", lqr: "LQR", px4: "PX4 cascade", ardupilot: "ArduCopter", indi: "INDI" }[s.controller] || s.controller;
+  $("kv-ctrl").textContent = { fuzzy_lqr: "fuzzy-LQR", lqr: "LQR", px4: "PX4 cascade", ardupilot: "ArduCopter", indi: "INDI", l1: "L1 adaptive" }[s.controller] || s.controller;
   $("kv-learning").textContent = s.learning ? "on" : "off";
   $("kv-pos").textContent = `${fmt(s.pos[0], 2)}, ${fmt(-s.pos[1], 2)}, ${fmt(s.pos[2], 2)}`;
   $("c-learning").textContent = "Learning: " + (s.learning ? "on → off" : "off → on");
