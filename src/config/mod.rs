@@ -243,7 +243,9 @@ pub struct ControllerConfig {
     pub schedule: Schedule,
     /// `px4` and `indi`: every closed-loop pole of the baseline times this
     /// (PX4: MPC_Z_P and MPC_Z_VEL_P_ACC times s, MPC_Z_VEL_I_ACC times s^2;
-    /// INDI: both outer gains times s); 1 is their projects' shipped gains
+    /// INDI: both outer gains times s; ArduCopter: PSC_POSZ_P and
+    /// PSC_VELZ_P times s; `l1`: the cutoff of its filter C(s) times s);
+    /// 1 is their projects' shipped gains
     pub baseline_gain_scale: f64,
     pub observer_bandwidth_rad_s: f64,
     pub max_climb_m_s: f64,
