@@ -198,6 +198,16 @@ pub fn controller_setup(
                 let (o, g) = find("fuzzy_lqr");
                 (o, g, c)
             }
+            "lqr_adaptive" | "fuzzy_lqr_adaptive" => {
+                let mut c = cfg.clone();
+                c.controller.adaptive_lqr = true;
+                let (o, g) = find(if n == "lqr_adaptive" {
+                    "lqr_aug"
+                } else {
+                    "fuzzy_lqr"
+                });
+                (o, g, c)
+            }
             "fuzzy_lqr_guard" => {
                 let mut c = cfg.clone();
                 c.ekf.guard = true;

@@ -141,7 +141,7 @@ pub struct Spec {
 }
 
 /// Every controller a campaign can fly (besides the sweep).
-pub const CONTROLLERS: [&str; 18] = [
+pub const CONTROLLERS: [&str; 20] = [
     "lqr",
     "lqr_aug",
     "fuzzy_lqr",
@@ -154,6 +154,8 @@ pub const CONTROLLERS: [&str; 18] = [
     "fuzzy_lqr_guard",
     "fuzzy_lqr_gauss",
     "fuzzy_lqr_bell",
+    "lqr_adaptive",
+    "fuzzy_lqr_adaptive",
     "fuzzy_lqr_ref",
     "fuzzy_lqr_ref_frozen",
     "px4",

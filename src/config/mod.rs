@@ -239,6 +239,11 @@ pub struct ControllerConfig {
     pub effectiveness_observer: bool,
     /// stop integrating while the input limit is active in the same direction
     pub anti_windup: bool,
+    /// adaptive LQR (`lqr` and `fuzzy_lqr`, with the effectiveness
+    /// observer): the Riccati equations re-solved for the estimated input
+    /// gain whenever the estimate moves 2 % from the one the gains were
+    /// designed for, instead of dividing the command by it
+    pub adaptive_lqr: bool,
     /// how the fuzzy output schedules the gain (Eq. 16)
     pub schedule: Schedule,
     /// `px4` and `indi`: every closed-loop pole of the baseline times this

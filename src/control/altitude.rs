@@ -200,6 +200,12 @@ pub struct AltitudeController {
     pub l1: L1Vertical,
     l1_base: L1Params,
     l1_every: u32,
+    /// adaptive LQR: re-solve the gains for the estimated effectiveness
+    adaptive: bool,
+    /// simulated time since the last re-solve [s]
+    since_redesign: f64,
+    /// Riccati re-solves the adaptive LQR made
+    pub redesigns: u32,
     /// armed and in the air (PX4's hover thrust estimator runs only then)
     pub in_air: bool,
     pub last: AltOutput,
@@ -295,15 +301,53 @@ impl AltitudeController {
             l1: L1Vertical::new(L1Params::default().scaled(c.baseline_gain_scale)),
             l1_base: L1Params::default(),
             l1_every: ((1.0 / (super::l1::RATE_HZ * cfg.plant.dt_s)).round() as u32).max(1),
+            adaptive: c.adaptive_lqr,
+            since_redesign: f64::INFINITY,
+            redesigns: 0,
             in_air: true,
             last: AltOutput::default(),
         }
     }
 
-    /// Replaces the gain set (live retuning of Q and R).
+    /// Replaces the gain set (live retuning of Q and R), and the
+    /// sensitivity model of the EKF with its design model.
     pub fn set_gains(&mut self, gains: GainSet) {
         self.dk = gains.dk();
+        for i in 0..4 {
+            for j in 0..4 {
+                self.a_rows[i][j] = gains.model.a[(i, j)];
+            }
+            self.b_col[i] = gains.model.b[(i, 0)];
+        }
         self.gains = gains;
+    }
+
+    /// Relative change of the effectiveness estimate that re-solves the
+    /// adaptive LQR's gains, and the least time between two re-solves [s].
+    pub const REDESIGN_STEP: f64 = 0.02;
+    pub const REDESIGN_EVERY_S: f64 = 0.1;
+
+    /// The adaptive LQR: when the effectiveness estimate has moved more
+    /// than [`Self::REDESIGN_STEP`] from the one the gains were designed
+    /// for, the three Riccati equations are solved again for the model
+    /// with that input gain (B = [0, 0, 4 w eta, 0]'). A failed solve keeps
+    /// the gains in use.
+    fn adapt_gains(&mut self) {
+        self.since_redesign += self.dt;
+        let eta = self.eff_hat;
+        let spec = self.gains.spec;
+        if self.gains.frozen
+            || self.since_redesign < Self::REDESIGN_EVERY_S
+            || !eta.is_finite()
+            || (eta / spec.eta - 1.0).abs() <= Self::REDESIGN_STEP
+        {
+            return;
+        }
+        self.since_redesign = 0.0;
+        if let Ok(g) = (crate::control::lqr::DesignSpec { eta, ..spec }).solve() {
+            self.set_gains(g);
+            self.redesigns += 1;
+        }
     }
 
     /// The baselines (`px4`, `indi`) with every closed-loop pole times `s`
@@ -462,6 +506,15 @@ impl AltitudeController {
         if self.opts.anti_windup && inp.rate.is_none() {
             self.rebase_reversed_reference(inp);
         }
+        let adaptive = self.adaptive
+            && self.opts.observer
+            && matches!(
+                self.opts.mode,
+                ControllerMode::Lqr | ControllerMode::FuzzyLqr
+            );
+        if adaptive {
+            self.adapt_gains();
+        }
         let (z_ref, v_ref, a_ref) = if self.opts.prefilter || inp.rate.is_some() {
             (self.refm.z, self.refm.v, self.refm.a)
         } else {
@@ -507,7 +560,13 @@ impl AltitudeController {
         } else {
             1.0
         };
-        let raw = (f_ff / (4.0 * tilt) + u) / (self.k_motor * eff);
+        // the adaptive design's u is already for the plant's input gain:
+        // only the feed-forward is divided by the estimate
+        let raw = if adaptive {
+            (f_ff / (4.0 * tilt * eff) + u) / self.k_motor
+        } else {
+            (f_ff / (4.0 * tilt) + u) / (self.k_motor * eff)
+        };
         let (lo, hi) = self.pwm_bounds();
         let raw = if raw.is_finite() { raw } else { self.pwm_hover };
         let pwm = raw.clamp(lo, hi);
@@ -781,6 +840,52 @@ mod tests {
         a.iter()
             .zip(b)
             .all(|(x, y)| (x - y).abs() <= 1e-9 * (1.0 + y.abs()))
+    }
+
+    #[test]
+    fn the_adaptive_lqr_re_solves_for_the_estimated_input_gain() {
+        let mut cfg = Config::default();
+        cfg.controller.adaptive_lqr = true;
+        let mut c = controller(Schedule::Paper);
+        c.adaptive = true;
+        let k_nominal = c.gains.k0;
+        // within 2 %: nothing is solved
+        c.eff_hat = 0.99;
+        c.adapt_gains();
+        assert_eq!(c.redesigns, 0);
+        // a 20 % loss: solved for B x 0.8
+        c.eff_hat = 0.8;
+        c.adapt_gains();
+        assert_eq!(c.redesigns, 1);
+        assert!((c.gains.spec.eta - 0.8).abs() < 1e-12);
+        assert!((c.b_col[2] - 0.8 * 4.0 * cfg.plant.motor_bandwidth_rad_s).abs() < 1e-9);
+        // the solution is the LQR of the weakened plant: stabilising there,
+        // different from K0, and less than K0 / 0.8 (a unit of command buys
+        // less, so the optimum spends a little less than inverting it)
+        let m = &c.gains.model;
+        let k = nalgebra::DMatrix::from_row_slice(1, 4, &c.gains.k0);
+        let poles = crate::control::lqr::closed_loop_poles(&m.a, &m.b, &k);
+        assert!(poles.iter().all(|p| p.0 < 0.0), "{poles:?}");
+        assert!(
+            c.gains.k0[0] > k_nominal[0] && c.gains.k0[0] < k_nominal[0] / 0.8,
+            "{:?} vs {k_nominal:?}",
+            c.gains.k0
+        );
+        // at most every 0.1 s of simulated time
+        c.eff_hat = 0.6;
+        c.adapt_gains();
+        assert_eq!(c.redesigns, 1);
+        for _ in 0..(0.1 / c.dt).ceil() as usize {
+            c.adapt_gains();
+        }
+        assert_eq!(c.redesigns, 2);
+        // a held gain (fuzzy_lqr_t1) is left as it is
+        c.gains.frozen = true;
+        c.eff_hat = 0.9;
+        for _ in 0..200 {
+            c.adapt_gains();
+        }
+        assert_eq!(c.redesigns, 2);
     }
 
     #[test]

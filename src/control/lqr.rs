@@ -183,6 +183,15 @@ pub struct AltitudeModel {
 impl AltitudeModel {
     /// A = [[0,1,0,0],[0,0,1/m,0],[0,0,-w,0],[1,0,0,0]], B = [0,0,4w,0]'.
     pub fn new(mass: f64, w_motor: f64) -> Self {
+        Self::with_effectiveness(mass, w_motor, 1.0)
+    }
+
+    /// The model of a vehicle whose commands give `eta` of their nominal
+    /// thrust (B = [0, 0, 4 w eta, 0]'): what the thrust state, measured on
+    /// the accelerometer times the design mass, sees of a motor fault or a
+    /// heavier vehicle (both scale the input gain by eta = effectiveness x
+    /// design mass / true mass; the two are not separable from it).
+    pub fn with_effectiveness(mass: f64, w_motor: f64, eta: f64) -> Self {
         #[rustfmt::skip]
         let a = DMatrix::from_row_slice(4, 4, &[
             0.0, 1.0, 0.0, 0.0,
@@ -190,8 +199,48 @@ impl AltitudeModel {
             0.0, 0.0, -w_motor, 0.0,
             1.0, 0.0, 0.0, 0.0,
         ]);
-        let b = DMatrix::from_column_slice(4, 1, &[0.0, 0.0, 4.0 * w_motor, 0.0]);
+        let b = DMatrix::from_column_slice(4, 1, &[0.0, 0.0, 4.0 * w_motor * eta, 0.0]);
         AltitudeModel { a, b }
+    }
+}
+
+/// What a [`GainSet`] was designed from.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct DesignSpec {
+    pub mass: f64,
+    pub w_motor: f64,
+    pub q_diag: [f64; 4],
+    pub r: f64,
+    pub kmin_scale: f64,
+    pub kmax_scale: f64,
+    /// the input gain's effectiveness the model assumes (1: nominal)
+    pub eta: f64,
+}
+
+impl DesignSpec {
+    /// Solves the three Riccati equations of the spec.
+    pub fn solve(&self) -> Result<GainSet, LqrError> {
+        let model = AltitudeModel::with_effectiveness(self.mass, self.w_motor, self.eta);
+        let rm = DMatrix::from_element(1, 1, self.r);
+        let solve = |s: f64| {
+            let q = DMatrix::from_diagonal(&nalgebra::DVector::from_iterator(
+                4,
+                self.q_diag.iter().map(|v| v * s),
+            ));
+            care(&model.a, &model.b, &q, &rm)
+        };
+        let s0 = solve(1.0)?;
+        let smin = solve(self.kmin_scale)?;
+        let smax = solve(self.kmax_scale)?;
+        Ok(GainSet {
+            k0: row4(&s0.k),
+            kmin: row4(&smin.k),
+            kmax: row4(&smax.k),
+            residuals: [s0.residual, smin.residual, smax.residual],
+            model,
+            spec: *self,
+            frozen: false,
+        })
     }
 }
 
@@ -203,6 +252,11 @@ pub struct GainSet {
     pub kmin: [f64; 4],
     pub kmax: [f64; 4],
     pub residuals: [f64; 3],
+    /// what it was designed from
+    pub spec: DesignSpec,
+    /// not an LQR solution of `spec` (K0 + dK held, `fuzzy_lqr_t1`): the
+    /// adaptive LQR leaves it as it is
+    pub frozen: bool,
 }
 
 impl GainSet {
@@ -229,25 +283,16 @@ pub fn design_gains(
     kmin_scale: f64,
     kmax_scale: f64,
 ) -> Result<GainSet, LqrError> {
-    let model = AltitudeModel::new(mass, w_motor);
-    let rm = DMatrix::from_element(1, 1, r);
-    let solve = |s: f64| {
-        let q = DMatrix::from_diagonal(&nalgebra::DVector::from_iterator(
-            4,
-            q_diag.iter().map(|v| v * s),
-        ));
-        care(&model.a, &model.b, &q, &rm)
-    };
-    let s0 = solve(1.0)?;
-    let smin = solve(kmin_scale)?;
-    let smax = solve(kmax_scale)?;
-    Ok(GainSet {
-        k0: row4(&s0.k),
-        kmin: row4(&smin.k),
-        kmax: row4(&smax.k),
-        residuals: [s0.residual, smin.residual, smax.residual],
-        model,
-    })
+    DesignSpec {
+        mass,
+        w_motor,
+        q_diag,
+        r,
+        kmin_scale,
+        kmax_scale,
+        eta: 1.0,
+    }
+    .solve()
 }
 
 #[cfg(test)]

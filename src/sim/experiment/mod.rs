@@ -526,6 +526,7 @@ pub fn run_episode_into(
             // the gain at T = 1 in the configured reading of Eq. 16
             let mut g = v.autopilot.alt.gains.clone();
             g.k0 = v.autopilot.alt.scheduled_gain(1.0).0;
+            g.frozen = true;
             v.autopilot.alt.set_gains(g);
         }
         Gain::BaselineScale(s) => v.autopilot.alt.set_baseline_gain_scale(s),
