@@ -338,7 +338,7 @@ fn noisy_sensors_run_every_controller_over_seeds_with_mean_and_spread() {
     let runs = run_scenario(&cfg, Scenario::Fault, None, |_| {}).unwrap();
     assert_eq!(
         runs.len(),
-        13,
+        15,
         "every controller, the baselines and their tuned twins among them"
     );
     for r in &runs {
