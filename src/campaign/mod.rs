@@ -339,7 +339,7 @@ fn run_with_trace(
         ekf_p_trace_ratio: learning
             .then(|| {
                 let t = &v.autopilot.alt.tuner;
-                t.health.p_trace / t.initial_trace()
+                t.ekf.trace() / t.initial_trace()
             })
             .filter(|_| v.autopilot.alt.tuner.updates > 0),
         peak_loss_m,

@@ -45,7 +45,8 @@ pub struct Tuner {
 /// What the learning EKF's consistency looks like: the normalised
 /// innovation squared (NIS, nu^2 / S of the tracking row, chi-square with
 /// one degree of freedom, mean 1, when the filter's model of its errors
-/// is right) and the covariance.
+/// is right); the covariance's trace is read off the filter when wanted
+/// (`ekf.trace()`), not summed at every update.
 #[derive(Debug, Clone, Copy, Default, PartialEq)]
 pub struct EkfHealth {
     /// NIS of the last update
@@ -54,8 +55,6 @@ pub struct EkfHealth {
     pub nis_mean: f64,
     /// mean NIS of the last complete window (the guard's)
     pub nis_window_mean: f64,
-    /// trace of P after the last update
-    pub p_trace: f64,
     /// updates after which some variance was bounded by its initial value
     pub capped: u64,
     /// covariance resets the guard's NIS test fired
@@ -181,7 +180,6 @@ impl Tuner {
                 h.capped += 1;
             }
         }
-        h.p_trace = self.ekf.trace();
     }
 
     /// Integrates the sensitivity model one step: s' = Acl s - B dK x.
@@ -449,7 +447,7 @@ mod tests {
             t.ekf.p[i * N_PARAMS + i] *= 10.0;
         }
         t.after_update(1.0);
-        assert!(t.health.p_trace <= t.initial_trace() * (1.0 + 1e-12));
+        assert!(t.ekf.trace() <= t.initial_trace() * (1.0 + 1e-12));
         assert!(t.health.capped > 0);
         // off, the same record is kept and nothing is changed
         cfg.ekf.guard = false;
@@ -462,7 +460,7 @@ mod tests {
         }
         assert_eq!(t.health.nis_resets, 0);
         assert_eq!(t.health.nis_mean, 9.0);
-        assert!((t.health.p_trace / t.initial_trace() - 10.0).abs() < 1e-9);
+        assert!((t.ekf.trace() / t.initial_trace() - 10.0).abs() < 1e-9);
         assert_eq!(t.guard_limit(), None);
     }
 

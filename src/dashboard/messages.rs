@@ -125,7 +125,7 @@ pub fn state(s: &Snapshot) -> Value {
         // the resets of the divergence guard (ekf.guard)
         "ekf_nis": f(s.ekf_health.nis),
         "ekf_nis_mean": f(s.ekf_health.nis_mean),
-        "ekf_p_trace_ratio": f(s.ekf_health.p_trace / s.ekf_p0_trace),
+        "ekf_p_trace_ratio": f(s.ekf_p_trace_ratio),
         "ekf_guard_resets": s.ekf_health.nis_resets,
         "saturated": a.saturated,
         "pwm": fa(&s.pwm),

@@ -51,8 +51,8 @@ pub struct Snapshot {
     /// the learning EKF's consistency record (NIS, covariance trace, the
     /// guard's resets)
     pub ekf_health: crate::control::tuner::EkfHealth,
-    /// its covariance trace at start
-    pub ekf_p0_trace: f64,
+    /// its covariance trace over the one at start
+    pub ekf_p_trace_ratio: f64,
     pub flyable: bool,
     /// horizontal hold point (world x, y) [m]
     pub hold_xy: [f64; 2],
@@ -330,7 +330,7 @@ impl Vehicle {
             ekf_updates: ap.alt.tuner.updates,
             ekf_resets: ap.alt.tuner.resets,
             ekf_health: ap.alt.tuner.health,
-            ekf_p0_trace: ap.alt.tuner.initial_trace(),
+            ekf_p_trace_ratio: ap.alt.tuner.ekf.trace() / ap.alt.tuner.initial_trace(),
             flyable: ap.flyable(),
             hold_xy: ap.hold_xy(),
             mission: ap.mission().clone(),
