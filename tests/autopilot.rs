@@ -64,17 +64,7 @@ fn xy(v: &Vehicle) -> [f64; 2] {
 }
 
 fn item(seq: u16, step: Step) -> MissionItem {
-    MissionItem {
-        seq,
-        command: 0,
-        frame: 3,
-        params: [0.0; 4],
-        x: 0,
-        y: 0,
-        z: 0.0,
-        autocontinue: true,
-        step,
-    }
+    MissionItem::of_step(seq, step)
 }
 
 fn wp(seq: u16, x: f64, y: f64, alt: f64) -> MissionItem {
@@ -867,7 +857,8 @@ fn rtl_land_delay_holds_and_the_cone_spares_a_climb_near_home() {
         !v.snapshot().armed
     })
     .expect("lands");
-    // the cone at 45 deg asks 8 m at 8 m away, the present 5 m... max(8, 2 x NAV_ACC_RAD) = 8
+    // the cone at 45 deg asks for 8 m at 8 m from home (above the present
+    // 5 m and 2 x NAV_ACC_RAD): the return climbs to 8 m
     assert!(top < 8.6 && top > 7.4, "climbed to {top:.2} m");
 }
 

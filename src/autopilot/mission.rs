@@ -19,6 +19,24 @@ pub struct MissionItem {
     pub step: Step,
 }
 
+impl MissionItem {
+    /// An item that is `step` alone (no wire fields: command 0, local
+    /// frame, autocontinue), as tests and in-process callers build them.
+    pub fn of_step(seq: u16, step: Step) -> Self {
+        MissionItem {
+            seq,
+            command: 0,
+            frame: 3,
+            params: [0.0; 4],
+            x: 0,
+            y: 0,
+            z: 0.0,
+            autocontinue: true,
+            step,
+        }
+    }
+}
+
 /// What an item makes the vehicle do.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub enum Step {

@@ -561,9 +561,10 @@ def test_rc_loss_returns_unless_the_mode_is_excepted(service):
         assert [t for t in texts if "Manual control lost" in t and said in t], texts
 
 
-def upload_items(m, items):
-    """Uploads MISSION_ITEM_INTs (command, frame, p1-p4, lat e7, lon e7, z); the MISSION_ACK type."""
-    m.mav.mission_count_send(1, 1, len(items), 0)
+def upload_items(m, items, mission_type=0):
+    """Uploads MISSION_ITEM_INTs of `mission_type`, each (frame, command,
+    p1, p2, p3, p4, lat e7, lon e7, z); the MISSION_ACK type."""
+    m.mav.mission_count_send(1, 1, len(items), mission_type)
     end = time.time() + 10
     while time.time() < end:
         msg = m.recv_match(type=["MISSION_REQUEST_INT", "MISSION_REQUEST", "MISSION_ACK"], blocking=True, timeout=1)
@@ -571,8 +572,8 @@ def upload_items(m, items):
             continue
         if msg.get_type() == "MISSION_ACK":
             return msg.type
-        c, f, p, x, y, z = items[msg.seq]
-        m.mav.mission_item_int_send(1, 1, msg.seq, f, c, 0, 1, *p, x, y, z, 0)
+        f, c, p1, p2, p3, p4, x, y, z = items[msg.seq]
+        m.mav.mission_item_int_send(1, 1, msg.seq, f, c, 0, 1, p1, p2, p3, p4, x, y, z, mission_type)
     raise AssertionError("no MISSION_ACK")
 
 
@@ -588,11 +589,11 @@ def test_fly_through_waypoints_and_a_mission_landing_by_rtl_type(service):
     home = m.recv_match(type="GLOBAL_POSITION_INT", blocking=True, timeout=3)
     north = lambda n: home.lat + int(round(n / 0.0111))  # 1e-7 deg of latitude is 1.11 cm
     east = lambda e: home.lon + int(round(e / (0.0111 * math.cos(math.radians(home.lat * 1e-7)))))
-    wp = lambda n, e: (L.MAV_CMD_NAV_WAYPOINT, 6, (0, 0, 0, NAN), north(n), east(e), 10)
-    items = [(L.MAV_CMD_NAV_TAKEOFF, 6, (0, 0, 0, NAN), 0, 0, 10)]
+    wp = lambda n, e: (6, L.MAV_CMD_NAV_WAYPOINT, 0, 0, 0, NAN, north(n), east(e), 10)
+    items = [(6, L.MAV_CMD_NAV_TAKEOFF, 0, 0, 0, NAN, 0, 0, 10)]
     items += [wp(40 * i, 0) for i in range(1, 5)]
-    items += [(L.MAV_CMD_DO_LAND_START, 2, (0, 0, 0, 0), 0, 0, 0), wp(160, 30),
-              (L.MAV_CMD_NAV_LAND, 6, (0, 0, 0, NAN), north(160), east(50), 0)]
+    items += [(2, L.MAV_CMD_DO_LAND_START, 0, 0, 0, 0, 0, 0, 0), wp(160, 30),
+              (6, L.MAV_CMD_NAV_LAND, 0, 0, 0, NAN, north(160), east(50), 0)]
     assert upload_items(m, items) == L.MAV_MISSION_ACCEPTED
     set_int_param(m, "RTL_TYPE", 1)
     m.mav.param_set_send(1, 1, b"RTL_RETURN_ALT", 15.0, L.MAV_PARAM_TYPE_REAL32)

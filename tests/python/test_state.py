@@ -10,26 +10,16 @@ import time
 from pymavlink import mavutil
 
 from conftest import Service
-from test_pymavlink import NAN, command, connect
+from test_pymavlink import NAN, command, connect, upload_items
 
 FENCE, MISSION = mavutil.mavlink.MAV_MISSION_TYPE_FENCE, mavutil.mavlink.MAV_MISSION_TYPE_MISSION
 
 
 def upload(m, mission_type, items):
-    """items: (frame, command, p1..p4, lat, lon, alt)."""
-    m.mav.mission_count_send(1, 1, len(items), mission_type)
-    t_end = time.time() + 10
-    while time.time() < t_end:
-        msg = m.recv_match(type=["MISSION_REQUEST_INT", "MISSION_REQUEST", "MISSION_ACK"], blocking=True, timeout=1)
-        if msg is None:
-            continue
-        if msg.get_type() == "MISSION_ACK":
-            assert msg.type == mavutil.mavlink.MAV_MISSION_ACCEPTED, msg
-            return
-        f, c, p1, p2, p3, p4, lat, lon, alt = items[msg.seq]
-        m.mav.mission_item_int_send(1, 1, msg.seq, f, c, 0, 1, p1, p2, p3, p4,
-                                    int(lat * 1e7), int(lon * 1e7), alt, mission_type)
-    raise AssertionError("no MISSION_ACK")
+    """items: (frame, command, p1..p4, lat, lon, alt) in degrees; accepted."""
+    e7 = [(f, c, p1, p2, p3, p4, int(lat * 1e7), int(lon * 1e7), alt)
+          for f, c, p1, p2, p3, p4, lat, lon, alt in items]
+    assert upload_items(m, e7, mission_type) == mavutil.mavlink.MAV_MISSION_ACCEPTED
 
 
 def count(m, mission_type):

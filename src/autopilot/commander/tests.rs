@@ -327,17 +327,7 @@ fn a_waypoint_below_home_descends_to_a_landing_not_a_crash() {
 #[test]
 fn land_start_patterns_are_checked_and_the_command_starts_the_landing() {
     use crate::autopilot::mission::{MissionItem, Step};
-    let it = |seq: u16, step: Step| MissionItem {
-        seq,
-        command: 0,
-        frame: 3,
-        params: [0.0; 4],
-        x: 0,
-        y: 0,
-        z: 0.0,
-        autocontinue: true,
-        step,
-    };
+    let it = MissionItem::of_step;
     let wp = |seq: u16, x: f64| {
         it(
             seq,
