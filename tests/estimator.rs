@@ -617,3 +617,137 @@ fn a_failed_accelerometer_is_not_integrated_a_blind_landing_after_it_stays_near(
         );
     }
 }
+
+/// EKF2_HGT_REF: with the barometer as the reference the height follows
+/// its drift (GNSS height only teaches its own bias); with GNSS (PX4's
+/// default) the drift is learnt as the barometer's offset and the true
+/// height holds. The estimate stays continuous when the reference changes
+/// in flight. Seeds whose barometer drifts well over a metre in two
+/// minutes (0.2 m/sqrt(s), 40x `typical`).
+#[test]
+fn the_height_reference_decides_whether_the_barometers_drift_is_followed() {
+    use fuzzy_lqr_sitl::autopilot::estimator::HeightRef;
+    for seed in [4u64, 5, 6] {
+        for r in [HeightRef::Baro, HeightRef::Gnss] {
+            let cfg = serve_cfg(&[
+                &format!("sensors.seed={seed}"),
+                "sensors.baro_drift_m_per_sqrt_s=0.2",
+            ]);
+            let mut v = fly(&cfg, 10.0);
+            v.autopilot.set_height_ref(r);
+            let d0 = v.world.baro_drift();
+            let mut last = v.snapshot().pos[2];
+            let (mut jump, mut follow, mut truth) = (0.0f64, 0.0f64, 0.0f64);
+            for k in 0..(120.0 / v.dt()) as usize {
+                v.step();
+                v.events.clear();
+                let s = v.snapshot();
+                jump = jump.max((s.pos[2] - last).abs());
+                last = s.pos[2];
+                if k as f64 * v.dt() > 20.0 {
+                    let d = v.world.baro_drift() - d0;
+                    follow = follow.max((s.pos[2] - s.truth.state.pos[2] - d).abs());
+                    truth = truth.max((s.truth.state.pos[2] - 10.0).abs());
+                }
+            }
+            let drift = v.world.baro_drift() - d0;
+            eprintln!(
+                "seed {seed} {r:?}: drift {drift:.2} m; at worst the estimate is {follow:.2} m off \
+                 truth plus drift, the truth {truth:.2} m off 10 m; largest step {jump:.3} m"
+            );
+            assert!(drift.abs() > 1.5, "seed {seed}: drift only {drift:.2} m");
+            assert_eq!(v.autopilot.height_ref(), (r, Some(r)));
+            assert!(
+                jump < 0.05,
+                "seed {seed} {r:?}: the estimate jumped {jump:.3} m"
+            );
+            match r {
+                HeightRef::Baro => {
+                    assert!(
+                        follow < 0.8,
+                        "seed {seed}: baro reference not followed ({follow:.2})"
+                    );
+                    assert!(truth > 1.0, "seed {seed}: the drift was not followed");
+                }
+                _ => {
+                    assert!(
+                        truth < 0.3,
+                        "seed {seed}: GNSS reference let the height go {truth:.2} m"
+                    );
+                    assert!(follow > 1.0, "seed {seed}: the drift was followed");
+                }
+            }
+        }
+    }
+}
+
+/// GNSS lost in the middle of a mission leg, under either height
+/// reference (EKF2_HGT_REF 0 and 1): the height carries on from the
+/// barometer without a step (beyond its own climb rate's) as the source
+/// changes, the position failsafe lands the vehicle, and
+/// it comes down without a crash close to where the fix went.
+#[test]
+fn gps_loss_in_a_mission_lands_under_either_height_reference() {
+    use fuzzy_lqr_sitl::autopilot::estimator::HeightRef;
+    use fuzzy_lqr_sitl::autopilot::mission::{MissionItem, Step};
+    use fuzzy_lqr_sitl::world::{Sensor, SensorFault};
+    for r in [HeightRef::Baro, HeightRef::Gnss] {
+        let cfg = serve_cfg(&["sensors.seed=7"]);
+        let mut v = fly(&cfg, 10.0);
+        v.autopilot.set_height_ref(r);
+        let wp = |seq, x: f64| {
+            MissionItem::of_step(
+                seq,
+                Step::Waypoint {
+                    xy: Some([x, 0.0]),
+                    alt: Some(10.0),
+                    hold: 0.0,
+                    radius: None,
+                    yaw: None,
+                },
+            )
+        };
+        v.apply(Command::SetMission(vec![wp(0, 40.0), wp(1, 0.0)]))
+            .unwrap();
+        v.apply(Command::SetMode(FlightMode::Mission)).unwrap();
+        let mut t = 0.0;
+        while v.snapshot().truth.state.pos[0] < 15.0 && t < 30.0 {
+            v.step();
+            v.events.clear();
+            t += v.dt();
+        }
+        assert!(t < 30.0, "{r:?}: the mission never got going");
+        fault(&mut v, Sensor::Gps, SensorFault::Off);
+        let lost_at = v.snapshot().truth.state.pos;
+        let mut last = v.snapshot().pos[2];
+        let (mut jump, mut texts, mut t) = (0.0f64, Vec::new(), 0.0);
+        while v.snapshot().armed && t < 120.0 {
+            v.step();
+            texts.extend(v.events.drain(..).map(|e| e.text));
+            t += v.dt();
+            // the change of source, over the three seconds after the loss
+            // (lower down the range finder joins in: not the reference's)
+            let z = v.snapshot().pos[2];
+            if t < 3.0 {
+                let step = z - last - v.snapshot().vel[2] * v.dt();
+                jump = jump.max(step.abs());
+            }
+            last = z;
+        }
+        let s = v.snapshot();
+        let p = s.truth.state.pos;
+        let off = (p[0] - lost_at[0]).hypot(p[1] - lost_at[1]);
+        eprintln!("{r:?}: landed after {t:.0} s, {off:.1} m from the loss, largest height step {jump:.3} m");
+        assert!(
+            texts.iter().any(|t| t.contains("Position estimate lost")),
+            "{r:?}: {texts:?}"
+        );
+        assert!(!s.armed, "{r:?}: still flying after {t:.0} s");
+        assert!(s.crashed.is_none(), "{r:?}: crashed: {:?}", s.crashed);
+        // each 50 Hz barometer sample moves the estimate by a few cm (its
+        // 0.2 m noise): a step is three times that
+        assert!(jump < 0.15, "{r:?}: the height jumped {jump:.3} m");
+        assert!(off < 40.0, "{r:?}: came down {off:.1} m away");
+        assert_eq!(v.autopilot.height_ref(), (r, Some(HeightRef::Baro)));
+    }
+}

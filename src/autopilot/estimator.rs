@@ -54,6 +54,54 @@ impl Default for Estimate {
     }
 }
 
+/// The height reference (PX4's EKF2_HGT_REF: 0 baro, 1 GNSS, 2 range
+/// finder, 3 vision): the source the height follows; the others are fused
+/// with an offset (bias) learnt against it. When the reference has no data
+/// the next source of EKF2's fallback order takes its place
+/// (`ekf2/EKF/height_control.cpp`, `checkHeightSensorRefFallback`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum HeightRef {
+    Baro,
+    #[default]
+    Gnss,
+    Range,
+    Vision,
+}
+
+impl HeightRef {
+    /// EKF2_HGT_REF's number.
+    pub fn code(self) -> u8 {
+        match self {
+            HeightRef::Baro => 0,
+            HeightRef::Gnss => 1,
+            HeightRef::Range => 2,
+            HeightRef::Vision => 3,
+        }
+    }
+
+    /// The reference of EKF2_HGT_REF `code` (None: out of 0-3).
+    pub fn from_code(code: i64) -> Option<HeightRef> {
+        Some(match code {
+            0 => HeightRef::Baro,
+            1 => HeightRef::Gnss,
+            2 => HeightRef::Range,
+            3 => HeightRef::Vision,
+            _ => return None,
+        })
+    }
+
+    /// EKF2's fallback order with this reference chosen, itself first.
+    pub fn fallback(self) -> [HeightRef; 4] {
+        use HeightRef::*;
+        match self {
+            Baro => [Baro, Gnss, Vision, Range],
+            Gnss => [Gnss, Baro, Vision, Range],
+            Range => [Range, Vision, Baro, Gnss],
+            Vision => [Vision, Range, Baro, Gnss],
+        }
+    }
+}
+
 /// A state estimator.
 pub trait Estimator: std::fmt::Debug + Send + Sync {
     /// Folds in one tick's sensor readings taken `dt` seconds after the last.
@@ -69,6 +117,14 @@ pub trait Estimator: std::fmt::Debug + Send + Sync {
     /// and barometer measurements (about 1 for a consistent filter; None:
     /// no measurements are fused).
     fn consistency(&self) -> Option<[f64; 2]> {
+        None
+    }
+    /// Chooses the height reference (EKF2_HGT_REF); an estimator that
+    /// fuses no height sources ignores it.
+    fn set_height_ref(&mut self, _r: HeightRef) {}
+    /// The height source the estimate follows now, after any fallback
+    /// (None: no height sources are fused).
+    fn active_height_ref(&self) -> Option<HeightRef> {
         None
     }
 }

@@ -29,6 +29,9 @@ pub enum FlightMode {
     Rtl,
     /// fly the uploaded mission (AUTO.MISSION)
     Mission,
+    /// keep FLW_TGT_DST from the target the ground station reports in
+    /// FOLLOW_TARGET (AUTO.FOLLOW_TARGET)
+    FollowTarget,
 }
 
 /// Landed state as MAVLink's EXTENDED_SYS_STATE reports it.
@@ -151,6 +154,12 @@ pub enum Command {
     },
     /// set home to a position (None: where the vehicle is) (DO_SET_HOME)
     SetHome(Option<[f64; 2]>),
+    /// where the target of Follow Target is (FOLLOW_TARGET): world x, y
+    /// and z above home [m], and its velocity when known [m/s]
+    FollowTarget {
+        pos: [f64; 3],
+        vel: Option<[f64; 3]>,
+    },
     /// pilot sticks (MANUAL_CONTROL): forward, right, yaw in [-1, 1],
     /// throttle in [0, 1] with 0.5 holding the altitude
     Sticks(Sticks),

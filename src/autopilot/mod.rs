@@ -20,6 +20,7 @@ pub mod commander;
 pub mod detector;
 pub mod estimator;
 pub mod failsafe;
+pub mod follow;
 pub mod geofence;
 pub mod ins;
 mod interface;
@@ -37,7 +38,7 @@ use crate::control::position::{tilt_for_accel, Goal, PositionController, Positio
 use crate::model::PlantParams;
 use crate::world::SensorData;
 use detector::LandDetector;
-use estimator::{Estimate, Estimator, TruthPassThrough};
+use estimator::{Estimate, Estimator, HeightRef, TruthPassThrough};
 pub use failsafe::{
     ActuatorFailureAction, BatteryLevel, BatteryThresholds, DataLinkLossAction, LowBatteryAction,
     MotorFailureDetector, OffboardLossAction, RcLossAction,
@@ -107,6 +108,11 @@ pub struct Autopilot {
     pub motor_fd: MotorFailureDetector,
     /// the position estimate was lost (announced once, until it returns)
     position_lost: bool,
+    /// EKF2_HGT_REF, handed to every estimator
+    height_ref: HeightRef,
+    /// the FLW_TGT_* parameters, and the Follow Target task while in the mode
+    pub follow_cfg: follow::FollowSettings,
+    follow: Option<follow::FollowTask>,
     /// the estimator has given a position since start
     had_position: bool,
     /// last ground-station heartbeat (tick), loss timeout [s], action
@@ -262,6 +268,9 @@ impl Autopilot {
             motor_failed: false,
             motor_fd: MotorFailureDetector::default(),
             position_lost: false,
+            height_ref: HeightRef::default(),
+            follow_cfg: follow::FollowSettings::default(),
+            follow: None,
             had_position: false,
             last_gcs_tick: None,
             dl_loss_s: 10.0,
@@ -337,6 +346,19 @@ impl Autopilot {
     /// Replaces the state estimator.
     pub fn set_estimator(&mut self, e: Box<dyn Estimator>) {
         self.estimator = e;
+        self.estimator.set_height_ref(self.height_ref);
+    }
+
+    /// Chooses the estimator's height reference (EKF2_HGT_REF).
+    pub fn set_height_ref(&mut self, r: HeightRef) {
+        self.height_ref = r;
+        self.estimator.set_height_ref(r);
+    }
+
+    /// The height reference chosen (EKF2_HGT_REF), and the source the
+    /// estimate follows now (None: the estimator fuses no height sources).
+    pub fn height_ref(&self) -> (HeightRef, Option<HeightRef>) {
+        (self.height_ref, self.estimator.active_height_ref())
     }
 
     pub fn estimator_name(&self) -> &'static str {
@@ -742,6 +764,11 @@ impl Autopilot {
                 self.event(Severity::Info, "Orbit complete: holding");
             }
             self.run_orbit();
+        }
+        if self.mode != FlightMode::FollowTarget {
+            self.follow = None;
+        } else if self.armed && self.airborne {
+            self.run_follow();
         }
         if self.armed && self.airborne {
             self.run_return_and_land();

@@ -655,6 +655,85 @@ impl Autopilot {
         self.yaw_rate_sp = (yaw != 0.0).then(|| -yaw * MPC_MAN_Y_MAX.to_radians());
     }
 
+    /// Flies Follow Target: the task's position with its velocity fed
+    /// forward (a position error closes at MPC_XY_P), its height, facing
+    /// the target; the sticks adjust distance, angle and height.
+    pub(super) fn run_follow(&mut self) {
+        use super::follow::{FollowOutput, Ownship, EMERGENCY_CLIMB_M_S};
+        let Some(mut task) = self.follow else { return };
+        let now = self.tick as f64 * self.dt;
+        let sticks = self.fresh_sticks().map(|s| {
+            [
+                deadzone(s.forward),
+                deadzone(s.right),
+                deadzone(2.0 * (s.throttle - 0.5)),
+            ]
+        });
+        let me = Ownship {
+            pos: self.est.pos,
+            agl: self.est.height_agl,
+            z_sp: self.setpoint_z,
+        };
+        let out = task.update(self.dt, now, &self.follow_cfg, me, sticks);
+        self.follow = Some(task);
+        match out {
+            FollowOutput::Hover => {
+                if !matches!(self.pos_ctl.goal(), Goal::Velocity(v) if v == [0.0; 2]) {
+                    self.pos_ctl.set_goal(Goal::Velocity([0.0; 2]));
+                }
+                self.climb_rate = None;
+            }
+            FollowOutput::EmergencyAscent => {
+                self.pos_ctl.set_goal(Goal::Velocity([0.0; 2]));
+                self.climb_rate = Some(EMERGENCY_CLIMB_M_S);
+            }
+            FollowOutput::Track { xy, vel, z, yaw } => {
+                let l = self.pos_ctl.limits;
+                let v = match vel {
+                    Some(ff) => {
+                        let p = self.est.pos;
+                        let v = [
+                            ff[0] + l.kp_pos * (xy[0] - p[0]),
+                            ff[1] + l.kp_pos * (xy[1] - p[1]),
+                        ];
+                        let n = v[0].hypot(v[1]);
+                        if n > l.max_speed_m_s {
+                            [v[0] * l.max_speed_m_s / n, v[1] * l.max_speed_m_s / n]
+                        } else {
+                            v
+                        }
+                    }
+                    // the height first, holding where the vehicle is
+                    None => [0.0; 2],
+                };
+                self.pos_ctl.set_goal(Goal::Velocity(v));
+                self.climb_rate = None;
+                self.setpoint_z = z.clamp(0.0, self.max_alt);
+                if let Some(y) = yaw {
+                    self.yaw_goal = Some((y, self.nav.yaw_rate_max));
+                }
+                self.yaw_to_goal = false;
+                self.yaw_rate_sp = None;
+            }
+        }
+    }
+
+    /// FLW_TGT_* changed: a task in flight takes the new setting.
+    pub fn follow_settings_changed(
+        &mut self,
+        old: &super::follow::FollowSettings,
+        new: &super::follow::FollowSettings,
+    ) {
+        if let Some(t) = self.follow.as_mut() {
+            t.settings_changed(old, new);
+        }
+    }
+
+    /// The Follow Target task, while in the mode.
+    pub fn follow_task(&self) -> Option<&super::follow::FollowTask> {
+        self.follow.as_ref()
+    }
+
     /// Tangential speed of an orbit of `radius` [m]: the asked speed (None:
     /// MPC_XY_CRUISE) within what MPC_ACC_HOR allows on the circle.
     pub(super) fn orbit_speed(&self, asked: Option<f64>, radius: f64) -> f64 {

@@ -23,6 +23,7 @@ pub fn mode_name(m: FlightMode) -> &'static str {
         FlightMode::Land => "Land",
         FlightMode::Offboard => "Offboard",
         FlightMode::Orbit => "Orbit",
+        FlightMode::FollowTarget => "Follow Me",
         FlightMode::Altctl => "Altitude",
         FlightMode::Posctl => "Position",
         FlightMode::Rtl => "Return",

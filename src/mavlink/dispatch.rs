@@ -271,6 +271,14 @@ impl Link {
                 let r = setpoint::attitude_target(&m);
                 self.apply_setpoint(sim, r, from).await;
             }
+            MavMessage::FOLLOW_TARGET(m) => {
+                // PX4 takes it from any sender (it has no target fields)
+                if let Some(c) = setpoint::follow_target(&m, &self.home) {
+                    if let Err(e) = sim.command(c).await {
+                        tracing::debug!(link = self.name, ?e, "follow target refused");
+                    }
+                }
+            }
             MavMessage::MANUAL_CONTROL(m) => {
                 if m.target != self.sysid {
                     return;

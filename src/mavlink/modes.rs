@@ -15,6 +15,7 @@ pub fn custom_mode(m: FlightMode) -> u32 {
         FlightMode::Orbit => (3, 1),
         FlightMode::Mission => (4, 4),
         FlightMode::Rtl => (4, 5),
+        FlightMode::FollowTarget => (4, 8),
     };
     (main << 16) | (sub << 24)
 }
@@ -30,6 +31,7 @@ pub fn mode_from_px4(main: u32, sub: u32) -> Option<FlightMode> {
         (4, 2) => Some(FlightMode::Takeoff),
         (4, 5) => Some(FlightMode::Rtl),
         (4, 6) => Some(FlightMode::Land),
+        (4, 8) => Some(FlightMode::FollowTarget),
         (6, _) => Some(FlightMode::Offboard),
         _ => None,
     }

@@ -26,6 +26,28 @@ pub fn sticks(m: &MANUAL_CONTROL_DATA) -> Sticks {
     }
 }
 
+/// FOLLOW_TARGET as PX4's receiver reads it (`handle_message_follow_target`):
+/// latitude, longitude and AMSL altitude, and the NED velocity (NaN
+/// anywhere: no velocity); `est_capabilities`, the accelerations, attitude
+/// and covariances are not used. None: the position is not usable (beyond
+/// [`crate::mavlink::items::MAX_DISTANCE_M`] of home, or not finite).
+pub fn follow_target(m: &FOLLOW_TARGET_DATA, home: &Home) -> Option<Command> {
+    let xy = world_target(home, m.lat as f64 * 1e-7, m.lon as f64 * 1e-7).ok()?;
+    let z = m.alt as f64 - home.alt_m;
+    if !z.is_finite() {
+        return None;
+    }
+    let v = m.vel.map(f64::from);
+    let vel = v
+        .iter()
+        .all(|x| x.is_finite())
+        .then_some([v[0], -v[1], -v[2]]);
+    Some(Command::FollowTarget {
+        pos: [xy[0], xy[1], z],
+        vel,
+    })
+}
+
 /// SET_POSITION_TARGET_LOCAL_NED as a setpoint, with the full type mask:
 /// bits 1, 2, 4 ignore x, y, z; 8, 16, 32 vx, vy, vz; 64-256 the
 /// accelerations; 1024 yaw; 2048 yaw rate. Frames: LOCAL_NED (positions

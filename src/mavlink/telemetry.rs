@@ -133,6 +133,7 @@ pub fn telemetry(id: u32, s: &Snapshot, home: &Home, ident: &Identity) -> Vec<Ma
                     | FlightMode::Land
                     | FlightMode::Rtl
                     | FlightMode::Mission
+                    | FlightMode::FollowTarget
             ) {
                 base |= MavModeFlag::MAV_MODE_FLAG_AUTO_ENABLED
                     | MavModeFlag::MAV_MODE_FLAG_GUIDED_ENABLED;

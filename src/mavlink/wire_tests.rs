@@ -27,6 +27,7 @@ fn px4_modes_round_trip() {
         FlightMode::Posctl,
         FlightMode::Mission,
         FlightMode::Rtl,
+        FlightMode::FollowTarget,
     ] {
         let c = custom_mode(m);
         assert_eq!(mode_from_px4((c >> 16) & 0xff, c >> 24), Some(m));

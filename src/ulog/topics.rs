@@ -226,6 +226,7 @@ pub fn nav_state(m: FlightMode) -> u8 {
         FlightMode::Takeoff => 17,
         FlightMode::Land => 18,
         FlightMode::Orbit => 21,
+        FlightMode::FollowTarget => 19,
     }
 }
 

@@ -176,6 +176,12 @@ impl World {
         self.sensors.faults = f;
     }
 
+    /// The barometer's drift so far [m] (what a barometer-referenced height
+    /// follows).
+    pub fn baro_drift(&self) -> f64 {
+        self.sensors.baro_drift()
+    }
+
     pub fn sensor_config(&self) -> &SensorConfig {
         self.sensors.config()
     }

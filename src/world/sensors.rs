@@ -325,6 +325,12 @@ impl SensorModel {
         }
     }
 
+    /// The barometer's drift so far (its reading minus the true height,
+    /// noise aside) [m].
+    pub fn baro_drift(&self) -> f64 {
+        self.baro_drift
+    }
+
     pub fn config(&self) -> &SensorConfig {
         &self.cfg
     }

@@ -633,3 +633,54 @@ def test_fly_through_waypoints_and_a_mission_landing_by_rtl_type(service):
     assert not armed, "never landed: %s" % " | ".join(texts)
     assert modes == {"RTL"}, modes
     assert math.hypot(pos.x - 160, pos.y - 50) < 2.0, (pos.x, pos.y)
+
+
+def test_gps_loss_in_a_mission_lands_under_either_height_reference(service):
+    """EKF2_HGT_REF 0 (barometer) and 1 (GNSS, PX4's default): GNSS lost
+    mid-leg, the position failsafe lands the vehicle where it is (PX4's
+    Land without a position), and it touches down and disarms with no
+    crash, under either reference."""
+    m, _ = connect(service)
+    L = mavutil.mavlink
+    home = m.recv_match(type="GLOBAL_POSITION_INT", blocking=True, timeout=3)
+    north = lambda n: home.lat + int(round(n / 0.0111))
+    for ref in (0, 1):
+        set_int_param(m, "EKF2_HGT_REF", ref)
+        wait_armable(m, 30)
+        items = [(6, L.MAV_CMD_NAV_TAKEOFF, 0, 0, 0, NAN, 0, 0, 10),
+                 (6, L.MAV_CMD_NAV_WAYPOINT, 0, 0, 0, NAN, north(60), home.lon, 10),
+                 (6, L.MAV_CMD_NAV_WAYPOINT, 0, 0, 0, NAN, home.lat, home.lon, 10)]
+        assert upload_items(m, items) == L.MAV_MISSION_ACCEPTED
+        assert command(m, 400, 1) == 0
+        m.set_mode("MISSION")
+        over = sim_deadline(60, service)
+        x = 0.0
+        while not over() and x < 20:
+            p = m.recv_match(type="LOCAL_POSITION_NED", blocking=True, timeout=1)
+            if p is not None:
+                x = p.x
+        assert x >= 20, "EKF2_HGT_REF %d: the mission never got going (%.1f m)" % (ref, x)
+        assert command(m, L.MAV_CMD_INJECT_FAILURE, L.FAILURE_UNIT_SENSOR_GPS, L.FAILURE_TYPE_OFF, 0) == 0
+        over = sim_deadline(90, service)
+        armed, modes, texts, beat, alt = True, set(), list(TEXTS), 0.0, None
+        while not over() and armed:
+            if time.time() - beat > 1.0:
+                m.mav.heartbeat_send(L.MAV_TYPE_GCS, L.MAV_AUTOPILOT_INVALID, 0, 0, 0)
+                beat = time.time()
+            msg = m.recv_match(type=["HEARTBEAT", "STATUSTEXT", "ALTITUDE"], blocking=True, timeout=1)
+            if msg is None:
+                continue
+            if msg.get_type() == "STATUSTEXT":
+                texts.append(msg.text)
+            elif msg.get_type() == "ALTITUDE":
+                alt = msg.altitude_relative
+            elif msg.get_srcComponent() == 1:
+                armed = bool(msg.base_mode & L.MAV_MODE_FLAG_SAFETY_ARMED)
+                modes.add(m.flightmode)
+        assert not armed, "EKF2_HGT_REF %d: never landed: %s" % (ref, " | ".join(texts))
+        assert "LAND" in modes, modes
+        assert any("Position estimate lost" in t for t in texts), texts
+        assert not any("rash" in t for t in texts), texts
+        assert alt is not None and abs(alt) < 1.0, alt
+        assert command(m, L.MAV_CMD_INJECT_FAILURE, L.FAILURE_UNIT_SENSOR_GPS, L.FAILURE_TYPE_OK, 0) == 0
+    set_int_param(m, "EKF2_HGT_REF", 1)

@@ -33,7 +33,11 @@ impl Autopilot {
                 | Command::ReturnToLaunch
                 | Command::MissionLanding
                 | Command::SetMode(
-                    FlightMode::Mission | FlightMode::Posctl | FlightMode::Orbit | FlightMode::Rtl
+                    FlightMode::Mission
+                        | FlightMode::Posctl
+                        | FlightMode::Orbit
+                        | FlightMode::Rtl
+                        | FlightMode::FollowTarget
                 )
         );
         if needs_position && self.armed && !self.est.position_valid {
@@ -329,6 +333,25 @@ impl Autopilot {
                             format!("Mission started at item {}", self.mission_seq),
                         );
                     }
+                    FlightMode::FollowTarget => {
+                        // PX4 needs a local position for it (checked
+                        // above when armed; on the ground too)
+                        if !self.est.position_valid {
+                            return Err(Reject::Denied(
+                                "follow target refused: no position estimate".into(),
+                            ));
+                        }
+                        if self.mode == FlightMode::Mission {
+                            self.mission_state = MissionState::Paused;
+                        }
+                        if self.mode != FlightMode::FollowTarget {
+                            self.follow = Some(follow::FollowTask::new(&self.follow_cfg));
+                        }
+                        self.land_xy = None;
+                        self.climb_rate = None;
+                        self.clear_heading();
+                        self.mode = m;
+                    }
                     FlightMode::Hold
                     | FlightMode::Altctl
                     | FlightMode::Posctl
@@ -581,6 +604,20 @@ impl Autopilot {
                 }
                 self.last_setpoint_tick = Some(self.tick);
                 self.body_target = Some(b);
+                Ok(())
+            }
+            Command::FollowTarget { pos, vel } => {
+                // a ground station's report: kept only while following
+                // (PX4's estimator lives with the flight task); a position
+                // that is not finite is dropped, as PX4's estimate drops it
+                if !pos.iter().all(|x| x.is_finite() && x.abs() < 1e7) {
+                    return Err(Reject::Denied("follow target: position not finite".into()));
+                }
+                let now = self.tick as f64 * self.dt;
+                let rs = self.follow_cfg.responsiveness;
+                if let Some(f) = self.follow.as_mut() {
+                    f.target.measure(now, pos, vel, rs);
+                }
                 Ok(())
             }
             Command::Sticks(s) => {
@@ -866,5 +903,8 @@ fn land_pattern_valid(items: &[MissionItem]) -> Result<(), Reject> {
 /// PX4's modes in which arming is refused (mode_requirements.cpp's
 /// `mode_req_prevent_arming`), as far as this vehicle has them.
 fn prevents_arming(m: FlightMode) -> bool {
-    matches!(m, FlightMode::Land | FlightMode::Rtl | FlightMode::Orbit)
+    matches!(
+        m,
+        FlightMode::Land | FlightMode::Rtl | FlightMode::Orbit | FlightMode::FollowTarget
+    )
 }

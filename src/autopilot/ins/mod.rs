@@ -19,7 +19,7 @@
 //! rejected for [`TIMEOUT_S`] is unhealthy, and without GNSS the position
 //! is invalid (the failsafes act on it).
 
-use super::estimator::{Estimate, Estimator};
+use super::estimator::{Estimate, Estimator, HeightRef};
 use crate::config::SensorConfig;
 use crate::model::{rotation, wrap_pi};
 use crate::world::SensorData;
@@ -55,6 +55,10 @@ const FIX_COMPARE_S: f64 = 2.0;
 const MAG_NORM_TOL: f64 = 0.5;
 const MAG_INCL_TOL: f64 = 0.35;
 const MAG_GATE: f64 = 0.5;
+
+/// Variance the barometer's offset takes when it stops being the height
+/// origin, so the new reference can correct it [m^2].
+const OFFSET_REOPEN_VAR: f64 = 0.25;
 
 /// Time constant of the accelerometer's noise estimate [s].
 const ACCEL_NOISE_TAU_S: f64 = 0.2;
@@ -113,6 +117,10 @@ pub struct Ins {
     /// adapted to the innovations (a late or degraded receiver weighs less)
     pub gps_r_scale: [f64; 2],
     q_accel: f64,
+    /// the barometer offset's random walk [m^2/s]: the configured drift
+    /// (EKF2 learns the barometer's bias with a density of its own,
+    /// `baro_bias_nsd` in `ekf2/EKF/common.h`)
+    q_offset: f64,
     /// the earth's field, world frame
     field: [f64; 3],
     /// GNSS acceleration (from successive velocities), low-passed
@@ -155,6 +163,13 @@ pub struct Ins {
     accel_noise_lim2: f64,
     accel_prev: Option<[f64; 3]>,
     pub accel_failed: bool,
+    /// EKF2_HGT_REF, and the source the height follows now (the first of
+    /// its fallback order with data)
+    height_ref: HeightRef,
+    active_ref: HeightRef,
+    /// GNSS height minus the estimate, learnt while another source is the
+    /// reference (EKF2's GNSS height bias estimator) [m]
+    gnss_hgt_bias: f64,
 }
 
 impl Ins {
@@ -186,6 +201,7 @@ impl Ins {
             r_range: cfg.range_noise_m.max(0.01),
             gps_r_scale: [1.0; 2],
             q_accel: (cfg.accel_noise_density.powi(2) + 0.02).max(0.02),
+            q_offset: cfg.baro_drift_m_per_sqrt_s.powi(2).max(1e-5),
             field: cfg.earth_field(),
             gps_accel: [0.0; 3],
             fw_line: std::collections::VecDeque::with_capacity(hist + 1),
@@ -218,6 +234,9 @@ impl Ins {
             },
             accel_prev: None,
             accel_failed: false,
+            height_ref: HeightRef::default(),
+            active_ref: HeightRef::default(),
+            gnss_hgt_bias: 0.0,
         }
     }
 }
@@ -265,11 +284,62 @@ impl Ins {
             k.p[1][0] = 0.0;
         }
         if !baro_ok {
-            self.ver.x[0] = g.pos[2] + g.vel[2] * delay_s;
+            self.ver.x[0] = g.pos[2] - self.gnss_hgt_bias + g.vel[2] * delay_s;
             self.ver.x[1] = g.vel[2];
         }
         self.history.clear();
         self.resets += 1;
+    }
+
+    /// The barometer's offset is the fixed height origin: the barometer is
+    /// the reference now (chosen, or fallen back to from a range finder or
+    /// vision) and the vehicle is off the ground. With GNSS chosen, a
+    /// barometer standing in for a lost receiver keeps learning its offset
+    /// as slowly as ever.
+    fn baro_is_origin(&self) -> bool {
+        self.active_ref == HeightRef::Baro && self.height_ref != HeightRef::Gnss && !self.resting
+    }
+
+    /// Picks the height source of EKF2's fallback order (the chosen
+    /// reference first) that has data; the barometer's offset is frozen
+    /// when it becomes the reference (EKF2 keeps the reference's origin).
+    fn choose_height_ref(&mut self, baro: bool, gnss: bool, range: bool) {
+        let has = |r: HeightRef| match r {
+            HeightRef::Baro => baro,
+            HeightRef::Gnss => gnss,
+            HeightRef::Range => range,
+            HeightRef::Vision => false,
+        };
+        let next = self
+            .height_ref
+            .fallback()
+            .into_iter()
+            .find(|r| has(*r))
+            .unwrap_or(self.active_ref);
+        let was = self.baro_is_origin();
+        self.active_ref = next;
+        if self.baro_is_origin() {
+            for i in 0..4 {
+                self.ver.p[3][i] = 0.0;
+                self.ver.p[i][3] = 0.0;
+            }
+        } else if was {
+            // no longer the origin: its offset is learnt again
+            self.ver.p[3][3] = OFFSET_REOPEN_VAR;
+        }
+    }
+
+    /// Learns the GNSS height's bias against the estimate while another
+    /// source is the reference (a time constant of 10 fixes' worth of a
+    /// second each); with GNSS chosen as the reference it decays to zero,
+    /// so a change of reference in flight moves the height smoothly.
+    fn learn_gnss_bias(&mut self, innovation: f64, baro_ok: bool) {
+        const K: f64 = 0.01;
+        if self.height_ref == HeightRef::Gnss {
+            self.gnss_hgt_bias -= K * self.gnss_hgt_bias;
+        } else if self.active_ref != HeightRef::Gnss && baro_ok && innovation.is_finite() {
+            self.gnss_hgt_bias += K * (innovation - self.gnss_hgt_bias);
+        }
     }
 }
 
@@ -310,6 +380,14 @@ impl Estimator for Ins {
             k.propagate(&f, &[0.0, q * dt, 1e-5 * dt]);
         }
         {
+            // the barometer as the reference in flight: its offset is
+            // the height origin, fixed (learnt on the ground, where the
+            // range finder and rest pin the height)
+            let q_offset = if self.baro_is_origin() {
+                0.0
+            } else {
+                self.q_offset * dt
+            };
             let k = &mut self.ver;
             let a = a_w[2] - k.x[2];
             k.x[0] += k.x[1] * dt + a * dt2;
@@ -320,7 +398,7 @@ impl Estimator for Ins {
                 [0.0, 0.0, 1.0, 0.0],
                 [0.0, 0.0, 0.0, 1.0],
             ];
-            k.propagate(&f, &[0.0, q * dt, 1e-5 * dt, 1e-5 * dt]);
+            k.propagate(&f, &[0.0, q * dt, 1e-5 * dt, q_offset]);
         }
         let now = [
             self.hor[0].x[0],
@@ -441,8 +519,14 @@ impl Estimator for Ins {
                 .last_baro_ok
                 .is_some_and(|t| (s.tick - t) as f64 * dt < TIMEOUT_S);
             let vertical = sv < 10.0 || !baro_ok;
+            // GNSS height enters the height only as the reference (chosen
+            // or fallen back to); otherwise its bias is learnt from it
+            let gnss_height = vertical && self.active_ref == HeightRef::Gnss;
+            let y_hgt = g.pos[2] - self.gnss_hgt_bias - then[2];
+            if gnss_height {
+                worst = worst.max(nis4(&self.ver, 0, y_hgt, rz));
+            }
             if vertical {
-                worst = worst.max(nis4(&self.ver, 0, g.pos[2] - then[2], rz));
                 worst = worst.max(nis4(&self.ver, 1, g.vel[2] - then[5], rv));
             }
             let ok = worst.is_finite() && worst <= GATE;
@@ -454,10 +538,11 @@ impl Estimator for Ins {
                     self.nis_n[0] += 1;
                     let _ = self.hor[i].update(&hv, g.vel[i] - then[3 + i], rv);
                 }
+                if gnss_height {
+                    let _ = self.ver.update(&[1.0, 0.0, 0.0, 0.0], y_hgt, rz);
+                }
+                self.learn_gnss_bias(g.pos[2] - then[2], baro_ok);
                 if vertical {
-                    let _ = self
-                        .ver
-                        .update(&[1.0, 0.0, 0.0, 0.0], g.pos[2] - then[2], rz);
                     let _ = self
                         .ver
                         .update(&[0.0, 1.0, 0.0, 0.0], g.vel[2] - then[5], rv);
@@ -618,6 +703,11 @@ impl Estimator for Ins {
         self.f_z += alpha * (f - self.f_z);
         let fresh = |t: Option<u64>| t.is_some_and(|t| (s.tick - t) as f64 * dt <= TIMEOUT_S);
         let gps_ok = fresh(self.last_gps_ok);
+        self.choose_height_ref(
+            fresh(self.last_baro_ok),
+            gps_ok,
+            s.range_m.is_some_and(|h| h < 5.0),
+        );
         Estimate {
             pos: [self.hor[0].x[0], self.hor[1].x[0], self.ver.x[0]],
             vel: [self.hor[0].x[1], self.hor[1].x[1], self.ver.x[1]],
@@ -674,6 +764,14 @@ impl Estimator for Ins {
 
     fn name(&self) -> &'static str {
         "ins"
+    }
+
+    fn set_height_ref(&mut self, r: HeightRef) {
+        self.height_ref = r;
+    }
+
+    fn active_height_ref(&self) -> Option<HeightRef> {
+        Some(self.active_ref)
     }
 
     fn consistency(&self) -> Option<[f64; 2]> {

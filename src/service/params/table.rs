@@ -3,6 +3,7 @@
 //! reads from and writes to the live vehicle.
 
 use super::ParamDef;
+use crate::autopilot::estimator::HeightRef;
 use crate::autopilot::navigator::YawMode;
 use crate::config::ControllerMode;
 use crate::sim::vehicle::{
@@ -24,6 +25,15 @@ fn set_motor(v: &mut Vehicle, motor: u8, x: f64) -> Result<(), String> {
         effectiveness: x,
     })
     .map_err(|e| format!("{e:?}"))
+}
+
+/// Changes the FLW_TGT_* settings; a task in flight takes a changed
+/// distance, height or angle at once (PX4's `updateParams`).
+fn set_follow(v: &mut Vehicle, f: impl FnOnce(&mut crate::autopilot::follow::FollowSettings)) {
+    let old = v.autopilot.follow_cfg;
+    f(&mut v.autopilot.follow_cfg);
+    let new = v.autopilot.follow_cfg;
+    v.autopilot.follow_settings_changed(&old, &new);
 }
 
 /// All parameters, in index order.
@@ -611,6 +621,85 @@ pub const PARAMS: &[ParamDef] = &[
             4 => ActuatorFailureAction::Terminate,
             _ => ActuatorFailureAction::Warn,
         };
+        Ok(())
+    }),
+    ParamDef::float(
+        "FLW_TGT_HT",
+        [8.0, f32::MAX as f64],
+        "m",
+        "Follow Target: height (above home, the terrain or the target by FLW_TGT_ALT_M)",
+    )
+    .get(|_, v| v.autopilot.follow_cfg.height_m)
+    .set(|_, v, x| {
+        set_follow(v, |c| c.height_m = x);
+        Ok(())
+    }),
+    ParamDef::float(
+        "FLW_TGT_DST",
+        [1.0, f32::MAX as f64],
+        "m",
+        "Follow Target: horizontal distance from the target",
+    )
+    .get(|_, v| v.autopilot.follow_cfg.distance_m)
+    .set(|_, v, x| {
+        set_follow(v, |c| c.distance_m = x);
+        Ok(())
+    }),
+    ParamDef::float(
+        "FLW_TGT_FA",
+        [-180.0, 180.0],
+        "deg",
+        "Follow Target: angle from the target's course (0 in front, 90 right, 180 behind)",
+    )
+    .get(|_, v| v.autopilot.follow_cfg.angle_deg)
+    .set(|_, v, x| {
+        set_follow(v, |c| c.angle_deg = x);
+        Ok(())
+    }),
+    ParamDef::int(
+        "FLW_TGT_ALT_M",
+        [0.0, 2.0],
+        "",
+        "Follow Target altitude: 0 constant above home, 1 above the terrain, 2 above the target",
+    )
+    .get(|_, v| f64::from(v.autopilot.follow_cfg.alt_mode))
+    .set(|_, v, x| {
+        set_follow(v, |c| c.alt_mode = x.round() as u8);
+        Ok(())
+    }),
+    ParamDef::float(
+        "FLW_TGT_MAX_VEL",
+        [0.0, 20.0],
+        "m/s",
+        "Follow Target: largest speed around the target when its course or FLW_TGT_FA changes",
+    )
+    .get(|_, v| v.autopilot.follow_cfg.max_vel_m_s)
+    .set(|_, v, x| {
+        set_follow(v, |c| c.max_vel_m_s = x);
+        Ok(())
+    }),
+    ParamDef::float(
+        "FLW_TGT_RS",
+        [0.0, 1.0],
+        "",
+        "Follow Target: the target filter's smoothing (lower more responsive; below 0.1 as 0.1)",
+    )
+    .get(|_, v| v.autopilot.follow_cfg.responsiveness)
+    .set(|_, v, x| {
+        set_follow(v, |c| c.responsiveness = x);
+        Ok(())
+    }),
+    ParamDef::int(
+        "EKF2_HGT_REF",
+        [0.0, 3.0],
+        "",
+        "height reference: 0 barometer, 1 GNSS (PX4's default), 2 range finder, \
+         3 vision (none here: EKF2's fallback order takes the next source)",
+    )
+    .get(|_, v| f64::from(v.autopilot.height_ref().0.code()))
+    .set(|_, v, x| {
+        let r = HeightRef::from_code(x.round() as i64).ok_or("EKF2_HGT_REF: 0-3")?;
+        v.autopilot.set_height_ref(r);
         Ok(())
     }),
     ParamDef::float(
