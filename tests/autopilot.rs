@@ -940,3 +940,143 @@ fn the_esc_current_finds_a_stopped_motor_and_com_act_fail_act_acts() {
     run(&mut v, 1.0);
     assert!(!v.snapshot().armed, "terminate stops the motors");
 }
+
+/// Follow Target (PX4's FollowTarget task, defaults FLW_TGT_DST 8 m,
+/// FLW_TGT_HT 8 m, FLW_TGT_FA 180): a target walking north-east at
+/// 2.5 m/s, reported at 1 Hz as MAVSDK's follow_me sends it, with its
+/// position only, with position and velocity, and (after one position)
+/// with its velocity only. In each the vehicle settles 8 m behind the
+/// target's course at 8 m, facing it.
+#[test]
+fn follow_target_keeps_its_distance_behind_the_course_facing_the_target() {
+    // north-east in the world frame (x north, y west)
+    let course = std::f64::consts::FRAC_PI_4;
+    let vel = [2.5 * course.cos(), -2.5 * course.sin(), 0.0];
+    for (name, with_pos, with_vel) in [
+        ("position", true, false),
+        ("position and velocity", true, true),
+        ("velocity", false, true),
+    ] {
+        let mut v = airborne_at(8.0);
+        v.apply(Command::SetMode(FlightMode::FollowTarget)).unwrap();
+        let start = [10.0, -10.0, 0.0];
+        let mut report = |v: &mut Vehicle, t: f64, first: bool| {
+            let p = [start[0] + vel[0] * t, start[1] + vel[1] * t, 0.0];
+            let pos = (with_pos || first).then_some(p);
+            let vv = with_vel.then_some(vel);
+            v.apply(Command::FollowTarget { pos, vel: vv }).unwrap();
+            p
+        };
+        let mut target = report(&mut v, 0.0, true);
+        let (mut worst_late, mut t) = (0.0f64, 0.0);
+        while t < 60.0 {
+            run(&mut v, 1.0);
+            t += 1.0;
+            target = report(&mut v, t, false);
+            if t > 40.0 {
+                let p = v.snapshot().truth.state.pos;
+                let d = (p[0] - target[0]).hypot(p[1] - target[1]);
+                worst_late = worst_late.max((d - 8.0).abs());
+            }
+        }
+        let s = v.snapshot();
+        let p = s.truth.state.pos;
+        // behind the course: the target minus 8 m along it
+        let behind = [
+            target[0] - 8.0 * course.cos(),
+            target[1] + 8.0 * course.sin(),
+        ];
+        let off = (p[0] - behind[0]).hypot(p[1] - behind[1]);
+        let facing = (target[1] - p[1]).atan2(target[0] - p[0]);
+        let yaw_err = fuzzy_lqr_sitl::model::wrap_pi(s.truth.state.att[2] - facing).abs();
+        eprintln!(
+            "{name}: {off:.2} m from the follow point, distance within {worst_late:.2} m of 8 \
+             over the last 20 s, height {:.2} m, facing within {:.1} deg",
+            p[2],
+            yaw_err.to_degrees()
+        );
+        assert_eq!(s.mode, FlightMode::FollowTarget, "{name}");
+        assert!(off < 2.0, "{name}: {off:.2} m from the follow point");
+        assert!(
+            worst_late < 2.0,
+            "{name}: the distance strayed {worst_late:.2} m"
+        );
+        assert!((p[2] - 8.0).abs() < 0.5, "{name}: height {:.2}", p[2]);
+        assert!(yaw_err < 10f64.to_radians(), "{name}: yaw off {yaw_err}");
+    }
+}
+
+/// Follow Target as PX4 has it: arming in it is refused, entering it
+/// without a position is refused, a target that falls silent leaves the
+/// vehicle holding by its last position (no failsafe, no mode change), and
+/// a changed FLW_TGT_DST applies in flight.
+#[test]
+fn follow_target_refuses_arming_holds_on_a_silent_target_and_takes_new_settings() {
+    let mut v = vehicle();
+    v.apply(Command::SetMode(FlightMode::FollowTarget)).unwrap();
+    assert!(v.apply(Command::Arm { force: false }).is_err());
+    let mut v = airborne_at(8.0);
+    v.apply(Command::SetMode(FlightMode::FollowTarget)).unwrap();
+    // no target yet: it holds where it is
+    let p0 = v.snapshot().truth.state.pos;
+    run(&mut v, 5.0);
+    let p = v.snapshot().truth.state.pos;
+    assert!((p[0] - p0[0]).hypot(p[1] - p0[1]) < 0.5, "{p:?} vs {p0:?}");
+    // a stationary target 20 m north: with FA 180 and the course north,
+    // the vehicle goes 8 m south of it
+    for k in 0..20 {
+        v.apply(Command::FollowTarget {
+            pos: Some([20.0, 0.0, 0.0]),
+            vel: Some([0.0; 3]),
+        })
+        .unwrap();
+        run(&mut v, 1.0);
+        let _ = k;
+    }
+    let p = v.snapshot().truth.state.pos;
+    assert!((p[0] - 12.0).abs() < 1.0 && p[1].abs() < 1.0, "{p:?}");
+    // silent for 20 s: still following, still there
+    let texts = run(&mut v, 20.0);
+    assert_eq!(v.snapshot().mode, FlightMode::FollowTarget, "{texts:?}");
+    let p = v.snapshot().truth.state.pos;
+    assert!((p[0] - 12.0).abs() < 1.0 && p[1].abs() < 1.0, "{p:?}");
+    // FLW_TGT_DST 4 in flight: 4 m south of the target
+    let mut c = v.autopilot.follow_cfg;
+    let old = c;
+    c.distance_m = 4.0;
+    v.autopilot.follow_cfg = c;
+    v.autopilot.follow_settings_changed(&old, &c);
+    run(&mut v, 15.0);
+    let p = v.snapshot().truth.state.pos;
+    assert!((p[0] - 16.0).abs() < 1.0 && p[1].abs() < 1.0, "{p:?}");
+    // the pitch stick forward (MANUAL_CONTROL) moves it away, at up to
+    // 2 m/s while it keeps up; centred, it stays at the new distance
+    for _ in 0..20 {
+        v.apply(Command::Sticks(Sticks {
+            forward: 1.0,
+            right: 0.0,
+            throttle: 0.5,
+            yaw: 0.0,
+        }))
+        .unwrap();
+        run(&mut v, 0.1);
+    }
+    for _ in 0..100 {
+        v.apply(Command::Sticks(Sticks {
+            forward: 0.0,
+            right: 0.0,
+            throttle: 0.5,
+            yaw: 0.0,
+        }))
+        .unwrap();
+        run(&mut v, 0.1);
+    }
+    let d = v.autopilot.follow_task().unwrap().distance_m;
+    let p = v.snapshot().truth.state.pos;
+    assert!(d > 5.0 && d <= 8.0 + 1e-9, "distance {d}");
+    assert!((20.0 - p[0] - d).abs() < 1.0, "{p:?} at distance {d}");
+    // any other mode ends it
+    v.apply(Command::SetMode(FlightMode::Hold)).unwrap();
+    run(&mut v, 0.1);
+    assert!(v.autopilot.follow_task().is_none());
+}

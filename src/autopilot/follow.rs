@@ -131,12 +131,19 @@ impl TargetEstimate {
     }
 
     /// Folds in one FOLLOW_TARGET at `now` [s]: a position (world, above
-    /// home) and, when all three components are finite, a velocity.
-    pub fn measure(&mut self, now: f64, pos: [f64; 3], vel: Option<[f64; 3]>, rs: f64) {
-        if !pos.iter().all(|x| x.is_finite()) {
-            return;
-        }
+    /// home) and, when all three components are finite, a velocity. A
+    /// report of the velocity alone moves an estimate that has a position
+    /// (and keeps it from going stale); before a position it is dropped.
+    pub fn measure(&mut self, now: f64, pos: Option<[f64; 3]>, vel: Option<[f64; 3]>, rs: f64) {
         let vel = vel.filter(|v| v.iter().all(|x| x.is_finite()));
+        let Some(pos) = pos.filter(|p| p.iter().all(|x| x.is_finite())) else {
+            if self.valid && vel.is_some() {
+                self.last_msg_s = Some(now);
+                self.fuse_velocity(now, vel, rs);
+                self.stale = false;
+            }
+            return;
+        };
         if self.last_msg_s.is_none() {
             self.pos = pos;
             self.vel = vel.unwrap_or([0.0; 3]);
@@ -145,7 +152,7 @@ impl TargetEstimate {
             self.vel_old = vel;
         }
         self.last_msg_s = Some(now);
-        let (gp, gv) = gains(rs);
+        let (gp, _) = gains(rs);
         let changed = |a: [f64; 3], b: [f64; 3]| (0..3).any(|i| (a[i] - b[i]).abs() > 1e-6);
         let due = |last: Option<f64>, min: f64, repeat: f64, moved: bool| {
             last.is_none_or(|t| now - t >= min && (moved || now - t > repeat))
@@ -170,9 +177,22 @@ impl TargetEstimate {
             self.valid = true;
             self.fusions += 1;
         }
+        self.fuse_velocity(now, vel, rs);
+        self.stale = false;
+    }
+
+    /// The velocity part of a report (at most every VEL_FUSION_MIN_S, a
+    /// repeated value only after VEL_REPEAT_S).
+    fn fuse_velocity(&mut self, now: f64, vel: Option<[f64; 3]>, rs: f64) {
+        let (_, gv) = gains(rs);
         if let Some(v) = vel {
-            let moved = self.vel_old.is_none_or(|o| changed(v, o));
-            if self.valid && due(self.last_vel_fuse_s, VEL_FUSION_MIN_S, VEL_REPEAT_S, moved) {
+            let moved = self
+                .vel_old
+                .is_none_or(|o| (0..3).any(|i| (v[i] - o[i]).abs() > 1e-6));
+            let due = self
+                .last_vel_fuse_s
+                .is_none_or(|t| now - t >= VEL_FUSION_MIN_S && (moved || now - t > VEL_REPEAT_S));
+            if self.valid && due {
                 let dt = self
                     .last_vel_fuse_s
                     .map_or(20.0, |t| (now - t).clamp(1e-3, 20.0));
@@ -189,7 +209,6 @@ impl TargetEstimate {
         for a in self.acc.iter_mut() {
             *a = a.clamp(-ACCEL_MAX, ACCEL_MAX);
         }
-        self.stale = false;
     }
 }
 
@@ -386,7 +405,7 @@ mod tests {
             t = k as f64 * dt;
             e.predict(dt, t);
             if k % 100 == 0 {
-                e.measure(t, [2.0 * t, 5.0, 0.0], Some([2.0, 0.0, 0.0]), 0.1);
+                e.measure(t, Some([2.0 * t, 5.0, 0.0]), Some([2.0, 0.0, 0.0]), 0.1);
             }
         }
         assert!(e.valid && !e.stale);
@@ -402,10 +421,16 @@ mod tests {
     #[test]
     fn non_finite_positions_are_ignored_and_nan_velocity_is_none() {
         let mut e = TargetEstimate::default();
-        e.measure(0.0, [f64::NAN, 0.0, 0.0], None, 0.1);
+        e.measure(0.0, Some([f64::NAN, 0.0, 0.0]), None, 0.1);
         assert!(!e.valid);
-        e.measure(0.0, [1.0, 2.0, 3.0], Some([f64::NAN, 0.0, 0.0]), 0.1);
+        // a velocity alone before any position: dropped
+        e.measure(0.0, None, Some([1.0, 0.0, 0.0]), 0.1);
+        assert!(!e.valid);
+        e.measure(0.0, Some([1.0, 2.0, 3.0]), Some([f64::NAN, 0.0, 0.0]), 0.1);
         assert!(e.valid && e.vel == [0.0; 3] && e.pos == [1.0, 2.0, 3.0]);
+        // then a velocity alone moves it
+        e.measure(1.0, None, Some([1.0, 0.0, 0.0]), 0.1);
+        assert!(e.vel[0] > 0.5, "{:?}", e.vel);
     }
 
     /// A stationary target: its course stays north, so at FLW_TGT_FA 180
@@ -425,7 +450,7 @@ mod tests {
             let t = k as f64 * 0.01;
             if k % 100 == 0 {
                 task.target
-                    .measure(t, [10.0, 0.0, 0.0], Some([0.0; 3]), 0.1);
+                    .measure(t, Some([10.0, 0.0, 0.0]), Some([0.0; 3]), 0.1);
             }
             out = task.update(0.01, t, &s, me, None);
         }
@@ -462,7 +487,7 @@ mod tests {
             let t = k as f64 * 0.01;
             if k % 100 == 0 {
                 task.target
-                    .measure(t, [0.0, -3.0 * t, 0.0], Some([0.0, -3.0, 0.0]), 0.1);
+                    .measure(t, Some([0.0, -3.0 * t, 0.0]), Some([0.0, -3.0, 0.0]), 0.1);
             }
             let me = Ownship {
                 pos: [0.0, -3.0 * t, 8.0],
@@ -492,7 +517,8 @@ mod tests {
     fn the_sticks_adjust_distance_height_and_angle_within_bounds() {
         let s = FollowSettings::default();
         let mut task = FollowTask::new(&s);
-        task.target.measure(0.0, [0.0; 3], Some([0.0; 3]), 0.1);
+        task.target
+            .measure(0.0, Some([0.0; 3]), Some([0.0; 3]), 0.1);
         // on station: south of the target at 8 m, height reached
         task.orbit_angle = std::f64::consts::PI;
         let me = Ownship {

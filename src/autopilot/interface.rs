@@ -155,9 +155,9 @@ pub enum Command {
     /// set home to a position (None: where the vehicle is) (DO_SET_HOME)
     SetHome(Option<[f64; 2]>),
     /// where the target of Follow Target is (FOLLOW_TARGET): world x, y
-    /// and z above home [m], and its velocity when known [m/s]
+    /// and z above home [m] and its velocity [m/s], each when known
     FollowTarget {
-        pos: [f64; 3],
+        pos: Option<[f64; 3]>,
         vel: Option<[f64; 3]>,
     },
     /// pilot sticks (MANUAL_CONTROL): forward, right, yaw in [-1, 1],

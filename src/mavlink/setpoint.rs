@@ -28,24 +28,27 @@ pub fn sticks(m: &MANUAL_CONTROL_DATA) -> Sticks {
 
 /// FOLLOW_TARGET as PX4's receiver reads it (`handle_message_follow_target`):
 /// latitude, longitude and AMSL altitude, and the NED velocity (NaN
-/// anywhere: no velocity); `est_capabilities`, the accelerations, attitude
-/// and covariances are not used. None: the position is not usable (beyond
-/// [`crate::mavlink::items::MAX_DISTANCE_M`] of home, or not finite).
+/// anywhere: no velocity); the accelerations, attitude and covariances are
+/// not used. PX4 also ignores `est_capabilities`; here a report that says
+/// it carries a velocity but no position (bit 1 without bit 0) is taken as
+/// the velocity alone, where PX4 would fly to latitude and longitude 0. A
+/// position beyond [`crate::mavlink::items::MAX_DISTANCE_M`] of home, or
+/// not finite, is not used. None: nothing usable.
 pub fn follow_target(m: &FOLLOW_TARGET_DATA, home: &Home) -> Option<Command> {
-    let xy = world_target(home, m.lat as f64 * 1e-7, m.lon as f64 * 1e-7).ok()?;
-    let z = m.alt as f64 - home.alt_m;
-    if !z.is_finite() {
-        return None;
-    }
+    let velocity_only = m.est_capabilities & 0b11 == 0b10;
+    let pos = if velocity_only {
+        None
+    } else {
+        let xy = world_target(home, m.lat as f64 * 1e-7, m.lon as f64 * 1e-7).ok();
+        let z = m.alt as f64 - home.alt_m;
+        xy.filter(|_| z.is_finite()).map(|xy| [xy[0], xy[1], z])
+    };
     let v = m.vel.map(f64::from);
     let vel = v
         .iter()
         .all(|x| x.is_finite())
         .then_some([v[0], -v[1], -v[2]]);
-    Some(Command::FollowTarget {
-        pos: [xy[0], xy[1], z],
-        vel,
-    })
+    (pos.is_some() || vel.is_some()).then_some(Command::FollowTarget { pos, vel })
 }
 
 /// SET_POSITION_TARGET_LOCAL_NED as a setpoint, with the full type mask:

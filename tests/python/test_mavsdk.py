@@ -7,6 +7,7 @@ import pytest
 from mavsdk.asyncio import ComponentType, Configuration, Mavsdk
 from mavsdk.asyncio.plugins.action import ActionAsync
 from mavsdk.asyncio.plugins.failure import FailureAsync, FailureType, FailureUnit
+from mavsdk.asyncio.plugins.follow_me import Config as FollowConfig, FollowMeAsync, TargetLocation
 from mavsdk.asyncio.plugins.offboard import OffboardAsync, PositionNedYaw
 from mavsdk.asyncio.plugins.param import ParamAsync
 from mavsdk.asyncio.plugins.telemetry import FlightMode, LandedState, TelemetryAsync
@@ -440,3 +441,64 @@ def test_mavsdk_failure_injection_is_disabled_at_px4s_default():
         assert ack is not None and ack.result == mavutil.mavlink.MAV_RESULT_DENIED, ack
     finally:
         s.stop()
+
+
+async def follow_me(url, speed):
+    cfg = Configuration.create_with_component_type(ComponentType.GROUND_STATION)
+    async with Mavsdk(cfg) as mav:
+        await mav.add_any_connection(url)
+        system = await mav.first_autopilot(timeout_s=10.0)
+        assert system is not None
+        action, tel, follow = ActionAsync(system), TelemetryAsync(system), FollowMeAsync(system)
+
+        async def healthy():
+            h = await tel.health()
+            return h.is_home_position_ok and h.is_armable and h.is_global_position_ok
+
+        assert await wait_for(healthy, 10), await tel.health()
+        # 5 m behind, 8 m above home (FLW_TGT_* written by the plugin)
+        await follow.set_config(FollowConfig(8.0, 5.0, 0.1, FollowConfig.FollowAltitudeMode.CONSTANT,
+                                             5.0, 180.0))
+        await action.set_takeoff_altitude(8.0)
+        await action.arm()
+        await action.takeoff()
+
+        async def up():
+            return abs((await tel.position()).relative_altitude_m - 8.0) < 0.3
+        assert await wait_sim(up, 30)
+        home = await tel.home()
+        await follow.start()
+
+        async def active():
+            return await follow.is_active() and await tel.flight_mode() == FlightMode.FOLLOW_ME
+        assert await wait_sim(active, 5)
+        # a target walking east at 2 m/s from 10 m east of home, its
+        # position and velocity sent once a simulated second
+        m_per_deg_lon = 111_195.0 * math.cos(math.radians(home.latitude_deg))
+        t, east = 0.0, 10.0
+        while t < 40.0:
+            east = 10.0 + 2.0 * t
+            await follow.set_target_location(TargetLocation(
+                home.latitude_deg, home.longitude_deg + east / m_per_deg_lon,
+                home.absolute_altitude_m, 0.0, 2.0, 0.0))
+            tick = sim_deadline(1.0)
+            while not tick():
+                await asyncio.sleep(0.02)
+            t += 1.0
+        pv = await tel.position_velocity_ned()
+        p, v = pv.position, pv.velocity
+        # behind the course (east): 5 m west of the target
+        assert abs(p.east_m - (east - 5.0)) < 2.0, (p.east_m, east)
+        assert abs(p.north_m) < 1.5, p.north_m
+        assert abs(-p.down_m - 8.0) < 0.8, p.down_m
+        assert abs(v.east_m_s - 2.0) < 0.5, v.east_m_s
+        await follow.stop()
+
+        async def holding():
+            return await tel.flight_mode() == FlightMode.HOLD
+        assert await wait_sim(holding, 5)
+        await action.land()
+
+
+def test_mavsdk_follow_me(service):
+    asyncio.run(asyncio.wait_for(follow_me("udpout://127.0.0.1:%d" % service.api_port, service.speed), 120))

@@ -44,12 +44,9 @@ REAL_TIME = {"offboard_attitude", "offboard_position_ned", "offboard_position_ve
 # when start() or stop() is refused, and still exit 0
 REFUSED = ["failed with error code"]
 
-# Examples that apply but do not yet do what they say here (issue 20 is open
-# on them), so they are not run; each with what happens:
-OPEN = {
-    "follow_me_example": "set_config passes (FLW_TGT_* exist), but there is no Follow Target "
-                         "mode yet: the start is refused",
-}
+# Examples that apply but do not yet do what they say here, so they are not
+# run; each with what happens (none now)
+OPEN = {}
 # Examples that do not apply to this vehicle (hardware it does not have):
 # camera, camera_params, gimbal, gripper, winch, rtk_base_ublox, rtcm (RTK),
 # shell (PX4's NSH shell), px4_ev_automation* (external vision), calibration
@@ -92,6 +89,13 @@ CASES = {
     "transponder": (20, True, []),
     "tune": (30, False, []),
     "upload_params": (120, False, ["Connected to the Vehicle", "Params uploaded!"]),
+    # FLW_TGT_ALT_M 2 with the targets at 480 m AMSL and home at 488 m:
+    # the follow height 8 m above the target is the ground, so the vehicle
+    # hovers at PX4's 1 m safety altitude until stop() (as PX4 SITL does);
+    # set_target_location raises unless MAVSDK saw Follow Target in the
+    # heartbeat (main 4, sub 8)
+    "follow_me_example": (120, False, ["-- Starting Follow Me Mode", "-- Following Target",
+                                       "-- Stopping Follow Me Mode", "-- Landing"]),
     # normalized thrust as PX4 counts it (1: the most the input constraint
     # allows): serve's x500 hovers at about 0.56 of it, so the example's
     # 60-70 % climbs gently, as on PX4's x500 (MPC_THR_HOVER 0.60)

@@ -684,3 +684,84 @@ def test_gps_loss_in_a_mission_lands_under_either_height_reference(service):
         assert alt is not None and abs(alt) < 1.0, alt
         assert command(m, L.MAV_CMD_INJECT_FAILURE, L.FAILURE_UNIT_SENSOR_GPS, L.FAILURE_TYPE_OK, 0) == 0
     set_int_param(m, "EKF2_HGT_REF", 1)
+
+
+def follow_for(m, service, sim_s, report):
+    """Sends `report(t)` (a FOLLOW_TARGET's lat, lon, alt, vel, est_capabilities
+    at simulated time t) at 1 Hz, as MAVSDK's follow_me does, for `sim_s`
+    simulated seconds; the last LOCAL_POSITION_NED and the modes seen."""
+    c = service.clock
+    t0 = c.now()
+    over = sim_deadline(sim_s, service)
+    sent, pos, modes = -1.0, None, set()
+    while not over():
+        t = c.now() - t0
+        if t - sent >= 1.0:
+            lat, lon, alt, vel, cap = report(t)
+            m.mav.follow_target_send(0, cap, lat, lon, alt, vel, [NAN] * 3, [1, NAN, NAN, NAN],
+                                     [NAN] * 3, [NAN] * 3, 0)
+            sent = t
+        msg = m.recv_match(type=["LOCAL_POSITION_NED", "HEARTBEAT"], blocking=True, timeout=0.2)
+        if msg is None:
+            continue
+        if msg.get_type() == "HEARTBEAT":
+            if msg.get_srcComponent() == 1:
+                modes.add(msg.custom_mode)
+        else:
+            pos = msg
+    return pos, modes
+
+
+def test_follow_target_with_position_velocity_or_velocity_only(service):
+    """Follow Target entered as MAVSDK enters it (DO_SET_MODE, PX4 main mode
+    4, sub mode 8: 0x08040000 in the heartbeat); arming in it is refused;
+    FOLLOW_TARGET with the position, with position and velocity, and with
+    the velocity alone (est_capabilities 2) of a target walking north at
+    2 m/s: the vehicle keeps FLW_TGT_DST (5 m here) behind it at FLW_TGT_HT."""
+    m, _ = connect(service)
+    L = mavutil.mavlink
+    FOLLOW = (4 << 16) | (8 << 24)
+    m.mav.param_set_send(1, 1, b"FLW_TGT_DST", 5.0, L.MAV_PARAM_TYPE_REAL32)
+    assert command(m, L.MAV_CMD_DO_SET_MODE, 1, 4, 8) == 0
+    assert command(m, 400, 1) != 0, "armed in Follow Target"
+    assert command(m, L.MAV_CMD_DO_SET_MODE, 1, 4, 3) == 0
+    assert command(m, 400, 1) == 0
+    assert command(m, 22, NAN, NAN, NAN, NAN, NAN, NAN, 8.0) == 0
+    wait_altitude(m, 8.0, 0.3, 20, service)
+    home = m.recv_match(type="HOME_POSITION", blocking=True, timeout=5)
+    if home is None:
+        assert command(m, L.MAV_CMD_REQUEST_MESSAGE, L.MAVLINK_MSG_ID_HOME_POSITION) == 0
+        home = m.recv_match(type="HOME_POSITION", blocking=True, timeout=5)
+    assert home is not None
+    assert command(m, L.MAV_CMD_DO_SET_MODE, 1, 4, 8) == 0
+    north = lambda n: home.latitude + int(round(n / 0.0111))
+    start = m.recv_match(type="LOCAL_POSITION_NED", blocking=True, timeout=3).x + 10.0
+    amsl = home.altitude / 1000.0
+    t_all = [0.0]
+
+    def walker(cap, with_pos=True):
+        def report(t):
+            x = start + 2.0 * (t_all[0] + t)
+            vel = [2.0, 0.0, 0.0] if cap & 2 else [NAN] * 3
+            lat = north(x) if with_pos else 0
+            lon = home.longitude if with_pos else 0
+            return lat, lon, amsl, vel, cap
+        return report
+
+    # the velocity alone with latitude and longitude 0 (PX4 ignores
+    # est_capabilities and would fly there; here the velocity moves the
+    # estimate from its last position)
+    for name, cap, secs in (("position", 1, 30), ("position and velocity", 3, 20), ("velocity", 2, 20)):
+        pos, modes = follow_for(m, service, secs, walker(cap, with_pos=cap != 2))
+        t_all[0] += secs
+        target_x = start + 2.0 * t_all[0]
+        assert modes == {FOLLOW}, (name, modes)
+        assert pos is not None
+        # 5 m behind (south of) the target, within what the 1 Hz reports
+        # and the filter's lag allow
+        assert abs(pos.x - (target_x - 5.0)) < 2.5, (name, pos.x, target_x)
+        assert abs(pos.y) < 1.5, (name, pos.y)
+        assert abs(-pos.z - 8.0) < 0.8, (name, pos.z)
+        assert abs(pos.vx - 2.0) < 0.6, (name, pos.vx)
+    assert command(m, L.MAV_CMD_NAV_LAND) == 0
+    m.mav.param_set_send(1, 1, b"FLW_TGT_DST", 8.0, L.MAV_PARAM_TYPE_REAL32)

@@ -608,10 +608,15 @@ impl Autopilot {
             }
             Command::FollowTarget { pos, vel } => {
                 // a ground station's report: kept only while following
-                // (PX4's estimator lives with the flight task); a position
-                // that is not finite is dropped, as PX4's estimate drops it
-                if !pos.iter().all(|x| x.is_finite() && x.abs() < 1e7) {
-                    return Err(Reject::Denied("follow target: position not finite".into()));
+                // (PX4's estimator lives with the flight task); what is not
+                // finite is dropped, as PX4's estimate drops it
+                let finite = |v: &Option<[f64; 3]>| {
+                    v.is_none_or(|v| v.iter().all(|x| x.is_finite() && x.abs() < 1e7))
+                };
+                if !finite(&pos) || !finite(&vel) || (pos.is_none() && vel.is_none()) {
+                    return Err(Reject::Denied(
+                        "follow target: no finite position or velocity".into(),
+                    ));
                 }
                 let now = self.tick as f64 * self.dt;
                 let rs = self.follow_cfg.responsiveness;
