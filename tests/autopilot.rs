@@ -960,7 +960,7 @@ fn follow_target_keeps_its_distance_behind_the_course_facing_the_target() {
         let mut v = airborne_at(8.0);
         v.apply(Command::SetMode(FlightMode::FollowTarget)).unwrap();
         let start = [10.0, -10.0, 0.0];
-        let mut report = |v: &mut Vehicle, t: f64, first: bool| {
+        let report = |v: &mut Vehicle, t: f64, first: bool| {
             let p = [start[0] + vel[0] * t, start[1] + vel[1] * t, 0.0];
             let pos = (with_pos || first).then_some(p);
             let vv = with_vel.then_some(vel);
