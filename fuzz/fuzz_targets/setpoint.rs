@@ -1,6 +1,7 @@
-//! SET_POSITION_TARGET_LOCAL_NED / _GLOBAL_INT and SET_ATTITUDE_TARGET ->
-//! commands, applied and flown (in Offboard for an attitude target): no
-//! panic, no NaN reaches a motor.
+//! SET_POSITION_TARGET_LOCAL_NED / _GLOBAL_INT, SET_ATTITUDE_TARGET and
+//! FOLLOW_TARGET -> commands, applied and flown (in Offboard for an
+//! attitude target, in Follow Target for a target report): no panic, no
+//! NaN reaches a motor.
 #![no_main]
 use fuzz_common::{flying_vehicle, HOME};
 use fuzzy_lqr_sitl::mavlink::setpoint;
@@ -14,7 +15,26 @@ fuzz_target!(|data: &[u8]| {
     };
     let mut v = flying_vehicle().clone();
     let snap = v.snapshot();
-    let id = [84, 86, 82][kind as usize % 3];
+    let id = [84, 86, 82, 144][kind as usize % 4];
+    if let Ok(MavMessage::FOLLOW_TARGET(m)) = MavMessage::parse(MavlinkVersion::V2, id, payload) {
+        use fuzzy_lqr_sitl::sim::vehicle::{Command, FlightMode};
+        let _ = v.apply(Command::SetMode(FlightMode::FollowTarget));
+        for _ in 0..3 {
+            if let Some(cmd) = setpoint::follow_target(&m, &HOME) {
+                let _ = v.apply(cmd);
+            }
+            for _ in 0..200 {
+                v.step();
+            }
+        }
+        let s = v.snapshot();
+        assert!(s
+            .pwm
+            .iter()
+            .all(|x| x.is_finite() && (0.0..=1.0).contains(x)));
+        assert!(s.pos.iter().all(|x| x.is_finite()));
+        return;
+    }
     let r = match MavMessage::parse(MavlinkVersion::V2, id, payload) {
         Ok(MavMessage::SET_POSITION_TARGET_LOCAL_NED(m)) => setpoint::setpoint_local(&m, &snap),
         Ok(MavMessage::SET_POSITION_TARGET_GLOBAL_INT(m)) => {

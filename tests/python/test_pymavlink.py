@@ -184,12 +184,12 @@ def test_mode_changes_by_name(service):
     # the takeoff may be over before the next 1 Hz heartbeat (as on PX4):
     # the climb to MIS_TAKEOFF_ALT shows it
     wait_altitude(m, 2.5, 0.1, 15, service)
-    for name in ["LOITER", "ALTCTL", "POSCTL", "LOITER"]:
+    for name in ["LOITER", "ALTCTL", "POSCTL", "FOLLOWME", "LOITER"]:
         m.set_mode(name)
         assert mode_ack(m) == 0, name
         wait_mode(m, name)
     # modes this vehicle does not fly are refused, and it keeps its mode
-    for name in ["MANUAL", "STABILIZED", "ACRO", "FOLLOWME"]:
+    for name in ["MANUAL", "STABILIZED", "ACRO"]:
         m.set_mode(name)
         assert mode_ack(m) == mavutil.mavlink.MAV_RESULT_DENIED, name
     wait_mode(m, "LOITER")
