@@ -154,6 +154,9 @@ pub enum Command {
     },
     /// set home to a position (None: where the vehicle is) (DO_SET_HOME)
     SetHome(Option<[f64; 2]>),
+    /// DO_SET_ACTUATOR: values in [-1, 1] for the six actuator-set output
+    /// functions (NaN: unchanged)
+    SetActuators([f64; 6]),
     /// where the target of Follow Target is (FOLLOW_TARGET): world x, y
     /// and z above home [m] and its velocity [m/s], each when known
     FollowTarget {

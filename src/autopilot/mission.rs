@@ -79,6 +79,8 @@ pub enum Step {
     Speed(f64),
     /// DO_LAND_START: a mission landing begins after it
     LandStart,
+    /// DO_SET_ACTUATOR: latch the actuator-set outputs (NaN: unchanged)
+    Actuators([f64; 6]),
     /// DO_ items without effect here (camera, gimbal, servo ...)
     Skip,
 }

@@ -27,6 +27,7 @@ mod interface;
 pub mod mission;
 pub mod mixer;
 pub mod navigator;
+pub mod outputs;
 
 use crate::autopilot::mission::{MissionItem, MissionState};
 use crate::config::Config;
@@ -110,6 +111,8 @@ pub struct Autopilot {
     position_lost: bool,
     /// EKF2_HGT_REF, handed to every estimator
     height_ref: HeightRef,
+    /// the output channels (PWM_MAIN_FUNCn) and the actuator-set values
+    pub outputs: outputs::Outputs,
     /// the FLW_TGT_* parameters, and the Follow Target task while in the mode
     pub follow_cfg: follow::FollowSettings,
     follow: Option<follow::FollowTask>,
@@ -270,6 +273,7 @@ impl Autopilot {
             position_lost: false,
             height_ref: HeightRef::default(),
             follow_cfg: follow::FollowSettings::default(),
+            outputs: outputs::Outputs::default(),
             follow: None,
             had_position: false,
             last_gcs_tick: None,
@@ -529,6 +533,7 @@ impl Autopilot {
 
     fn disarm(&mut self, why: &str) {
         self.armed = false;
+        self.outputs.disarmed();
         self.launching = false;
         self.fence_hold = false;
         self.mode = FlightMode::Hold;
@@ -561,7 +566,14 @@ impl Autopilot {
     /// The controllers for this tick, from the latest estimate: the
     /// position cascade gives the tilt, the altitude loop (Eq. 16) the
     /// collective, the attitude loop the torques; the mixer makes PWM.
+    /// The rotors' commands this tick: the motor commands through the
+    /// output channels' functions (PWM_MAIN_FUNCn).
     pub fn control(&mut self) -> [f64; 4] {
+        let m = self.control_motors();
+        self.outputs.route(m, self.armed)
+    }
+
+    fn control_motors(&mut self) -> [f64; 4] {
         let s = self.est;
         if !self.armed {
             return [0.0; 4];
@@ -684,6 +696,7 @@ impl Autopilot {
         self.event(Severity::Critical, why.clone());
         self.crashed = Some(why);
         self.armed = false;
+        self.outputs.disarmed();
         self.launching = false;
         self.airborne = !contact;
         self.mode = FlightMode::Hold;

@@ -357,6 +357,7 @@ impl Autopilot {
                 | Step::Yaw { .. }
                 | Step::SetHome(_)
                 | Step::LandStart
+                | Step::Actuators(_)
                 | Step::Skip => {}
             }
             seq += 1;
@@ -471,11 +472,13 @@ impl Autopilot {
                         return;
                     }
                 }
+                Step::Actuators(a) => self.outputs.set_actuators(a),
                 Step::Skip | Step::LandStart => {}
             }
         }
         match item.step {
             Step::Skip
+            | Step::Actuators(_)
             | Step::LandStart
             | Step::Speed(_)
             | Step::SetHome(_)

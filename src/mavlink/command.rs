@@ -498,6 +498,36 @@ pub fn command_action(c: &CommandIn, snap: &Snapshot, home: &Home) -> Action {
         MAV_CMD_REQUEST_AUTOPILOT_CAPABILITIES => Action::Request(AUTOPILOT_VERSION_DATA::ID),
         MAV_CMD_GET_HOME_POSITION => Action::Request(HOME_POSITION_DATA::ID),
         MAV_CMD_REQUEST_PROTOCOL_VERSION => Action::Request(PROTOCOL_VERSION_DATA::ID),
+        // DO_SET_ACTUATOR: PX4's commander ACCEPTS it in every state;
+        // param1-6 go to the actuator-set functions 301-306 (NaN: no
+        // change), param7 is the index (only 0 sets anything). PX4's
+        // receiver DENIES a COMMAND_LONG whose param5 and param6 are both
+        // INT32_MAX, and reads COMMAND_INT's x, y as degE7 (both INT32_MAX:
+        // unchanged)
+        MAV_CMD_DO_SET_ACTUATOR => {
+            let (p5, p6) = match c.int {
+                Some((x, y, _)) if x == i32::MAX && y == i32::MAX => (f64::NAN, f64::NAN),
+                Some((x, y, _)) => (x as f64 * 1e-7, y as f64 * 1e-7),
+                None => (p[4] as f64, p[5] as f64),
+            };
+            let max = i32::MAX as f64;
+            if c.int.is_none() && (p5 - max).abs() < 1.0 && (p6 - max).abs() < 1.0 {
+                return deny("actuator set: param5 and param6 are INT32_MAX".into());
+            }
+            if (p[6] + 0.5).floor() as i64 != 0 {
+                // another index: accepted, nothing set (PX4)
+                return Action::Ack(Accepted, None);
+            }
+            let v = |x: f32| x as f64;
+            Action::Vehicle(Command::SetActuators([
+                v(p[0]),
+                v(p[1]),
+                v(p[2]),
+                v(p[3]),
+                p5,
+                p6,
+            ]))
+        }
         // DO_FLIGHTTERMINATION: param1 is 0 or 1 (common.xml: minValue 0,
         // maxValue 1, increment 1); 0 is answered FAILED as the spec says,
         // anything else (9.91, NaN) is not a valid request

@@ -276,6 +276,30 @@ impl MissionItem {
                     Step::Speed(0.0)
                 }
             }
+            // DO_SET_ACTUATOR: PX4 takes it in MAV_FRAME_MISSION only;
+            // actuators 5 and 6 are x and y as integers (PX4's
+            // MISSION_ITEM_INT reading: no 1e-7 scaling), param7 (z) the
+            // index, of which only 0 sets anything (others are accepted)
+            MAV_CMD_DO_SET_ACTUATOR => {
+                if frame != MAV_FRAME_MISSION {
+                    return Err(ItemError::Unsupported(format!(
+                        "item {seq}: DO_SET_ACTUATOR in frame {frame} (PX4 takes frame 2)"
+                    )));
+                }
+                let p = |v: f32| v as f64;
+                if (z + 0.5).floor() as i64 == 0 {
+                    Step::Actuators([
+                        p(params[0]),
+                        p(params[1]),
+                        p(params[2]),
+                        p(params[3]),
+                        x as f64,
+                        y as f64,
+                    ])
+                } else {
+                    Step::Skip
+                }
+            }
             // DO_ items that change nothing on this vehicle (camera, gimbal, servo, ...)
             MAV_CMD_DO_SET_CAM_TRIGG_DIST
             | MAV_CMD_IMAGE_START_CAPTURE
@@ -301,8 +325,7 @@ impl MissionItem {
             | MAV_CMD_SET_CAMERA_SOURCE
             | MAV_CMD_SET_CAMERA_FOCUS
             | MAV_CMD_DO_WINCH
-            | MAV_CMD_DO_GRIPPER
-            | MAV_CMD_DO_SET_ACTUATOR => Step::Skip,
+            | MAV_CMD_DO_GRIPPER => Step::Skip,
             c => {
                 return Err(ItemError::Unsupported(format!(
                     "item {seq}: command {c} not supported"
@@ -566,8 +589,55 @@ mod tests {
             it(MAV_CMD_DO_LAND_START, 0.0).unwrap().step,
             Step::LandStart
         );
+        // DO_SET_ACTUATOR in PX4's frame 2: param1-4, x, y; index 1 sets
+        // nothing; another frame is refused
+        assert_eq!(
+            MissionItem::new(
+                2,
+                MAV_CMD_DO_SET_ACTUATOR,
+                2,
+                [0.5, 0.25, -1.0, 0.0],
+                1,
+                0,
+                0.0,
+                true,
+                &geo()
+            )
+            .unwrap()
+            .step,
+            Step::Actuators([0.5, 0.25, -1.0, 0.0, 1.0, 0.0])
+        );
+        assert_eq!(
+            MissionItem::new(
+                2,
+                MAV_CMD_DO_SET_ACTUATOR,
+                2,
+                [0.5; 4],
+                0,
+                0,
+                1.0,
+                true,
+                &geo()
+            )
+            .unwrap()
+            .step,
+            Step::Skip
+        );
+        assert!(matches!(
+            MissionItem::new(
+                2,
+                MAV_CMD_DO_SET_ACTUATOR,
+                3,
+                [0.5; 4],
+                0,
+                0,
+                0.0,
+                true,
+                &geo()
+            ),
+            Err(ItemError::Unsupported(_))
+        ));
         for cmd in [
-            MAV_CMD_DO_SET_ACTUATOR,
             MAV_CMD_DO_TRIGGER_CONTROL,
             MAV_CMD_DO_DIGICAM_CONTROL,
             MAV_CMD_DO_SET_ROI_NONE,

@@ -506,27 +506,40 @@ pub fn telemetry(id: u32, s: &Snapshot, home: &Home, ident: &Identity) -> Vec<Ma
             }))
         }
         SERVO_OUTPUT_RAW_DATA::ID => {
-            let pw = |p: f64| (1000.0 + 1000.0 * p).round() as u16;
+            // PX4's SERVO_OUTPUT_RAW_0: its actuator_outputs (PWM_MAIN, 900
+            // us disarmed)
+            let o = s.outputs_us.map(|u| u.round() as u16);
             one(MavMessage::SERVO_OUTPUT_RAW(SERVO_OUTPUT_RAW_DATA {
                 time_usec: us(s) as u32,
-                servo1_raw: pw(s.pwm[0]),
-                servo2_raw: pw(s.pwm[1]),
-                servo3_raw: pw(s.pwm[2]),
-                servo4_raw: pw(s.pwm[3]),
-                ..Default::default()
+                port: 0,
+                servo1_raw: o[0],
+                servo2_raw: o[1],
+                servo3_raw: o[2],
+                servo4_raw: o[3],
+                servo5_raw: o[4],
+                servo6_raw: o[5],
+                servo7_raw: o[6],
+                servo8_raw: o[7],
+                servo9_raw: o[8],
+                servo10_raw: o[9],
+                servo11_raw: o[10],
+                servo12_raw: o[11],
+                servo13_raw: o[12],
+                servo14_raw: o[13],
+                servo15_raw: o[14],
+                servo16_raw: o[15],
             }))
         }
         ACTUATOR_OUTPUT_STATUS_DATA::ID => {
             // PX4 sends its actuator_outputs: the output values (PWM [us]
-            // on a PWM output), and in `active` the number of outputs
+            // on a PWM output), and in `active` the number of outputs (16
+            // in SITL's PWM_MAIN group), not the bitmask the spec defines
             let mut actuator = [0.0f32; 32];
-            for (a, p) in actuator.iter_mut().zip(s.pwm) {
-                *a = (1000.0 + 1000.0 * p) as f32;
-            }
+            actuator[..16].copy_from_slice(&s.outputs_us);
             one(MavMessage::ACTUATOR_OUTPUT_STATUS(
                 ACTUATOR_OUTPUT_STATUS_DATA {
                     time_usec: us(s),
-                    active: 4,
+                    active: 16,
                     actuator,
                 },
             ))

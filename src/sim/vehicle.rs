@@ -39,6 +39,8 @@ pub struct Snapshot {
     pub att: [f64; 3],
     pub rate: [f64; 3],
     pub pwm: [f64; 4],
+    /// the 16 output channels' pulse widths [us] (PWM_MAIN_FUNCn)
+    pub outputs_us: [f32; 16],
     pub thrust: [f64; 4],
     pub effectiveness: [f64; 4],
     pub setpoint_z: f64,
@@ -320,6 +322,7 @@ impl Vehicle {
             att: e.att,
             rate: e.rate,
             pwm: t.pwm,
+            outputs_us: ap.outputs.pulse_widths(),
             thrust: t.state.thrust,
             effectiveness: t.effectiveness,
             setpoint_z: ap.setpoint_z,

@@ -765,3 +765,65 @@ def test_follow_target_with_position_velocity_or_velocity_only(service):
         assert abs(pos.vx - 2.0) < 0.6, (name, pos.vx)
     assert command(m, L.MAV_CMD_NAV_LAND) == 0
     m.mav.param_set_send(1, 1, b"FLW_TGT_DST", 8.0, L.MAV_PARAM_TYPE_REAL32)
+
+
+def actuator_status(m, timeout=3):
+    msg = m.recv_match(type="ACTUATOR_OUTPUT_STATUS", blocking=True, timeout=timeout)
+    assert msg is not None, "no ACTUATOR_OUTPUT_STATUS"
+    return msg
+
+
+def test_actuator_set_on_peripheral_outputs_by_command_and_mission(service):
+    """PWM_MAIN_FUNC5/6 = 301/302 (PX4's "Peripheral via Actuator Set" 1
+    and 2): DO_SET_ACTUATOR is ACCEPTED in any state and latched; the
+    outputs read PX4 SITL's 900 us disarmed and 1000-2000 us armed in
+    ACTUATOR_OUTPUT_STATUS (streamed on request; `active` is the channel
+    count, 16, as PX4 fills it); a mission's DO_SET_ACTUATOR item (frame 2)
+    sets them in flight; NaN leaves a value as it was."""
+    m, _ = connect(service)
+    L = mavutil.mavlink
+    set_int_param(m, "PWM_MAIN_FUNC5", 301)
+    set_int_param(m, "PWM_MAIN_FUNC6", 302)
+    assert command(m, L.MAV_CMD_SET_MESSAGE_INTERVAL, 375, 100000) == 0
+    assert command(m, L.MAV_CMD_DO_SET_ACTUATOR, 0.5, -0.5, NAN, NAN, NAN, NAN, 0) == 0
+    s = actuator_status(m)
+    assert s.active == 16 and s.actuator[4] == 900 and s.actuator[0] == 900, s
+    # another index is accepted and sets nothing (PX4)
+    assert command(m, L.MAV_CMD_DO_SET_ACTUATOR, 1.0, 1.0, NAN, NAN, NAN, NAN, 1) == 0
+    home = m.recv_match(type="GLOBAL_POSITION_INT", blocking=True, timeout=3)
+    items = [(6, L.MAV_CMD_NAV_TAKEOFF, 0, 0, 0, NAN, 0, 0, 5),
+             (2, L.MAV_CMD_DO_SET_ACTUATOR, 1.0, NAN, 0, 0, 0, 0, 0),
+             (6, L.MAV_CMD_NAV_WAYPOINT, 0, 0, 0, NAN, home.lat + 900, home.lon, 5)]
+    assert upload_items(m, items) == L.MAV_MISSION_ACCEPTED
+    assert command(m, 400, 1) == 0
+    drain(m)
+    s = actuator_status(m)
+    assert (s.actuator[4], s.actuator[5]) == (1750, 1250), list(s.actuator[:6])
+    assert all(1000 <= a <= 1200 for a in s.actuator[:4]), list(s.actuator[:4])
+    assert all(a == 900 for a in s.actuator[6:16]), list(s.actuator[6:16])
+    m.set_mode("MISSION")
+    over = sim_deadline(40, service)
+    seen = None
+    while not over():
+        msg = m.recv_match(type=["ACTUATOR_OUTPUT_STATUS", "MISSION_ITEM_REACHED"], blocking=True, timeout=1)
+        if msg is not None and msg.get_type() == "ACTUATOR_OUTPUT_STATUS" and msg.actuator[4] == 2000:
+            seen = msg
+            break
+    assert seen is not None, "the mission's DO_SET_ACTUATOR never set output 5"
+    # output 6 kept its -0.5 (NaN in the item)
+    assert seen.actuator[5] == 1250, list(seen.actuator[:6])
+    # written armed, a function waits for the disarm (PX4 re-maps disarmed)
+    set_int_param(m, "PWM_MAIN_FUNC5", 0)
+    drain(m)
+    assert actuator_status(m).actuator[4] == 2000
+    assert command(m, L.MAV_CMD_NAV_RETURN_TO_LAUNCH) == 0
+    over = sim_deadline(60, service)
+    while not over():
+        hb = m.recv_match(type="HEARTBEAT", blocking=True, timeout=1)
+        if hb is not None and hb.get_srcComponent() == 1 and not hb.base_mode & L.MAV_MODE_FLAG_SAFETY_ARMED:
+            break
+    drain(m)
+    s = actuator_status(m)
+    assert s.actuator[4] == 900 and s.actuator[5] == 900, list(s.actuator[:6])
+    set_int_param(m, "PWM_MAIN_FUNC6", 0)
+    assert command(m, L.MAV_CMD_SET_MESSAGE_INTERVAL, 375, -1) == 0

@@ -606,6 +606,12 @@ impl Autopilot {
                 self.body_target = Some(b);
                 Ok(())
             }
+            Command::SetActuators(v) => {
+                // PX4's commander accepts it whatever the state; the
+                // outputs latch each finite value
+                self.outputs.set_actuators(v);
+                Ok(())
+            }
             Command::FollowTarget { pos, vel } => {
                 // a ground station's report: kept only while following
                 // (PX4's estimator lives with the flight task); what is not
