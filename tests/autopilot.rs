@@ -1080,3 +1080,56 @@ fn follow_target_refuses_arming_holds_on_a_silent_target_and_takes_new_settings(
     run(&mut v, 0.1);
     assert!(v.autopilot.follow_task().is_none());
 }
+
+/// MC_AIRMODE changes what the mixer gives up when motors saturate (PX4's
+/// sequential desaturation). Motor 1 at 23 % effectiveness needs about
+/// four times the others' command, at the top of the input constraint,
+/// with the yaw stick full: with airmode 2 (roll, pitch and yaw) the
+/// collective moves to keep yaw, and the vehicle turns at the stick's
+/// 150 deg/s, level; with 0 (PX4's default) and 1 yaw gives way first, the
+/// weak motor's missing reaction torque is not countered, and the vehicle
+/// spins up far past the stick's rate.
+#[test]
+fn mc_airmode_decides_what_gives_way_at_saturation() {
+    use fuzzy_lqr_sitl::autopilot::mixer::Airmode;
+    for mode in [Airmode::Disabled, Airmode::RollPitch, Airmode::RollPitchYaw] {
+        let mut v = airborne_at(30.0);
+        v.autopilot.airmode = mode;
+        v.apply(Command::SetEffectiveness {
+            motor: 1,
+            effectiveness: 0.23,
+        })
+        .unwrap();
+        run(&mut v, 3.0);
+        v.apply(Command::SetMode(FlightMode::Altctl)).unwrap();
+        let (mut rate, mut tilt, mut n) = (0.0, 0.0f64, 0.0);
+        for k in 0..(4.0 / 0.02) as usize {
+            v.apply(Command::Sticks(Sticks {
+                forward: 0.0,
+                right: 0.0,
+                throttle: 0.5,
+                yaw: 1.0,
+            }))
+            .unwrap();
+            run(&mut v, 0.02);
+            let s = v.snapshot();
+            if k > 100 {
+                rate += s.rate[2].abs();
+                n += 1.0;
+            }
+            tilt = tilt.max(s.att[0].abs().max(s.att[1].abs()));
+        }
+        let rate = (rate / n).to_degrees();
+        eprintln!(
+            "{mode:?}: mean yaw rate {rate:.0} deg/s, tilt at most {:.1} deg",
+            tilt.to_degrees()
+        );
+        match mode {
+            Airmode::RollPitchYaw => {
+                assert!((rate - 150.0).abs() < 10.0, "{mode:?}: yaw rate {rate:.0}");
+                assert!(tilt < 5f64.to_radians(), "{mode:?}: tilted {tilt}");
+            }
+            _ => assert!(rate > 500.0, "{mode:?}: yaw held at {rate:.0} deg/s"),
+        }
+    }
+}

@@ -1,8 +1,139 @@
 //! The mixer: collective PWM (the altitude loop, Eq. 16) plus the
-//! attitude loop's per-motor thrust differences, to motor PWM.
+//! attitude loop's per-motor thrust differences, to motor PWM, with PX4
+//! v1.16's sequential desaturation (`lib/control_allocation/
+//! ControlAllocationSequentialDesaturation.cpp`) chosen by `MC_AIRMODE`:
+//!
+//! - 0 (PX4's default): roll and pitch mixed with the collective; where a
+//!   motor saturates the collective is only reduced, then roll and pitch
+//!   give way; yaw is added last and gives way first (with 15 % headroom
+//!   above the top), and the collective is reduced again if need be;
+//! - 1 (roll and pitch airmode): the collective may also rise to keep roll
+//!   and pitch (at low throttle), yaw as in 0;
+//! - 2 (roll, pitch and yaw airmode): all three mixed, the collective moves
+//!   either way, then yaw gives way.
+//!
+//! Motor commands are PWM in `bounds`, the altitude loop's input constraint.
+
+/// PX4's airmode (MC_AIRMODE).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum Airmode {
+    #[default]
+    Disabled,
+    RollPitch,
+    RollPitchYaw,
+}
+
+impl Airmode {
+    pub fn code(self) -> u8 {
+        match self {
+            Airmode::Disabled => 0,
+            Airmode::RollPitch => 1,
+            Airmode::RollPitchYaw => 2,
+        }
+    }
+
+    pub fn from_code(c: i64) -> Option<Airmode> {
+        Some(match c {
+            0 => Airmode::Disabled,
+            1 => Airmode::RollPitch,
+            2 => Airmode::RollPitchYaw,
+            _ => return None,
+        })
+    }
+}
+
+/// PX4's MINIMUM_YAW_MARGIN: yaw may use this share of the range above
+/// the top before it gives way.
+const YAW_MARGIN: f64 = 0.15;
+/// PX4 does not desaturate with an actuator this weak in the direction
+/// (of the largest entry).
+const WEAK: f64 = 0.2;
+
+/// The per-motor PWM differences of the attitude loop, per axis: roll,
+/// pitch, yaw (each the mix of that axis's torque, over the motor gain).
+pub type AxisMix = [[f64; 4]; 3];
+
+/// The gain along `d` that takes `sp` back within [lo, hi] as far as it
+/// can (PX4's `computeDesaturationGain`).
+fn gain(d: [f64; 4], sp: [f64; 4], lo: f64, hi: f64) -> f64 {
+    let big = d.iter().fold(0.0f64, |m, x| m.max(x.abs()));
+    if big == 0.0 {
+        return 0.0;
+    }
+    let (mut k_min, mut k_max) = (0.0f64, 0.0f64);
+    for i in 0..4 {
+        if d[i].abs() < WEAK * big {
+            continue;
+        }
+        for bound in [lo, hi] {
+            let out = if bound == lo { sp[i] < lo } else { sp[i] > hi };
+            if out {
+                let k = (bound - sp[i]) / d[i];
+                k_min = k_min.min(k);
+                k_max = k_max.max(k);
+            }
+        }
+    }
+    k_min + k_max
+}
+
+/// PX4's `desaturateActuators`: moves `sp` along `d`, then half the rest;
+/// with `reduce_only` a first move that would raise the collective (a
+/// positive gain along the all-ones thrust direction) is not made.
+fn desaturate(sp: &mut [f64; 4], d: [f64; 4], lo: f64, hi: f64, reduce_only: bool) {
+    let g = gain(d, *sp, lo, hi);
+    if reduce_only && g > 0.0 {
+        return;
+    }
+    for i in 0..4 {
+        sp[i] += g * d[i];
+    }
+    let g = 0.5 * gain(d, *sp, lo, hi);
+    for i in 0..4 {
+        sp[i] += g * d[i];
+    }
+}
+
+/// Motor PWM for the collective `pwm` and the attitude loop's per-axis
+/// differences `axes` [PWM], desaturated as `airmode` says and clamped to
+/// `bounds`.
+pub fn mix(pwm: f64, axes: AxisMix, bounds: (f64, f64), airmode: Airmode) -> [f64; 4] {
+    let (lo, hi) = bounds;
+    let [roll, pitch, yaw] = axes;
+    let thrust = [1.0; 4];
+    let mut sp: [f64; 4] = std::array::from_fn(|i| pwm + roll[i] + pitch[i]);
+    let add_yaw = |sp: &mut [f64; 4]| {
+        for i in 0..4 {
+            sp[i] += yaw[i];
+        }
+        desaturate(sp, yaw, lo, hi + (hi - lo) * YAW_MARGIN, false);
+        desaturate(sp, thrust, lo, hi, true);
+    };
+    match airmode {
+        Airmode::Disabled => {
+            desaturate(&mut sp, thrust, lo, hi, true);
+            desaturate(&mut sp, roll, lo, hi, false);
+            desaturate(&mut sp, pitch, lo, hi, false);
+            add_yaw(&mut sp);
+        }
+        Airmode::RollPitch => {
+            desaturate(&mut sp, thrust, lo, hi, false);
+            add_yaw(&mut sp);
+        }
+        Airmode::RollPitchYaw => {
+            for i in 0..4 {
+                sp[i] += yaw[i];
+            }
+            desaturate(&mut sp, thrust, lo, hi, false);
+            desaturate(&mut sp, yaw, lo, hi, false);
+        }
+    }
+    sp.map(|p| if p.is_finite() { p.clamp(lo, hi) } else { lo })
+}
 
 /// PWM for each motor: the collective `pwm` plus `df[i]` [N] over the
-/// motor gain `k` [N per unit PWM], each clamped to `bounds`.
+/// motor gain `k` [N per unit PWM], each clamped to `bounds` (no
+/// desaturation: the offboard thrust path and the tests' reference).
 #[inline]
 pub fn to_pwm(pwm: f64, df: [f64; 4], k: f64, bounds: (f64, f64)) -> [f64; 4] {
     let (lo, hi) = bounds;
@@ -23,5 +154,52 @@ mod tests {
         assert_eq!(p, [0.6, 0.4, 0.5, 0.5]);
         let p = to_pwm(0.95, [2.0, -20.0, 0.0, 0.0], 10.0, (0.0, 1.0));
         assert_eq!(p, [1.0, 0.0, 0.95, 0.95]);
+    }
+
+    /// The X mix's axis patterns (roll -+ on motors 1/3, pitch on 2/4,
+    /// yaw alternating), scaled.
+    fn axes(r: f64, p: f64, y: f64) -> AxisMix {
+        [[-r, 0.0, r, 0.0], [0.0, -p, 0.0, p], [y, -y, y, -y]]
+    }
+
+    #[test]
+    fn within_the_bounds_every_mode_mixes_plainly() {
+        for m in [Airmode::Disabled, Airmode::RollPitch, Airmode::RollPitchYaw] {
+            let p = mix(0.5, axes(0.1, 0.05, 0.02), (0.0, 1.0), m);
+            let want = [0.42, 0.43, 0.62, 0.53];
+            for i in 0..4 {
+                assert!((p[i] - want[i]).abs() < 1e-12, "{m:?}: {p:?}");
+            }
+        }
+    }
+
+    /// At full collective a roll demand saturates a motor: PX4's mixer
+    /// lowers the collective so the roll difference is kept (clamping
+    /// would halve it); at zero collective only airmode may raise it.
+    #[test]
+    fn saturation_keeps_roll_by_moving_the_collective() {
+        let p = mix(0.95, axes(0.1, 0.0, 0.0), (0.0, 1.0), Airmode::Disabled);
+        assert!((p[2] - p[0] - 0.2).abs() < 1e-9, "{p:?}");
+        assert!(p.iter().all(|x| *x <= 1.0));
+        let clamped = to_pwm(0.95, [-0.1, 0.0, 0.1, 0.0], 1.0, (0.0, 1.0));
+        assert!((clamped[2] - clamped[0] - 0.15).abs() < 1e-9);
+        // at the bottom: without airmode the collective is not raised, so
+        // roll gives way; with it the collective rises and roll is kept
+        let off = mix(0.02, axes(0.1, 0.0, 0.0), (0.0, 1.0), Airmode::Disabled);
+        let rp = mix(0.02, axes(0.1, 0.0, 0.0), (0.0, 1.0), Airmode::RollPitch);
+        assert!(off[2] - off[0] < 0.2 - 1e-6, "{off:?}");
+        assert!((rp[2] - rp[0] - 0.2).abs() < 1e-9 && rp[0] >= 0.0, "{rp:?}");
+    }
+
+    /// Yaw gives way before roll and pitch unless airmode includes it.
+    #[test]
+    fn yaw_gives_way_first() {
+        let p = mix(0.9, axes(0.05, 0.0, 0.2), (0.0, 1.0), Airmode::Disabled);
+        // roll kept whole
+        assert!(((p[2] - p[0]) - 0.1).abs() < 1e-9, "{p:?}");
+        // yaw reduced: motors 1, 3 against 2, 4 by less than 0.4
+        let yaw = 0.5 * ((p[0] + p[2]) - (p[1] + p[3]));
+        assert!(yaw < 0.4 && yaw > 0.0, "{p:?}");
+        assert!(p.iter().all(|x| (0.0..=1.0).contains(x)));
     }
 }

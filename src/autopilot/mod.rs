@@ -111,6 +111,8 @@ pub struct Autopilot {
     position_lost: bool,
     /// EKF2_HGT_REF, handed to every estimator
     height_ref: HeightRef,
+    /// MC_AIRMODE: how the mixer desaturates
+    pub airmode: mixer::Airmode,
     /// the output channels (PWM_MAIN_FUNCn) and the actuator-set values
     pub outputs: outputs::Outputs,
     /// the FLW_TGT_* parameters, and the Follow Target task while in the mode
@@ -274,6 +276,7 @@ impl Autopilot {
             height_ref: HeightRef::default(),
             follow_cfg: follow::FollowSettings::default(),
             outputs: outputs::Outputs::default(),
+            airmode: mixer::Airmode::default(),
             follow: None,
             had_position: false,
             last_gcs_tick: None,
@@ -619,9 +622,15 @@ impl Autopilot {
         let tilt_sp = tilt_for_accel(a_sp, s.att[2], self.airframe.g, self.nav.max_tilt);
         let sp = [tilt_sp[0], tilt_sp[1], self.yaw_sp];
         let tau = self.att.step(s.att, s.rate, sp, self.airborne);
-        let df = self.att.mix(tau);
         let k = self.airframe.k_motor * out.eff_hat;
-        mixer::to_pwm(out.pwm, df, k, self.alt.pwm_bounds())
+        let p = mixer::mix(
+            out.pwm,
+            self.axis_mix(tau, k),
+            self.alt.pwm_bounds(),
+            self.airmode,
+        );
+        self.att.allocated(self.att.unmix(p.map(|x| x * k)));
+        p
     }
 
     /// The offboard attitude or rate target being flown, if any.
@@ -651,10 +660,23 @@ impl Autopilot {
                 self.att.step_rates(s.rate, r, integrate)
             }
         };
-        let df = self.att.mix(tau);
         let bounds = self.alt.pwm_bounds();
         let pwm = self.alt.thrust_pwm(b.thrust).clamp(bounds.0, bounds.1);
-        mixer::to_pwm(pwm, df, self.airframe.k_motor, bounds)
+        let k = self.airframe.k_motor;
+        let p = mixer::mix(pwm, self.axis_mix(tau, k), bounds, self.airmode);
+        self.att.allocated(self.att.unmix(p.map(|x| x * k)));
+        p
+    }
+
+    /// The attitude loop's torques as per-motor PWM differences per axis
+    /// (motor gain `k` [N per unit PWM]), for the mixer's desaturation.
+    fn axis_mix(&self, tau: [f64; 3], k: f64) -> mixer::AxisMix {
+        let axis = |i: usize| {
+            let mut t = [0.0; 3];
+            t[i] = tau[i];
+            self.att.mix(t).map(|f| f / k)
+        };
+        [axis(0), axis(1), axis(2)]
     }
 
     /// Takes the sensor readings after a physics step: estimate, then the

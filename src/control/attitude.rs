@@ -30,6 +30,11 @@ pub struct AttitudeController {
     dt: f64,
     /// commanded torques of the last step [N m]
     pub torque_cmd: [f64; 3],
+    /// the sign of each axis's torque the mixer could not allocate last
+    /// step (0: all of it allocated), which stops its integrator growing
+    /// that way (PX4's rate controller takes the allocator's saturation
+    /// flags the same way)
+    unallocated: [f64; 3],
     /// attitude setpoint of the last step [rad]
     pub setpoint: [f64; 3],
 }
@@ -85,6 +90,7 @@ impl AttitudeController {
             c: p.yaw_moment_coeff_m,
             dt: p.dt_s,
             torque_cmd: [0.0; 3],
+            unallocated: [0.0; 3],
             setpoint: [0.0; 3],
         })
     }
@@ -95,6 +101,7 @@ impl AttitudeController {
         self.rate_angle = [0.0; 3];
         self.torque_est = [0.0; 3];
         self.torque_cmd = [0.0; 3];
+        self.unallocated = [0.0; 3];
     }
 
     /// Torque commands [N m] for attitude `att`, rates `rate`, setpoint `sp`.
@@ -113,7 +120,11 @@ impl AttitudeController {
                 att[i] - sp[i]
             };
             let k = self.gains[i].0;
-            if integrate {
+            // the integrator's push on the torque (-k3 per unit) must not
+            // deepen a saturation
+            let deepens = self.unallocated[i] != 0.0
+                && (-k[3] * err).signum() == self.unallocated[i].signum();
+            if integrate && !deepens {
                 self.integral[i] = (self.integral[i] + err * self.dt).clamp(-0.5, 0.5);
             }
             let t = -(k[0] * err
@@ -148,6 +159,33 @@ impl AttitudeController {
         self.integral = [0.0; 3];
         self.torque_cmd = tau;
         tau
+    }
+
+    /// Eq. 18: the torques (roll, pitch, yaw) [N m] of per-motor thrust
+    /// offsets `df` [N] (a common part makes none).
+    pub fn unmix(&self, df: [f64; 4]) -> [f64; 3] {
+        [
+            self.l * (df[2] - df[0]),
+            self.l * (df[3] - df[1]),
+            self.c * (df[0] - df[1] + df[2] - df[3]),
+        ]
+    }
+
+    /// The torques the mixer made of the last command, after its
+    /// desaturation [N m]: the torque estimate follows them (it models
+    /// the motors), and an axis left short stops its integrator growing
+    /// that way.
+    pub fn allocated(&mut self, tau: [f64; 3]) {
+        for i in 0..3 {
+            let short = self.torque_cmd[i] - tau[i];
+            let scale = self.torque_cmd[i].abs().max(1e-6);
+            if short.is_finite() && short.abs() > 1e-6 * scale {
+                self.torque_est[i] -= self.dt * self.w_motor * short;
+                self.unallocated[i] = short.signum();
+            } else {
+                self.unallocated[i] = 0.0;
+            }
+        }
     }
 
     /// Inverse of Eq. 18: per-motor thrust offsets [N] for torques

@@ -926,6 +926,19 @@ pub const PARAMS: &[ParamDef] = &[
         Ok(())
     }),
     ParamDef::int(
+        "MC_AIRMODE",
+        [0.0, 2.0],
+        "",
+        "mixer desaturation: 0 off (PX4's default: the collective only drops, yaw gives way \
+         first), 1 roll and pitch airmode, 2 roll, pitch and yaw airmode",
+    )
+    .get(|_, v| f64::from(v.autopilot.airmode.code()))
+    .set(|_, v, x| {
+        v.autopilot.airmode = crate::autopilot::mixer::Airmode::from_code(x.round() as i64)
+            .ok_or("MC_AIRMODE: 0-2")?;
+        Ok(())
+    }),
+    ParamDef::int(
         "EKF2_HGT_REF",
         [0.0, 3.0],
         "",
