@@ -26,9 +26,10 @@ USER sitl
 WORKDIR /var/lib/sitl
 # serve writes its bound links here, the health check reads them
 ENV FLQR_LINKS_FILE=/tmp/fuzzy-lqr-sitl.links
-# PX4 SITL instance 0: ground-station link 18570, API link 14580 (it sends to
-# 14550 and 14540 on the host; give --network host, or set the targets)
-EXPOSE 18570/udp 14580/udp
+# PX4 SITL instance 0: ground-station link 18570, API link 14580, onboard
+# payload link 14280 (they send to 14550, 14540 and 14030 on the host; give
+# --network host, or set the targets)
+EXPOSE 18570/udp 14580/udp 14280/udp
 # the live web view, on loopback by default: with --network host it is the
 # host's http://127.0.0.1:8080/; on a bridge network publish it with
 # -p 127.0.0.1:8080:8080 and serve --dashboard 0.0.0.0:8080

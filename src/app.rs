@@ -343,9 +343,13 @@ impl Service {
                 tracing::info!(state = %state.display(), "signing key from the state folder");
             }
             let mut links = Vec::new();
+            // PX4 SITL starts every link with forwarding (-f)
+            let router = crate::mavlink::forward::Router::new();
+            let no_key: Option<String> = None;
             for (link_id, (name, bind, target, key)) in [
                 ("gcs", &s.gcs_bind, &s.gcs_target, &s.signing.gcs_key_hex),
                 ("api", &s.api_bind, &s.api_target, &s.signing.api_key_hex),
+                ("payload", &s.payload_bind, &s.payload_target, &no_key),
             ]
             .into_iter()
             .enumerate()
@@ -360,8 +364,18 @@ impl Service {
                 // link sends to the same port (14550, where one QGroundControl
                 // sees the fleet); the API link to 14540 + i
                 let target = shift_port(target, if name == "gcs" { 0 } else { inst })?;
-                let sock =
-                    bind_udp(bind).with_context(|| format!("cannot bind {name} link on {bind}"))?;
+                let sock = match bind_udp(bind) {
+                    Ok(s) => s,
+                    // PX4's onboard payload link is optional: another
+                    // vehicle on this host may hold its port
+                    Err(e) if name == "payload" => {
+                        tracing::warn!(%bind, error = %e, "payload link not opened");
+                        continue;
+                    }
+                    Err(e) => {
+                        return Err(e).with_context(|| format!("cannot bind {name} link on {bind}"))
+                    }
+                };
                 let local = sock.local_addr()?;
                 links.push((name.to_string(), local));
                 let lc = crate::mavlink::LinkConfig {
@@ -391,6 +405,7 @@ impl Service {
                     param_defaults: defaults.clone(),
                     state_dir: Some(state.clone()),
                     persist_learning: s.persist_learning,
+                    router: Some(router.clone()),
                 };
                 if vehicles == 1 {
                     link_threads.push(

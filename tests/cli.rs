@@ -317,6 +317,8 @@ fn sighup_is_ignored_and_sigterm_stops_cleanly() {
             "--set",
             "service.api_bind=127.0.0.1:0",
             "--set",
+            "service.payload_bind=",
+            "--set",
             "service.gcs_target=",
             "--set",
             "service.api_target=",
@@ -372,6 +374,8 @@ fn health_answers_0_for_a_running_service_and_1_without_one() {
         format!("service.gcs_bind=127.0.0.1:{port}"),
         "--set".to_string(),
         "service.api_bind=".to_string(),
+        "--set".to_string(),
+        "service.payload_bind=".to_string(),
     ];
     let out = bin()
         .args(["health", "--timeout", "0.5"])

@@ -22,6 +22,7 @@ async fn start(extra: &[&str]) -> (Service, Lockstep, SocketAddr) {
     let mut sets: Vec<String> = vec![
         "service.gcs_bind=127.0.0.1:0".into(),
         "service.api_bind=".into(),
+        "service.payload_bind=".into(),
         "service.gcs_target=".into(),
         "dashboard.bind=127.0.0.1:0".into(),
     ];

@@ -44,6 +44,7 @@ fn start(extra: &[&str]) -> Svc {
     for s in [
         "service.gcs_bind=127.0.0.1:0",
         "service.api_bind=127.0.0.1:0",
+        "service.payload_bind=",
         "service.gcs_target=",
         "service.api_target=",
     ]

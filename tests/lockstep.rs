@@ -42,6 +42,7 @@ impl Fleet {
         let sets: Vec<String> = vec![
             "service.gcs_bind=127.0.0.1:0".into(),
             "service.api_bind=".into(),
+            "service.payload_bind=".into(),
             "service.gcs_target=".into(),
             "dashboard.bind=".into(),
             "service.failure_injection=true".into(),

@@ -959,3 +959,68 @@ async fn sys_failure_en_gates_failure_injection() {
     );
     svc.shutdown().await;
 }
+
+/// PX4 SITL's links forward (`-f`, `Mavlink::forward_message`): a payload
+/// component on the onboard payload link (14280 + instance) is seen by a
+/// ground station on the GCS link, a command addressed to that component
+/// reaches it, and a command for the autopilot alone is answered, not
+/// forwarded. A link that has heard no component gets nothing forwarded.
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn frames_are_forwarded_between_links_to_components_seen_there() {
+    let svc = start(&[]).await;
+    let payload = svc.links.iter().find(|(n, _)| n == "payload").unwrap().1;
+    let mut g = Client::new(gcs(&svc), 255, 190).await;
+    let mut p = Client::new(payload, 42, 100).await;
+    let battery = MavMessage::BATTERY_STATUS(BATTERY_STATUS_DATA {
+        id: 7,
+        battery_remaining: 55,
+        ..Default::default()
+    });
+    let mut got = None;
+    for _ in 0..5 {
+        p.send(&battery).await;
+        got = g
+            .wait(1.0, |f| f.id == BATTERY_STATUS_DATA::ID && f.sys == 42)
+            .await;
+        if got.is_some() {
+            break;
+        }
+    }
+    match got.and_then(|f| f.msg) {
+        Some(MavMessage::BATTERY_STATUS(b)) => assert_eq!((b.id, b.battery_remaining), (7, 55)),
+        other => panic!("the payload's battery never reached the ground station: {other:?}"),
+    }
+    // the ground station commands the payload component through the vehicle
+    let cmd = |ts: u8, tc: u8, c: MavCmd| {
+        MavMessage::COMMAND_LONG(COMMAND_LONG_DATA {
+            target_system: ts,
+            target_component: tc,
+            command: c,
+            ..Default::default()
+        })
+    };
+    g.send(&cmd(42, 100, MavCmd::MAV_CMD_REQUEST_MESSAGE)).await;
+    let f = p
+        .wait(3.0, |f| f.id == COMMAND_LONG_DATA::ID && f.sys == 255)
+        .await;
+    match f.and_then(|f| f.msg) {
+        Some(MavMessage::COMMAND_LONG(c)) => {
+            assert_eq!((c.target_system, c.target_component), (42, 100))
+        }
+        other => panic!("the command for the payload was not forwarded: {other:?}"),
+    }
+    // for the autopilot alone: answered on the GCS link, not forwarded
+    g.send(&cmd(1, 1, MavCmd::MAV_CMD_REQUEST_AUTOPILOT_CAPABILITIES))
+        .await;
+    assert!(g
+        .wait(3.0, |f| f.id == COMMAND_ACK_DATA::ID)
+        .await
+        .is_some());
+    assert!(
+        p.wait(1.0, |f| f.id == COMMAND_LONG_DATA::ID && f.sys == 255)
+            .await
+            .is_none(),
+        "a command for the autopilot was forwarded"
+    );
+    svc.shutdown().await;
+}

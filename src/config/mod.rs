@@ -323,6 +323,9 @@ pub struct ServiceConfig {
     pub gcs_target: String,
     pub api_bind: String,
     pub api_target: String,
+    /// PX4 SITL's onboard payload link (14280 + instance, sending to 14030 + instance)
+    pub payload_bind: String,
+    pub payload_target: String,
     pub home_lat_deg: f64,
     pub home_lon_deg: f64,
     pub home_alt_m: f64,

@@ -375,6 +375,8 @@ impl Config {
             ("service.gcs_target", &v.gcs_target),
             ("service.api_bind", &v.api_bind),
             ("service.api_target", &v.api_target),
+            ("service.payload_bind", &v.payload_bind),
+            ("service.payload_target", &v.payload_target),
         ] {
             if !addr.is_empty() && addr.parse::<std::net::SocketAddr>().is_err() {
                 return Err(invalid(
@@ -410,6 +412,8 @@ impl Config {
             ("service.gcs_target", &v.gcs_target),
             ("service.api_bind", &v.api_bind),
             ("service.api_target", &v.api_target),
+            ("service.payload_bind", &v.payload_bind),
+            ("service.payload_target", &v.payload_target),
         ] {
             if let Ok(a) = addr.parse::<std::net::SocketAddr>() {
                 if a.port() != 0 && a.port() as u32 + v.instance as u32 + v.vehicles - 1 > 65_535 {

@@ -40,7 +40,11 @@ impl Link {
                     MAVLinkMessageRaw::V1(m) => m.raw_bytes(),
                     MAVLinkMessageRaw::V2(m) => m.raw_bytes(),
                 });
+                self.saw(raw.system_id() as u8, raw.component_id());
                 self.handle_frame(&sim, &raw, from).await;
+                if let Some(r) = &self.router {
+                    r.forward(&self, &raw);
+                }
             }
         }
     }

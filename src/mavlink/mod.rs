@@ -5,6 +5,7 @@
 
 pub mod command;
 mod dispatch;
+pub mod forward;
 pub mod frame;
 pub mod ftp;
 pub mod ftp_link;
@@ -94,6 +95,8 @@ pub struct LinkStats {
     /// PARAM_REQUEST_LISTs coalesced with one in progress or dropped
     pub param_lists_coalesced: AtomicU64,
     pub tx_errors: AtomicU64,
+    /// frames forwarded here from the vehicle's other links
+    pub forwarded: AtomicU64,
 }
 
 /// One MAVLink link: a UDP socket, its peers and streams.
@@ -132,6 +135,10 @@ pub struct Link {
     state_dir: Option<std::path::PathBuf>,
     persist_learning: bool,
     pub stats: LinkStats,
+    /// forwarding to the vehicle's other links (None: off)
+    router: Option<Arc<forward::Router>>,
+    /// the (system, component) pairs heard on this link
+    seen: Mutex<Vec<(u8, u8)>>,
 }
 
 /// SYSTEM_TIME's Unix time at simulated time zero on a lockstep clock
@@ -185,6 +192,8 @@ pub struct LinkConfig {
     pub param_defaults: Arc<Vec<(&'static str, f64)>>,
     pub state_dir: Option<std::path::PathBuf>,
     pub persist_learning: bool,
+    /// the vehicle's links forward to each other through this (None: off)
+    pub router: Option<Arc<forward::Router>>,
 }
 
 impl Link {
@@ -203,7 +212,7 @@ impl Link {
                 next: now,
             })
             .collect();
-        Arc::new(Link {
+        let link = Arc::new(Link {
             name: c.name,
             sock: Arc::new(sock),
             default_target: c.default_target,
@@ -245,7 +254,49 @@ impl Link {
             param_defaults: c.param_defaults,
             state_dir: c.state_dir,
             persist_learning: c.persist_learning,
-        })
+            router: c.router,
+            seen: Mutex::new(Vec::new()),
+        });
+        if let Some(r) = &link.router {
+            r.register(&link);
+        }
+        link
+    }
+
+    /// Notes a component heard on this link.
+    pub(crate) fn saw(&self, sys: u8, comp: u8) {
+        let mut s = self.seen.lock().unwrap_or_else(|e| e.into_inner());
+        if !s.contains(&(sys, comp)) {
+            if s.len() >= forward::SEEN_MAX {
+                s.remove(0);
+            }
+            s.push((sys, comp));
+        }
+    }
+
+    /// PX4's `component_was_seen`: a broadcast (system 0) needs any
+    /// component heard on this link; else that system, and that component
+    /// unless it is 0.
+    pub(crate) fn component_was_seen(&self, sys: u8, comp: u8) -> bool {
+        let s = self.seen.lock().unwrap_or_else(|e| e.into_inner());
+        if sys == 0 {
+            return !s.is_empty();
+        }
+        s.iter()
+            .any(|(a, b)| *a == sys && (comp == 0 || *b == comp))
+    }
+
+    /// A frame forwarded from another link: sent as it is to this link's
+    /// peers (dropped where the socket would block, as PX4 drops on a full
+    /// buffer), and recorded in the flight log.
+    pub(crate) fn forward_out(&self, bytes: &[u8], msgid: u32) {
+        self.record(bytes);
+        for t in self.targets(msgid) {
+            if self.sock.try_send_to(bytes, t).is_err() {
+                self.stats.tx_errors.fetch_add(1, Ordering::Relaxed);
+            }
+        }
+        self.stats.forwarded.fetch_add(1, Ordering::Relaxed);
     }
 
     /// Runs the link on its own thread with a single-threaded runtime (its

@@ -20,6 +20,8 @@ pub async fn start(extra: &[&str]) -> Service {
         "service.api_bind=127.0.0.1:0".into(),
         "service.gcs_target=".into(),
         "service.api_target=".into(),
+        "service.payload_bind=127.0.0.1:0".into(),
+        "service.payload_target=".into(),
         format!("service.speed={SPEED}"),
         "dashboard.bind=".into(),
         // a test bench: failure injection on (SYS_FAILURE_EN 1, as PX4

@@ -172,7 +172,7 @@ def container():
     sh("docker", "run", "-d", "--name", name, "--network", "host", IMAGE,
        "serve", "--speed", str(SPEED), "--dashboard", "127.0.0.1:%d" % port,
        "--set", "service.gcs_bind=127.0.0.1:%d" % port,
-       "--set", "service.api_bind=", "--set", "service.gcs_target=")
+       "--set", "service.api_bind=", "--set", "service.payload_bind=", "--set", "service.gcs_target=")
     try:
         yield name, port
     finally:
@@ -184,7 +184,7 @@ def test_the_image_runs_as_a_non_root_user_with_a_health_check(container):
     cfg = json.loads(sh("docker", "inspect", name).stdout)[0]["Config"]
     assert cfg["User"] == "sitl"
     assert "health" in " ".join(cfg["Healthcheck"]["Test"])
-    assert {"18570/udp", "14580/udp"} <= set(cfg["ExposedPorts"])
+    assert {"18570/udp", "14580/udp", "14280/udp"} <= set(cfg["ExposedPorts"])
     end = time.time() + 40
     status = None
     while time.time() < end:

@@ -91,6 +91,8 @@ class Service:
             "--set",
             "service.api_bind=127.0.0.1:0",
             "--set",
+            "service.payload_bind=",
+            "--set",
             "service.gcs_target=",
             "--set",
             "dashboard.bind=127.0.0.1:0",

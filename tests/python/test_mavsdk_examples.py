@@ -166,6 +166,7 @@ def serve(tmp_path, speed, gcs_port=0):
         BIN, "serve",
         "--set", f"service.gcs_bind=127.0.0.1:{gcs_port}",
         "--set", "service.api_bind=127.0.0.1:0",
+        "--set", "service.payload_bind=",
         "--set", "service.gcs_target=",
         "--set", "service.api_target=127.0.0.1:14540",
         "--set", f"service.speed={speed}",
