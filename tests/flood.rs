@@ -329,7 +329,8 @@ fn flood_on_one_link_leaves_the_other_link_responsive() {
         rtt[rtt.len() / 2],
     );
     assert_eq!(rtt.len(), 400, "every command answered");
-    assert!(wall > 5.0, "the flood lasted {wall:.1} s");
+    // the flood ran through all 400 commands (each followed by a 10 ms pause)
+    assert!(wall > 4.0, "the flood lasted {wall:.1} s");
     // the flood must not slow the other link: p95 under 5 ms, or within
     // twice the same link's p95 without the flood when host preemption
     // already sets that above 2.5 ms (p99 is reported only: on this VM it

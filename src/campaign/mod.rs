@@ -113,7 +113,8 @@ pub struct Row {
 }
 
 /// The fault and hover metrics users judge a height loop by, from a run's
-/// trace: (peak height loss after a fault in hover, time from a fault until
+/// trace: (peak height loss after a fault in hover, at most the height: a
+/// crash loses all of it, time from a fault until
 /// the height stays within 5 cm and within 10 cm of `r`, RMS height error
 /// from `hover_from_s` on, time at the motor limits). `fault`: its time
 /// [s] and whether it struck in hover.
@@ -126,9 +127,13 @@ fn fault_metrics(
 ) -> (Option<f64>, Option<f64>, Option<f64>, f64, f64) {
     let n = tr.z.len();
     let at = |t: f64| ((t / dt).round().max(0.0) as usize).min(n.saturating_sub(1));
-    let peak_loss = fault
-        .filter(|f| f.1)
-        .map(|f| tr.z[at(f.0)..].iter().fold(0.0f64, |m, z| m.max(r - z)));
+    // the ground is at zero: a vehicle that falls loses at most its height
+    // (the campaign's plant has no ground to stop a crashed vehicle's fall)
+    let peak_loss = fault.filter(|f| f.1).map(|f| {
+        tr.z[at(f.0)..]
+            .iter()
+            .fold(0.0f64, |m, z| m.max(r - z.max(0.0)))
+    });
     let within = |band: f64| -> Option<f64> {
         let from = at(fault?.0);
         match (from..n).rev().find(|&i| (tr.z[i] - r).abs() > band) {
@@ -739,5 +744,10 @@ mod tests {
         tr.z.iter_mut().skip(900).for_each(|z| *z = 1.9);
         let (_, w5, _, _, _) = fault_metrics(&tr, 2.0, dt, Some((5.0, true)), 4.0);
         assert_eq!(w5, None);
+        // a crash: the plant falls on below the ground; the loss is the
+        // whole height, no more
+        tr.z.iter_mut().skip(600).for_each(|z| *z = -480.0);
+        let (loss, _, _, _, _) = fault_metrics(&tr, 2.0, dt, Some((5.0, true)), 4.0);
+        assert_eq!(loss, Some(2.0));
     }
 }

@@ -12,6 +12,12 @@ use super::Link;
 use mavlink::{MAVLinkMessageRaw, Message};
 use std::sync::{Arc, Mutex, Weak};
 
+/// Frames per second forwarded into one link at most, and the burst: a
+/// flood on one link reaches another's peers at this rate, not its own
+/// (PX4 bounds it by each link's data rate and buffer).
+pub const RATE_PER_S: f64 = 200.0;
+pub const BURST: f64 = 50.0;
+
 /// Components a link remembers having heard (PX4 keeps 16 per receiver;
 /// more here, for a fleet of ground stations).
 pub const SEEN_MAX: usize = 64;

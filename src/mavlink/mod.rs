@@ -95,8 +95,10 @@ pub struct LinkStats {
     /// PARAM_REQUEST_LISTs coalesced with one in progress or dropped
     pub param_lists_coalesced: AtomicU64,
     pub tx_errors: AtomicU64,
-    /// frames forwarded here from the vehicle's other links
+    /// frames forwarded here from the vehicle's other links, and those
+    /// dropped over the forwarding budget
     pub forwarded: AtomicU64,
+    pub forward_dropped: AtomicU64,
 }
 
 /// One MAVLink link: a UDP socket, its peers and streams.
@@ -139,6 +141,8 @@ pub struct Link {
     router: Option<Arc<forward::Router>>,
     /// the (system, component) pairs heard on this link
     seen: Mutex<Vec<(u8, u8)>>,
+    /// the forwarding budget into this link: tokens and when last filled
+    forward_budget: Mutex<(f64, Instant)>,
 }
 
 /// SYSTEM_TIME's Unix time at simulated time zero on a lockstep clock
@@ -256,6 +260,7 @@ impl Link {
             persist_learning: c.persist_learning,
             router: c.router,
             seen: Mutex::new(Vec::new()),
+            forward_budget: Mutex::new((forward::BURST, now)),
         });
         if let Some(r) = &link.router {
             r.register(&link);
@@ -290,6 +295,21 @@ impl Link {
     /// peers (dropped where the socket would block, as PX4 drops on a full
     /// buffer), and recorded in the flight log.
     pub(crate) fn forward_out(&self, bytes: &[u8], msgid: u32) {
+        {
+            // a flood on another link must not flood this one's peers
+            let mut b = self
+                .forward_budget
+                .lock()
+                .unwrap_or_else(|e| e.into_inner());
+            let now = Instant::now();
+            let fill = now.duration_since(b.1).as_secs_f64() * forward::RATE_PER_S;
+            *b = ((b.0 + fill).min(forward::BURST), now);
+            if b.0 < 1.0 {
+                self.stats.forward_dropped.fetch_add(1, Ordering::Relaxed);
+                return;
+            }
+            b.0 -= 1.0;
+        }
         self.record(bytes);
         for t in self.targets(msgid) {
             if self.sock.try_send_to(bytes, t).is_err() {
