@@ -12,7 +12,7 @@ from mavsdk.asyncio.plugins.offboard import OffboardAsync, PositionNedYaw
 from mavsdk.asyncio.plugins.param import ParamAsync
 from mavsdk.asyncio.plugins.telemetry import FlightMode, LandedState, TelemetryAsync
 
-from conftest import sim_deadline
+from conftest import LAST, sim_deadline
 
 
 async def wait_for(pred, timeout):
@@ -475,17 +475,20 @@ async def follow_me(url, speed):
         # a target walking east at 2 m/s from 10 m east of home, its
         # position and velocity sent once a simulated second
         m_per_deg_lon = 111_195.0 * math.cos(math.radians(home.latitude_deg))
-        t, east = 0.0, 10.0
-        while t < 40.0:
-            east = 10.0 + 2.0 * t
+        clock = LAST["service"].clock
+        t0 = clock.now()
+        while clock.now() - t0 < 40.0:
+            # where a target walking at 2 m/s is at this simulated time
+            east = 10.0 + 2.0 * (clock.now() - t0)
             await follow.set_target_location(TargetLocation(
                 home.latitude_deg, home.longitude_deg + east / m_per_deg_lon,
                 home.absolute_altitude_m, 0.0, 2.0, 0.0))
             tick = sim_deadline(1.0)
             while not tick():
                 await asyncio.sleep(0.02)
-            t += 1.0
         pv = await tel.position_velocity_ned()
+        # where the target is now (its estimate runs on between reports)
+        east = 10.0 + 2.0 * (clock.now() - t0)
         p, v = pv.position, pv.velocity
         # behind the course (east): 5 m west of the target
         assert abs(p.east_m - (east - 5.0)) < 2.0, (p.east_m, east)
