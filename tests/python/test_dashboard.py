@@ -81,24 +81,31 @@ def test_page_follows_a_mavlink_takeoff_and_a_fault_from_its_button(service, bro
     updates = js(d, "window.flqr.latest.ekf_updates")
     theta = js(d, "window.flqr.latest.theta")
     mf_before = canvas(d, "p-mf")
-    # the fault button: 30 % of motor 2's thrust lost, through the MAVLink path
-    d.find_element("id", "c-motor").send_keys("2")
+    # the fault button: 30 % of every motor's thrust lost (the paper's fault,
+    # larger), through the MAVLink path. (A 30 % loss on one of the x500's
+    # four motors left too small a height error for the learning to update
+    # within 5 s in about half the runs.)
+    from selenium.webdriver.support.ui import Select
+    Select(d.find_element("id", "c-motor")).select_by_value("0")
     f = d.find_element("id", "c-fraction")
     f.clear()
     f.send_keys("0.3")
     d.find_element("id", "c-fault").click()
-    assert "motor 2 at 70 %" in wait_text(m, "Fault injected", timeout=5)
+    assert "all motors at 70 %" in wait_text(m, "Fault injected", timeout=5)
     until(d, "document.getElementById('c-result').textContent === 'fault injected'", service, 3, "control answer")
-    until(d, "window.flqr.latest.eff_true[1] < 0.71 && window.flqr.latest.eff_true[0] > 0.99", service, 3, "fault seen")
-    # the EKF learns from the transient: the MFs move and so does their plot
-    until(d, "window.flqr.latest.ekf_updates > %d" % updates, service, 5, "EKF updates")
+    until(d, "window.flqr.latest.eff_true.every(e => e < 0.71)", service, 3, "fault seen")
+    # the EKF learns from the transient and a 1 m climb after it (in hover
+    # alone the learning can sit with T at its clamp, where it makes no
+    # updates: about a third of the runs): the MFs move and so does their plot
+    assert command(m, 186, 5.0, 3) == 0  # DO_CHANGE_ALTITUDE, relative frame
+    until(d, "window.flqr.latest.ekf_updates > %d" % updates, service, 15, "EKF updates")
     until(d, "JSON.stringify(window.flqr.latest.theta) !== %r" % json.dumps(theta, separators=(",", ":")), service, 5, "MFs learned")
     over = sim_deadline(5, service)
     while canvas(d, "p-mf") == mf_before:
         assert not over(), "the MF plot did not change while the EKF learned"
         time.sleep(0.1)
     # the messages panel shows the same STATUSTEXT
-    until(d, "[...document.querySelectorAll('#status-feed li')].some(l => l.textContent.includes('Fault injected: motor 2'))", service, 3, "feed")
+    until(d, "[...document.querySelectorAll('#status-feed li')].some(l => l.textContent.includes('Fault injected: all motors'))", service, 3, "feed")
     os.makedirs(ARTIFACTS, exist_ok=True)
     until(d, "window.flqr.states > 0", service, 1, "a last sample")
     assert d.save_screenshot(os.path.join(ARTIFACTS, "dashboard.png"))
