@@ -55,6 +55,8 @@ fuzz_target!(|data: &[u8]| {
                 assert!(alt.is_none_or(|a| a.is_finite()));
             }
             Step::Land(xy) => assert!(xy_ok(xy)),
+            // DO_SET_ACTUATOR: NaN leaves an output as it is; x, y are integers
+            Step::Actuators(a) => assert!(a.iter().all(|v| v.is_nan() || v.is_finite())),
             // 0: back to the cruise speed (DO_CHANGE_SPEED without one)
             Step::Speed(v) => assert!(v.is_finite() && v >= 0.0),
             Step::LoiterTurns {
