@@ -1024,14 +1024,13 @@ fn follow_target_refuses_arming_holds_on_a_silent_target_and_takes_new_settings(
     assert!((p[0] - p0[0]).hypot(p[1] - p0[1]) < 0.5, "{p:?} vs {p0:?}");
     // a stationary target 20 m north: with FA 180 and the course north,
     // the vehicle goes 8 m south of it
-    for k in 0..20 {
+    for _ in 0..20 {
         v.apply(Command::FollowTarget {
             pos: Some([20.0, 0.0, 0.0]),
             vel: Some([0.0; 3]),
         })
         .unwrap();
         run(&mut v, 1.0);
-        let _ = k;
     }
     let p = v.snapshot().truth.state.pos;
     assert!((p[0] - 12.0).abs() < 1.0 && p[1].abs() < 1.0, "{p:?}");
@@ -1051,25 +1050,17 @@ fn follow_target_refuses_arming_holds_on_a_silent_target_and_takes_new_settings(
     assert!((p[0] - 16.0).abs() < 1.0 && p[1].abs() < 1.0, "{p:?}");
     // the pitch stick forward (MANUAL_CONTROL) moves it away, at up to
     // 2 m/s while it keeps up; centred, it stays at the new distance
-    for _ in 0..20 {
-        v.apply(Command::Sticks(Sticks {
-            forward: 1.0,
-            right: 0.0,
-            throttle: 0.5,
-            yaw: 0.0,
-        }))
-        .unwrap();
-        run(&mut v, 0.1);
-    }
-    for _ in 0..100 {
-        v.apply(Command::Sticks(Sticks {
-            forward: 0.0,
-            right: 0.0,
-            throttle: 0.5,
-            yaw: 0.0,
-        }))
-        .unwrap();
-        run(&mut v, 0.1);
+    for (forward, ticks) in [(1.0, 20), (0.0, 100)] {
+        for _ in 0..ticks {
+            v.apply(Command::Sticks(Sticks {
+                forward,
+                right: 0.0,
+                throttle: 0.5,
+                yaw: 0.0,
+            }))
+            .unwrap();
+            run(&mut v, 0.1);
+        }
     }
     let d = v.autopilot.follow_task().unwrap().distance_m;
     let p = v.snapshot().truth.state.pos;

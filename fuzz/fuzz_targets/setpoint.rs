@@ -27,12 +27,7 @@ fuzz_target!(|data: &[u8]| {
                 v.step();
             }
         }
-        let s = v.snapshot();
-        assert!(s
-            .pwm
-            .iter()
-            .all(|x| x.is_finite() && (0.0..=1.0).contains(x)));
-        assert!(s.pos.iter().all(|x| x.is_finite()));
+        assert_sane(&v);
         return;
     }
     let r = match MavMessage::parse(MavlinkVersion::V2, id, payload) {
@@ -54,10 +49,15 @@ fuzz_target!(|data: &[u8]| {
     for _ in 0..50 {
         v.step();
     }
+    assert_sane(&v);
+});
+
+/// No NaN reaches a motor or the estimate, and every motor stays in range.
+fn assert_sane(v: &fuzzy_lqr_sitl::sim::vehicle::Vehicle) {
     let s = v.snapshot();
     assert!(s
         .pwm
         .iter()
         .all(|x| x.is_finite() && (0.0..=1.0).contains(x)));
     assert!(s.pos.iter().all(|x| x.is_finite()));
-});
+}

@@ -94,8 +94,6 @@ pub struct TargetEstimate {
     last_vel_fuse_s: Option<f64>,
     pos_old: [f64; 3],
     vel_old: Option<[f64; 3]>,
-    /// messages fused (position or velocity)
-    pub fusions: u64,
 }
 
 /// The filter's gains for FLW_TGT_RS (clamped to [0.1, 1]): position
@@ -109,6 +107,23 @@ pub fn gains(rs: f64) -> ([f64; 3], [f64; 2]) {
     ];
     let bv = 0.9 * b;
     (p, [1.0 - bv * bv, (1.0 - bv).powi(2)])
+}
+
+/// A measurement is fused at most every `min` [s], and one that repeats
+/// the last fused value only after `repeat` [s] (QGC sends the same fix
+/// several times a second); `last`: the last fusion's time.
+fn fusion_due(now: f64, last: Option<f64>, min: f64, repeat: f64, moved: bool) -> bool {
+    last.is_none_or(|t| now - t >= min && (moved || now - t > repeat))
+}
+
+/// Two measurements differ.
+fn moved(a: [f64; 3], b: [f64; 3]) -> bool {
+    (0..3).any(|i| (a[i] - b[i]).abs() > 1e-6)
+}
+
+/// The time since the last fusion, for the gains' rates (20 s at the first).
+fn since(now: f64, last: Option<f64>) -> f64 {
+    last.map_or(20.0, |t| (now - t).clamp(1e-3, 20.0))
 }
 
 impl TargetEstimate {
@@ -153,19 +168,15 @@ impl TargetEstimate {
         }
         self.last_msg_s = Some(now);
         let (gp, _) = gains(rs);
-        let changed = |a: [f64; 3], b: [f64; 3]| (0..3).any(|i| (a[i] - b[i]).abs() > 1e-6);
-        let due = |last: Option<f64>, min: f64, repeat: f64, moved: bool| {
-            last.is_none_or(|t| now - t >= min && (moved || now - t > repeat))
-        };
-        if due(
-            self.last_pos_fuse_s,
+        let last = self.last_pos_fuse_s;
+        if fusion_due(
+            now,
+            last,
             POS_FUSION_MIN_S,
             POS_REPEAT_S,
-            changed(pos, self.pos_old),
+            moved(pos, self.pos_old),
         ) {
-            let dt = self
-                .last_pos_fuse_s
-                .map_or(20.0, |t| (now - t).clamp(1e-3, 20.0));
+            let dt = since(now, last);
             self.last_pos_fuse_s = Some(now);
             for i in 0..3 {
                 let e = pos[i] - self.pos[i];
@@ -175,7 +186,6 @@ impl TargetEstimate {
             }
             self.pos_old = pos;
             self.valid = true;
-            self.fusions += 1;
         }
         self.fuse_velocity(now, vel, rs);
         self.stale = false;
@@ -186,16 +196,10 @@ impl TargetEstimate {
     fn fuse_velocity(&mut self, now: f64, vel: Option<[f64; 3]>, rs: f64) {
         let (_, gv) = gains(rs);
         if let Some(v) = vel {
-            let moved = self
-                .vel_old
-                .is_none_or(|o| (0..3).any(|i| (v[i] - o[i]).abs() > 1e-6));
-            let due = self
-                .last_vel_fuse_s
-                .is_none_or(|t| now - t >= VEL_FUSION_MIN_S && (moved || now - t > VEL_REPEAT_S));
-            if self.valid && due {
-                let dt = self
-                    .last_vel_fuse_s
-                    .map_or(20.0, |t| (now - t).clamp(1e-3, 20.0));
+            let last = self.last_vel_fuse_s;
+            let changed = self.vel_old.is_none_or(|o| moved(v, o));
+            if self.valid && fusion_due(now, last, VEL_FUSION_MIN_S, VEL_REPEAT_S, changed) {
+                let dt = since(now, last);
                 self.last_vel_fuse_s = Some(now);
                 for i in 0..3 {
                     let e = v[i] - self.vel[i];
@@ -203,7 +207,6 @@ impl TargetEstimate {
                     self.acc[i] += gv[1] / dt * e;
                 }
                 self.vel_old = Some(v);
-                self.fusions += 1;
             }
         }
         for a in self.acc.iter_mut() {
@@ -289,11 +292,6 @@ impl FollowTask {
     /// (world frame).
     fn offset(&self, a: f64) -> [f64; 2] {
         [self.distance_m * a.cos(), -self.distance_m * a.sin()]
-    }
-
-    /// The smoothed target (position, velocity), if there is one.
-    pub fn filtered(&self) -> Option<([f64; 3], [f64; 3])> {
-        self.filtered
     }
 
     /// One tick: sticks (forward, right, throttle centred at 0, each in

@@ -131,30 +131,9 @@ pub fn mix(pwm: f64, axes: AxisMix, bounds: (f64, f64), airmode: Airmode) -> [f6
     sp.map(|p| if p.is_finite() { p.clamp(lo, hi) } else { lo })
 }
 
-/// PWM for each motor: the collective `pwm` plus `df[i]` [N] over the
-/// motor gain `k` [N per unit PWM], each clamped to `bounds` (no
-/// desaturation: the offboard thrust path and the tests' reference).
-#[inline]
-pub fn to_pwm(pwm: f64, df: [f64; 4], k: f64, bounds: (f64, f64)) -> [f64; 4] {
-    let (lo, hi) = bounds;
-    let mut p = [0.0; 4];
-    for i in 0..4 {
-        p[i] = (pwm + df[i] / k).clamp(lo, hi);
-    }
-    p
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
-
-    #[test]
-    fn differences_add_to_the_collective_within_bounds() {
-        let p = to_pwm(0.5, [1.0, -1.0, 0.0, 0.0], 10.0, (0.0, 1.0));
-        assert_eq!(p, [0.6, 0.4, 0.5, 0.5]);
-        let p = to_pwm(0.95, [2.0, -20.0, 0.0, 0.0], 10.0, (0.0, 1.0));
-        assert_eq!(p, [1.0, 0.0, 0.95, 0.95]);
-    }
 
     /// The X mix's axis patterns (roll -+ on motors 1/3, pitch on 2/4,
     /// yaw alternating), scaled.
@@ -181,8 +160,12 @@ mod tests {
         let p = mix(0.95, axes(0.1, 0.0, 0.0), (0.0, 1.0), Airmode::Disabled);
         assert!((p[2] - p[0] - 0.2).abs() < 1e-9, "{p:?}");
         assert!(p.iter().all(|x| *x <= 1.0));
-        let clamped = to_pwm(0.95, [-0.1, 0.0, 0.1, 0.0], 1.0, (0.0, 1.0));
-        assert!((clamped[2] - clamped[0] - 0.15).abs() < 1e-9);
+        // clamping each motor alone keeps only 0.15 of it: 1.0 - 0.85
+        let clamped = [
+            (0.95f64 - 0.1).clamp(0.0, 1.0),
+            (0.95f64 + 0.1).clamp(0.0, 1.0),
+        ];
+        assert!((clamped[1] - clamped[0] - 0.15).abs() < 1e-9);
         // at the bottom: without airmode the collective is not raised, so
         // roll gives way; with it the collective rises and roll is kept
         let off = mix(0.02, axes(0.1, 0.0, 0.0), (0.0, 1.0), Airmode::Disabled);

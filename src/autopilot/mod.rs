@@ -623,14 +623,7 @@ impl Autopilot {
         let sp = [tilt_sp[0], tilt_sp[1], self.yaw_sp];
         let tau = self.att.step(s.att, s.rate, sp, self.airborne);
         let k = self.airframe.k_motor * out.eff_hat;
-        let p = mixer::mix(
-            out.pwm,
-            self.axis_mix(tau, k),
-            self.alt.pwm_bounds(),
-            self.airmode,
-        );
-        self.att.allocated(self.att.unmix(p.map(|x| x * k)));
-        p
+        self.mix(out.pwm, tau, k, self.alt.pwm_bounds())
     }
 
     /// The offboard attitude or rate target being flown, if any.
@@ -662,21 +655,21 @@ impl Autopilot {
         };
         let bounds = self.alt.pwm_bounds();
         let pwm = self.alt.thrust_pwm(b.thrust).clamp(bounds.0, bounds.1);
-        let k = self.airframe.k_motor;
-        let p = mixer::mix(pwm, self.axis_mix(tau, k), bounds, self.airmode);
-        self.att.allocated(self.att.unmix(p.map(|x| x * k)));
-        p
+        self.mix(pwm, tau, self.airframe.k_motor, bounds)
     }
 
-    /// The attitude loop's torques as per-motor PWM differences per axis
-    /// (motor gain `k` [N per unit PWM]), for the mixer's desaturation.
-    fn axis_mix(&self, tau: [f64; 3], k: f64) -> mixer::AxisMix {
+    /// Motor PWM for the collective `pwm` and the attitude loop's torques
+    /// `tau` (motor gain `k` [N per unit PWM]), desaturated by MC_AIRMODE;
+    /// the attitude loop learns which torques were made.
+    fn mix(&mut self, pwm: f64, tau: [f64; 3], k: f64, bounds: (f64, f64)) -> [f64; 4] {
         let axis = |i: usize| {
             let mut t = [0.0; 3];
             t[i] = tau[i];
             self.att.mix(t).map(|f| f / k)
         };
-        [axis(0), axis(1), axis(2)]
+        let p = mixer::mix(pwm, [axis(0), axis(1), axis(2)], bounds, self.airmode);
+        self.att.allocated(self.att.unmix(p.map(|x| x * k)));
+        p
     }
 
     /// Takes the sensor readings after a physics step: estimate, then the

@@ -23,12 +23,6 @@ pub const ACTUATOR_SET1: u16 = 301;
 /// How many actuator-set functions PX4 has.
 pub const ACTUATOR_SETS: usize = 6;
 
-/// The output functions PX4 v1.16 defines (the PWM_MAIN_FUNCn values a
-/// write may take).
-pub fn is_function(f: u16) -> bool {
-    matches!(f, 0..=2 | 101..=112 | 201..=208 | 301..=306 | 400..=412 | 420..=422 | 430 | 440 | 450..=453)
-}
-
 /// What the channels do.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Outputs {
@@ -130,14 +124,9 @@ impl Outputs {
     pub fn route(&mut self, motors: [f64; 4], armed: bool) -> [f64; 4] {
         self.motors = motors;
         self.armed = armed;
-        std::array::from_fn(|i| match self.func[i] {
-            MOTOR1..=104 => self.value(self.func[i]).unwrap_or(0.0),
-            // a constant or actuator-set value on a rotor's channel: the
-            // ESC reads its pulse width as a throttle
-            f => self
-                .value(f)
-                .map_or(0.0, |v| if f == 1 { 0.0 } else { v.clamp(0.0, 1.0) }),
-        })
+        // a constant or actuator-set value on a rotor's channel: the ESC
+        // reads its pulse width as a throttle (below 1000 us: stopped)
+        std::array::from_fn(|i| self.value(self.func[i]).map_or(0.0, |v| v.clamp(0.0, 1.0)))
     }
 
     /// Each channel's pulse width [us], as ACTUATOR_OUTPUT_STATUS and
@@ -201,6 +190,9 @@ mod tests {
         assert_eq!(o.route([0.1, 0.2, 0.3, 0.4], true), [0.2, 0.1, 0.3, 0.4]);
         o.set_function(0, 0, false);
         assert_eq!(o.route([0.1, 0.2, 0.3, 0.4], true)[0], 0.0);
-        assert!(is_function(306) && !is_function(307) && is_function(0));
+        // constant max spins it fully, constant min stops it
+        o.set_function(0, 2, false);
+        o.set_function(1, 1, false);
+        assert_eq!(&o.route([0.1, 0.2, 0.3, 0.4], true)[..2], &[1.0, 0.0]);
     }
 }

@@ -23,14 +23,14 @@ pub const BURST: f64 = 50.0;
 pub const SEEN_MAX: usize = 64;
 
 /// The links of one vehicle.
-#[derive(Debug, Default)]
 pub struct Router {
     links: Mutex<Vec<Weak<Link>>>,
 }
 
-impl std::fmt::Debug for Link {
+impl std::fmt::Debug for Router {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        f.debug_struct("Link").field("name", &self.name).finish()
+        let n = self.links.lock().map_or(0, |v| v.len());
+        f.debug_struct("Router").field("links", &n).finish()
     }
 }
 
@@ -65,7 +65,18 @@ impl Router {
 
     /// Passes `raw`, heard on `from`, to the other links that should see it.
     pub(super) fn forward(&self, from: &Link, raw: &MAVLinkMessageRaw) {
-        let id = raw.message_id();
+        // the other links that have heard anyone (none: nothing to parse)
+        let links: Vec<Arc<Link>> = self
+            .links
+            .lock()
+            .unwrap_or_else(|e| e.into_inner())
+            .iter()
+            .filter_map(Weak::upgrade)
+            .filter(|l| !std::ptr::eq(Arc::as_ptr(l), from) && l.component_was_seen(0, 0))
+            .collect();
+        if links.is_empty() {
+            return;
+        }
         let (ts, tc) = target_of(raw);
         if ts == from.sysid && tc == from.compid {
             return;
@@ -74,18 +85,8 @@ impl Router {
             MAVLinkMessageRaw::V1(m) => m.raw_bytes(),
             MAVLinkMessageRaw::V2(m) => m.raw_bytes(),
         };
-        let links: Vec<Arc<Link>> = self
-            .links
-            .lock()
-            .unwrap_or_else(|e| e.into_inner())
-            .iter()
-            .filter_map(Weak::upgrade)
-            .collect();
-        for l in links {
-            if std::ptr::eq(Arc::as_ptr(&l), from) || !l.component_was_seen(ts, tc) {
-                continue;
-            }
-            l.forward_out(bytes, id);
+        for l in links.iter().filter(|l| l.component_was_seen(ts, tc)) {
+            l.forward_out(bytes, raw.message_id());
         }
     }
 }

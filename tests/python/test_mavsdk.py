@@ -37,6 +37,12 @@ async def wait_sim(pred, sim_s):
         await asyncio.sleep(0.05)
 
 
+async def armable(tel):
+    """Home and a global position known, the pre-arm checks passed."""
+    h = await tel.health()
+    return h.is_home_position_ok and h.is_armable and h.is_global_position_ok
+
+
 async def fly(url, speed):
     cfg = Configuration.create_with_component_type(ComponentType.GROUND_STATION)
     async with Mavsdk(cfg) as mav:
@@ -46,11 +52,7 @@ async def fly(url, speed):
         action, tel = ActionAsync(system), TelemetryAsync(system)
         failure, param = FailureAsync(system), ParamAsync(system)
 
-        async def healthy():
-            h = await tel.health()
-            return h.is_home_position_ok and h.is_armable and h.is_global_position_ok
-
-        assert await wait_for(healthy, 10), await tel.health()
+        assert await wait_for(lambda: armable(tel), 10), await tel.health()
         params = await param.get_all_params()
         assert any(p.name == "FLQR_MODE" for p in params.int_params)
         # PX4's parameters exist with PX4's types, emulated or not
@@ -451,11 +453,7 @@ async def follow_me(url, speed):
         assert system is not None
         action, tel, follow = ActionAsync(system), TelemetryAsync(system), FollowMeAsync(system)
 
-        async def healthy():
-            h = await tel.health()
-            return h.is_home_position_ok and h.is_armable and h.is_global_position_ok
-
-        assert await wait_for(healthy, 10), await tel.health()
+        assert await wait_for(lambda: armable(tel), 10), await tel.health()
         # 5 m behind, 8 m above home (FLW_TGT_* written by the plugin)
         await follow.set_config(FollowConfig(8.0, 5.0, 0.1, FollowConfig.FollowAltitudeMode.CONSTANT,
                                              5.0, 180.0))

@@ -561,6 +561,31 @@ def test_rc_loss_returns_unless_the_mode_is_excepted(service):
         assert [t for t in texts if "Manual control lost" in t and said in t], texts
 
 
+def until_disarmed(m, service, sim_s, also):
+    """Reads, with a ground station's 1 Hz heartbeat going (a silent peer
+    is forgotten), until the vehicle disarms or `sim_s` simulated seconds
+    pass: whether it is still armed, the STATUSTEXTs, each vehicle heartbeat
+    as (mode, the last `also` message before it), and the last `also`."""
+    L = mavutil.mavlink
+    over = sim_deadline(sim_s, service)
+    armed, texts, beats, last, beat = True, [], [], None, 0.0
+    while not over() and armed:
+        if time.time() - beat > 1.0:
+            m.mav.heartbeat_send(L.MAV_TYPE_GCS, L.MAV_AUTOPILOT_INVALID, 0, 0, 0)
+            beat = time.time()
+        msg = m.recv_match(type=["HEARTBEAT", "STATUSTEXT", also], blocking=True, timeout=1)
+        if msg is None:
+            continue
+        if msg.get_type() == "STATUSTEXT":
+            texts.append(msg.text)
+        elif msg.get_type() == also:
+            last = msg
+        elif msg.get_srcComponent() == 1:
+            armed = bool(msg.base_mode & L.MAV_MODE_FLAG_SAFETY_ARMED)
+            beats.append((m.flightmode, last))
+    return armed, texts, beats, last
+
+
 def upload_items(m, items, mission_type=0):
     """Uploads MISSION_ITEM_INTs of `mission_type`, each (frame, command,
     p1, p2, p3, p4, lat e7, lon e7, z); the MISSION_ACK type."""
@@ -611,25 +636,8 @@ def test_fly_through_waypoints_and_a_mission_landing_by_rtl_type(service):
     assert x >= 125, "never got past the third waypoint: %.1f m" % x
     assert slowest > 4.5, "slowed to %.2f m/s between fly-through waypoints" % slowest
     assert command(m, L.MAV_CMD_NAV_RETURN_TO_LAUNCH) == 0
-    over = sim_deadline(150, service)
-    pos, modes, armed, texts, beat = None, set(), True, [], 0.0
-    while not over() and armed:
-        if time.time() - beat > 1.0:
-            # a ground station's 1 Hz heartbeat (a silent peer is forgotten)
-            m.mav.heartbeat_send(L.MAV_TYPE_GCS, L.MAV_AUTOPILOT_INVALID, 0, 0, 0)
-            beat = time.time()
-        msg = m.recv_match(type=["LOCAL_POSITION_NED", "HEARTBEAT", "STATUSTEXT"], blocking=True, timeout=1)
-        if msg is None:
-            continue
-        if msg.get_type() == "STATUSTEXT":
-            texts.append(msg.text)
-        elif msg.get_type() == "HEARTBEAT":
-            if msg.get_srcComponent() == 1:
-                armed = bool(msg.base_mode & L.MAV_MODE_FLAG_SAFETY_ARMED)
-                if pos is not None and -pos.z > 1.0:
-                    modes.add(m.flightmode)
-        else:
-            pos = msg
+    armed, texts, beats, pos = until_disarmed(m, service, 150, "LOCAL_POSITION_NED")
+    modes = {mode for mode, p in beats if p is not None and -p.z > 1.0}
     assert not armed, "never landed: %s" % " | ".join(texts)
     assert modes == {"RTL"}, modes
     assert math.hypot(pos.x - 160, pos.y - 50) < 2.0, (pos.x, pos.y)
@@ -661,22 +669,10 @@ def test_gps_loss_in_a_mission_lands_under_either_height_reference(service):
                 x = p.x
         assert x >= 20, "EKF2_HGT_REF %d: the mission never got going (%.1f m)" % (ref, x)
         assert command(m, L.MAV_CMD_INJECT_FAILURE, L.FAILURE_UNIT_SENSOR_GPS, L.FAILURE_TYPE_OFF, 0) == 0
-        over = sim_deadline(90, service)
-        armed, modes, texts, beat, alt = True, set(), list(TEXTS), 0.0, None
-        while not over() and armed:
-            if time.time() - beat > 1.0:
-                m.mav.heartbeat_send(L.MAV_TYPE_GCS, L.MAV_AUTOPILOT_INVALID, 0, 0, 0)
-                beat = time.time()
-            msg = m.recv_match(type=["HEARTBEAT", "STATUSTEXT", "ALTITUDE"], blocking=True, timeout=1)
-            if msg is None:
-                continue
-            if msg.get_type() == "STATUSTEXT":
-                texts.append(msg.text)
-            elif msg.get_type() == "ALTITUDE":
-                alt = msg.altitude_relative
-            elif msg.get_srcComponent() == 1:
-                armed = bool(msg.base_mode & L.MAV_MODE_FLAG_SAFETY_ARMED)
-                modes.add(m.flightmode)
+        armed, texts, beats, last = until_disarmed(m, service, 90, "ALTITUDE")
+        texts = TEXTS + texts
+        modes = {mode for mode, _ in beats}
+        alt = last.altitude_relative if last is not None else None
         assert not armed, "EKF2_HGT_REF %d: never landed: %s" % (ref, " | ".join(texts))
         assert "LAND" in modes, modes
         assert any("Position estimate lost" in t for t in texts), texts

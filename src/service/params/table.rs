@@ -36,6 +36,33 @@ fn set_follow(v: &mut Vehicle, f: impl FnOnce(&mut crate::autopilot::follow::Fol
     v.autopilot.follow_settings_changed(&old, &new);
 }
 
+/// PWM_MAIN_FUNC`n` for output `n` (channel `ch` = n - 1): its function,
+/// in force from the next disarm when written armed.
+macro_rules! pwm_main_func {
+    ($n:literal, $ch:literal) => {
+        ParamDef::int(
+            concat!("PWM_MAIN_FUNC", $n),
+            [0.0, 453.0],
+            "",
+            concat!(
+                "output ",
+                $n,
+                "'s function: 0 disabled, 1 constant min, 2 constant max, 101-104 motors, \
+                 301-306 DO_SET_ACTUATOR's actuator set 1-6 (others not emulated: 900 us); \
+                 in force from the next disarm when written armed"
+            ),
+        )
+        .get(|_, v| f64::from(v.autopilot.outputs.function($ch)))
+        .set(|_, v, x| {
+            let armed = v.autopilot.armed;
+            v.autopilot
+                .outputs
+                .set_function($ch, x.round() as u16, armed);
+            Ok(())
+        })
+    };
+}
+
 /// All parameters, in index order.
 pub const PARAMS: &[ParamDef] = &[
     ParamDef::int(
@@ -623,242 +650,22 @@ pub const PARAMS: &[ParamDef] = &[
         };
         Ok(())
     }),
-    ParamDef::int(
-        "PWM_MAIN_FUNC1",
-        [0.0, 453.0],
-        "",
-        "output 1's function: 0 disabled, 1 constant min, 2 constant max, 101-104 motors, \
-         301-306 DO_SET_ACTUATOR's actuator set 1-6 (others not emulated: 900 us); in force \
-         from the next disarm when written armed",
-    )
-    .get(|_, v| f64::from(v.autopilot.outputs.function(0)))
-    .set(|_, v, x| {
-        let armed = v.autopilot.armed;
-        v.autopilot.outputs.set_function(0, x.round() as u16, armed);
-        Ok(())
-    }),
-    ParamDef::int(
-        "PWM_MAIN_FUNC2",
-        [0.0, 453.0],
-        "",
-        "output 2's function: 0 disabled, 1 constant min, 2 constant max, 101-104 motors, \
-         301-306 DO_SET_ACTUATOR's actuator set 1-6 (others not emulated: 900 us); in force \
-         from the next disarm when written armed",
-    )
-    .get(|_, v| f64::from(v.autopilot.outputs.function(1)))
-    .set(|_, v, x| {
-        let armed = v.autopilot.armed;
-        v.autopilot.outputs.set_function(1, x.round() as u16, armed);
-        Ok(())
-    }),
-    ParamDef::int(
-        "PWM_MAIN_FUNC3",
-        [0.0, 453.0],
-        "",
-        "output 3's function: 0 disabled, 1 constant min, 2 constant max, 101-104 motors, \
-         301-306 DO_SET_ACTUATOR's actuator set 1-6 (others not emulated: 900 us); in force \
-         from the next disarm when written armed",
-    )
-    .get(|_, v| f64::from(v.autopilot.outputs.function(2)))
-    .set(|_, v, x| {
-        let armed = v.autopilot.armed;
-        v.autopilot.outputs.set_function(2, x.round() as u16, armed);
-        Ok(())
-    }),
-    ParamDef::int(
-        "PWM_MAIN_FUNC4",
-        [0.0, 453.0],
-        "",
-        "output 4's function: 0 disabled, 1 constant min, 2 constant max, 101-104 motors, \
-         301-306 DO_SET_ACTUATOR's actuator set 1-6 (others not emulated: 900 us); in force \
-         from the next disarm when written armed",
-    )
-    .get(|_, v| f64::from(v.autopilot.outputs.function(3)))
-    .set(|_, v, x| {
-        let armed = v.autopilot.armed;
-        v.autopilot.outputs.set_function(3, x.round() as u16, armed);
-        Ok(())
-    }),
-    ParamDef::int(
-        "PWM_MAIN_FUNC5",
-        [0.0, 453.0],
-        "",
-        "output 5's function: 0 disabled, 1 constant min, 2 constant max, 101-104 motors, \
-         301-306 DO_SET_ACTUATOR's actuator set 1-6 (others not emulated: 900 us); in force \
-         from the next disarm when written armed",
-    )
-    .get(|_, v| f64::from(v.autopilot.outputs.function(4)))
-    .set(|_, v, x| {
-        let armed = v.autopilot.armed;
-        v.autopilot.outputs.set_function(4, x.round() as u16, armed);
-        Ok(())
-    }),
-    ParamDef::int(
-        "PWM_MAIN_FUNC6",
-        [0.0, 453.0],
-        "",
-        "output 6's function: 0 disabled, 1 constant min, 2 constant max, 101-104 motors, \
-         301-306 DO_SET_ACTUATOR's actuator set 1-6 (others not emulated: 900 us); in force \
-         from the next disarm when written armed",
-    )
-    .get(|_, v| f64::from(v.autopilot.outputs.function(5)))
-    .set(|_, v, x| {
-        let armed = v.autopilot.armed;
-        v.autopilot.outputs.set_function(5, x.round() as u16, armed);
-        Ok(())
-    }),
-    ParamDef::int(
-        "PWM_MAIN_FUNC7",
-        [0.0, 453.0],
-        "",
-        "output 7's function: 0 disabled, 1 constant min, 2 constant max, 101-104 motors, \
-         301-306 DO_SET_ACTUATOR's actuator set 1-6 (others not emulated: 900 us); in force \
-         from the next disarm when written armed",
-    )
-    .get(|_, v| f64::from(v.autopilot.outputs.function(6)))
-    .set(|_, v, x| {
-        let armed = v.autopilot.armed;
-        v.autopilot.outputs.set_function(6, x.round() as u16, armed);
-        Ok(())
-    }),
-    ParamDef::int(
-        "PWM_MAIN_FUNC8",
-        [0.0, 453.0],
-        "",
-        "output 8's function: 0 disabled, 1 constant min, 2 constant max, 101-104 motors, \
-         301-306 DO_SET_ACTUATOR's actuator set 1-6 (others not emulated: 900 us); in force \
-         from the next disarm when written armed",
-    )
-    .get(|_, v| f64::from(v.autopilot.outputs.function(7)))
-    .set(|_, v, x| {
-        let armed = v.autopilot.armed;
-        v.autopilot.outputs.set_function(7, x.round() as u16, armed);
-        Ok(())
-    }),
-    ParamDef::int(
-        "PWM_MAIN_FUNC9",
-        [0.0, 453.0],
-        "",
-        "output 9's function: 0 disabled, 1 constant min, 2 constant max, 101-104 motors, \
-         301-306 DO_SET_ACTUATOR's actuator set 1-6 (others not emulated: 900 us); in force \
-         from the next disarm when written armed",
-    )
-    .get(|_, v| f64::from(v.autopilot.outputs.function(8)))
-    .set(|_, v, x| {
-        let armed = v.autopilot.armed;
-        v.autopilot.outputs.set_function(8, x.round() as u16, armed);
-        Ok(())
-    }),
-    ParamDef::int(
-        "PWM_MAIN_FUNC10",
-        [0.0, 453.0],
-        "",
-        "output 10's function: 0 disabled, 1 constant min, 2 constant max, 101-104 motors, \
-         301-306 DO_SET_ACTUATOR's actuator set 1-6 (others not emulated: 900 us); in force \
-         from the next disarm when written armed",
-    )
-    .get(|_, v| f64::from(v.autopilot.outputs.function(9)))
-    .set(|_, v, x| {
-        let armed = v.autopilot.armed;
-        v.autopilot.outputs.set_function(9, x.round() as u16, armed);
-        Ok(())
-    }),
-    ParamDef::int(
-        "PWM_MAIN_FUNC11",
-        [0.0, 453.0],
-        "",
-        "output 11's function: 0 disabled, 1 constant min, 2 constant max, 101-104 motors, \
-         301-306 DO_SET_ACTUATOR's actuator set 1-6 (others not emulated: 900 us); in force \
-         from the next disarm when written armed",
-    )
-    .get(|_, v| f64::from(v.autopilot.outputs.function(10)))
-    .set(|_, v, x| {
-        let armed = v.autopilot.armed;
-        v.autopilot
-            .outputs
-            .set_function(10, x.round() as u16, armed);
-        Ok(())
-    }),
-    ParamDef::int(
-        "PWM_MAIN_FUNC12",
-        [0.0, 453.0],
-        "",
-        "output 12's function: 0 disabled, 1 constant min, 2 constant max, 101-104 motors, \
-         301-306 DO_SET_ACTUATOR's actuator set 1-6 (others not emulated: 900 us); in force \
-         from the next disarm when written armed",
-    )
-    .get(|_, v| f64::from(v.autopilot.outputs.function(11)))
-    .set(|_, v, x| {
-        let armed = v.autopilot.armed;
-        v.autopilot
-            .outputs
-            .set_function(11, x.round() as u16, armed);
-        Ok(())
-    }),
-    ParamDef::int(
-        "PWM_MAIN_FUNC13",
-        [0.0, 453.0],
-        "",
-        "output 13's function: 0 disabled, 1 constant min, 2 constant max, 101-104 motors, \
-         301-306 DO_SET_ACTUATOR's actuator set 1-6 (others not emulated: 900 us); in force \
-         from the next disarm when written armed",
-    )
-    .get(|_, v| f64::from(v.autopilot.outputs.function(12)))
-    .set(|_, v, x| {
-        let armed = v.autopilot.armed;
-        v.autopilot
-            .outputs
-            .set_function(12, x.round() as u16, armed);
-        Ok(())
-    }),
-    ParamDef::int(
-        "PWM_MAIN_FUNC14",
-        [0.0, 453.0],
-        "",
-        "output 14's function: 0 disabled, 1 constant min, 2 constant max, 101-104 motors, \
-         301-306 DO_SET_ACTUATOR's actuator set 1-6 (others not emulated: 900 us); in force \
-         from the next disarm when written armed",
-    )
-    .get(|_, v| f64::from(v.autopilot.outputs.function(13)))
-    .set(|_, v, x| {
-        let armed = v.autopilot.armed;
-        v.autopilot
-            .outputs
-            .set_function(13, x.round() as u16, armed);
-        Ok(())
-    }),
-    ParamDef::int(
-        "PWM_MAIN_FUNC15",
-        [0.0, 453.0],
-        "",
-        "output 15's function: 0 disabled, 1 constant min, 2 constant max, 101-104 motors, \
-         301-306 DO_SET_ACTUATOR's actuator set 1-6 (others not emulated: 900 us); in force \
-         from the next disarm when written armed",
-    )
-    .get(|_, v| f64::from(v.autopilot.outputs.function(14)))
-    .set(|_, v, x| {
-        let armed = v.autopilot.armed;
-        v.autopilot
-            .outputs
-            .set_function(14, x.round() as u16, armed);
-        Ok(())
-    }),
-    ParamDef::int(
-        "PWM_MAIN_FUNC16",
-        [0.0, 453.0],
-        "",
-        "output 16's function: 0 disabled, 1 constant min, 2 constant max, 101-104 motors, \
-         301-306 DO_SET_ACTUATOR's actuator set 1-6 (others not emulated: 900 us); in force \
-         from the next disarm when written armed",
-    )
-    .get(|_, v| f64::from(v.autopilot.outputs.function(15)))
-    .set(|_, v, x| {
-        let armed = v.autopilot.armed;
-        v.autopilot
-            .outputs
-            .set_function(15, x.round() as u16, armed);
-        Ok(())
-    }),
+    pwm_main_func!(1, 0),
+    pwm_main_func!(2, 1),
+    pwm_main_func!(3, 2),
+    pwm_main_func!(4, 3),
+    pwm_main_func!(5, 4),
+    pwm_main_func!(6, 5),
+    pwm_main_func!(7, 6),
+    pwm_main_func!(8, 7),
+    pwm_main_func!(9, 8),
+    pwm_main_func!(10, 9),
+    pwm_main_func!(11, 10),
+    pwm_main_func!(12, 11),
+    pwm_main_func!(13, 12),
+    pwm_main_func!(14, 13),
+    pwm_main_func!(15, 14),
+    pwm_main_func!(16, 15),
     ParamDef::float(
         "FLW_TGT_HT",
         [8.0, f32::MAX as f64],
