@@ -395,7 +395,13 @@ async def sensors_and_gps_failure(url, speed):
         async def disarmed():
             return not await tel.armed()
         assert await wait_sim(disarmed, 60)
-        assert await tel.landed_state() == LandedState.ON_GROUND
+
+        # EXTENDED_SYS_STATE and HEARTBEAT are separate 1 Hz streams on the
+        # wall clock: at a speed factor the 2 s disarm delay can pass between
+        # two EXTENDED_SYS_STATEs, so the disarmed heartbeat may come first
+        async def on_ground():
+            return await tel.landed_state() == LandedState.ON_GROUND
+        assert await wait_sim(on_ground, 10)
         # landed and disarmed, PX4 takes any mode: the failsafe's land is
         # accepted again (it raised DENIED "not armed" before)
         await action.land()
