@@ -155,6 +155,150 @@ fn an_orbit_flies_its_turns_on_the_circle_then_holds() {
     assert!((50.0..90.0).contains(&t), "orbit took {t:.1} s");
 }
 
+/// PX4's FlightTaskOrbit entry, from outside the circle and from its centre:
+/// a straight flight to the nearest point of the circle, facing the centre,
+/// at no more than MPC_XY_CRUISE, the altitude on the way; then the speed
+/// along the circle ramps from rest at MPC_ACC_HOR.
+#[test]
+fn an_orbit_is_entered_at_the_nearest_point_of_the_circle_then_ramps_up() {
+    for (start_in, center, radius) in [(false, [30.0, 10.0], 10.0), (true, [0.0, 0.0], 8.0)] {
+        let mut v = airborne_at(10.0);
+        let p0 = xy(&v);
+        let c = center;
+        v.apply(Command::Orbit {
+            center: Some(c),
+            radius,
+            speed: Some(3.0),
+            turns: None,
+            altitude_m: Some(14.0),
+            yaw: OrbitYaw::Tangent,
+        })
+        .unwrap();
+        // the nearest point of the circle from where the orbit began
+        let d0 = (p0[0] - c[0]).hypot(p0[1] - c[1]);
+        let nearest = if d0 > 1e-3 {
+            [
+                c[0] + (p0[0] - c[0]) / d0 * radius,
+                c[1] + (p0[1] - c[1]) / d0 * radius,
+            ]
+        } else {
+            [c[0] + radius, c[1]]
+        };
+        let (mut cross, mut fastest, mut worst_yaw): (f64, f64, f64) = (0.0, 0.0, 0.0);
+        let line = [nearest[0] - p0[0], nearest[1] - p0[1]];
+        let len = line[0].hypot(line[1]);
+        let t_start = v.time_s();
+        let t = run_until(&mut v, 40.0, |v| {
+            let s = v.snapshot();
+            let p = [s.pos[0], s.pos[1]];
+            let off = ((p[0] - p0[0]) * line[1] - (p[1] - p0[1]) * line[0]) / len;
+            cross = cross.max(off.abs());
+            fastest = fastest.max(s.vel[0].hypot(s.vel[1]));
+            let face = (c[1] - p[1]).atan2(c[0] - p[0]);
+            // after a second's turn at MPC_YAWRAUTO_MAX, facing the centre
+            if v.time_s() > t_start + 1.0 && (p[0] - c[0]).hypot(p[1] - c[1]) > 1.0 {
+                worst_yaw = worst_yaw.max(fuzzy_lqr_sitl::model::wrap_pi(s.att[2] - face).abs());
+            }
+            !v.autopilot.orbit().unwrap().approach
+        })
+        .expect("reaches the circle");
+        let s = v.snapshot();
+        let at = [s.pos[0], s.pos[1]];
+        let miss = (at[0] - nearest[0]).hypot(at[1] - nearest[1]);
+        println!(
+            "from {}: on the circle after {t:.1} s, {miss:.2} m from the nearest point, \
+             {cross:.2} m off the line, {fastest:.2} m/s at most, z {:.2}, heading within {:.1} deg of the centre",
+            if start_in { "the centre" } else { "outside" },
+            s.pos[2],
+            worst_yaw.to_degrees()
+        );
+        assert!(miss < 2.5, "arrived {miss:.2} m from the nearest point");
+        assert!(cross < 1.0, "left the straight line by {cross:.2} m");
+        assert!(fastest < 5.0 * 1.03, "approach at {fastest:.2} m/s");
+        assert!(
+            (s.pos[2] - 14.0).abs() < NAV_ALT_RAD,
+            "altitude {:.2}",
+            s.pos[2]
+        );
+        // (from the centre the turn to face it, 180 deg at 45 deg/s, takes
+        // longer than the approach: PX4 flies out backwards)
+        assert!(
+            start_in || worst_yaw < 5f64.to_radians(),
+            "heading {:.1} deg off the centre",
+            worst_yaw.to_degrees()
+        );
+        // the tangential speed starts from rest and ramps at MPC_ACC_HOR
+        let o = *v.autopilot.orbit().unwrap();
+        assert!(o.along < 0.1, "along {}", o.along);
+        let ramp = run_until(&mut v, 10.0, |v| v.autopilot.orbit().unwrap().along >= 2.99)
+            .expect("ramps to the asked speed");
+        assert!((0.9..1.3).contains(&ramp), "ramped in {ramp:.2} s");
+        run(&mut v, 10.0);
+        let mut worst: f64 = 0.0;
+        run_until(&mut v, 20.0, |v| {
+            let p = xy(v);
+            worst = worst.max(((p[0] - c[0]).hypot(p[1] - c[1]) - radius).abs());
+            false
+        });
+        assert!(worst < 1.0, "off the circle by {worst:.2} m");
+    }
+}
+
+const NAV_ALT_RAD: f64 = 0.8;
+
+/// PX4's parameter rules: a mode switch alone orbits 1 m at 1 m/s around
+/// where the vehicle is; NaN keeps the radius and speed flown; a negative
+/// speed reverses the direction; the speed is held within sqrt(2 r).
+#[test]
+fn an_orbit_keeps_what_a_nan_leaves_and_a_negative_speed_turns_it_around() {
+    let mut v = airborne_at(10.0);
+    let here = xy(&v);
+    v.apply(Command::SetMode(FlightMode::Orbit)).unwrap();
+    let o = *v.autopilot.orbit().unwrap();
+    assert_eq!((o.radius, o.speed), (1.0, 1.0));
+    assert!((o.center[0] - here[0]).hypot(o.center[1] - here[1]) < 0.2);
+    let c = [10.0, 0.0];
+    let orbit = |radius: f64, speed: Option<f64>| Command::Orbit {
+        center: Some(c),
+        radius,
+        speed,
+        turns: None,
+        altitude_m: None,
+        yaw: OrbitYaw::FaceCenter,
+    };
+    // 3 m/s is more than sqrt(2 r) on a 4 m circle
+    v.apply(orbit(4.0, Some(3.0))).unwrap();
+    assert!((v.autopilot.orbit().unwrap().speed - 8f64.sqrt()).abs() < 1e-9);
+    v.apply(orbit(12.0, Some(3.0))).unwrap();
+    run_until(&mut v, 40.0, |v| v.autopilot.orbit().unwrap().along > 2.9).expect("orbiting");
+    v.apply(orbit(f64::NAN, None)).unwrap();
+    let o = *v.autopilot.orbit().unwrap();
+    assert_eq!((o.radius, o.speed), (12.0, 3.0));
+    assert!(
+        !o.approach && o.along > 2.9,
+        "still on the same circle: flown on"
+    );
+    // reversed: the speed along the circle passes through zero
+    v.apply(orbit(12.0, Some(-3.0))).unwrap();
+    let o = *v.autopilot.orbit().unwrap();
+    assert_eq!(o.radius, -12.0);
+    assert!(o.along < -2.9, "{}", o.along);
+    let mut angle = 0.0;
+    let mut last = None::<f64>;
+    run(&mut v, 3.0);
+    run_until(&mut v, 15.0, |v| {
+        let p = xy(v);
+        let a = (p[1] - c[1]).atan2(p[0] - c[0]);
+        if let Some(l) = last {
+            angle += fuzzy_lqr_sitl::model::wrap_pi(a - l);
+        }
+        last = Some(a);
+        false
+    });
+    // clockwise is a negative angle here: now counter-clockwise
+    assert!(angle > 0.5, "turned {angle:.2} rad");
+}
+
 #[test]
 fn a_jump_repeats_its_leg_the_asked_number_of_times() {
     let mut v = airborne_at(5.0);

@@ -14,6 +14,7 @@ use std::time::{Duration, Instant};
 const HOME_LAT: f64 = 47.397742;
 const HOME_LON: f64 = 8.545594;
 const CRUISE: f64 = 5.0;
+const HOME_ALT: f64 = 488.0;
 
 /// degE7 of a point `n`, `e` metres from home.
 fn latlon_e7(n: f64, e: f64) -> (i32, i32) {
@@ -628,6 +629,16 @@ async fn do_orbit_circles_the_point_in_the_orbit_mode() {
     }
     assert!(worst < 1.0, "off the circle by {worst:.2} m");
     assert!((speed - 2.0).abs() < 0.5, "speed {speed:.2}");
+    // ORBIT_EXECUTION_STATUS at 2 Hz, as PX4 streams it: the centre, the
+    // radius (positive clockwise) and the setpoint's AMSL altitude
+    match c.wait(2.0, |f| f.id == 360).await.and_then(|f| f.msg) {
+        Some(MavMessage::ORBIT_EXECUTION_STATUS(o)) => {
+            assert_eq!((o.x, o.y, o.radius), (x, y, 12.0), "{o:?}");
+            assert!((o.z - (HOME_ALT as f32 + 8.0)).abs() < 0.5, "{o:?}");
+            assert_eq!(o.frame, MavFrame::MAV_FRAME_GLOBAL);
+        }
+        other => panic!("no ORBIT_EXECUTION_STATUS: {other:?}"),
+    }
     // a radius below 1 m is refused
     c.send_raw(&command_int(34, 6, [0.5, 2.0, 0.0, NAN], x, y, NAN))
         .await;

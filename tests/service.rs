@@ -87,14 +87,27 @@ async fn identity_heartbeat_and_autopilot_version() {
         c.cmd(511, [30.0, 20_000.0, 0., 0., 0., 0., 0.]).await.0,
         ACCEPTED
     );
-    let t0 = Instant::now();
+    // counted over a second of simulated time (time_boot_ms): streams keep
+    // simulated time at any speed factor, as PX4's SITL does
+    let boot_ms = |f: &Frame| match &f.msg {
+        Some(MavMessage::ATTITUDE(a)) => Some(a.time_boot_ms),
+        _ => None,
+    };
+    let first = c.wait(1.0, |f| f.id == 30).await.and_then(|f| boot_ms(&f));
+    let t0 = first.expect("ATTITUDE at 50 Hz");
     let mut n = 0;
-    while t0.elapsed() < Duration::from_secs(1) {
-        if c.wait(1.0, |f| f.id == 30).await.is_some() {
-            n += 1;
+    loop {
+        let t = c.wait(1.0, |f| f.id == 30).await.and_then(|f| boot_ms(&f));
+        let t = t.expect("ATTITUDE at 50 Hz");
+        if t >= t0 + 1000 {
+            break;
         }
+        n += 1;
     }
-    assert!((25..=75).contains(&n), "{n} ATTITUDE in 1 s at 50 Hz");
+    assert!(
+        (45..=55).contains(&n),
+        "{n} ATTITUDE in 1 simulated s at 50 Hz"
+    );
     assert_eq!(
         c.cmd(511, [f32::NAN, 1000.0, 0., 0., 0., 0., 0.]).await.0,
         DENIED

@@ -64,22 +64,43 @@ pub struct NavSettings {
     pub yaw_mode: YawMode,
 }
 
-/// Circling a point (DO_ORBIT, NAV_LOITER_TURNS), PX4's orbit flight task:
-/// a velocity field along the circle with a radial correction onto it,
-/// facing the centre.
+/// Circling a point (DO_ORBIT, NAV_LOITER_TURNS), PX4 v1.16's orbit flight
+/// task (`flight_mode_manager/tasks/Orbit/FlightTaskOrbit.cpp`): first the
+/// approach, a straight flight on the position trajectory to the nearest
+/// point of the circle (facing the centre), then, once on the circle, a
+/// velocity along it that ramps up at MPC_ACC_HOR from rest, with a radial
+/// correction onto it.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Orbit {
     pub center: [f64; 2],
     /// [m], positive clockwise seen from above
     pub radius: f64,
-    /// tangential speed [m/s]
+    /// tangential speed asked [m/s] (>= 0)
     pub speed: f64,
     /// angle still to fly [rad] (None: circle until told otherwise)
     pub remaining: Option<f64>,
     /// the bearing from the centre last tick, once on the circle
     last_angle: Option<f64>,
     pub yaw: OrbitYaw,
+    /// still flying to the circle (PX4's `_in_circle_approach`)
+    pub approach: bool,
+    /// the tangential speed flown, ramping toward `speed` [m/s]
+    pub along: f64,
+    /// the heading when the orbit was commanded [rad] (OrbitYaw::Initial)
+    pub heading0: f64,
 }
+
+/// Within this of the radius the vehicle is on the circle [m] (PX4's
+/// `_horizontal_acceptance_radius`).
+pub const ORBIT_ON_CIRCLE_M: f64 = 2.0;
+/// ... and within this of the orbit's altitude [m] (PX4's NAV_MC_ALT_RAD
+/// default).
+pub const NAV_MC_ALT_RAD: f64 = 0.8;
+/// Largest orbit speed [m/s] (FlightTaskOrbit's `_velocity_max`).
+pub const ORBIT_SPEED_MAX: f64 = 10.0;
+/// Largest centripetal acceleration of an orbit [m/s^2]
+/// (FlightTaskOrbit's `_acceleration_max`): v <= sqrt(2 r).
+pub const ORBIT_ACCEL_MAX: f64 = 2.0;
 
 /// Heading while circling (MAV_CMD_DO_ORBIT param3, ORBIT_YAW_BEHAVIOUR).
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -101,48 +122,79 @@ impl Orbit {
             remaining: turns.map(|n| n * std::f64::consts::TAU),
             last_angle: None,
             yaw: OrbitYaw::FaceCenter,
+            approach: true,
+            along: 0.0,
+            heading0: 0.0,
         }
     }
 
-    /// The velocity setpoint [m/s] at `pos`, capped at `max` [m/s]; counts
-    /// the angle flown once within 20 % of the radius (plus a metre).
-    pub fn velocity(&mut self, pos: [f64; 2], max: f64) -> [f64; 2] {
+    /// Whether `pos` is on the circle, `z_err` [m] from its altitude (PX4's
+    /// `_is_position_on_circle`).
+    pub fn on_circle(&self, pos: [f64; 2], z_err: f64) -> bool {
+        let d = (pos[0] - self.center[0]).hypot(pos[1] - self.center[1]);
+        (d - self.radius.abs()).abs() < ORBIT_ON_CIRCLE_M && z_err.abs() < NAV_MC_ALT_RAD
+    }
+
+    /// The nearest point of the circle to `pos` (from the centre itself,
+    /// the point north of it).
+    pub fn nearest(&self, pos: [f64; 2]) -> [f64; 2] {
+        let rel = [pos[0] - self.center[0], pos[1] - self.center[1]];
+        let d = rel[0].hypot(rel[1]);
+        let u = if d < 1e-6 {
+            [1.0, 0.0]
+        } else {
+            [rel[0] / d, rel[1] / d]
+        };
+        let r = self.radius.abs();
+        [self.center[0] + u[0] * r, self.center[1] + u[1] * r]
+    }
+
+    /// What to fly at `pos`, `z_err` [m] from the orbit's altitude, for a
+    /// step of `dt` [s]: during the approach the nearest point of the
+    /// circle at `cruise` [m/s]; on the circle (the approach ends there for
+    /// good) a velocity along it that ramps at `accel` [m/s^2], plus the
+    /// radial error at 1 /s, within `max` [m/s]. Counts the angle flown on
+    /// the circle.
+    pub fn goal(&mut self, pos: [f64; 2], z_err: f64, limits: (f64, f64, f64), dt: f64) -> Goal {
+        let (cruise, accel, max) = limits;
+        if self.approach {
+            if !self.on_circle(pos, z_err) {
+                self.last_angle = None;
+                return Goal::Position {
+                    xy: self.nearest(pos),
+                    speed: cruise,
+                };
+            }
+            self.approach = false;
+        }
         let rel = [pos[0] - self.center[0], pos[1] - self.center[1]];
         let d = rel[0].hypot(rel[1]);
         let r = self.radius.abs();
-        if d < 1e-6 {
-            // at the centre: head out north
-            return [self.speed.min(max), 0.0];
-        }
-        let u = [rel[0] / d, rel[1] / d];
+        let u = if d < 1e-6 {
+            [1.0, 0.0]
+        } else {
+            [rel[0] / d, rel[1] / d]
+        };
         // clockwise from above in x north, y west
         let dir = self.radius.signum();
         let t = [dir * u[1], -dir * u[0]];
-        let k = 0.5; // [1/s] radial convergence
-        let radial = (k * (r - d)).clamp(-max, max);
-        // near the circle fly along it; far away mostly close in
-        let along = if (d - r).abs() < 0.2 * r + 1.0 {
-            self.speed
-        } else {
-            0.3 * self.speed
-        };
-        let v = [along * t[0] + radial * u[0], along * t[1] + radial * u[1]];
+        self.along += (self.speed - self.along).clamp(-accel * dt, accel * dt);
+        let radial = r - d;
+        let v = [
+            self.along * t[0] + radial * u[0],
+            self.along * t[1] + radial * u[1],
+        ];
+        let a = rel[1].atan2(rel[0]);
+        if let (Some(last), Some(rem)) = (self.last_angle, self.remaining.as_mut()) {
+            *rem -= crate::model::wrap_pi(a - last).abs();
+        }
+        self.last_angle = Some(a);
         let n = v[0].hypot(v[1]);
-        let v = if n > max {
+        Goal::Velocity(if n > max {
             [v[0] * max / n, v[1] * max / n]
         } else {
             v
-        };
-        if (d - r).abs() < 0.2 * r + 1.0 {
-            let a = rel[1].atan2(rel[0]);
-            if let (Some(last), Some(rem)) = (self.last_angle, self.remaining.as_mut()) {
-                *rem -= crate::model::wrap_pi(a - last).abs();
-            }
-            self.last_angle = Some(a);
-        } else {
-            self.last_angle = None;
-        }
-        v
+        })
     }
 
     /// All turns flown.
@@ -738,28 +790,49 @@ impl Autopilot {
     }
 
     /// Tangential speed of an orbit of `radius` [m]: the asked speed (None:
-    /// MPC_XY_CRUISE) within what MPC_ACC_HOR allows on the circle.
+    /// MPC_XY_CRUISE) within FlightTaskOrbit's limits, 10 m/s and a
+    /// centripetal acceleration of 2 m/s^2 (`_sanitizeParams`).
     pub(super) fn orbit_speed(&self, asked: Option<f64>, radius: f64) -> f64 {
-        let l = self.pos_ctl.limits;
-        let v = asked.unwrap_or(l.cruise_m_s).min(l.max_speed_m_s);
-        v.min((0.5 * l.accel_m_s2 * radius.abs()).sqrt()).max(0.1)
+        let v = asked.unwrap_or(self.pos_ctl.limits.cruise_m_s).abs();
+        v.min(ORBIT_SPEED_MAX)
+            .min((ORBIT_ACCEL_MAX * radius.abs()).sqrt())
     }
 
-    /// Flies the orbit, if one is active: a velocity goal along the circle
-    /// and the heading toward its centre.
+    /// Flies the orbit, if one is active: the approach to the circle or the
+    /// velocity along it, and the heading (toward the centre during the
+    /// approach whatever the behaviour, as PX4's).
     pub(super) fn run_orbit(&mut self) {
         let Some(mut o) = self.orbit else { return };
         let pos = [self.est.pos[0], self.est.pos[1]];
-        let v = o.velocity(pos, self.pos_ctl.limits.max_speed_m_s);
-        self.pos_ctl.set_goal(Goal::Velocity(v));
+        let l = self.pos_ctl.limits;
+        let z_err = self.est.pos[2] - self.setpoint_z;
+        let goal = o.goal(
+            pos,
+            z_err,
+            (l.cruise_m_s, l.accel_m_s2, l.max_speed_m_s),
+            self.dt,
+        );
+        self.pos_ctl.set_goal(goal);
+        let v = match goal {
+            Goal::Velocity(v) => v,
+            Goal::Position { .. } => [0.0; 2],
+        };
         match o.yaw {
+            _ if o.approach => {
+                if (pos[0] - o.center[0]).hypot(pos[1] - o.center[1]) > 0.5 {
+                    self.yaw_goal = Some((o.facing(pos), self.nav.yaw_rate_max));
+                }
+            }
             OrbitYaw::FaceCenter => {
                 self.yaw_goal = Some((o.facing(pos), self.nav.yaw_rate_max));
             }
             OrbitYaw::Tangent if v[0].hypot(v[1]) > 0.3 => {
-                self.yaw_goal = Some((v[1].atan2(v[0]), self.nav.yaw_rate_max));
+                let t = [pos[1] - o.center[1], -(pos[0] - o.center[0])];
+                let s = o.radius.signum();
+                self.yaw_goal = Some(((s * t[1]).atan2(s * t[0]), self.nav.yaw_rate_max));
             }
-            OrbitYaw::Tangent | OrbitYaw::Initial => {}
+            OrbitYaw::Initial => self.yaw_goal = Some((o.heading0, self.nav.yaw_rate_max)),
+            OrbitYaw::Tangent => {}
         }
         self.yaw_to_goal = false;
         self.yaw_rate_sp = None;
@@ -1066,28 +1139,81 @@ impl Autopilot {
 mod tests {
     use super::*;
 
-    #[test]
-    fn the_orbit_field_runs_along_the_circle_clockwise_from_above() {
-        let mut o = Orbit::new([0.0, 0.0], 10.0, 2.0, None);
-        // north of the centre, clockwise (north -> east) heads east: -y here
-        let v = o.velocity([10.0, 0.0], 12.0);
-        assert!(v[0].abs() < 1e-9 && (v[1] + 2.0).abs() < 1e-9, "{v:?}");
-        // counter-clockwise heads west
-        let mut ccw = Orbit::new([0.0, 0.0], -10.0, 2.0, None);
-        let v = ccw.velocity([10.0, 0.0], 12.0);
-        assert!((v[1] - 2.0).abs() < 1e-9, "{v:?}");
+    const LIM: (f64, f64, f64) = (5.0, 3.0, 12.0);
+
+    fn vel(g: Goal) -> [f64; 2] {
+        match g {
+            Goal::Velocity(v) => v,
+            other => panic!("not on the circle: {other:?}"),
+        }
     }
 
     #[test]
-    fn off_the_circle_the_field_closes_in_within_the_speed_limit() {
+    fn on_the_circle_the_speed_ramps_from_rest_clockwise_from_above() {
         let mut o = Orbit::new([0.0, 0.0], 10.0, 2.0, None);
-        let v = o.velocity([40.0, 0.0], 5.0);
-        assert!(v[0] < -4.0, "heads for the circle: {v:?}");
-        assert!(v[0].hypot(v[1]) <= 5.0 + 1e-9);
-        let v = o.velocity([2.0, 0.0], 5.0);
-        assert!(v[0] > 0.0, "inside: heads out: {v:?}");
-        // at the centre itself: a defined direction
-        assert!(o.velocity([0.0, 0.0], 5.0).iter().all(|c| c.is_finite()));
+        // on the circle at once: no approach, and the speed along it starts
+        // from rest at MPC_ACC_HOR (3 m/s^2: 0.03 m/s in 10 ms)
+        let v = vel(o.goal([10.0, 0.0], 0.0, LIM, 0.01));
+        assert!(!o.approach);
+        assert!(v[0].abs() < 1e-9 && (v[1] + 0.03).abs() < 1e-9, "{v:?}");
+        for _ in 0..100 {
+            o.goal([10.0, 0.0], 0.0, LIM, 0.01);
+        }
+        // north of the centre, clockwise (north -> east) heads east: -y here
+        let v = vel(o.goal([10.0, 0.0], 0.0, LIM, 0.01));
+        assert!(v[0].abs() < 1e-9 && (v[1] + 2.0).abs() < 1e-9, "{v:?}");
+        // counter-clockwise heads west
+        let mut ccw = Orbit::new([0.0, 0.0], -10.0, 2.0, None);
+        ccw.along = 2.0;
+        let v = vel(ccw.goal([10.0, 0.0], 0.0, LIM, 0.01));
+        assert!((v[1] - 2.0).abs() < 1e-9, "{v:?}");
+        // 1 m off the radius: the radial error at 1 /s
+        let v = vel(ccw.goal([11.0, 0.0], 0.0, LIM, 0.01));
+        assert!((v[0] + 1.0).abs() < 1e-9, "{v:?}");
+    }
+
+    #[test]
+    fn off_the_circle_the_approach_flies_to_its_nearest_point() {
+        let mut o = Orbit::new([0.0, 0.0], 10.0, 2.0, None);
+        let g = o.goal([40.0, 30.0], 0.0, LIM, 0.01);
+        assert_eq!(
+            g,
+            Goal::Position {
+                xy: [8.0, 6.0],
+                speed: 5.0
+            }
+        );
+        // inside: straight out
+        let g = o.goal([0.0, -2.0], 0.0, LIM, 0.01);
+        assert_eq!(
+            g,
+            Goal::Position {
+                xy: [0.0, -10.0],
+                speed: 5.0
+            }
+        );
+        // at the centre itself: the point north of it
+        let g = o.goal([0.0, 0.0], 0.0, LIM, 0.01);
+        assert_eq!(
+            g,
+            Goal::Position {
+                xy: [10.0, 0.0],
+                speed: 5.0
+            }
+        );
+        // on the radius but 1 m below the orbit's altitude: still approaching
+        assert!(matches!(
+            o.goal([10.0, 0.0], -1.0, LIM, 0.01),
+            Goal::Position { .. }
+        ));
+        assert!(o.approach);
+        // within 2 m of the radius and 0.8 m of the altitude: on it for good
+        o.goal([11.9, 0.0], 0.5, LIM, 0.01);
+        assert!(!o.approach);
+        assert!(matches!(
+            o.goal([30.0, 0.0], 0.0, LIM, 0.01),
+            Goal::Velocity(_)
+        ));
     }
 
     #[test]
@@ -1096,7 +1222,7 @@ mod tests {
         // far away, sweeping round does not count
         for k in 0..100 {
             let a = k as f64 * 0.1;
-            o.velocity([50.0 * a.cos(), 50.0 * a.sin()], 12.0);
+            o.goal([50.0 * a.cos(), 50.0 * a.sin()], 0.0, LIM, 0.01);
         }
         assert!(!o.done());
         // on the circle: not done just before a full turn, done just after
@@ -1105,11 +1231,11 @@ mod tests {
             [10.0 * a.cos(), 10.0 * a.sin()]
         };
         for k in 0..=98 {
-            o.velocity(at(k), 12.0);
+            o.goal(at(k), 0.0, LIM, 0.01);
         }
         assert!(!o.done());
         for k in 99..=102 {
-            o.velocity(at(k), 12.0);
+            o.goal(at(k), 0.0, LIM, 0.01);
         }
         assert!(o.done());
         assert!((o.facing([10.0, 0.0]).abs() - std::f64::consts::PI).abs() < 1e-12);

@@ -318,8 +318,9 @@ pub fn command_action(c: &CommandIn, snap: &Snapshot, home: &Home) -> Action {
                 Action::Vehicle(goto)
             }
         }
-        // DO_ORBIT: p1 radius [m] (NaN: 10, negative counter-clockwise),
-        // p2 tangential speed [m/s] (NaN: default), p3 yaw behaviour (0 or
+        // DO_ORBIT: p1 radius [m] (NaN: the orbit's, else 1; negative
+        // counter-clockwise), p2 tangential speed [m/s] (NaN: the orbit's,
+        // else 1; negative reverses the direction), p3 yaw behaviour (0 or
         // NaN face the centre, 1 keep the heading (2 and 4 too), 3 along the
         // circle), p4 orbits (NaN or 0: forever),
         // x/y centre (NaN/0/INT32_MAX: here), z altitude (NaN: keep)
@@ -328,11 +329,11 @@ pub fn command_action(c: &CommandIn, snap: &Snapshot, home: &Home) -> Action {
                 Ok(xy) => xy,
                 Err(e) => return deny(e),
             };
-            let radius = if p[0].is_nan() { 10.0 } else { p[0] as f64 };
+            let radius = p[0] as f64;
             let speed = p[1];
             let speed = if speed.is_nan() {
                 None
-            } else if speed.is_finite() && speed > 0.0 {
+            } else if speed.is_finite() {
                 Some(speed as f64)
             } else {
                 return deny(format!("orbit speed {speed} is not valid"));

@@ -131,6 +131,11 @@ pub struct Link {
     ulog: Option<Arc<crate::ulog::Ulog>>,
     /// on a lockstep clock: how the link keeps step (None: the wall clock)
     lockstep: Option<LinkLockstep>,
+    /// simulated time zero of the stream schedules: streams keep simulated
+    /// time on either clock, as PX4's SITL does
+    stream_base: Instant,
+    /// the simulated time of the last telemetry step (stream_base + t)
+    stream_now: Mutex<Instant>,
     /// parameter defaults, for `@PARAM/param.pck?withdefaults=1`
     param_defaults: Arc<Vec<(&'static str, f64)>>,
     /// the vehicle's state folder (MAV_CMD_PREFLIGHT_STORAGE)
@@ -255,6 +260,8 @@ impl Link {
             ulog: c.ulog,
             stats: LinkStats::default(),
             lockstep: c.lockstep,
+            stream_base: now,
+            stream_now: Mutex::new(now),
             param_defaults: c.param_defaults,
             state_dir: c.state_dir,
             persist_learning: c.persist_learning,

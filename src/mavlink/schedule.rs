@@ -19,39 +19,58 @@ pub(super) fn interval(default: Option<Duration>, iv: Option<Option<f64>>) -> Op
     }
 }
 
+/// How far (simulated time) a stream may fall behind its schedule and
+/// still catch up, one message a telemetry step: at a speed factor a step
+/// can span more than a fast stream's period, which would otherwise lose
+/// the rest of it.
+const CATCH_UP: Duration = Duration::from_millis(250);
+
+/// Whether a stream whose next message is due at `next` sends at `now`,
+/// and its next time: one period on, or a period from now when it fell
+/// further behind than it can catch up (a stalled host) or the clock went
+/// back (the simulation restarted).
+pub(super) fn due(next: &mut Instant, p: Duration, now: Instant) -> bool {
+    if *next > now + p {
+        *next = now;
+    }
+    if now < *next {
+        return false;
+    }
+    *next = if now.duration_since(*next) > p.max(CATCH_UP) {
+        now + p
+    } else {
+        *next + p
+    };
+    true
+}
+
 impl Link {
-    /// What is due at `now`: retries, parameter and log downloads, and the
-    /// streams whose period has come.
-    pub(super) async fn telemetry_step(&self, sim: &SimHandle, now: Instant) {
+    /// What is due: retries, parameter and log downloads (FTP's bursts at
+    /// `ftp_now`, the link's clock), and the streams whose period has come
+    /// in simulated time.
+    pub(super) async fn telemetry_step(&self, sim: &SimHandle, ftp_now: Instant) {
         // state changes (arming, mode, landed state) wait for the next 1 Hz
         // HEARTBEAT, as PX4's stream does: MAVSDK's offboard plugin stops
         // its setpoints on a heartbeat that is not Offboard between its
         // first setpoint and start(), so an extra one sent on arming makes
         // its published offboard examples fail
         let s = sim.snapshot();
+        let now = self.stream_base + Duration::from_secs_f64(s.time_s.max(0.0));
+        *self.stream_now.lock().unwrap_or_else(|e| e.into_inner()) = now;
         for p in self.params_changed(sim) {
             self.broadcast(&params::param_value_msg(&p)).await;
         }
         self.mission_retry().await;
         self.param_jobs_tick().await;
         self.log_jobs_tick().await;
-        self.ftp_tick(now).await;
+        self.ftp_tick(ftp_now).await;
         let due: Vec<u32> = {
             let mut st = self.lock_state();
             st.streams
                 .iter_mut()
                 .filter_map(|s| {
                     let p = s.period?;
-                    if now >= s.next {
-                        s.next = if now.duration_since(s.next) > p {
-                            now + p
-                        } else {
-                            s.next + p
-                        };
-                        Some(s.id)
-                    } else {
-                        None
-                    }
+                    Some(s.id).filter(|_| due(&mut s.next, p, now))
                 })
                 .collect()
         };
@@ -65,13 +84,16 @@ impl Link {
         }
     }
 
-    /// Telemetry on the wall clock: every 5 ms, and each event at once.
-    /// The streams keep the wall clock too (at speed 4 a 1 Hz stream is one
-    /// a wall second): PX4's SITL keeps simulated time, but at a speed
-    /// factor that multiplies the telemetry a Python client must parse.
+    /// Telemetry on the wall clock: every 5 ms of simulated time (every
+    /// 1-5 ms of wall time), and each event at once. The streams keep
+    /// simulated time (at speed 4 a 1 Hz stream is four a wall second), as
+    /// PX4's SITL does: a script that times itself on time_boot_ms sees the
+    /// same samples at any speed. The 1 ms floor caps a stream at 1,000 a
+    /// wall second at high speed factors.
     pub(super) async fn telemetry_loop(self: Arc<Self>, sim: SimHandle) {
         let mut events = sim.events.subscribe();
-        let mut tick = tokio::time::interval(Duration::from_millis(5));
+        let tick_s = (0.005 / sim.speed.max(1e-3)).clamp(0.001, 0.005);
+        let mut tick = tokio::time::interval(Duration::from_secs_f64(tick_s));
         tick.set_missed_tick_behavior(tokio::time::MissedTickBehavior::Skip);
         loop {
             tokio::select! {
@@ -111,7 +133,7 @@ impl Link {
             if let Ok(mut n) = l.now.lock() {
                 *n = now;
             }
-            self.telemetry_step(&sim, now).await;
+            self.telemetry_step(&sim, self.clock_now()).await;
             handled.store(target, Ordering::Release);
         }
     }
@@ -124,7 +146,7 @@ impl Link {
         match st.streams.iter_mut().find(|s| s.id == id) {
             Some(s) => {
                 s.period = interval(s.default, iv);
-                s.next = self.clock_now();
+                s.next = *self.stream_now.lock().unwrap_or_else(|e| e.into_inner());
                 true
             }
             None => false,
@@ -185,6 +207,32 @@ impl Link {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn a_stream_is_due_once_a_period_and_catches_up_without_a_burst() {
+        let t0 = Instant::now();
+        let p = Duration::from_millis(100);
+        let mut next = t0;
+        let ms = |m| t0 + Duration::from_millis(m);
+        assert!(due(&mut next, p, t0));
+        assert_eq!(next, ms(100));
+        assert!(!due(&mut next, p, ms(99)));
+        assert!(due(&mut next, p, ms(130)));
+        assert_eq!(next, ms(200), "on schedule: a period on from the last");
+        // a step spanning two periods: caught up one message a step
+        assert!(due(&mut next, p, ms(390)));
+        assert_eq!(next, ms(300));
+        assert!(due(&mut next, p, ms(395)));
+        assert_eq!(next, ms(400));
+        assert!(!due(&mut next, p, ms(399)));
+        // far behind (a stalled host): one message, then a period from now
+        assert!(due(&mut next, p, ms(2000)));
+        assert_eq!(next, ms(2100));
+        assert!(!due(&mut next, p, ms(2001)));
+        // the clock went back (a restart): due again at once
+        assert!(due(&mut next, p, ms(10)));
+        assert_eq!(next, ms(110));
+    }
 
     #[test]
     fn rates_become_periods_and_intervals_set_them() {

@@ -24,6 +24,7 @@ pub const STREAMS: &[(u32, f64)] = &[
     (SERVO_OUTPUT_RAW_DATA::ID, 10.0),
     (ACTUATOR_OUTPUT_STATUS_DATA::ID, 0.0),
     (HOME_POSITION_DATA::ID, 0.5),
+    (ORBIT_EXECUTION_STATUS_DATA::ID, 2.0),
     (MISSION_CURRENT_DATA::ID, 1.0),
     (NAMED_VALUE_FLOAT_DATA::ID, 10.0),
     (HIGHRES_IMU_DATA::ID, 10.0),
@@ -544,6 +545,26 @@ pub fn telemetry(id: u32, s: &Snapshot, home: &Home, ident: &Identity) -> Vec<Ma
                 },
             ))
         }
+        // PX4's stream (mavlink/streams/ORBIT_EXECUTION_STATUS.hpp): while
+        // the orbit task runs, the centre in degrees x 1e7, the radius signed
+        // by the direction (positive clockwise), the setpoint's AMSL altitude
+        ORBIT_EXECUTION_STATUS_DATA::ID => match s.orbit {
+            Some(o) => {
+                let (clat, clon, _) = home.to_global([o.center[0], o.center[1], 0.0]);
+                let (_, _, z) = home.to_global([o.center[0], o.center[1], s.setpoint_z]);
+                one(MavMessage::ORBIT_EXECUTION_STATUS(
+                    ORBIT_EXECUTION_STATUS_DATA {
+                        time_usec: us(s),
+                        radius: o.radius as f32,
+                        x: (clat * 1e7).round() as i32,
+                        y: (clon * 1e7).round() as i32,
+                        z: z as f32,
+                        frame: MavFrame::MAV_FRAME_GLOBAL,
+                    },
+                ))
+            }
+            None => Vec::new(),
+        },
         HOME_POSITION_DATA::ID => {
             let (lat, lon, alt) = home.to_global([s.home_xy[0], s.home_xy[1], 0.0]);
             let ned = [s.home_xy[0] as f32, -s.home_xy[1] as f32, 0.0];

@@ -41,6 +41,8 @@ pub struct Snapshot {
     pub pwm: [f64; 4],
     /// the 16 output channels' pulse widths [us] (PWM_MAIN_FUNCn)
     pub outputs_us: [f32; 16],
+    /// the orbit flown in the Orbit mode (ORBIT_EXECUTION_STATUS)
+    pub orbit: Option<crate::autopilot::navigator::Orbit>,
     pub thrust: [f64; 4],
     pub effectiveness: [f64; 4],
     pub setpoint_z: f64,
@@ -323,6 +325,7 @@ impl Vehicle {
             rate: e.rate,
             pwm: t.pwm,
             outputs_us: ap.outputs.pulse_widths(),
+            orbit: ap.orbit().copied().filter(|_| ap.mode == FlightMode::Orbit),
             thrust: t.state.thrust,
             effectiveness: t.effectiveness,
             setpoint_z: ap.setpoint_z,

@@ -76,14 +76,15 @@ LAST = {"service": None}
 
 
 class Service:
-    def __init__(self, extra=(), bench=True):
+    def __init__(self, extra=(), bench=True, speed=None):
         """`bench`: failure injection on (SYS_FAILURE_EN 1, as PX4 SITL's
-        rcS sets it for test benches); False: PX4's parameter default, 0."""
+        rcS sets it for test benches); False: PX4's parameter default, 0.
+        `speed`: the speed factor (None: the suite's, FLQR_TEST_SPEED)."""
         args = [
             BIN,
             "serve",
             "--speed",
-            str(SPEED),
+            str(SPEED if speed is None else speed),
             "--log",
             "warn",
             "--set",

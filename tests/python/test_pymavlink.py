@@ -9,7 +9,7 @@ import time
 
 from pymavlink import mavutil
 
-from conftest import sim_deadline, sim_sleep
+from conftest import Service, sim_deadline, sim_sleep
 
 NAN = float("nan")
 TEXTS = []
@@ -252,6 +252,55 @@ def test_arm_takeoff_climb_fault_land(service):
     ext = m.recv_match(type="EXTENDED_SYS_STATE", blocking=True, timeout=3)
     assert ext.landed_state == mavutil.mavlink.MAV_LANDED_STATE_ON_GROUND
     assert abs(altitude(m)) < 0.01
+
+
+def climb_timed_on_the_vehicle_clock(speed):
+    """A script that keeps time by the vehicle's time_boot_ms, as scripts
+    written for PX4's SITL do: takes off to 20 m and, from the first
+    position above 2 m, measures the climb rate over 2 s of the vehicle's
+    clock, counting the ATTITUDE_QUATERNION samples meanwhile. Returns
+    (samples, largest gap between them [ms], climb rate [m/s])."""
+    s = Service(["service.api_target="], speed=speed)
+    try:
+        m, _ = connect(s)
+        assert command(m, 400, 1) == 0
+        assert command(m, 22, NAN, NAN, NAN, NAN, NAN, NAN, 20.0) == 0
+        start, last, n, gap = None, None, 0, 0
+        guard = time.time() + 60
+        while time.time() < guard:
+            msg = m.recv_match(type=["ATTITUDE_QUATERNION", "GLOBAL_POSITION_INT"], blocking=True, timeout=1)
+            if msg is None:
+                continue
+            t = msg.time_boot_ms
+            if msg.get_type() == "GLOBAL_POSITION_INT":
+                alt = msg.relative_alt / 1000.0
+                if start is None and alt > 2.0:
+                    start, last = (t, alt), t
+                elif start is not None and t >= start[0] + 2000:
+                    return n, gap, (alt - start[1]) / ((t - start[0]) / 1000.0)
+            elif start is not None:
+                gap, last = max(gap, t - last), t
+                n += 1
+        raise AssertionError("the climb never ended at speed %s" % speed)
+    finally:
+        s.stop()
+
+
+def test_a_script_timed_on_the_vehicle_clock_flies_the_same_at_speed_1_and_10():
+    """Streams keep simulated time, as PX4's SITL does: ATTITUDE_QUATERNION
+    at 10 Hz of the vehicle's clock at speed 1 and at speed 10, so a script
+    that times itself on time_boot_ms sees the same samples and measures
+    the same climb (at a wall-clock rate it would see a tenth of them at
+    speed 10, a second of climb apart)."""
+    n1, gap1, v1 = climb_timed_on_the_vehicle_clock(1)
+    n10, gap10, v10 = climb_timed_on_the_vehicle_clock(10)
+    print("speed 1: %d samples, gap %d ms, %.2f m/s; speed 10: %d, %d ms, %.2f m/s" % (n1, gap1, v1, n10, gap10, v10))
+    for n, gap in ((n1, gap1), (n10, gap10)):
+        # a late sample is caught up (the gap bound leaves room for a busy
+        # host; wall-clock streams at speed 10 would leave 1,000 ms)
+        assert 19 <= n <= 21 and gap <= 300, (n, gap)
+    assert v1 > 1.0, "not climbing: %.2f m/s" % v1
+    assert abs(v1 - v10) < 0.1 * v1, (v1, v10)
 
 
 def test_bad_input_acks(service):
@@ -499,9 +548,8 @@ def set_int_param(m, name, v):
 
 def sticks_for(m, service, sim_s):
     """Centred sticks (MANUAL_CONTROL, the RC here) at 20 Hz of wall time
-    for `sim_s`, and until two heartbeats were seen (they come at 1 Hz of
-    wall time, and a few simulated seconds can pass in less); the modes the
-    heartbeats show meanwhile."""
+    for `sim_s`, and until two heartbeats were seen (1 Hz of simulated
+    time); the modes the heartbeats show meanwhile."""
     over = sim_deadline(sim_s, service)
     cap = sim_deadline(max(sim_s, 30.0), service)
     modes = []
@@ -514,8 +562,8 @@ def sticks_for(m, service, sim_s):
 
 
 def modes_for(m, service, sim_s):
-    """The modes the heartbeats show for `sim_s` (and at least two of them:
-    they come at 1 Hz of wall time), and the texts seen."""
+    """The modes the heartbeats show for `sim_s` (and at least two of them,
+    at 1 Hz of simulated time), and the texts seen."""
     over = sim_deadline(sim_s, service)
     cap = sim_deadline(max(sim_s, 30.0), service)
     modes, texts = [], []

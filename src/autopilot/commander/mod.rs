@@ -23,7 +23,6 @@ impl Autopilot {
                 | Command::ClearMission
                 | Command::SetMissionCurrent(_)
                 | Command::MissionLanding
-                | Command::Orbit { .. }
         );
         let needs_position = matches!(
             cmd,
@@ -294,10 +293,11 @@ impl Autopilot {
                     FlightMode::Rtl => return self.apply(Command::ReturnToLaunch),
                     FlightMode::Orbit => {
                         // a mode switch without DO_ORBIT's parameters circles
-                        // where the vehicle is at 10 m
+                        // where the vehicle is at 1 m and 1 m/s (PX4's
+                        // FlightTaskOrbit defaults)
                         return self.apply(Command::Orbit {
                             center: None,
-                            radius: 10.0,
+                            radius: f64::NAN,
                             speed: None,
                             turns: None,
                             altitude_m: None,
@@ -495,12 +495,21 @@ impl Autopilot {
                 altitude_m,
                 yaw,
             } => {
+                // FlightTaskOrbit: NaN keeps the orbit's radius and speed
+                // (its direction too), a new one is 1 m at 1 m/s clockwise;
+                // a negative speed reverses the direction
+                let prev = self.orbit.filter(|_| self.mode == FlightMode::Orbit);
+                let radius = if radius.is_nan() {
+                    prev.map_or(1.0, |o| o.radius)
+                } else {
+                    radius
+                };
                 if !radius.is_finite() || !(1.0..=1000.0).contains(&radius.abs()) {
                     return Err(Reject::Denied(format!(
                         "orbit radius {radius} m outside [1, 1000] m"
                     )));
                 }
-                if speed.is_some_and(|v| !v.is_finite() || v <= 0.0) {
+                if speed.is_some_and(|v| !v.is_finite()) {
                     return Err(Reject::Denied("orbit speed is not valid".into()));
                 }
                 if turns.is_some_and(|n| !n.is_finite() || n <= 0.0) {
@@ -521,7 +530,7 @@ impl Autopilot {
                     return Err(Reject::Denied("orbit refused: take off first".into()));
                 }
                 let here = [self.est.pos[0], self.est.pos[1]];
-                let c = center.unwrap_or(here);
+                let c = center.or(prev.map(|o| o.center)).unwrap_or(here);
                 // the whole circle must be inside the fence
                 let on_circle = (0..16).all(|k| {
                     let a = k as f64 * std::f64::consts::TAU / 16.0;
@@ -541,12 +550,21 @@ impl Autopilot {
                     self.climb_rate = None;
                 }
                 self.land_xy = None;
-                let v = self.orbit_speed(speed, radius);
+                let asked = speed.unwrap_or(prev.map_or(1.0, |o| o.speed));
+                let radius = if asked < 0.0 { -radius } else { radius };
+                let v = self.orbit_speed(Some(asked), radius);
                 let mut o = Orbit::new(c, radius, v, turns);
                 o.yaw = yaw;
-                if yaw == OrbitYaw::Initial {
-                    self.yaw_goal = None;
-                    self.yaw_to_goal = false;
+                o.heading0 = self.yaw_sp;
+                // a new circle the vehicle is still on is flown on at the
+                // speed it has (PX4 updates the running task), else the
+                // approach starts again
+                if let Some(p) = prev.filter(|p| !p.approach) {
+                    let z_err = self.est.pos[2] - self.setpoint_z;
+                    if o.on_circle(here, z_err) {
+                        o.approach = false;
+                        o.along = p.along * (p.radius.signum() * radius.signum());
+                    }
                 }
                 self.orbit = Some(o);
                 self.mode = FlightMode::Orbit;
