@@ -751,3 +751,114 @@ fn gps_loss_in_a_mission_lands_under_either_height_reference() {
         assert_eq!(v.autopilot.height_ref(), (r, Some(HeightRef::Baro)));
     }
 }
+
+/// Gyro or accelerometer OFF or STUCK, as PX4's SITL (simulator_mavlink)
+/// takes them: its single IMU delivers nothing ("Gyro #0 fail: TIMEOUT!"),
+/// the estimate and the control loops stop and the outputs repeat; one
+/// second later the attitude is invalid and, with no mode left that flies
+/// without it, the vehicle terminates. Back within that second, it flies
+/// on and is level and at its height again. On the ground arming is
+/// refused until the IMU delivers.
+#[test]
+fn a_lost_imu_terminates_after_a_second_as_px4s_sitl_and_a_short_loss_is_flown_through() {
+    use fuzzy_lqr_sitl::world::{Sensor, SensorFault};
+    let cases = [
+        (Sensor::Gyro, SensorFault::Off, "Gyro #0 fail"),
+        (Sensor::Accel, SensorFault::Stuck, "Accel #0 fail"),
+    ];
+    for (seed, (sensor, kind, text)) in cases.into_iter().enumerate() {
+        let cfg = serve_cfg(&[&format!("sensors.seed={}", seed + 4)]);
+        let mut v = fly(&cfg, 10.0);
+        v.apply(Command::SensorFault {
+            sensor,
+            fault: kind,
+        })
+        .unwrap();
+        let t0 = v.time_s();
+        let (mut texts, mut pwm, mut frozen) = (Vec::new(), None, true);
+        let mut terminated = None;
+        while v.time_s() - t0 < 1.5 {
+            v.step();
+            texts.extend(v.events.drain(..).map(|e| e.text));
+            let s = v.snapshot();
+            if s.armed {
+                frozen &= pwm.is_none_or(|p| p == s.pwm);
+                pwm = Some(s.pwm);
+            } else if terminated.is_none() {
+                terminated = Some(v.time_s() - t0);
+            }
+        }
+        let t = terminated.expect("terminated");
+        eprintln!("{text}: terminated {t:.3} s after the loss; texts {texts:?}");
+        assert!(texts.iter().any(|x| x.contains(text)), "{texts:?}");
+        assert!(
+            texts.iter().any(|x| x.contains("flight termination")),
+            "{texts:?}"
+        );
+        assert!((t - 1.0).abs() <= 2.0 * v.dt(), "terminated after {t:.3} s");
+        assert!(frozen, "the outputs moved while the IMU was lost");
+        // it falls
+        for _ in 0..(5.0 / v.dt()) as usize {
+            v.step();
+            v.events.clear();
+        }
+        assert!(v.snapshot().truth.state.pos[2] < 0.3);
+        // on the ground: arming is refused until the IMU delivers again
+        let r = v.apply(Command::Arm { force: false });
+        assert!(format!("{r:?}").contains("no valid data"), "{r:?}");
+        v.apply(Command::SensorFault {
+            sensor,
+            fault: SensorFault::None,
+        })
+        .unwrap();
+        v.step();
+        assert!(v.events.iter().any(|e| e.text == "IMU data regained"));
+    }
+    // half a second without the gyro in a hover: flown through, the
+    // attitude estimate re-converges (levelled on the GNSS acceleration)
+    for seed in [4, 5, 6] {
+        let cfg = serve_cfg(&[&format!("sensors.seed={seed}")]);
+        let mut v = fly(&cfg, 10.0);
+        fault(&mut v, Sensor::Gyro, SensorFault::Off);
+        for _ in 0..(0.5 / v.dt()) as usize {
+            v.step();
+            v.events.clear();
+        }
+        fault(&mut v, Sensor::Gyro, SensorFault::None);
+        let t0 = v.time_s();
+        let (mut worst_tilt, mut worst_err) = (0.0f64, 0.0f64);
+        let (mut converged, mut level) = (None, None);
+        while v.time_s() - t0 < 15.0 {
+            v.step();
+            v.events.clear();
+            let s = v.snapshot();
+            let a = s.truth.state.att;
+            let tilt = a[0].hypot(a[1]).to_degrees();
+            let err = (s.att[0] - a[0]).hypot(s.att[1] - a[1]).to_degrees();
+            let dz = (s.truth.state.pos[2] - 10.0).abs();
+            worst_tilt = worst_tilt.max(tilt);
+            worst_err = worst_err.max(err);
+            let t = Some(v.time_s() - t0);
+            converged = if err > 2.0 { None } else { converged.or(t) };
+            level = if tilt > 5.0 || dz > 0.3 {
+                None
+            } else {
+                level.or(t)
+            };
+        }
+        let s = v.snapshot();
+        eprintln!(
+            "seed {seed}: 0.5 s without the gyro: tilt up to {worst_tilt:.1} deg, its estimate up to \
+             {worst_err:.1} deg off; the estimate within 2 deg for good after {converged:?} s, \
+             level (5 deg) and within 0.3 m of the height after {level:?} s"
+        );
+        assert!(s.armed && s.crashed.is_none(), "seed {seed}");
+        let converged = converged.expect("the attitude estimate re-converges");
+        let level = level.expect("level and at its height again");
+        assert!(
+            converged < 10.0,
+            "seed {seed}: estimate back after {converged:.1} s"
+        );
+        assert!(level < 10.0, "seed {seed}: level after {level:.1} s");
+    }
+}

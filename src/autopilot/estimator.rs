@@ -109,6 +109,9 @@ pub trait Estimator: std::fmt::Debug + Send + Sync {
     /// Forgets the state and aligns again from the next readings (the
     /// vehicle was placed somewhere else, as an airborne start does).
     fn realign(&mut self) {}
+    /// The IMU delivers again after `gap_s` seconds without a sample: the
+    /// attitude may be far off, and the horizontal state with it.
+    fn imu_resumed(&mut self, _gap_s: f64) {}
     /// A boxed copy (vehicles are cloned by the experiments).
     fn box_clone(&self) -> Box<dyn Estimator>;
     /// Short name for logs and telemetry.

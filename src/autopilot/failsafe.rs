@@ -187,6 +187,10 @@ impl Default for MotorFailureDetector {
 /// Seconds back inside the fence before a new breach is announced and acted on.
 pub const FENCE_REARM_S: f64 = 1.0;
 
+/// How long after its last IMU sample the attitude is invalid [s] (PX4's
+/// `estimatorCheck.cpp`: vehicle_attitude older than 1 s).
+pub const IMU_ATTITUDE_TIMEOUT_S: f64 = 1.0;
+
 impl Autopilot {
     /// PX4's motor failure detector on the ESC telemetry, and its failsafe
     /// (COM_ACT_FAIL_ACT), announced once per newly failed motor: "Motor
@@ -300,6 +304,39 @@ impl Autopilot {
     /// `ins::TIMEOUT_S`) while flying: announced, and the vehicle lands
     /// holding zero velocity on what the IMU still tells, as PX4 does
     /// without a position; it never flies on toward a stale target.
+    /// PX4 SITL's single IMU lost (gyro or accelerometer OFF or STUCK;
+    /// `sensors/voted_sensors_update.cpp` has no other to fail over to):
+    /// "Gyro #0 fail: TIMEOUT!", the estimate and the control loops stop,
+    /// the outputs repeat; a second later the attitude is invalid, and with
+    /// no mode left that flies without it the failsafe terminates
+    /// (`failsafe/framework.cpp`'s fallback RTL, Land, Descend, Terminate).
+    /// Returns whether the IMU is lost this tick.
+    pub(super) fn imu_failsafe(&mut self, sens: &SensorData) -> bool {
+        let [gyro, accel] = sens.imu_lost;
+        if !(gyro || accel) {
+            if let Some(t0) = self.imu_lost_tick.take() {
+                self.event(Severity::Notice, "IMU data regained");
+                let gap = self.tick.saturating_sub(t0) as f64 * self.dt;
+                self.estimator.imu_resumed(gap);
+            }
+            return false;
+        }
+        let t0 = *self.imu_lost_tick.get_or_insert(self.tick);
+        if t0 == self.tick {
+            let which = if gyro { "Gyro" } else { "Accel" };
+            self.event(Severity::Critical, format!("{which} #0 fail: TIMEOUT!"));
+        }
+        let invalid = (IMU_ATTITUDE_TIMEOUT_S / self.dt).round() as u64;
+        if self.armed && self.tick.saturating_sub(t0) == invalid {
+            self.event(
+                Severity::Critical,
+                "Attitude estimate invalid (no IMU data): flight termination",
+            );
+            let _ = self.apply(Command::Disarm { force: true });
+        }
+        true
+    }
+
     pub(super) fn estimator_failsafe(&mut self) {
         let valid = self.est.position_valid;
         if valid {

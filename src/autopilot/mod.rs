@@ -109,6 +109,12 @@ pub struct Autopilot {
     pub motor_fd: MotorFailureDetector,
     /// the position estimate was lost (announced once, until it returns)
     position_lost: bool,
+    /// the tick the IMU stopped delivering (gyro or accelerometer OFF or
+    /// STUCK), until it delivers again
+    imu_lost_tick: Option<u64>,
+    /// the motor commands of the last control step (held while the IMU is
+    /// lost: PX4's rate loop stops with its gyro, and the outputs repeat)
+    last_motors: [f64; 4],
     /// EKF2_HGT_REF, handed to every estimator
     height_ref: HeightRef,
     /// MC_AIRMODE: how the mixer desaturates
@@ -273,6 +279,8 @@ impl Autopilot {
             motor_failed: false,
             motor_fd: MotorFailureDetector::default(),
             position_lost: false,
+            imu_lost_tick: None,
+            last_motors: [0.0; 4],
             height_ref: HeightRef::default(),
             follow_cfg: follow::FollowSettings::default(),
             outputs: outputs::Outputs::default(),
@@ -572,7 +580,12 @@ impl Autopilot {
     /// The rotors' commands this tick: the motor commands through the
     /// output channels' functions (PWM_MAIN_FUNCn).
     pub fn control(&mut self) -> [f64; 4] {
-        let m = self.control_motors();
+        let m = if self.imu_lost_tick.is_some() && self.armed {
+            self.last_motors
+        } else {
+            self.control_motors()
+        };
+        self.last_motors = m;
         self.outputs.route(m, self.armed)
     }
 
@@ -681,9 +694,13 @@ impl Autopilot {
     }
 
     pub fn update(&mut self, sens: &SensorData) {
-        self.est = self.estimator.update(sens, self.dt);
-        self.sens = *sens;
         self.tick = sens.tick;
+        // without IMU samples the estimator publishes nothing (PX4's EKF2
+        // runs on sensor_combined): the estimate stays as it was
+        if !self.imu_failsafe(sens) {
+            self.est = self.estimator.update(sens, self.dt);
+        }
+        self.sens = *sens;
         if let Some(p) = self.accel_prev {
             let alpha = (self.dt / VIBRATION_TAU_S).min(1.0);
             for i in 0..3 {

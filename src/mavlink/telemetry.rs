@@ -188,8 +188,15 @@ pub fn telemetry(id: u32, s: &Snapshot, home: &Home, ident: &Identity) -> Vec<Ma
             if !s.estimate.height_valid {
                 health.remove(MavSysStatusSensor::from_bits_truncate(8));
             }
-            if !s.estimate.accel_valid {
+            if !s.estimate.accel_valid || s.sensors.imu_lost[1] {
                 health.remove(MavSysStatusSensor::MAV_SYS_STATUS_SENSOR_3D_ACCEL);
+            }
+            // a lost IMU sensor: unhealthy, and arming is refused
+            if s.sensors.imu_lost[0] {
+                health.remove(MavSysStatusSensor::MAV_SYS_STATUS_SENSOR_3D_GYRO);
+            }
+            if s.sensors.imu_lost.contains(&true) {
+                health.remove(MavSysStatusSensor::from_bits_truncate(0x1000_0000));
             }
             one(MavMessage::SYS_STATUS(SYS_STATUS_DATA {
                 onboard_control_sensors_present: present,
@@ -315,6 +322,11 @@ pub fn telemetry(id: u32, s: &Snapshot, home: &Home, ident: &Identity) -> Vec<Ma
                 alt_ellipsoid: (galt * 1000.0).round() as i32,
                 ..Default::default()
             }))
+        }
+        // no IMU data, no IMU messages (PX4's streams read vehicle_imu and
+        // the sensor topics, which stop)
+        HIGHRES_IMU_DATA::ID | SCALED_IMU_DATA::ID if s.sensors.imu_lost.contains(&true) => {
+            Vec::new()
         }
         HIGHRES_IMU_DATA::ID => {
             let m = &s.sensors;

@@ -255,6 +255,7 @@ fn placeholder() -> SensorData {
         mag: [0.0; 3],
         range_m: None,
         accel_clipping: [0; 3],
+        imu_lost: [false; 2],
         esc: [EscReading::default(); 4],
         battery: BatteryReading::default(),
     }

@@ -162,7 +162,9 @@ impl Sensor {
         match self {
             Sensor::Gps | Sensor::Baro => true,
             Sensor::Mag => matches!(fault, None | Off | Stuck | Garbage | Wrong),
-            Sensor::Gyro | Sensor::Accel => matches!(fault, None | Garbage),
+            // PX4's SITL IMU (simulator_mavlink) takes OFF and STUCK; the
+            // garbage here is this simulator's own
+            Sensor::Gyro | Sensor::Accel => matches!(fault, None | Off | Stuck | Garbage),
         }
     }
 
@@ -234,6 +236,11 @@ pub struct SensorData {
     pub range_m: Option<f64>,
     /// accelerometer readings clipped so far, per axis (body x, y, z)
     pub accel_clipping: [u32; 3],
+    /// no new sample from the gyro, the accelerometer (OFF or STUCK: PX4
+    /// SITL's single IMU stops, or repeats a sample with a frozen
+    /// timestamp that vehicle_imu drops; either way no data); `gyro` and
+    /// `accel` then hold the last sample
+    pub imu_lost: [bool; 2],
     pub esc: [EscReading; 4],
     pub battery: BatteryReading,
 }
@@ -272,6 +279,8 @@ pub struct SensorModel {
     field: [f64; 3],
     pub faults: SensorFaults,
     clipping: [u32; 3],
+    /// the last gyro and accelerometer samples (held while lost)
+    imu_last: [[f64; 3]; 2],
 }
 
 fn normal(rng: &mut Pcg64Mcg) -> f64 {
@@ -321,6 +330,7 @@ impl SensorModel {
             field: cfg.earth_field(),
             faults: SensorFaults::default(),
             clipping: [0; 3],
+            imu_last: [[0.0; 3]; 2],
             cfg: cfg.clone(),
         }
     }
@@ -471,6 +481,15 @@ impl SensorModel {
                 *n = n.saturating_add(1);
             }
         }
+        // a lost IMU sensor holds its last sample
+        let lost = |f: SensorFault| matches!(f, SensorFault::Off | SensorFault::Stuck);
+        if lost(self.faults.gyro) {
+            gyro = self.imu_last[0];
+        }
+        if lost(self.faults.accel) {
+            accel = self.imu_last[1];
+        }
+        self.imu_last = [gyro, accel];
         if let Some(f) = gps {
             self.gps_last = f;
         }
@@ -492,6 +511,7 @@ impl SensorModel {
             mag,
             range_m: range,
             accel_clipping: self.clipping,
+            imu_lost: [lost(self.faults.gyro), lost(self.faults.accel)],
             esc: [EscReading::default(); 4],
             battery: BatteryReading::default(),
         }

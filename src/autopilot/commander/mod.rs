@@ -72,6 +72,17 @@ impl Autopilot {
                         "arming refused: a motor fault makes the vehicle unflyable".into(),
                     ));
                 }
+                // PX4's gyro and accelerometer checks: "No valid data"
+                if !force && self.imu_lost_tick.is_some() {
+                    let which = if self.sens.imu_lost[0] {
+                        "Gyro"
+                    } else {
+                        "Accel"
+                    };
+                    return Err(Reject::Denied(format!(
+                        "arming refused: no valid data from {which} 0"
+                    )));
+                }
                 // PX4 arms only once EKF2 has aligned (a refused arm is
                 // TEMPORARILY_REJECTED there): here, once the attitude
                 // filter has learnt its gyro biases at rest

@@ -32,6 +32,7 @@ impl Ins {
     }
 
     pub(super) fn attitude(&mut self, s: &SensorData, dt: f64) {
+        self.recovering = self.recovering.saturating_sub(1);
         for i in 0..3 {
             self.att[i] += (s.gyro[i] - self.gyro_bias[i]) * dt;
         }
@@ -102,9 +103,15 @@ impl Ins {
             let e_w = [e_w[0] / (nf * ne), e_w[1] / (nf * ne), e_w[2] / (nf * ne)];
             let e_b: [f64; 3] =
                 std::array::from_fn(|i| r[0][i] * e_w[0] + r[1][i] * e_w[1] + r[2][i] * e_w[2]);
+            // after an IMU gap: fast, and no bias learnt from the error
+            let (kp, ki) = if self.recovering > 0 {
+                (K_TILT_RECOVER, 0.0)
+            } else {
+                (K_TILT, KI_TILT)
+            };
             for i in 0..2 {
-                self.att[i] += K_TILT * e_b[i] * dt;
-                self.gyro_bias[i] -= KI_TILT * e_b[i] * dt;
+                self.att[i] += kp * e_b[i] * dt;
+                self.gyro_bias[i] -= ki * e_b[i] * dt;
             }
         }
         let m = self.mag_world(s.mag);

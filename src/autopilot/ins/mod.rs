@@ -75,6 +75,10 @@ const K_TILT: f64 = 0.5;
 /// manoeuvre must not read as a tilt) [s].
 const REFERENCE_TAU_S: f64 = 1.0;
 const KI_TILT: f64 = 0.05;
+/// The tilt gain after an IMU gap [1/s], and how long it applies [s]: the
+/// attitude flew on without the gyro and can be tens of degrees off.
+const K_TILT_RECOVER: f64 = 0.7;
+const RECOVER_S: f64 = 8.0;
 const K_YAW: f64 = 0.5;
 const KI_YAW: f64 = 0.02;
 
@@ -156,6 +160,12 @@ pub struct Ins {
     /// acceleration reference has run without a break
     fix_interval: f64,
     reference_since: Option<u64>,
+    /// ticks left of the recovery after an IMU gap: the tilt is levelled
+    /// against the GNSS acceleration at K_TILT_RECOVER, whatever the
+    /// velocity innovations say (they come from the tilt error)
+    pub(super) recovering: u64,
+    /// the tick [s]
+    tick_s: f64,
     /// the accelerometer's noise, as the mean of half the squared
     /// sample-to-sample difference [m^2/s^4], its healthy limit, the last
     /// sample, and whether it is now failed (then the thrust model predicts)
@@ -226,6 +236,8 @@ impl Ins {
             nis_n: [0; 2],
             fix_interval: 1.0 / cfg.gps_rate_hz.max(0.1),
             reference_since: None,
+            recovering: 0,
+            tick_s: dt,
             accel_noise2: 0.0,
             accel_noise_lim2: {
                 let white = cfg.accel_noise_density / dt.sqrt();
@@ -622,7 +634,7 @@ impl Estimator for Ins {
         if self
             .last_gps_ok
             .is_none_or(|t| (s.tick - t) as f64 * dt > stale_s)
-            || self.gps_r_scale[1] >= 10.0
+            || (self.gps_r_scale[1] >= 10.0 && self.recovering == 0)
         {
             self.gps_accel = [0.0; 3];
             // both averages start again from rest together
@@ -760,6 +772,19 @@ impl Estimator for Ins {
             self.r_baro,
             self.r_range,
         ) = keep;
+    }
+
+    fn imu_resumed(&mut self, gap_s: f64) {
+        // the horizontal velocity went unpredicted through the gap: open
+        // its variance to what the gap could have made of it (a tilt of up
+        // to 45 deg), so that the next fixes set it
+        let dv = 9.81 * gap_s;
+        for h in self.hor.iter_mut() {
+            let (x, var) = (h.x[1], h.p[1][1] + dv * dv);
+            h.reset_state(1, x, var);
+        }
+        self.gps_r_scale = [1.0; 2];
+        self.recovering = (RECOVER_S / self.tick_s).round() as u64;
     }
 
     fn name(&self) -> &'static str {
