@@ -115,8 +115,10 @@ pub struct CommandKind {
     pub gps_lost: bool,
     /// a GPS fault cleared
     pub gps_back: bool,
-    /// a gyro fault injected (Some(true)) or cleared (Some(false))
-    pub gyro_fault: Option<bool>,
+    /// a fault that leaves the attitude unbounded, on the gyro (0: any
+    /// fault) or the accelerometer (1: lost, OFF or STUCK, which stops the
+    /// whole estimate), injected (true) or cleared (false)
+    pub attitude_fault: Option<(usize, bool)>,
 }
 
 impl CommandKind {
@@ -139,7 +141,14 @@ impl CommandKind {
             Command::SensorFault {
                 sensor: Sensor::Gyro,
                 fault,
-            } => k.gyro_fault = Some(*fault != SensorFault::None),
+            } => k.attitude_fault = Some((0, *fault != SensorFault::None)),
+            Command::SensorFault {
+                sensor: Sensor::Accel,
+                fault,
+            } => {
+                let lost = matches!(fault, SensorFault::Off | SensorFault::Stuck);
+                k.attitude_fault = Some((1, lost));
+            }
             _ => {}
         }
         k
@@ -206,8 +215,9 @@ pub struct Monitor {
     last_setpoint_s: Option<f64>,
     /// a GPS fault that stops the fixes, since when
     gps_fault_s: Option<f64>,
-    /// a gyro fault: when injected, and when cleared (None: still on)
-    gyro_fault: Option<(f64, Option<f64>)>,
+    /// a gyro fault and an accelerometer loss: when injected, and when
+    /// cleared (None: still on)
+    attitude_faults: [Option<(f64, Option<f64>)>; 2],
     /// where the position was lost (truth, x y) while flying
     lost_at: Option<([f64; 2], f64)>,
     /// time of an expected failsafe reaction and what it is
@@ -250,7 +260,7 @@ impl Monitor {
             dl_fired_since_gcs: false,
             last_setpoint_s: None,
             gps_fault_s: None,
-            gyro_fault: None,
+            attitude_faults: [None; 2],
             lost_at: None,
             expect: Vec::new(),
         }
@@ -330,11 +340,11 @@ impl Monitor {
             if kind.gps_back {
                 self.gps_fault_s = None;
             }
-            match kind.gyro_fault {
-                Some(true) => self.gyro_fault = Some((time_s, None)),
-                Some(false) => {
-                    if let Some((at, None)) = self.gyro_fault {
-                        self.gyro_fault = Some((at, Some(time_s)));
+            match kind.attitude_fault {
+                Some((i, true)) => self.attitude_faults[i] = Some((time_s, None)),
+                Some((i, false)) => {
+                    if let Some((at, None)) = self.attitude_faults[i] {
+                        self.attitude_faults[i] = Some((at, Some(time_s)));
                     }
                 }
                 None => {}
@@ -656,12 +666,14 @@ impl Monitor {
         }
         if let Some((a, t0)) = self.lost_at {
             // the bound is dead reckoning's on a healthy gyro: a gyro fault
-            // during the blind flight (or in the attitude's recovery time
-            // before it) leaves the tilt, and so the drift, unbounded
+            // or a lost IMU during the blind flight (or in the attitude's
+            // recovery time before it) leaves the tilt, and so the drift,
+            // unbounded
             let blind_from = t0 - GPS_TIMEOUT_S - GYRO_RECOVERY_S;
             if self
-                .gyro_fault
-                .is_some_and(|(_, cleared)| cleared.is_none_or(|c| c >= blind_from))
+                .attitude_faults
+                .iter()
+                .any(|f| f.is_some_and(|(_, cleared)| cleared.is_none_or(|c| c >= blind_from)))
             {
                 return;
             }
