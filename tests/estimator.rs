@@ -862,3 +862,65 @@ fn a_lost_imu_terminates_after_a_second_as_px4s_sitl_and_a_short_loss_is_flown_t
         assert!(level < 10.0, "seed {seed}: level after {level:.1} s");
     }
 }
+
+/// Three seconds of garbage gyro data in a 10 m hover (2 rad/s of noise
+/// a sample): the filter flags the gyro from its noise, hands the rate loop
+/// its rates low-passed meanwhile (raw, they held the motors at their
+/// limits and lost 1.5-1.9 m of height), and levels the tilt on the GNSS
+/// acceleration until 8 s after it is healthy again.
+#[test]
+fn three_seconds_of_garbage_gyro_cost_little_attitude_and_height() {
+    use fuzzy_lqr_sitl::world::{Sensor, SensorFault};
+    for seed in [4, 5, 6, 7] {
+        let cfg = serve_cfg(&[&format!("sensors.seed={seed}")]);
+        let mut v = fly(&cfg, 10.0);
+        let p0 = v.snapshot().truth.state.pos;
+        fault(&mut v, Sensor::Gyro, SensorFault::Garbage);
+        let (mut tilt, mut dz, mut dxy) = (0.0f64, 0.0f64, 0.0f64);
+        let mut watch = |v: &Vehicle| {
+            let s = v.snapshot();
+            let (a, p) = (s.truth.state.att, s.truth.state.pos);
+            tilt = tilt.max(a[0].hypot(a[1]).to_degrees());
+            dz = dz.max((p[2] - 10.0).abs());
+            dxy = dxy.max((p[0] - p0[0]).hypot(p[1] - p0[1]));
+        };
+        for _ in 0..(3.0 / v.dt()) as usize {
+            v.step();
+            v.events.clear();
+            watch(&v);
+        }
+        fault(&mut v, Sensor::Gyro, SensorFault::None);
+        let t0 = v.time_s();
+        let (mut converged, mut level) = (None, None);
+        while v.time_s() - t0 < 15.0 {
+            v.step();
+            v.events.clear();
+            watch(&v);
+            let s = v.snapshot();
+            let a = s.truth.state.att;
+            let err = (s.att[0] - a[0]).hypot(s.att[1] - a[1]).to_degrees();
+            let off =
+                a[0].hypot(a[1]).to_degrees() > 5.0 || (s.truth.state.pos[2] - 10.0).abs() > 0.3;
+            let t = Some(v.time_s() - t0);
+            converged = if err > 2.0 { None } else { converged.or(t) };
+            level = if off { None } else { level.or(t) };
+        }
+        eprintln!(
+            "seed {seed}: 3 s of garbage gyro: tilt up to {tilt:.1} deg, height off by up to \
+             {dz:.2} m, {dxy:.1} m from the hold point; after it, level (5 deg) and within 0.3 m \
+             after {level:?} s, the attitude estimate within 2 deg after {converged:?} s"
+        );
+        assert!(v.snapshot().armed, "seed {seed}: landed or disarmed");
+        assert!(tilt < 15.0, "seed {seed}: tilted {tilt:.1} deg");
+        assert!(dz < 0.3, "seed {seed}: height off by {dz:.2} m");
+        assert!(dxy < 3.0, "seed {seed}: {dxy:.1} m from the hold point");
+        assert!(
+            level.is_some_and(|t| t < 3.0),
+            "seed {seed}: level after {level:?} s"
+        );
+        assert!(
+            converged.is_some_and(|t| t < 5.0),
+            "seed {seed}: estimate after {converged:?} s"
+        );
+    }
+}

@@ -611,9 +611,13 @@ async fn amplification_is_bounded_for_every_request_type() {
     let mut worst = (0.0f64, "");
     for (name, d, answers) in &requests {
         let (direct, stream) = answer_bytes(to, d, answers, Duration::from_millis(1500)).await;
-        // an unknown source gets heartbeats (21 bytes at 1 Hz), not telemetry
+        // an unknown source gets heartbeats (21 bytes at 1 Hz of simulated
+        // time: at the test's speed factor, that many a wall second), not
+        // telemetry
+        let speed: f64 = SPEED.parse().unwrap();
+        let beats = (1.5 * speed).ceil() + 2.0;
         assert!(
-            stream <= 3 * 21,
+            stream as f64 <= beats * 21.0,
             "{name}: {stream} bytes of telemetry to an unknown source"
         );
         let factor = direct as f64 / d.len() as f64;

@@ -548,8 +548,8 @@ async fn bad_input_gets_the_right_ack_and_the_vehicle_keeps_flying() {
         UNSUPPORTED,
         "GARBAGE"
     );
-    // sensors: GPS off is simulated (and cleared), a stuck gyro and an
-    // optical-flow sensor are not
+    // sensors: GPS off is simulated (and cleared), a wrong gyro (PX4's SITL
+    // answers UNSUPPORTED too) and an optical-flow sensor are not
     assert_eq!(
         c.cmd(420, [4.0, 1.0, 0.0, NAN, NAN, NAN, NAN]).await.0,
         ACCEPTED,
@@ -561,9 +561,9 @@ async fn bad_input_gets_the_right_ack_and_the_vehicle_keeps_flying() {
         "GPS ok"
     );
     assert_eq!(
-        c.cmd(420, [0.0, 2.0, 0.0, NAN, NAN, NAN, NAN]).await.0,
+        c.cmd(420, [0.0, 4.0, 0.0, NAN, NAN, NAN, NAN]).await.0,
         UNSUPPORTED,
-        "gyro stuck"
+        "gyro wrong"
     );
     assert_eq!(
         c.cmd(420, [5.0, 1.0, 0.0, NAN, NAN, NAN, NAN]).await.0,

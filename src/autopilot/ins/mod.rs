@@ -67,6 +67,13 @@ const ACCEL_NOISE_TAU_S: f64 = 0.2;
 /// failed (noise well beyond any vibration the airframe makes).
 const ACCEL_NOISE_FACTOR: f64 = 5.0;
 const ACCEL_NOISE_SLACK: f64 = 2.0;
+/// The same for the gyro [rad/s]: garbage rates (noise far beyond the
+/// specification; a manoeuvre's angular acceleration adds little from one
+/// sample to the next).
+const GYRO_NOISE_FACTOR: f64 = 5.0;
+const GYRO_NOISE_SLACK: f64 = 0.5;
+/// Time constant of the rates a failed gyro hands the rate loop [s].
+const GYRO_FAILED_TAU_S: f64 = 0.03;
 
 /// Attitude-filter gains [1/s].
 const K_TILT: f64 = 0.5;
@@ -173,6 +180,15 @@ pub struct Ins {
     accel_noise_lim2: f64,
     accel_prev: Option<[f64; 3]>,
     pub accel_failed: bool,
+    /// the gyro's noise the same way, its limit, the last sample, and
+    /// whether it is now failed (then, and for RECOVER_S after, the tilt
+    /// is levelled as after an IMU gap)
+    gyro_noise2: f64,
+    gyro_noise_lim2: f64,
+    gyro_prev: Option<[f64; 3]>,
+    pub gyro_failed: bool,
+    /// the bias-corrected rates low-passed at GYRO_FAILED_TAU_S
+    gyro_lp: [f64; 3],
     /// EKF2_HGT_REF, and the source the height follows now (the first of
     /// its fallback order with data)
     height_ref: HeightRef,
@@ -246,6 +262,14 @@ impl Ins {
             },
             accel_prev: None,
             accel_failed: false,
+            gyro_noise2: 0.0,
+            gyro_noise_lim2: {
+                let white = cfg.gyro_noise_density / dt.sqrt();
+                (GYRO_NOISE_FACTOR * white + GYRO_NOISE_SLACK).powi(2)
+            },
+            gyro_prev: None,
+            gyro_failed: false,
+            gyro_lp: [0.0; 3],
             height_ref: HeightRef::default(),
             active_ref: HeightRef::default(),
             gnss_hgt_bias: 0.0,
@@ -277,6 +301,35 @@ impl Ins {
             self.accel_failed = true;
         } else if self.accel_noise2 < 0.25 * self.accel_noise_lim2 {
             self.accel_failed = false;
+        }
+    }
+
+    /// Tracks the gyro's noise as [`Ins::check_accel`] the accelerometer's:
+    /// a failed gyro holds the tilt recovery open until RECOVER_S after it
+    /// is healthy again.
+    fn check_gyro(&mut self, s: &SensorData, dt: f64) {
+        if let Some(p) = self.gyro_prev {
+            let d2: f64 = (0..3).map(|i| (s.gyro[i] - p[i]).powi(2)).sum::<f64>() / 6.0;
+            if d2.is_finite() {
+                let k = (dt / ACCEL_NOISE_TAU_S).min(1.0);
+                self.gyro_noise2 += k * (d2 - self.gyro_noise2);
+            }
+        }
+        self.gyro_prev = Some(s.gyro);
+        let k = (dt / GYRO_FAILED_TAU_S).min(1.0);
+        for i in 0..3 {
+            let w = s.gyro[i] - self.gyro_bias[i];
+            if w.is_finite() {
+                self.gyro_lp[i] += k * (w - self.gyro_lp[i]);
+            }
+        }
+        if self.gyro_noise2 > self.gyro_noise_lim2 {
+            self.gyro_failed = true;
+        } else if self.gyro_noise2 < 0.25 * self.gyro_noise_lim2 {
+            self.gyro_failed = false;
+        }
+        if self.gyro_failed {
+            self.recovering = self.recovering.max((RECOVER_S / dt).round() as u64);
         }
     }
 
@@ -363,6 +416,7 @@ impl Estimator for Ins {
         }
         self.attitude(s, dt);
         self.check_accel(s, dt);
+        self.check_gyro(s, dt);
         let r = rotation(&self.att);
         let a_w: [f64; 3] = if self.accel_failed {
             // a failed accelerometer is not integrated: a multicopter's
@@ -724,7 +778,14 @@ impl Estimator for Ins {
             pos: [self.hor[0].x[0], self.hor[1].x[0], self.ver.x[0]],
             vel: [self.hor[0].x[1], self.hor[1].x[1], self.ver.x[1]],
             att: self.att,
-            rate: std::array::from_fn(|i| s.gyro[i] - self.gyro_bias[i]),
+            // a failed gyro's rates reach the rate loop low-passed (its
+            // noise would otherwise hold the motors at their limits and
+            // leave no thrust for the height)
+            rate: if self.gyro_failed {
+                self.gyro_lp
+            } else {
+                std::array::from_fn(|i| s.gyro[i] - self.gyro_bias[i])
+            },
             specific_force_z: self.f_z,
             height_agl: s.range_m,
             pos_var: [self.hor[0].p[0][0], self.hor[1].p[0][0], self.ver.p[0][0]],
