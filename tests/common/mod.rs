@@ -81,7 +81,22 @@ pub struct Frame {
 
 impl Client {
     pub async fn new(to: SocketAddr, sysid: u8, compid: u8) -> Client {
-        let sock = UdpSocket::bind("127.0.0.1:0").await.unwrap();
+        // a receive buffer for seconds of telemetry: streams keep simulated
+        // time, so at speed 8 a test that sleeps a wall second finds some
+        // 800 datagrams queued, more than the default buffer holds (an ACK
+        // behind them would be dropped); the kernel caps the size at
+        // net.core.rmem_max
+        let s = socket2::Socket::new(
+            socket2::Domain::IPV4,
+            socket2::Type::DGRAM,
+            Some(socket2::Protocol::UDP),
+        )
+        .unwrap();
+        let _ = s.set_recv_buffer_size(8 << 20);
+        s.bind(&SocketAddr::from(([127, 0, 0, 1], 0)).into())
+            .unwrap();
+        s.set_nonblocking(true).unwrap();
+        let sock = UdpSocket::from_std(s.into()).unwrap();
         let mut c = Client {
             sock,
             to,
