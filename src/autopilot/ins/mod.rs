@@ -173,20 +173,11 @@ pub struct Ins {
     pub(super) recovering: u64,
     /// the tick [s]
     tick_s: f64,
-    /// the accelerometer's noise, as the mean of half the squared
-    /// sample-to-sample difference [m^2/s^4], its healthy limit, the last
-    /// sample, and whether it is now failed (then the thrust model predicts)
-    accel_noise2: f64,
-    accel_noise_lim2: f64,
-    accel_prev: Option<[f64; 3]>,
-    pub accel_failed: bool,
-    /// the gyro's noise the same way, its limit, the last sample, and
-    /// whether it is now failed (then, and for RECOVER_S after, the tilt
-    /// is levelled as after an IMU gap)
-    gyro_noise2: f64,
-    gyro_noise_lim2: f64,
-    gyro_prev: Option<[f64; 3]>,
-    pub gyro_failed: bool,
+    /// the accelerometer's noise check (failed: the thrust model predicts)
+    accel_check: NoiseCheck,
+    /// the gyro's (failed: the rate loop gets its rates low-passed, and
+    /// until RECOVER_S after, the tilt is levelled as after an IMU gap)
+    gyro_check: NoiseCheck,
     /// the bias-corrected rates low-passed at GYRO_FAILED_TAU_S
     gyro_lp: [f64; 3],
     /// EKF2_HGT_REF, and the source the height follows now (the first of
@@ -196,6 +187,45 @@ pub struct Ins {
     /// GNSS height minus the estimate, learnt while another source is the
     /// reference (EKF2's GNSS height bias estimator) [m]
     gnss_hgt_bias: f64,
+}
+
+/// A sensor's noise: half the mean squared sample-to-sample difference,
+/// low-passed over ACCEL_NOISE_TAU_S, against a limit. Far noisier than its
+/// specification (and vibration), the sensor has failed; it recovers once
+/// its noise is back under half the limit.
+#[derive(Debug, Clone, Copy)]
+struct NoiseCheck {
+    noise2: f64,
+    lim2: f64,
+    prev: Option<[f64; 3]>,
+    failed: bool,
+}
+
+impl NoiseCheck {
+    fn new(limit: f64) -> NoiseCheck {
+        NoiseCheck {
+            noise2: 0.0,
+            lim2: limit * limit,
+            prev: None,
+            failed: false,
+        }
+    }
+
+    fn update(&mut self, x: [f64; 3], dt: f64) {
+        if let Some(p) = self.prev {
+            let d2: f64 = (0..3).map(|i| (x[i] - p[i]).powi(2)).sum::<f64>() / 6.0;
+            if d2.is_finite() {
+                let k = (dt / ACCEL_NOISE_TAU_S).min(1.0);
+                self.noise2 += k * (d2 - self.noise2);
+            }
+        }
+        self.prev = Some(x);
+        if self.noise2 > self.lim2 {
+            self.failed = true;
+        } else if self.noise2 < 0.25 * self.lim2 {
+            self.failed = false;
+        }
+    }
 }
 
 impl Ins {
@@ -254,21 +284,14 @@ impl Ins {
             reference_since: None,
             recovering: 0,
             tick_s: dt,
-            accel_noise2: 0.0,
-            accel_noise_lim2: {
-                let white = cfg.accel_noise_density / dt.sqrt();
-                let healthy = white.hypot(cfg.accel_vibration_m_s2);
-                (ACCEL_NOISE_FACTOR * healthy + ACCEL_NOISE_SLACK).powi(2)
-            },
-            accel_prev: None,
-            accel_failed: false,
-            gyro_noise2: 0.0,
-            gyro_noise_lim2: {
-                let white = cfg.gyro_noise_density / dt.sqrt();
-                (GYRO_NOISE_FACTOR * white + GYRO_NOISE_SLACK).powi(2)
-            },
-            gyro_prev: None,
-            gyro_failed: false,
+            accel_check: NoiseCheck::new(
+                ACCEL_NOISE_FACTOR
+                    * (cfg.accel_noise_density / dt.sqrt()).hypot(cfg.accel_vibration_m_s2)
+                    + ACCEL_NOISE_SLACK,
+            ),
+            gyro_check: NoiseCheck::new(
+                GYRO_NOISE_FACTOR * cfg.gyro_noise_density / dt.sqrt() + GYRO_NOISE_SLACK,
+            ),
             gyro_lp: [0.0; 3],
             height_ref: HeightRef::default(),
             active_ref: HeightRef::default(),
@@ -285,37 +308,12 @@ impl Ins {
             .sum()
     }
 
-    /// Tracks the accelerometer's noise; one far noisier than its
-    /// specification and the airframe's vibration has failed, and recovers
-    /// once its noise is back under half the limit.
-    fn check_accel(&mut self, s: &SensorData, dt: f64) {
-        if let Some(p) = self.accel_prev {
-            let d2: f64 = (0..3).map(|i| (s.accel[i] - p[i]).powi(2)).sum::<f64>() / 6.0;
-            if d2.is_finite() {
-                let k = (dt / ACCEL_NOISE_TAU_S).min(1.0);
-                self.accel_noise2 += k * (d2 - self.accel_noise2);
-            }
-        }
-        self.accel_prev = Some(s.accel);
-        if self.accel_noise2 > self.accel_noise_lim2 {
-            self.accel_failed = true;
-        } else if self.accel_noise2 < 0.25 * self.accel_noise_lim2 {
-            self.accel_failed = false;
-        }
-    }
-
-    /// Tracks the gyro's noise as [`Ins::check_accel`] the accelerometer's:
-    /// a failed gyro holds the tilt recovery open until RECOVER_S after it
-    /// is healthy again.
-    fn check_gyro(&mut self, s: &SensorData, dt: f64) {
-        if let Some(p) = self.gyro_prev {
-            let d2: f64 = (0..3).map(|i| (s.gyro[i] - p[i]).powi(2)).sum::<f64>() / 6.0;
-            if d2.is_finite() {
-                let k = (dt / ACCEL_NOISE_TAU_S).min(1.0);
-                self.gyro_noise2 += k * (d2 - self.gyro_noise2);
-            }
-        }
-        self.gyro_prev = Some(s.gyro);
+    /// Tracks the IMU's noise: a failed gyro holds the tilt recovery open
+    /// until RECOVER_S after it is healthy again; its rates low-passed
+    /// feed the rate loop meanwhile.
+    fn check_imu(&mut self, s: &SensorData, dt: f64) {
+        self.accel_check.update(s.accel, dt);
+        self.gyro_check.update(s.gyro, dt);
         let k = (dt / GYRO_FAILED_TAU_S).min(1.0);
         for i in 0..3 {
             let w = s.gyro[i] - self.gyro_bias[i];
@@ -323,12 +321,7 @@ impl Ins {
                 self.gyro_lp[i] += k * (w - self.gyro_lp[i]);
             }
         }
-        if self.gyro_noise2 > self.gyro_noise_lim2 {
-            self.gyro_failed = true;
-        } else if self.gyro_noise2 < 0.25 * self.gyro_noise_lim2 {
-            self.gyro_failed = false;
-        }
-        if self.gyro_failed {
+        if self.gyro_check.failed {
             self.recovering = self.recovering.max((RECOVER_S / dt).round() as u64);
         }
     }
@@ -415,10 +408,9 @@ impl Estimator for Ins {
             self.align(s);
         }
         self.attitude(s, dt);
-        self.check_accel(s, dt);
-        self.check_gyro(s, dt);
+        self.check_imu(s, dt);
         let r = rotation(&self.att);
-        let a_w: [f64; 3] = if self.accel_failed {
+        let a_w: [f64; 3] = if self.accel_check.failed {
             // a failed accelerometer is not integrated: a multicopter's
             // thrust points along body z, so at constant height its
             // horizontal acceleration is g tan(tilt) (drag neglected)
@@ -435,7 +427,7 @@ impl Estimator for Ins {
         // noise grows with the acceleration (a tilt error of 2 % of it);
         // the thrust model's errors (drag, climbs) are a few m/s^2
         let a_h2 = a_w[0] * a_w[0] + a_w[1] * a_w[1];
-        let model = if self.accel_failed { 4.0 } else { 0.0 };
+        let model = if self.accel_check.failed { 4.0 } else { 0.0 };
         let q = self.q_accel + model + 0.05 * a_h2 + 0.05 * self.gyro_rate2(s);
         for i in 0..2 {
             let k = &mut self.hor[i];
@@ -760,7 +752,7 @@ impl Estimator for Ins {
         // the altitude loop's thrust measurement: the body-z specific force,
         // low-passed at about 30 Hz against the accelerometer's noise
         let alpha = 1.0 - (-2.0 * std::f64::consts::PI * 30.0 * dt).exp();
-        let f = if self.accel_failed {
+        let f = if self.accel_check.failed {
             // the thrust that holds the height at this tilt
             9.81 / r[2][2].clamp(0.5, 1.0)
         } else {
@@ -781,7 +773,7 @@ impl Estimator for Ins {
             // a failed gyro's rates reach the rate loop low-passed (its
             // noise would otherwise hold the motors at their limits and
             // leave no thrust for the height)
-            rate: if self.gyro_failed {
+            rate: if self.gyro_check.failed {
                 self.gyro_lp
             } else {
                 std::array::from_fn(|i| s.gyro[i] - self.gyro_bias[i])
@@ -793,7 +785,7 @@ impl Estimator for Ins {
             position_valid: gps_ok,
             height_valid: fresh(self.last_baro_ok) || gps_ok,
             attitude_aligned: self.bias_aligned,
-            accel_valid: !self.accel_failed,
+            accel_valid: !self.accel_check.failed,
         }
     }
 
