@@ -128,6 +128,9 @@ enum Cmd {
         /// override spec.conditions
         #[arg(long)]
         conditions: Option<u32>,
+        /// override spec.held_out_fraction (0-1, exclusive)
+        #[arg(long, value_name = "FRACTION")]
+        held_out: Option<f64>,
         /// override spec.seed
         #[arg(long)]
         seed: Option<u64>,
@@ -324,6 +327,7 @@ fn config_for(common: Common, cmd: &Cmd) -> Result<Config> {
     }
     // `serve` flies the x500-class airframe on typical sensors unless told
     // otherwise; every other command starts from the paper's Table I, ideal
+    // (a campaign: typical)
     let defaults = match cmd {
         // the parameters are those of the vehicle `serve` flies
         Cmd::Serve { .. }
@@ -332,6 +336,11 @@ fn config_for(common: Common, cmd: &Cmd) -> Result<Config> {
         | Cmd::CheckConfig {
             params_json: true, ..
         } => config::Defaults::serve(),
+        // a campaign compares the controllers on typical sensors unless told
+        Cmd::Campaign { .. } => config::Defaults {
+            sensors: config::SensorProfile::Typical,
+            ..config::Defaults::default()
+        },
         _ => config::Defaults::default(),
     };
     Ok(config::load_with(
@@ -393,6 +402,7 @@ fn run(common: Common, cmd: Cmd) -> Result<()> {
             shards,
             threads,
             conditions,
+            held_out,
             seed,
             print_spec,
             ..
@@ -405,6 +415,7 @@ fn run(common: Common, cmd: Cmd) -> Result<()> {
                 shards,
                 threads,
                 conditions,
+                held_out,
                 seed,
                 print_spec,
             },

@@ -1268,3 +1268,84 @@ fn mc_airmode_decides_what_gives_way_at_saturation() {
         }
     }
 }
+
+/// CA_FAILURE_MODE 1: the first motor the failure detector finds failed
+/// leaves the allocation with its opposite (both stop), yaw is given up,
+/// and all motors are restored at disarm; 0 (PX4's default) goes on with
+/// every motor. Two motors failing at once are not handled (PX4 removes
+/// only a single first failure). On this plant (Eq. 17: no coupling
+/// between the axes) the removal cannot save a lost rotor, and it costs a
+/// partly working one its axis, as stopping the motor does in PX4 on a quad.
+#[test]
+fn ca_failure_mode_takes_the_failed_motor_and_its_opposite_out_of_the_allocation() {
+    for (mode, eff, motors) in [
+        (0u8, 0.2, vec![1u8]),
+        (1, 0.2, vec![1]),
+        (1, 0.0, vec![2]),
+        (1, 0.2, vec![1, 2]),
+    ] {
+        let mut v = airborne_at(30.0);
+        v.autopilot.ca_failure_mode = mode;
+        for &m in &motors {
+            v.apply(Command::SetEffectiveness {
+                motor: m,
+                effectiveness: eff,
+            })
+            .unwrap();
+        }
+        let mut texts = Vec::new();
+        let mut removed_at = None;
+        let mut stopped = true;
+        for k in 0..3000 {
+            texts.extend(run(&mut v, 0.001));
+            if removed_at.is_none() && texts.iter().any(|t| t.starts_with("Removing motor")) {
+                removed_at = Some(k);
+            }
+            let s = v.snapshot();
+            if removed_at.is_some_and(|r| k > r + 1) && s.armed {
+                // the removed pair is commanded off
+                let m = motors[0] as usize - 1;
+                stopped &= s.pwm[m] == 0.0 && s.pwm[(m + 2) % 4] == 0.0;
+            }
+        }
+        let s = v.snapshot();
+        let case = format!("mode {mode}, motors {motors:?} at {eff}");
+        eprintln!(
+            "{case}: removed at {removed_at:?} ms, crashed {:?}",
+            s.crashed
+        );
+        assert!(
+            texts
+                .iter()
+                .any(|t| t.starts_with("Motor failure detected")),
+            "{case}: {texts:?}"
+        );
+        if mode == 1 && motors.len() == 1 {
+            let bit = 1 << (motors[0] - 1);
+            let want = format!("Removing motor from allocation (0x{bit:x})");
+            assert!(
+                texts.iter().any(|t| t.starts_with(&want)),
+                "{case}: {texts:?}"
+            );
+            assert!(stopped, "{case}: a removed motor ran");
+            // the roll (or pitch) rate the failing motor left cannot be
+            // stopped with its axis out of the allocation
+            assert!(s.crashed.is_some(), "{case}");
+            assert!(!s.armed);
+            assert!(
+                texts.iter().any(|t| t == "Restoring all motors"),
+                "{case}: {texts:?}"
+            );
+        } else {
+            assert!(
+                !texts.iter().any(|t| t.starts_with("Removing motor")),
+                "{case}: {texts:?}"
+            );
+        }
+        if mode == 0 {
+            // every motor stays in the allocation: the weak motor is flown on
+            assert!(s.crashed.is_none(), "{case}: {:?}", s.crashed);
+            assert!(s.armed, "{case}");
+        }
+    }
+}

@@ -201,6 +201,7 @@ impl Autopilot {
             fd.low_since = [None; 4];
             fd.failed = 0;
             fd.reported = 0;
+            self.restore_allocation();
             return;
         }
         let (_, hi) = self.alt.pwm_bounds();
@@ -233,6 +234,7 @@ impl Autopilot {
             return;
         }
         self.motor_fd.reported |= new;
+        self.remove_from_allocation();
         let which: Vec<String> = (0..4)
             .filter(|i| new & (1 << i) != 0)
             .map(|i| (i + 1).to_string())
@@ -262,6 +264,47 @@ impl Autopilot {
             ActuatorFailureAction::Terminate => self.apply(Command::Disarm { force: true }),
             _ => Ok(()),
         };
+    }
+
+    /// CA_FAILURE_MODE 1 (PX4's `ControlAllocator::check_for_motor_failures`):
+    /// the first motor the detector finds failed, if it is the only one, is
+    /// taken out of the allocation. On this plus quad (Eq. 18) its axis
+    /// then has torque one way only, so its opposite is taken out too, and
+    /// the two left carry the collective and the other tilt axis; yaw, which
+    /// two rotors turning the same way cannot hold, is given up and the
+    /// vehicle spins (Mueller and D'Andrea, ICRA 2014). PX4's pseudo-inverse
+    /// on three rotors of a quad has no such answer; see docs/commands.md.
+    fn remove_from_allocation(&mut self) {
+        let failed = self.motor_fd.failed & 0xf;
+        if self.ca_failure_mode != 1 || self.alloc_removed != 0 || failed.count_ones() != 1 {
+            return;
+        }
+        let m = failed.trailing_zeros() as usize;
+        let opposite = (m + 2) % 4;
+        self.alloc_removed = failed | (1 << opposite);
+        // motors 1 and 3 make roll, 2 and 4 pitch (Eq. 18)
+        self.att.given_up = [m.is_multiple_of(2), !m.is_multiple_of(2), true];
+        self.event(
+            Severity::Warning,
+            format!(
+                "Removing motor from allocation (0x{failed:x}): motor {} and its opposite {} \
+                 stop, yaw given up",
+                m + 1,
+                opposite + 1
+            ),
+        );
+    }
+
+    /// PX4's "Restoring all motors", once the detector has cleared (here, as
+    /// in PX4 where a stopped motor's flag is never cleared in flight, at
+    /// disarm).
+    fn restore_allocation(&mut self) {
+        if self.alloc_removed == 0 {
+            return;
+        }
+        self.alloc_removed = 0;
+        self.att.given_up = [false; 3];
+        self.event(Severity::Info, "Restoring all motors");
     }
 
     /// A motor whose ESC reports it cannot carry its share is announced

@@ -98,10 +98,31 @@ fn desaturate(sp: &mut [f64; 4], d: [f64; 4], lo: f64, hi: f64, reduce_only: boo
 /// differences `axes` [PWM], desaturated as `airmode` says and clamped to
 /// `bounds`.
 pub fn mix(pwm: f64, axes: AxisMix, bounds: (f64, f64), airmode: Airmode) -> [f64; 4] {
+    mix_without(pwm, axes, bounds, airmode, 0)
+}
+
+/// [`mix`] with the motors of `removed` (bit i: motor i + 1) out of the
+/// allocation (CA_FAILURE_MODE 1): they stop (PWM 0, as PX4 stops a
+/// removed motor), and the collective of the four is shared by the rest.
+/// The rows of `axes` must leave the removed motors alone.
+pub fn mix_without(
+    pwm: f64,
+    axes: AxisMix,
+    bounds: (f64, f64),
+    airmode: Airmode,
+    removed: u8,
+) -> [f64; 4] {
     let (lo, hi) = bounds;
     let [roll, pitch, yaw] = axes;
-    let thrust = [1.0; 4];
-    let mut sp: [f64; 4] = std::array::from_fn(|i| pwm + roll[i] + pitch[i]);
+    let left = 4 - (removed & 0xf).count_ones();
+    let thrust: [f64; 4] = std::array::from_fn(|i| {
+        if removed & (1 << i) != 0 || left == 0 {
+            0.0
+        } else {
+            4.0 / f64::from(left)
+        }
+    });
+    let mut sp: [f64; 4] = std::array::from_fn(|i| pwm * thrust[i] + roll[i] + pitch[i]);
     let add_yaw = |sp: &mut [f64; 4]| {
         for i in 0..4 {
             sp[i] += yaw[i];
@@ -128,7 +149,15 @@ pub fn mix(pwm: f64, axes: AxisMix, bounds: (f64, f64), airmode: Airmode) -> [f6
             desaturate(&mut sp, yaw, lo, hi, false);
         }
     }
-    sp.map(|p| if p.is_finite() { p.clamp(lo, hi) } else { lo })
+    std::array::from_fn(|i| {
+        if thrust[i] == 0.0 {
+            0.0
+        } else if sp[i].is_finite() {
+            sp[i].clamp(lo, hi)
+        } else {
+            lo
+        }
+    })
 }
 
 #[cfg(test)]
@@ -150,6 +179,37 @@ mod tests {
                 assert!((p[i] - want[i]).abs() < 1e-12, "{m:?}: {p:?}");
             }
         }
+    }
+
+    /// Motors 1 and 3 out of the allocation: they stop, 2 and 4 share the
+    /// four's collective (twice each) with the pitch difference, and at the
+    /// top the collective gives way before pitch does.
+    #[test]
+    fn removed_motors_stop_and_the_rest_carry_the_collective() {
+        let p = mix_without(
+            0.2,
+            axes(0.0, 0.05, 0.0),
+            (0.1, 1.0),
+            Airmode::Disabled,
+            0b0101,
+        );
+        assert_eq!((p[0], p[2]), (0.0, 0.0), "{p:?}");
+        assert!(
+            (p[1] - 0.35).abs() < 1e-12 && (p[3] - 0.45).abs() < 1e-12,
+            "{p:?}"
+        );
+        let p = mix_without(
+            0.5,
+            axes(0.0, 0.05, 0.0),
+            (0.1, 1.0),
+            Airmode::Disabled,
+            0b0101,
+        );
+        assert!((p[3] - p[1] - 0.1).abs() < 1e-9 && p[3] <= 1.0, "{p:?}");
+        assert_eq!(
+            mix_without(0.5, axes(0.0, 0.0, 0.0), (0.1, 1.0), Airmode::Disabled, 0xf),
+            [0.0; 4]
+        );
     }
 
     /// At full collective a roll demand saturates a motor: PX4's mixer

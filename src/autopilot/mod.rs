@@ -119,6 +119,11 @@ pub struct Autopilot {
     height_ref: HeightRef,
     /// MC_AIRMODE: how the mixer desaturates
     pub airmode: mixer::Airmode,
+    /// CA_FAILURE_MODE: 0 ignore a detected motor failure, 1 remove the
+    /// failed motor (and, on this quad, its opposite) from the allocation
+    pub ca_failure_mode: u8,
+    /// the motors out of the allocation (bit i: motor i + 1)
+    pub(crate) alloc_removed: u8,
     /// the output channels (PWM_MAIN_FUNCn) and the actuator-set values
     pub outputs: outputs::Outputs,
     /// the FLW_TGT_* parameters, and the Follow Target task while in the mode
@@ -285,6 +290,8 @@ impl Autopilot {
             follow_cfg: follow::FollowSettings::default(),
             outputs: outputs::Outputs::default(),
             airmode: mixer::Airmode::default(),
+            ca_failure_mode: cfg.controller.motor_failure.code(),
+            alloc_removed: 0,
             follow: None,
             had_position: false,
             last_gcs_tick: None,
@@ -632,6 +639,9 @@ impl Autopilot {
             .pos_ctl
             .update([s.pos[0], s.pos[1]], [s.vel[0], s.vel[1]], dt);
         self.update_yaw(dt);
+        if self.att.given_up[2] {
+            self.yaw_sp = s.att[2];
+        }
         let tilt_sp = tilt_for_accel(a_sp, s.att[2], self.airframe.g, self.nav.max_tilt);
         let sp = [tilt_sp[0], tilt_sp[1], self.yaw_sp];
         let tau = self.att.step(s.att, s.rate, sp, self.airborne);
@@ -680,7 +690,13 @@ impl Autopilot {
             t[i] = tau[i];
             self.att.mix(t).map(|f| f / k)
         };
-        let p = mixer::mix(pwm, [axis(0), axis(1), axis(2)], bounds, self.airmode);
+        let p = mixer::mix_without(
+            pwm,
+            [axis(0), axis(1), axis(2)],
+            bounds,
+            self.airmode,
+            self.alloc_removed,
+        );
         self.att.allocated(self.att.unmix(p.map(|x| x * k)));
         p
     }

@@ -168,8 +168,8 @@ impl Default for Spec {
     fn default() -> Self {
         Spec {
             seed: 1,
-            conditions: 100,
-            held_out_fraction: 0.5,
+            conditions: 2500,
+            held_out_fraction: 0.8,
             sampling: Sampling::Lhs,
             duration_s: 20.0,
             controllers: CONTROLLERS.iter().map(|s| s.to_string()).collect(),
@@ -638,6 +638,7 @@ mod tests {
     fn lhs_puts_one_sample_in_every_stratum() {
         let s = Spec {
             conditions: 50,
+            held_out_fraction: 0.5,
             ..Spec::default()
         };
         let cs = s.conditions(1.4);

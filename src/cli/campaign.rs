@@ -14,6 +14,7 @@ pub struct Args {
     pub shards: Option<u32>,
     pub threads: usize,
     pub conditions: Option<u32>,
+    pub held_out: Option<f64>,
     pub seed: Option<u64>,
     pub print_spec: bool,
 }
@@ -50,6 +51,9 @@ pub fn run(cfg: &Config, a: Args) -> Result<()> {
     };
     if let Some(n) = a.conditions {
         sp.conditions = n;
+    }
+    if let Some(f) = a.held_out {
+        sp.held_out_fraction = f;
     }
     if let Some(s) = a.seed {
         sp.seed = s;

@@ -260,6 +260,32 @@ pub struct ControllerConfig {
     /// attitude LQR weights on [angle, rate, torque, integral]
     pub attitude_q_diag: [f64; 4],
     pub attitude_r: f64,
+    /// what the allocation does with a motor the failure detector finds
+    /// failed: PX4's CA_FAILURE_MODE (`ignore` 0, its default; `remove` 1)
+    #[serde(default)]
+    pub motor_failure: MotorFailureMode,
+}
+
+/// CA_FAILURE_MODE: how the allocation handles a detected motor failure.
+#[derive(Debug, Clone, Copy, Serialize, Deserialize, PartialEq, Eq, Default)]
+#[serde(rename_all = "snake_case")]
+pub enum MotorFailureMode {
+    /// 0: the allocation goes on with every motor (PX4's default)
+    #[default]
+    Ignore,
+    /// 1: the first failed motor, if it is the only one, leaves the
+    /// allocation; on a quad its opposite leaves too and yaw is given up
+    Remove,
+}
+
+impl MotorFailureMode {
+    /// The CA_FAILURE_MODE value.
+    pub fn code(self) -> u8 {
+        match self {
+            MotorFailureMode::Ignore => 0,
+            MotorFailureMode::Remove => 1,
+        }
+    }
 }
 
 #[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]

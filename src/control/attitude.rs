@@ -37,6 +37,10 @@ pub struct AttitudeController {
     unallocated: [f64; 3],
     /// attitude setpoint of the last step [rad]
     pub setpoint: [f64; 3],
+    /// axes given up (a motor pair out of the allocation leaves yaw and
+    /// that pair's axis without torque): no torque is asked of them and
+    /// their integrators rest
+    pub given_up: [bool; 3],
 }
 
 /// Designs the per-axis LQR gain for inertia `inertia`, rate damping `kd`.
@@ -92,6 +96,7 @@ impl AttitudeController {
             torque_cmd: [0.0; 3],
             unallocated: [0.0; 3],
             setpoint: [0.0; 3],
+            given_up: [false; 3],
         })
     }
 
@@ -114,6 +119,11 @@ impl AttitudeController {
     ) -> [f64; 3] {
         let mut tau = [0.0; 3];
         for i in 0..3 {
+            if self.given_up[i] {
+                self.integral[i] = 0.0;
+                self.torque_est[i] = 0.0;
+                continue;
+            }
             let err = if i == 2 {
                 wrap_pi(att[i] - sp[i])
             } else {
@@ -147,6 +157,11 @@ impl AttitudeController {
     pub fn step_rates(&mut self, rate: [f64; 3], rate_sp: [f64; 3], integrate: bool) -> [f64; 3] {
         let mut tau = [0.0; 3];
         for i in 0..3 {
+            if self.given_up[i] {
+                self.rate_angle[i] = 0.0;
+                self.torque_est[i] = 0.0;
+                continue;
+            }
             let e = rate[i] - rate_sp[i];
             if integrate && e.is_finite() {
                 self.rate_angle[i] = (self.rate_angle[i] + e * self.dt).clamp(-0.5, 0.5);
@@ -177,6 +192,9 @@ impl AttitudeController {
     /// that way.
     pub fn allocated(&mut self, tau: [f64; 3]) {
         for i in 0..3 {
+            if self.given_up[i] {
+                continue;
+            }
             let short = self.torque_cmd[i] - tau[i];
             let scale = self.torque_cmd[i].abs().max(1e-6);
             if short.is_finite() && short.abs() > 1e-6 * scale {

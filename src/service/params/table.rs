@@ -746,6 +746,19 @@ pub const PARAMS: &[ParamDef] = &[
         Ok(())
     }),
     ParamDef::int(
+        "CA_FAILURE_MODE",
+        [0.0, 1.0],
+        "",
+        "a motor the failure detector finds failed: 0 ignored (PX4's default), 1 removed from \
+         the allocation (the first and only one; on this quad with its opposite, and yaw \
+         given up)",
+    )
+    .get(|_, v| f64::from(v.autopilot.ca_failure_mode))
+    .set(|_, v, x| {
+        v.autopilot.ca_failure_mode = x.round() as u8;
+        Ok(())
+    }),
+    ParamDef::int(
         "EKF2_HGT_REF",
         [0.0, 3.0],
         "",
