@@ -1349,3 +1349,50 @@ fn ca_failure_mode_takes_the_failed_motor_and_its_opposite_out_of_the_allocation
         }
     }
 }
+
+/// A DO_ORBIT radius outside [1, MC_ORBIT_RAD_MAX] is accepted into Orbit
+/// as PX4 does, which then refuses the radius ("Orbit radius limit
+/// exceeded") and holds position and altitude in the mode (its failsafe
+/// flight task); an infinite radius is kept as NaN is; a good radius
+/// afterwards flies the circle.
+#[test]
+fn an_orbit_radius_out_of_range_holds_in_orbit_as_px4_does() {
+    let mut v = airborne_at(10.0);
+    let orbit = |radius: f64| Command::Orbit {
+        center: Some([20.0, 0.0]),
+        radius,
+        speed: Some(2.0),
+        turns: None,
+        altitude_m: Some(15.0),
+        yaw: OrbitYaw::FaceCenter,
+    };
+    for bad in [0.5, -0.2, 1500.0] {
+        let here = xy(&v);
+        let z = v.snapshot().pos[2];
+        v.apply(orbit(bad)).unwrap();
+        let texts = run(&mut v, 10.0);
+        let s = v.snapshot();
+        assert!(
+            texts.iter().any(|t| t == "Orbit radius limit exceeded"),
+            "{bad}: {texts:?}"
+        );
+        assert_eq!(s.mode, FlightMode::Orbit, "{bad}: still in the mode");
+        assert!(v.autopilot.orbit().is_none(), "{bad}: no circle flown");
+        let moved = (s.pos[0] - here[0]).hypot(s.pos[1] - here[1]);
+        assert!(moved < 0.5, "{bad}: moved {moved:.2} m");
+        assert!(
+            (s.pos[2] - z).abs() < 0.3,
+            "{bad}: z {:.2} from {z:.2}",
+            s.pos[2]
+        );
+    }
+    // a good radius now flies; an infinite one afterwards keeps it
+    v.apply(orbit(5.0)).unwrap();
+    v.apply(orbit(f64::INFINITY)).unwrap();
+    assert_eq!(v.autopilot.orbit().unwrap().radius, 5.0);
+    run_until(&mut v, 60.0, |v| {
+        v.autopilot.orbit().is_some_and(|o| !o.approach)
+    })
+    .expect("on the circle");
+    assert_eq!(v.snapshot().mode, FlightMode::Orbit);
+}

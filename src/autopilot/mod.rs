@@ -124,6 +124,8 @@ pub struct Autopilot {
     pub ca_failure_mode: u8,
     /// the motors out of the allocation (bit i: motor i + 1)
     pub(crate) alloc_removed: u8,
+    /// Orbit refused its radius: PX4's failsafe flight task holds in the mode
+    orbit_failsafe: bool,
     /// the output channels (PWM_MAIN_FUNCn) and the actuator-set values
     pub outputs: outputs::Outputs,
     /// the FLW_TGT_* parameters, and the Follow Target task while in the mode
@@ -292,6 +294,7 @@ impl Autopilot {
             airmode: mixer::Airmode::default(),
             ca_failure_mode: cfg.controller.motor_failure.code(),
             alloc_removed: 0,
+            orbit_failsafe: false,
             follow: None,
             had_position: false,
             last_gcs_tick: None,
@@ -818,7 +821,13 @@ impl Autopilot {
         }
         if self.armed && (self.airborne || self.launching) {
             self.run_sticks();
-            if self.mode == FlightMode::Orbit && self.orbit.is_none_or(|o| o.done()) {
+            if self.mode != FlightMode::Orbit {
+                self.orbit_failsafe = false;
+            }
+            if self.mode == FlightMode::Orbit
+                && !self.orbit_failsafe
+                && self.orbit.is_none_or(|o| o.done())
+            {
                 self.orbit = None;
                 self.pos_ctl.brake();
                 self.mode = FlightMode::Hold;

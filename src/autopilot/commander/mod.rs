@@ -5,6 +5,9 @@ use super::*;
 use crate::autopilot::mission::{MissionState, Step};
 use crate::control::position::Goal;
 
+/// MC_ORBIT_RAD_MAX's default (FlightTaskOrbit's radius range is [1, this]) [m].
+pub const ORBIT_RADIUS_MAX_M: f64 = 1000.0;
+
 impl Autopilot {
     /// Applies a command; on refusal nothing changes. A command that sends
     /// the vehicle elsewhere ends an orbit.
@@ -510,16 +513,12 @@ impl Autopilot {
                 // (its direction too), a new one is 1 m at 1 m/s clockwise;
                 // a negative speed reverses the direction
                 let prev = self.orbit.filter(|_| self.mode == FlightMode::Orbit);
-                let radius = if radius.is_nan() {
-                    prev.map_or(1.0, |o| o.radius)
-                } else {
+                // (PX4_ISFINITE: an infinite radius is kept as NaN is)
+                let radius = if radius.is_finite() {
                     radius
+                } else {
+                    prev.map_or(1.0, |o| o.radius)
                 };
-                if !radius.is_finite() || !(1.0..=1000.0).contains(&radius.abs()) {
-                    return Err(Reject::Denied(format!(
-                        "orbit radius {radius} m outside [1, 1000] m"
-                    )));
-                }
                 if speed.is_some_and(|v| !v.is_finite()) {
                     return Err(Reject::Denied("orbit speed is not valid".into()));
                 }
@@ -540,6 +539,24 @@ impl Autopilot {
                 if !self.airborne {
                     return Err(Reject::Denied("orbit refused: take off first".into()));
                 }
+                if self.mode == FlightMode::Mission {
+                    self.mission_state = MissionState::Paused;
+                }
+                if !(1.0..=ORBIT_RADIUS_MAX_M).contains(&radius.abs()) {
+                    // PX4: the commander's switch to Orbit is ACCEPTED, then
+                    // FlightTaskOrbit refuses the radius ("Orbit radius limit
+                    // exceeded") and FlightModeManager runs the failsafe
+                    // task, which holds the position and altitude in Orbit
+                    self.event(Severity::Critical, "Orbit radius limit exceeded");
+                    self.orbit = None;
+                    self.orbit_failsafe = true;
+                    self.pos_ctl.brake();
+                    self.climb_rate = None;
+                    self.setpoint_z = self.est.pos[2];
+                    self.land_xy = None;
+                    self.mode = FlightMode::Orbit;
+                    return Ok(());
+                }
                 let here = [self.est.pos[0], self.est.pos[1]];
                 let c = center.or(prev.map(|o| o.center)).unwrap_or(here);
                 // the whole circle must be inside the fence
@@ -552,9 +569,6 @@ impl Autopilot {
                     return Err(Reject::Denied(
                         "orbit refused: the circle leaves the geofence".into(),
                     ));
-                }
-                if self.mode == FlightMode::Mission {
-                    self.mission_state = MissionState::Paused;
                 }
                 if let Some(a) = altitude_m {
                     self.setpoint_z = a;
@@ -578,6 +592,7 @@ impl Autopilot {
                     }
                 }
                 self.orbit = Some(o);
+                self.orbit_failsafe = false;
                 self.mode = FlightMode::Orbit;
                 self.event(
                     Severity::Info,
