@@ -227,9 +227,11 @@ impl Client {
     }
 
     /// Waits for a heartbeat that satisfies `f` (older ones may still be
-    /// queued): up to 60 of them.
+    /// queued): up to 300 of them, 300 simulated seconds (heartbeats are
+    /// sent on the vehicle's clock: a return and landing from a survey's far
+    /// end takes about a minute of it).
     pub async fn heartbeat_where(&mut self, f: impl Fn(&HEARTBEAT_DATA) -> bool) -> HEARTBEAT_DATA {
-        for _ in 0..60 {
+        for _ in 0..300 {
             let h = self.heartbeat().await;
             if f(&h) {
                 return h;
