@@ -639,11 +639,15 @@ async fn do_orbit_circles_the_point_in_the_orbit_mode() {
         }
         other => panic!("no ORBIT_EXECUTION_STATUS: {other:?}"),
     }
-    // a radius below 1 m is refused
+    // a radius below 1 m is accepted into the mode, as PX4 does, whose
+    // orbit task then refuses it and holds where the vehicle is
     c.send_raw(&command_int(34, 6, [0.5, 2.0, 0.0, NAN], x, y, NAN))
         .await;
     let ack = c.wait(3.0, |f| f.id == 77).await.expect("ACK");
-    assert_eq!(ack.payload[2], DENIED);
+    assert_eq!(ack.payload[2], ACCEPTED);
+    c.statustext("Orbit radius limit exceeded", 3.0).await;
+    let h = c.heartbeat_where(|_| true).await;
+    assert_eq!(h.custom_mode, 0x0103_0000, "still in Orbit");
     svc.shutdown().await;
 }
 

@@ -165,6 +165,8 @@ const PARAMS: &[(&str, f64, f64)] = &[
     ("SIM_MOT1_EFF", 0.3, 1.0),
     ("MPC_Z_VEL_MAX_UP", 0.5, 5.0),
     ("NAV_ACC_RAD", 0.5, 10.0),
+    ("CA_FAILURE_MODE", 0.0, 1.99),
+    ("MC_AIRMODE", 0.0, 2.99),
 ];
 
 /// Integer parameters are written as integers.
@@ -178,6 +180,8 @@ fn is_int(name: &str) -> bool {
             | "SYS_FAILURE_EN"
             | "FLQR_MODE"
             | "FLQR_LEARN"
+            | "CA_FAILURE_MODE"
+            | "MC_AIRMODE"
     )
 }
 
