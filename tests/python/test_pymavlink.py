@@ -871,3 +871,29 @@ def test_actuator_set_on_peripheral_outputs_by_command_and_mission(service):
     assert s.actuator[4] == 900 and s.actuator[5] == 900, list(s.actuator[:6])
     set_int_param(m, "PWM_MAIN_FUNC6", 0)
     assert command(m, L.MAV_CMD_SET_MESSAGE_INTERVAL, 375, -1) == 0
+
+
+def test_ca_failure_mode_takes_a_stopped_motor_out_of_the_allocation(service):
+    """CA_FAILURE_MODE 1, set over the parameter protocol as a PX4 script
+    sets it: a motor turned OFF in flight is found by the ESC-current
+    detector and leaves the allocation with its opposite ("Removing motor
+    from allocation (0x1)", PX4's control allocator's words); on this plant
+    the vehicle still flips (a crash, never a landing), and the motors are
+    restored at the disarm."""
+    L = mavutil.mavlink
+    m, _ = connect(service)
+    set_int_param(m, "CA_FAILURE_MODE", 1)
+    assert command(m, 400, 1) == 0
+    assert command(m, 22, NAN, NAN, NAN, NAN, NAN, NAN, 10.0) == 0
+    wait_altitude(m, 10.0, 0.2, 20, service)
+    assert command(m, L.MAV_CMD_INJECT_FAILURE, L.FAILURE_UNIT_SYSTEM_MOTOR, L.FAILURE_TYPE_OFF, 1) == 0
+    armed, texts, _, _ = until_disarmed(m, service, 15, "GLOBAL_POSITION_INT")
+    assert not armed, texts
+    removed = [t for t in texts if t.startswith("Removing motor from allocation (0x1)")]
+    assert len(removed) == 1, texts
+    assert any(t.startswith("Motor failure detected (motor 1)") for t in texts), texts
+    assert any(t.startswith("Crash") for t in texts), texts
+    assert "Landed" not in texts, texts
+    # announced at the disarm, which the heartbeat may report first
+    if not any(t.startswith("Restoring all motors") for t in texts):
+        wait_text(m, "Restoring all motors")
