@@ -286,7 +286,9 @@ impl MissionItem {
                         "item {seq}: DO_SET_ACTUATOR in frame {frame} (PX4 takes frame 2)"
                     )));
                 }
-                let p = |v: f32| v as f64;
+                // an infinite value sets nothing, as NaN (the outputs latch
+                // finite values only)
+                let p = |v: f32| if v.is_finite() { v as f64 } else { f64::NAN };
                 if (z + 0.5).floor() as i64 == 0 {
                     Step::Actuators([
                         p(params[0]),
@@ -607,6 +609,27 @@ mod tests {
             .step,
             Step::Actuators([0.5, 0.25, -1.0, 0.0, 1.0, 0.0])
         );
+        // an infinite value sets nothing, as NaN does (found by the fuzzer)
+        match MissionItem::new(
+            2,
+            MAV_CMD_DO_SET_ACTUATOR,
+            2,
+            [f32::INFINITY, f32::NEG_INFINITY, 0.5, f32::NAN],
+            0,
+            0,
+            0.0,
+            true,
+            &geo(),
+        )
+        .unwrap()
+        .step
+        {
+            Step::Actuators(a) => {
+                assert!(a[0].is_nan() && a[1].is_nan() && a[3].is_nan(), "{a:?}");
+                assert_eq!(a[2], 0.5);
+            }
+            other => panic!("{other:?}"),
+        }
         assert_eq!(
             MissionItem::new(
                 2,
