@@ -300,7 +300,9 @@ async def fly_anywhere(url, speed):
         assert await wait_for(posctl, 3)
         start = ne(await tel.position())
         heading = math.radians((await tel.heading()).heading_deg)
-        over = sim_deadline(2.0 * speed)
+        # 3 simulated seconds forward (about 12 m), so that the return's
+        # braking stays well inside the 60 m fence the vehicle heads for
+        over = sim_deadline(3.0)
         while not over():
             await manual.set_manual_control_input(0.6, 0.0, 0.5, 0.0)
             await asyncio.sleep(0.02)
