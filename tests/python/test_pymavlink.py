@@ -889,11 +889,16 @@ def test_ca_failure_mode_takes_a_stopped_motor_out_of_the_allocation(service):
     assert command(m, L.MAV_CMD_INJECT_FAILURE, L.FAILURE_UNIT_SYSTEM_MOTOR, L.FAILURE_TYPE_OFF, 1) == 0
     armed, texts, _, _ = until_disarmed(m, service, 15, "GLOBAL_POSITION_INT")
     assert not armed, texts
+    # the crash and the restoring are announced at the disarm, which the
+    # heartbeat may report first: read on for what follows it
+    end = time.time() + 3
+    while time.time() < end and not any(t.startswith("Restoring all motors") for t in texts):
+        st = m.recv_match(type="STATUSTEXT", blocking=True, timeout=0.5)
+        if st is not None:
+            texts.append(st.text)
     removed = [t for t in texts if t.startswith("Removing motor from allocation (0x1)")]
     assert len(removed) == 1, texts
     assert any(t.startswith("Motor failure detected (motor 1)") for t in texts), texts
     assert any(t.startswith("Crash") for t in texts), texts
     assert "Landed" not in texts, texts
-    # announced at the disarm, which the heartbeat may report first
-    if not any(t.startswith("Restoring all motors") for t in texts):
-        wait_text(m, "Restoring all motors")
+    assert any(t.startswith("Restoring all motors") for t in texts), texts
