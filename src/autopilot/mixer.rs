@@ -186,30 +186,19 @@ mod tests {
     /// top the collective gives way before pitch does.
     #[test]
     fn removed_motors_stop_and_the_rest_carry_the_collective() {
-        let p = mix_without(
-            0.2,
-            axes(0.0, 0.05, 0.0),
-            (0.1, 1.0),
-            Airmode::Disabled,
-            0b0101,
-        );
+        let pair = |pwm: f64, pitch: f64, removed: u8| {
+            let axes = axes(0.0, pitch, 0.0);
+            mix_without(pwm, axes, (0.1, 1.0), Airmode::Disabled, removed)
+        };
+        let p = pair(0.2, 0.05, 0b0101);
         assert_eq!((p[0], p[2]), (0.0, 0.0), "{p:?}");
         assert!(
             (p[1] - 0.35).abs() < 1e-12 && (p[3] - 0.45).abs() < 1e-12,
             "{p:?}"
         );
-        let p = mix_without(
-            0.5,
-            axes(0.0, 0.05, 0.0),
-            (0.1, 1.0),
-            Airmode::Disabled,
-            0b0101,
-        );
+        let p = pair(0.5, 0.05, 0b0101);
         assert!((p[3] - p[1] - 0.1).abs() < 1e-9 && p[3] <= 1.0, "{p:?}");
-        assert_eq!(
-            mix_without(0.5, axes(0.0, 0.0, 0.0), (0.1, 1.0), Airmode::Disabled, 0xf),
-            [0.0; 4]
-        );
+        assert_eq!(pair(0.5, 0.0, 0xf), [0.0; 4]);
     }
 
     /// At full collective a roll demand saturates a motor: PX4's mixer

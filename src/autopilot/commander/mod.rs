@@ -539,15 +539,15 @@ impl Autopilot {
                 if !self.airborne {
                     return Err(Reject::Denied("orbit refused: take off first".into()));
                 }
-                if self.mode == FlightMode::Mission {
-                    self.mission_state = MissionState::Paused;
-                }
                 if !(1.0..=ORBIT_RADIUS_MAX_M).contains(&radius.abs()) {
                     // PX4: the commander's switch to Orbit is ACCEPTED, then
                     // FlightTaskOrbit refuses the radius ("Orbit radius limit
                     // exceeded") and FlightModeManager runs the failsafe
                     // task, which holds the position and altitude in Orbit
                     self.event(Severity::Critical, "Orbit radius limit exceeded");
+                    if self.mode == FlightMode::Mission {
+                        self.mission_state = MissionState::Paused;
+                    }
                     self.orbit = None;
                     self.orbit_failsafe = true;
                     self.pos_ctl.brake();
@@ -569,6 +569,9 @@ impl Autopilot {
                     return Err(Reject::Denied(
                         "orbit refused: the circle leaves the geofence".into(),
                     ));
+                }
+                if self.mode == FlightMode::Mission {
+                    self.mission_state = MissionState::Paused;
                 }
                 if let Some(a) = altitude_m {
                     self.setpoint_z = a;
